@@ -1,0 +1,611 @@
+"""Planning problems: validated, frozen dataclasses, read from and written to TOML.
+
+A :class:`Problem` can be built in Python or loaded with :func:`load_problem`; the TOML file is
+a serialization of the same objects (:func:`dump_problem` writes it back). Every field is checked
+when its dataclass is constructed, so a bad value never reaches CasADi: the error names the
+field, the value and what is allowed, e.g.
+``steps[3].apex_velocity = -0.2: must be > 0 [m/s]``.
+
+Each field's bounds and unit live in its ``metadata`` (one table, one loop), not in ad-hoc
+checks.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import enum
+import math
+import os
+import tempfile
+import tomllib
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from phasewalk.exceptions import ProblemError
+
+__all__ = [
+    "Control",
+    "ContactModel",
+    "InitialError",
+    "Planner",
+    "Problem",
+    "Push",
+    "ReplanStrategy",
+    "Replanning",
+    "Robot",
+    "Robustness",
+    "Simulation",
+    "Stance",
+    "Step",
+    "Trajectory",
+    "dump_problem",
+    "load_problem",
+    "problem_from_dict",
+    "problem_to_dict",
+]
+
+
+class ContactModel(enum.Enum):
+    """How the stance foot's contact limits are treated by the controller and simulator."""
+
+    ASSUMED = "assumed"
+    """Assumption 2: the foot stays flat and static; limits are only monitored."""
+    ENFORCED = "enforced"
+    """Friction, unilateral force and centre-of-pressure limits are QP constraints."""
+
+
+class Stance(enum.Enum):
+    """The discrete modes of H_PSP (Def. 1): which foot is the stance foot."""
+
+    LEFT = "left"
+    RIGHT = "right"
+
+    @property
+    def other(self) -> Stance:
+        """The opposite stance (the mode after a touchdown)."""
+        return Stance.RIGHT if self is Stance.LEFT else Stance.LEFT
+
+
+class ReplanStrategy(enum.Enum):
+    """Re-planning strategies of Section 4.2."""
+
+    NONE = "none"
+    KEYFRAME = "keyframe"
+    """Re-design the next keyframe: sagittal foot placement and apex velocity (Fig. 7)."""
+    COM_SURFACE = "com_surface"
+    """Re-design the next CoM surface, hence ω (Fig. 6)."""
+    SWITCHING_INSTANT = "switching_instant"
+    """Shift the contact switching instant (the next foot placement only)."""
+    COMBINED = "combined"
+    """Keyframes and CoM surfaces together."""
+
+
+def _f(default: Any = dataclasses.MISSING, *, unit: str = "", doc: str = "", gt: float | None = None,
+       ge: float | None = None, lt: float | None = None, le: float | None = None,
+       length: int | None = None, min_length: int | None = None) -> Any:
+    """A dataclass field with its unit, documentation and allowed range in ``metadata``."""
+    meta = {"unit": unit, "doc": doc, "gt": gt, "ge": ge, "lt": lt, "le": le,
+            "length": length, "min_length": min_length}
+    if isinstance(default, (list, dict)):
+        raise TypeError("mutable default")  # pragma: no cover - programming error
+    return field(default=default, metadata=meta)
+
+
+def _range_text(meta: dict[str, Any]) -> str:
+    parts = []
+    for key, op in (("gt", ">"), ("ge", ">="), ("lt", "<"), ("le", "<=")):
+        if meta.get(key) is not None:
+            parts.append(f"{op} {meta[key]:g}")
+    unit = f" [{meta['unit']}]" if meta.get("unit") else ""
+    return ("must be " + " and ".join(parts) + unit) if parts else f"must be a finite number{unit}"
+
+
+def _check_number(name: str, value: Any, meta: dict[str, Any], kind: type) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ProblemError(name, value, f"must be a {'whole ' if kind is int else ''}number"
+                           + (f" [{meta['unit']}]" if meta.get("unit") else ""))
+    if kind is int and not isinstance(value, int):
+        raise ProblemError(name, value, "must be a whole number")
+    if not math.isfinite(value):
+        raise ProblemError(name, value, "must be finite; " + _range_text(meta))
+    ok = ((meta.get("gt") is None or value > meta["gt"])
+          and (meta.get("ge") is None or value >= meta["ge"])
+          and (meta.get("lt") is None or value < meta["lt"])
+          and (meta.get("le") is None or value <= meta["le"]))
+    if not ok:
+        raise ProblemError(name, value, _range_text(meta))
+
+
+def _validate(obj: Any) -> None:
+    """Check every field of a dataclass instance against its type and metadata."""
+    hints = typing.get_type_hints(type(obj))
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        hint = hints[f.name]
+        meta = dict(f.metadata)
+        origin = typing.get_origin(hint)
+        args = typing.get_args(hint)
+        optional = origin in (typing.Union, types.UnionType) and type(None) in args
+        if optional:
+            if value is None:
+                continue
+            hint = next(a for a in args if a is not type(None))
+            origin, args = typing.get_origin(hint), typing.get_args(hint)
+        if hint in (float, int):
+            _check_number(f.name, value, meta, hint)
+        elif hint is bool:
+            if not isinstance(value, bool):
+                raise ProblemError(f.name, value, "must be true or false")
+        elif hint is str:
+            if not isinstance(value, str):
+                raise ProblemError(f.name, value, "must be a string")
+        elif isinstance(hint, type) and issubclass(hint, enum.Enum):
+            if not isinstance(value, hint):
+                raise ProblemError(f.name, value,
+                                   "must be one of " + ", ".join(repr(m.value) for m in hint))
+        elif origin is tuple:
+            if not isinstance(value, tuple):
+                raise ProblemError(f.name, value, "must be a list")
+            n = meta.get("length")
+            if n is not None and len(value) != n:
+                raise ProblemError(f.name, list(value), f"must have exactly {n} entries")
+            if meta.get("min_length") is not None and len(value) < meta["min_length"]:
+                raise ProblemError(f.name, f"{len(value)} entries",
+                                   f"must have at least {meta['min_length']} entries")
+            item = args[0]
+            for i, v in enumerate(value):
+                if item in (float, int):
+                    try:
+                        _check_number(f"{f.name}[{i}]", v, meta, item)
+                    except ProblemError as e:
+                        raise ProblemError(e.field, e.value, e.allowed) from None
+                elif dataclasses.is_dataclass(item) and not isinstance(v, item):
+                    raise ProblemError(f"{f.name}[{i}]", v, f"must be a {item.__name__} table")
+        elif dataclasses.is_dataclass(hint):
+            if not isinstance(value, hint):
+                raise ProblemError(f.name, value, f"must be a [{f.name}] table")
+
+
+# --------------------------------------------------------------------------------------------
+# Sections
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class Step:
+    """One walking step k: its keyframe and terrain (Algorithm 1 inputs (ii)-(iv)).
+
+    Attributes:
+        foot_x: Sagittal position of the stance foot x_foot,k [m].
+        terrain_height: Terrain height at the foothold, z_foot,k [m].
+        apex_velocity: Keyframe sagittal CoM apex velocity ẋ_apex,k [m/s].
+        com_height: Desired CoM height above the foothold at the apex, z_apex,k [m]; it sets
+            ω_k = sqrt(g / z_apex,k) (Eq. 5).
+    """
+
+    foot_x: float = _f(unit="m", doc="sagittal stance-foot position")
+    terrain_height: float = _f(0.0, unit="m", doc="terrain height at the foothold",
+                               ge=-2.0, le=2.0)
+    apex_velocity: float = _f(0.5, unit="m/s", doc="keyframe apex velocity", gt=0.0, le=5.0)
+    com_height: float = _f(0.8, unit="m", doc="CoM height above the foothold at apex",
+                           gt=0.0, le=3.0)
+
+    def __post_init__(self) -> None:
+        _validate(self)
+
+
+@dataclass(frozen=True, slots=True)
+class Planner:
+    """Reduced-order planner settings (Section 3).
+
+    Attributes:
+        step_width: Nominal lateral distance between consecutive footholds [m].
+        initial_x: Sagittal CoM position at t = 0 [m]; must lie behind the first foothold
+            within reach. The velocity there follows from step 1's keyframe.
+        initial_y: Lateral CoM position at t = 0 [m] (the walking line).
+        first_stance: Which foot is the stance foot of step 1: ``"left"`` or ``"right"``.
+        gravity: Gravitational acceleration g [m/s²].
+    """
+
+    step_width: float = _f(0.2, unit="m", doc="nominal lateral foot separation", gt=0.0, le=1.0)
+    initial_x: float = _f(-0.15, unit="m", doc="sagittal CoM position at t = 0")
+    initial_y: float = _f(0.0, unit="m", doc="lateral CoM position at t = 0", ge=-1.0, le=1.0)
+    first_stance: Stance = _f(Stance.LEFT, doc="stance foot of step 1: left or right")
+    gravity: float = _f(9.81, unit="m/s^2", doc="gravitational acceleration", gt=0.0, le=30.0)
+
+    def __post_init__(self) -> None:
+        _validate(self)
+
+
+@dataclass(frozen=True, slots=True)
+class Robustness:
+    """Invariant and recoverability bundles (Section 4.1, Defs. 2-3).
+
+    Attributes:
+        epsilon: Half-width ε of the invariant bundle B(ε) in the orbital-energy deviation
+            coordinate [m²/s²].
+        tau_max: Torso-torque bound |τ| ≤ τ_max available for recovery [N·m].
+        disturbance_max: Bound on the disturbance torque the invariant bundle must reject [N·m].
+        recovery_phase: Phase increment ζ̄ within which a recoverable state returns to B(ε) [m].
+    """
+
+    epsilon: float = _f(0.02, unit="m^2/s^2", doc="invariant bundle half-width", gt=0.0)
+    tau_max: float = _f(20.0, unit="N m", doc="torso torque bound", gt=0.0, le=1e4)
+    disturbance_max: float = _f(2.0, unit="N m", doc="disturbance torque bound", ge=0.0)
+    recovery_phase: float = _f(0.1, unit="m", doc="phase increment for recovery", gt=0.0)
+
+    def __post_init__(self) -> None:
+        _validate(self)
+        if self.disturbance_max >= self.tau_max:
+            raise ProblemError("disturbance_max", self.disturbance_max,
+                               f"must be < tau_max = {self.tau_max:g} [N m]")
+
+
+@dataclass(frozen=True, slots=True)
+class Replanning:
+    """Re-planning after disturbances (Section 4.2).
+
+    Attributes:
+        strategy: Which quantities the re-plan may change.
+        horizon: Number of steps H the re-planning NLP spans (H = 1 is the paper's default).
+        step_length_min: Smallest sagittal step length allowed [m].
+        step_length_max: Largest sagittal step length allowed [m].
+        step_width_min: Smallest lateral foot separation allowed [m].
+        step_width_max: Largest lateral foot separation allowed [m].
+        omega_min: Smallest ω allowed [1/s].
+        omega_max: Largest ω allowed [1/s].
+        apex_velocity_min: Smallest apex velocity allowed [m/s].
+        apex_velocity_max: Largest apex velocity allowed [m/s].
+    """
+
+    strategy: ReplanStrategy = _f(ReplanStrategy.KEYFRAME, doc="re-planning strategy")
+    horizon: int = _f(1, doc="re-planning horizon in steps", ge=1, le=5)
+    step_length_min: float = _f(0.1, unit="m", gt=0.0)
+    step_length_max: float = _f(0.6, unit="m", gt=0.0)
+    step_width_min: float = _f(0.05, unit="m", gt=0.0)
+    step_width_max: float = _f(0.5, unit="m", gt=0.0)
+    omega_min: float = _f(2.5, unit="1/s", gt=0.0)
+    omega_max: float = _f(5.0, unit="1/s", gt=0.0)
+    apex_velocity_min: float = _f(0.05, unit="m/s", gt=0.0)
+    apex_velocity_max: float = _f(1.5, unit="m/s", gt=0.0)
+
+    def __post_init__(self) -> None:
+        _validate(self)
+        for lo, hi in (("step_length_min", "step_length_max"), ("step_width_min", "step_width_max"),
+                       ("omega_min", "omega_max"), ("apex_velocity_min", "apex_velocity_max")):
+            if getattr(self, lo) >= getattr(self, hi):
+                raise ProblemError(lo, getattr(self, lo), f"must be < {hi} = {getattr(self, hi):g}")
+
+
+@dataclass(frozen=True, slots=True)
+class Trajectory:
+    """Middle-layer trajectory generator (Section 6, Algorithm 2).
+
+    Attributes:
+        clearance: Swing-ankle clearance over the terrain during the swing [m].
+        min_touchdown_speed: Smallest downward swing-ankle speed at touchdown [m/s].
+        max_swing_velocity: Box bound on each post-impact swing-ankle velocity component [m/s].
+        max_trunk_rate: Box bound on each post-impact trunk angular rate [rad/s].
+        upright_fraction: λ of condition (v): the trunk is upright after ζ_k + λ(ζ_{k+1} - ζ_k).
+    """
+
+    clearance: float = _f(0.05, unit="m", ge=0.0, le=0.5)
+    min_touchdown_speed: float = _f(0.05, unit="m/s", ge=0.0, le=5.0)
+    max_swing_velocity: float = _f(3.0, unit="m/s", gt=0.0)
+    max_trunk_rate: float = _f(5.0, unit="rad/s", gt=0.0)
+    upright_fraction: float = _f(1.0 / 3.0, gt=0.0, lt=1.0)
+
+    def __post_init__(self) -> None:
+        _validate(self)
+
+
+@dataclass(frozen=True, slots=True)
+class Control:
+    """Low-level tracking controller (Section 5.2).
+
+    Attributes:
+        kp: Proportional gain K_P = kp·I [1/s²].
+        kd: Derivative gain K_D = kd·I [1/s].
+        contact_model: ``assumed`` (Assumption 2, limits monitored) or ``enforced``.
+        friction: Coulomb friction coefficient μ of the stance foot [-].
+        regularization: Weight of the QP's torque regularization [-].
+    """
+
+    kp: float = _f(400.0, unit="1/s^2", gt=0.0, le=1e6)
+    kd: float = _f(40.0, unit="1/s", gt=0.0, le=1e4)
+    contact_model: ContactModel = _f(ContactModel.ASSUMED)
+    friction: float = _f(0.8, gt=0.0, le=5.0)
+    regularization: float = _f(1e-8, ge=0.0, le=1.0)
+
+    def __post_init__(self) -> None:
+        _validate(self)
+
+
+@dataclass(frozen=True, slots=True)
+class InitialError:
+    """Initial tracking error of the hip relative to the nominal CoM (Section 7).
+
+    Attributes:
+        position: p_H(0) − p_CoM(0) [m].
+        velocity: ṗ_H(0) − ṗ_CoM(0) [m/s].
+    """
+
+    position: tuple[float, ...] = _f((0.0, 0.0, 0.0), unit="m", length=3, ge=-0.5, le=0.5)
+    velocity: tuple[float, ...] = _f((0.0, 0.0, 0.0), unit="m/s", length=3, ge=-2.0, le=2.0)
+
+    def __post_init__(self) -> None:
+        _validate(self)
+
+
+@dataclass(frozen=True, slots=True)
+class Push:
+    """An impulsive CoM velocity change (Section 7.3), given by position or by time.
+
+    Attributes:
+        delta_velocity: CoM velocity jump (ẋ, ẏ, ż) [m/s].
+        at_x: Sagittal CoM position at which it is applied [m] (or ``at_time``).
+        at_time: Time at which it is applied [s] (or ``at_x``).
+    """
+
+    delta_velocity: tuple[float, ...] = _f((0.2, 0.0, 0.0), unit="m/s", length=3,
+                                            ge=-5.0, le=5.0)
+    at_x: float | None = _f(None, unit="m")
+    at_time: float | None = _f(None, unit="s", ge=0.0)
+
+    def __post_init__(self) -> None:
+        _validate(self)
+        if (self.at_x is None) == (self.at_time is None):
+            raise ProblemError("at_x", self.at_x, "give exactly one of at_x or at_time")
+
+
+@dataclass(frozen=True, slots=True)
+class Simulation:
+    """Hybrid full-order simulator (Section 7).
+
+    Attributes:
+        sim_step: Fixed integration step [s].
+        control_period: Zero-order-hold control period [s].
+        replan: Whether re-planning runs in the loop.
+        touchdown_tolerance: Bound on the located touchdown time error [s].
+        max_step_overrun: How long past the nominal landing instant a touchdown may be late [s].
+    """
+
+    sim_step: float = _f(5e-4, unit="s", gt=0.0, le=0.01)
+    control_period: float = _f(1e-3, unit="s", gt=0.0, le=0.05)
+    replan: bool = _f(True)
+    touchdown_tolerance: float = _f(1e-6, unit="s", gt=0.0, le=1e-2)
+    max_step_overrun: float = _f(0.3, unit="s", gt=0.0)
+
+    def __post_init__(self) -> None:
+        _validate(self)
+        ratio = self.control_period / self.sim_step
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            raise ProblemError("control_period", self.control_period,
+                               f"must be a whole multiple of sim_step = {self.sim_step:g} [s]")
+
+
+@dataclass(frozen=True, slots=True)
+class Robot:
+    """The robot model.
+
+    Attributes:
+        urdf: Path of the URDF; relative paths are resolved against the problem file's folder.
+            Empty means phasewalk's own 9-DoF biped (``models/biped.urdf``).
+    """
+
+    urdf: str = _f("", doc="URDF path; empty for the bundled biped")
+
+    def __post_init__(self) -> None:
+        _validate(self)
+
+
+@dataclass(frozen=True, slots=True)
+class Problem:
+    """A whole planning-and-control problem.
+
+    Attributes:
+        name: Short name, used for output files.
+        steps: The walking steps k = 1..N, in order.
+        planner: Planner settings.
+        robustness: Bundle settings.
+        replanning: Re-planning settings.
+        trajectory: Trajectory-generator settings.
+        control: Controller settings.
+        initial_error: Initial tracking error.
+        push: Optional disturbance.
+        simulation: Simulator settings.
+        robot: Robot model.
+        base_dir: Folder that relative paths refer to (the problem file's folder).
+    """
+
+    name: str = _f("problem")
+    steps: tuple[Step, ...] = _f((), min_length=2)
+    planner: Planner = _f(Planner())
+    robustness: Robustness = _f(Robustness())
+    replanning: Replanning = _f(Replanning())
+    trajectory: Trajectory = _f(Trajectory())
+    control: Control = _f(Control())
+    initial_error: InitialError = _f(InitialError())
+    push: Push | None = _f(None)
+    simulation: Simulation = _f(Simulation())
+    robot: Robot = _f(Robot())
+    base_dir: str = _f(".")
+
+    def __post_init__(self) -> None:
+        _validate(self)
+        for k in range(1, len(self.steps)):
+            if self.steps[k].foot_x <= self.steps[k - 1].foot_x:
+                raise ProblemError(f"steps[{k}].foot_x", self.steps[k].foot_x,
+                                   f"must be > steps[{k - 1}].foot_x = "
+                                   f"{self.steps[k - 1].foot_x:g} [m] (footholds increase)")
+        if self.steps and self.planner.initial_x >= self.steps[0].foot_x:
+            raise ProblemError("planner.initial_x", self.planner.initial_x,
+                               f"must be < steps[0].foot_x = {self.steps[0].foot_x:g} [m]")
+
+    @property
+    def n_steps(self) -> int:
+        """Number of walking steps N."""
+        return len(self.steps)
+
+    def urdf_path(self) -> Path | None:
+        """The robot URDF's resolved path, or None for the bundled biped."""
+        if not self.robot.urdf:
+            return None
+        p = Path(self.robot.urdf)
+        return p if p.is_absolute() else Path(self.base_dir) / p
+
+    def replace(self, **changes: Any) -> Problem:
+        """A copy with some top-level fields replaced (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+
+# --------------------------------------------------------------------------------------------
+# TOML <-> dataclasses
+# --------------------------------------------------------------------------------------------
+
+_SKIP_IN_FILE = {"base_dir"}
+
+
+def _convert(hint: Any, value: Any, name: str) -> Any:
+    """Turn a TOML value into the type ``hint`` names (lists to tuples, tables to dataclasses)."""
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin in (typing.Union, types.UnionType):
+        inner = next(a for a in args if a is not type(None))
+        return _convert(inner, value, name)
+    if isinstance(hint, type) and issubclass(hint, enum.Enum):
+        try:
+            return hint(value)
+        except ValueError:
+            raise ProblemError(name, value, "must be one of "
+                               + ", ".join(repr(m.value) for m in hint)) from None
+    if dataclasses.is_dataclass(hint):
+        if not isinstance(value, dict):
+            raise ProblemError(name, value, f"must be a table [{name}]")
+        return _build(hint, value, name)
+    if origin is tuple:
+        if not isinstance(value, list):
+            raise ProblemError(name, value, "must be a list")
+        return tuple(_convert(args[0], v, f"{name}[{i}]") for i, v in enumerate(value))
+    if hint is float and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    return value
+
+
+def _build(cls: type, data: dict[str, Any], prefix: str) -> Any:
+    hints = typing.get_type_hints(cls)
+    names = [f.name for f in dataclasses.fields(cls) if f.name not in _SKIP_IN_FILE]
+    kwargs: dict[str, Any] = {}
+    for key, value in data.items():
+        where = f"{prefix}.{key}" if prefix else key
+        if key not in names:
+            near = difflib.get_close_matches(key, names, n=1)
+            hint = f"; did you mean {near[0]!r}?" if near else ""
+            raise ProblemError(where, value, f"unknown key (allowed: {', '.join(names)}){hint}")
+        kwargs[key] = _convert(hints[key], value, where)
+    try:
+        return cls(**kwargs)
+    except ProblemError as e:
+        raise e.prefixed(prefix) from None
+    except TypeError as e:  # a required field is missing
+        missing = [f.name for f in dataclasses.fields(cls)
+                   if f.default is dataclasses.MISSING and f.name not in kwargs]
+        if missing:
+            where = f"{prefix}.{missing[0]}" if prefix else missing[0]
+            raise ProblemError(where, None, "is required") from None
+        raise ProblemError(prefix or "problem", data, str(e)) from None
+
+
+def problem_from_dict(data: dict[str, Any], base_dir: str | os.PathLike[str] = ".") -> Problem:
+    """Build a :class:`Problem` from a dict shaped like the TOML file.
+
+    Args:
+        data: The parsed TOML document.
+        base_dir: Folder against which relative paths in the problem are resolved.
+
+    Raises:
+        ProblemError: Naming the first bad field.
+    """
+    if "steps" not in data:
+        raise ProblemError("steps", None, "is required: at least 2 [[steps]] tables")
+    problem = _build(Problem, data, "")
+    return dataclasses.replace(problem, base_dir=str(base_dir))
+
+
+def load_problem(path: str | os.PathLike[str]) -> Problem:
+    """Read a problem TOML file.
+
+    Args:
+        path: The file.
+
+    Raises:
+        ProblemError: If the file cannot be read, is not TOML, or holds a bad field.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise ProblemError("problem file", str(p), "does not exist or is not a file")
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise ProblemError("problem file", str(p), f"is not valid TOML ({e})") from None
+    problem = problem_from_dict(data, base_dir=p.resolve().parent)
+    if problem.name == "problem" and "name" not in data:
+        problem = dataclasses.replace(problem, name=p.stem)
+    return problem
+
+
+def problem_to_dict(problem: Problem) -> dict[str, Any]:
+    """The TOML-shaped dict of a problem (inverse of :func:`problem_from_dict`)."""
+
+    def conv(v: Any) -> Any:
+        if dataclasses.is_dataclass(v):
+            return {f.name: conv(getattr(v, f.name)) for f in dataclasses.fields(v)
+                    if f.name not in _SKIP_IN_FILE and getattr(v, f.name) is not None}
+        if isinstance(v, enum.Enum):
+            return v.value
+        if isinstance(v, tuple):
+            return [conv(x) for x in v]
+        return v
+
+    return conv(problem)
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {v!r} to TOML")  # pragma: no cover
+
+
+def _toml_text(d: dict[str, Any]) -> str:
+    lines = [f"{k} = {_toml_value(v)}" for k, v in d.items()
+             if not isinstance(v, dict) and not (isinstance(v, list) and v and isinstance(v[0], dict))]
+    for k, v in d.items():
+        if isinstance(v, dict):
+            lines += ["", f"[{k}]"] + [f"{kk} = {_toml_value(vv)}" for kk, vv in v.items()]
+        elif isinstance(v, list) and v and isinstance(v[0], dict):
+            for item in v:
+                lines += ["", f"[[{k}]]"] + [f"{kk} = {_toml_value(vv)}" for kk, vv in item.items()]
+    return "\n".join(lines) + "\n"
+
+
+def dump_problem(problem: Problem, path: str | os.PathLike[str]) -> None:
+    """Write a problem as TOML, atomically (temporary file, then rename)."""
+    target = Path(path)
+    text = _toml_text(problem_to_dict(problem))
+    fd, tmp = tempfile.mkstemp(dir=target.parent or ".", prefix=f".{target.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, target)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
