@@ -184,7 +184,10 @@ class Step:
         terrain_height: Terrain height at the foothold, z_foot,k [m].
         apex_velocity: Keyframe sagittal CoM apex velocity ẋ_apex,k [m/s].
         com_height: Desired CoM height above the foothold at the apex, z_apex,k [m]; it sets
-            ω_k = sqrt(g / z_apex,k) (Eq. 5).
+            ω_k = sqrt(g / z_apex,k) (Eq. 5) when the planner constructs the CoM surfaces.
+        surface: Optional explicit CoM surface (a_k, b_k, c_k) of Eq. 3,
+            z = a_k x + b_k y + c_k [-, -, m]; when given it overrides ``com_height`` and the
+            planner checks that it meets its neighbours at the switch positions.
     """
 
     foot_x: float = _f(unit="m", doc="sagittal stance-foot position")
@@ -193,6 +196,8 @@ class Step:
     apex_velocity: float = _f(0.5, unit="m/s", doc="keyframe apex velocity", gt=0.0, le=5.0)
     com_height: float = _f(0.8, unit="m", doc="CoM height above the foothold at apex",
                            gt=0.0, le=3.0)
+    surface: tuple[float, ...] | None = _f(None, doc="explicit CoM surface (a, b, c)",
+                                           length=3, ge=-10.0, le=10.0)
 
     def __post_init__(self) -> None:
         _validate(self)
@@ -209,6 +214,8 @@ class Planner:
         initial_y: Lateral CoM position at t = 0 [m] (the walking line).
         first_stance: Which foot is the stance foot of step 1: ``"left"`` or ``"right"``.
         gravity: Gravitational acceleration g [m/s²].
+        mass: Whole-body mass m of the PIPM [kg]; it scales the torso-torque terms
+            ω²/(m g)·τ of Eq. 4.
     """
 
     step_width: float = _f(0.2, unit="m", doc="nominal lateral foot separation", gt=0.0, le=1.0)
@@ -216,6 +223,7 @@ class Planner:
     initial_y: float = _f(0.0, unit="m", doc="lateral CoM position at t = 0", ge=-1.0, le=1.0)
     first_stance: Stance = _f(Stance.LEFT, doc="stance foot of step 1: left or right")
     gravity: float = _f(9.81, unit="m/s^2", doc="gravitational acceleration", gt=0.0, le=30.0)
+    mass: float = _f(38.0, unit="kg", doc="whole-body mass", gt=0.0, le=1e4)
 
     def __post_init__(self) -> None:
         _validate(self)
