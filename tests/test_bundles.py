@@ -1,0 +1,153 @@
+"""Tests of the invariant and recoverability bundles (planner/bundles.py)."""
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from phasewalk.planner.bundles import (
+    lateral_bundles,
+    lateral_recovery_torque,
+    sagittal_bundles,
+    sagittal_recovery_torque,
+)
+
+G = 9.81
+MASS = 38.0
+TAU_MAX = 20.0
+EPS = 0.02
+ZETA_BAR = 0.1
+UMAX = TAU_MAX / (MASS * G)
+OMEGA = np.sqrt(G / 0.62)
+XF, XS, VA = 0.0, 0.15, 0.45
+
+
+def _sigma(x, dx):
+    return dx**2 - OMEGA**2 * (x - XF) ** 2 - VA**2
+
+
+def _rollout_sagittal(x0, dx0, torque, x_end, disturbance=0.0):
+    """Integrate ẍ = ω²(x − x_f) − ω²(τ_y + τ_d)/(m g) from x0 until x reaches x_end."""
+
+    def rhs(_t, s):
+        tau = torque(s[0], s[1])
+        return [s[1], OMEGA**2 * (s[0] - XF) - OMEGA**2 * (tau + disturbance) / (MASS * G)]
+
+    def reach(_t, s):
+        return s[0] - x_end
+
+    reach.terminal = True
+    stall = lambda _t, s: s[1] - 1e-6  # noqa: E731
+    stall.terminal = True
+    sol = solve_ivp(rhs, (0, 5.0), [x0, dx0], events=[reach, stall], rtol=1e-11, atol=1e-12,
+                    max_step=1e-3, method="DOP853")
+    return sol
+
+
+def _bundle(x, dx):
+    out = sagittal_bundles()(x, dx, XF, OMEGA, VA, XS, EPS, UMAX, ZETA_BAR)
+    return [float(o) for o in out]
+
+
+def _law(x, dx):
+    return float(sagittal_recovery_torque()(_sigma(x, dx), EPS, TAU_MAX))
+
+
+def test_deviation_is_constant_on_torque_free_curves():
+    """σ_x is constant along a torque-free PIPM flow (scipy integration)."""
+    sol = _rollout_sagittal(-0.15, 0.7, lambda x, dx: 0.0, 0.15)
+    s = _sigma(sol.y[0], sol.y[1])
+    assert np.ptp(s) < 1e-9
+
+
+def test_states_inside_R_reach_B_before_the_recovery_phase_ends():
+    """Sampled states in R reach B(ε) within min(ζ̄, x_s − x) under the recovery law."""
+    rng = np.random.default_rng(1)
+    checked = 0
+    for _ in range(60):
+        x0 = rng.uniform(-0.15, 0.12)
+        sigma, _, rho, _, _ = _bundle(x0, 0.6)
+        target = rng.uniform(-rho, rho) * 0.999
+        dx0 = np.sqrt(VA**2 + OMEGA**2 * (x0 - XF) ** 2 + target)
+        _, _, _, in_r, _ = _bundle(x0, dx0)
+        if not in_r:
+            continue
+        checked += 1
+        x_end = x0 + min(ZETA_BAR, XS - x0)
+        sol = _rollout_sagittal(x0, dx0, _law, x_end)
+        assert sol.status == 1 and sol.t_events[0].size == 1, "phase stalled"
+        assert abs(_sigma(sol.y[0, -1], sol.y[1, -1])) <= EPS * (1 + 1e-6)
+    assert checked >= 40
+
+
+def test_states_just_outside_R_cannot_reach_B_with_bang_bang():
+    """Just outside R, even the bang-bang torque (the best admissible) ends outside B(ε)."""
+    for x0 in np.linspace(-0.15, 0.12, 9):
+        for sign in (1.0, -1.0):
+            _, _, rho, _, _ = _bundle(x0, 0.6)
+            sig0 = sign * rho * 1.02
+            dx2 = VA**2 + OMEGA**2 * (x0 - XF) ** 2 + sig0
+            if dx2 <= 0:
+                continue
+            dx0 = np.sqrt(dx2)
+            assert not _bundle(x0, dx0)[3]
+            x_end = x0 + min(ZETA_BAR, XS - x0)
+            sol = _rollout_sagittal(x0, dx0, lambda x, dx, s=sign: s * TAU_MAX, x_end)
+            if sol.t_events[0].size == 0:
+                continue  # stalled before x_end: certainly not recovered
+            assert abs(_sigma(sol.y[0, -1], sol.y[1, -1])) > EPS
+
+
+def test_invariant_bundle_holds_under_worst_disturbance():
+    """States in B(ε) stay there under the recovery law against ±d_max disturbance torque."""
+    d_max = 2.0
+    for sig0 in np.linspace(-EPS, EPS, 7):
+        for d in (d_max, -d_max):
+            x0 = -0.15
+            dx0 = np.sqrt(VA**2 + OMEGA**2 * (x0 - XF) ** 2 + sig0)
+            sol = _rollout_sagittal(x0, dx0, _law, XS, disturbance=d)
+            s = _sigma(sol.y[0], sol.y[1])
+            assert np.max(np.abs(s)) <= EPS * (1 + 1e-6)
+
+
+def test_rho_shrinks_to_epsilon_at_the_switch():
+    """ρ(x) = ε + 2ω²ū min(ζ̄, x_s − x) and equals ε at and past x_s."""
+    _, _, rho_mid, _, _ = _bundle(0.0, 0.5)
+    assert rho_mid == pytest.approx(EPS + 2 * OMEGA**2 * UMAX * ZETA_BAR, rel=1e-12)
+    _, _, rho_end, _, _ = _bundle(XS, 0.6)
+    assert rho_end == pytest.approx(EPS, rel=1e-12)
+
+
+def _rollout_lateral(y0, dy0, yf, e_nom, T, torque):
+    def rhs(_t, s):
+        return [s[1], OMEGA**2 * (s[0] - yf) + OMEGA**2 * torque(s) / (MASS * G)]
+
+    return solve_ivp(rhs, (0, T), [y0, dy0], rtol=1e-11, atol=1e-12, max_step=1e-3,
+                     method="DOP853")
+
+
+def test_lateral_recovery_reaches_B_for_states_in_R_and_not_outside():
+    """Lateral states classified in R reach B_y under the lateral law; others do not."""
+    yf = 0.1
+    y0, dy0 = 0.0, 0.25
+    e_nom = dy0**2 - OMEGA**2 * (y0 - yf) ** 2
+    T = 0.35
+    fun = lateral_bundles()
+    law = lateral_recovery_torque()
+    inside = outside = 0
+    for dsig in np.linspace(-0.055, 0.1, 17):
+        dy = np.sqrt(dy0**2 + dsig)
+        _, _, _, in_r = (float(v) for v in fun(y0, dy, yf, OMEGA, e_nom, T, EPS, UMAX))
+
+        def tau(s):
+            sig = s[1] ** 2 - OMEGA**2 * (s[0] - yf) ** 2 - e_nom
+            return float(law(sig, s[1], EPS, TAU_MAX))
+
+        sol = _rollout_lateral(y0, dy, yf, e_nom, T, tau)
+        sig_end = sol.y[1, -1] ** 2 - OMEGA**2 * (sol.y[0, -1] - yf) ** 2 - e_nom
+        if in_r:
+            inside += 1
+            assert abs(sig_end) <= EPS * (1 + 1e-4)
+        else:
+            outside += 1
+            assert abs(sig_end) > EPS * (1 - 1e-4)
+    assert inside and outside
