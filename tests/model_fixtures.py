@@ -51,3 +51,26 @@ def pin_frame(biped: Biped, frame_id: int, q: np.ndarray, v: np.ndarray
     jac = pin.getFrameJacobian(model, data, frame_id, pin.LOCAL_WORLD_ALIGNED)
     acc = pin.getFrameClassicalAcceleration(model, data, frame_id, pin.LOCAL_WORLD_ALIGNED)
     return data.oMf[frame_id].copy(), jac, np.concatenate([acc.linear, acc.angular])
+
+
+def walking_outputs(n: int, seed: int = SEED, stance_y: float = 0.1
+                    ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Seeded plausible single-support outputs (p, ṗ, stance ankle) for a left stance foot.
+
+    The hip is 0.55–0.66 m above the stance ankle and within ±0.15 m of it sagittally, the
+    trunk within ±0.15 rad, the swing ankle up to 0.3 m ahead or behind and 0–0.12 m high.
+    """
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        ankle = np.array([rng.uniform(-1.0, 1.0), stance_y + rng.uniform(-0.03, 0.03),
+                          rng.uniform(-0.1, 0.1)])
+        hip = ankle + np.array([rng.uniform(-0.15, 0.15), -stance_y + rng.uniform(-0.04, 0.04),
+                                rng.uniform(0.55, 0.66)])
+        trunk = rng.uniform(-0.15, 0.15, 3)
+        swing = np.array([hip[0] + rng.uniform(-0.3, 0.3),
+                          hip[1] - stance_y + rng.uniform(-0.03, 0.03),
+                          ankle[2] + rng.uniform(0.0, 0.12)])
+        p = np.concatenate([hip, trunk, swing])
+        out.append((p, rng.uniform(-0.5, 0.5, 9), ankle))
+    return out

@@ -1,6 +1,7 @@
 """Full-order robot model: symbolic dynamics, outputs, contact, impact, guard and IK."""
 
-from phasewalk.model.biped import (
+from phasewalk.model.biped import Biped, default_urdf, load_biped
+from phasewalk.model.layout import (
     ACTUATED,
     BASE_POSITION,
     BIPED_FOOT,
@@ -10,12 +11,9 @@ from phasewalk.model.biped import (
     PITCH,
     ROLL,
     YAW,
-    Biped,
     BipedFrame,
     Foot,
-    default_urdf,
     leg_slice,
-    load_biped,
 )
 from phasewalk.model.sources import (
     DynamicsSource,

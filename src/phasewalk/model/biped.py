@@ -22,7 +22,6 @@ the knee bends only positively, the foot moving backward).
 
 from __future__ import annotations
 
-import enum
 import functools
 import importlib.resources
 from collections.abc import Callable
@@ -34,74 +33,19 @@ import numpy as np
 import pinocchio as pin
 
 from phasewalk.exceptions import ModelError
+from phasewalk.model.layout import (
+    ACTUATED,
+    BIPED_FOOT,
+    LEG_JOINTS,
+    LEG_START,
+    BipedFrame,
+    Foot,
+)
+from phasewalk.model import contact, ik, impact, outputs
 from phasewalk.model.sources import DynamicsSource, SourceKind, make_source
 from phasewalk.problem import Stance
 
-__all__ = [
-    "ACTUATED",
-    "BASE_POSITION",
-    "BIPED_FOOT",
-    "HIP_PITCH",
-    "HIP_ROLL",
-    "KNEE",
-    "PITCH",
-    "ROLL",
-    "YAW",
-    "Biped",
-    "BipedFrame",
-    "Foot",
-    "default_urdf",
-    "leg_slice",
-    "load_biped",
-]
-
-BASE_POSITION = slice(0, 3)
-YAW, PITCH, ROLL = 3, 4, 5
-HIP_ROLL, HIP_PITCH, KNEE = 0, 1, 2
-ACTUATED = slice(6, 12)
-_LEG_START = {Stance.LEFT: 6, Stance.RIGHT: 9}
-_JOINTS = ("hip_roll", "hip_pitch", "knee")
-
-
-def leg_slice(side: Stance) -> slice:
-    """Indices in q and v of one leg's hip roll, hip pitch and knee."""
-    return slice(_LEG_START[side], _LEG_START[side] + 3)
-
-
-class BipedFrame(enum.Enum):
-    """Points of interest; values are the Pinocchio frame names."""
-
-    HIP = "trunk"
-    """Trunk origin = hip midpoint (the paper's CoM approximation); its rotation is the trunk's."""
-    LEFT_ANKLE = "left_ankle"
-    """Left shank end (its rotation and angular velocity are the left shank's)."""
-    RIGHT_ANKLE = "right_ankle"
-    """Right shank end."""
-
-    @classmethod
-    def ankle(cls, side: Stance) -> BipedFrame:
-        """The ankle frame of one leg."""
-        return cls.LEFT_ANKLE if side is Stance.LEFT else cls.RIGHT_ANKLE
-
-
-@dataclass(frozen=True, slots=True)
-class Foot:
-    """The light flat foot under each ankle (not a link: Assumption 2 keeps it flat and static).
-
-    Attributes:
-        length: Sagittal size of the support polygon, centred under the ankle [m].
-        width: Lateral size of the support polygon, centred under the ankle [m].
-        friction: Coulomb friction coefficient μ between foot and ground [-].
-    """
-
-    length: float = 0.2
-    width: float = 0.1
-    friction: float = 0.8
-
-
-BIPED_FOOT = Foot()
-"""The foot of ``models/biped.urdf`` (see ``models/README.md``)."""
-
+__all__ = ["Biped", "default_urdf", "load_biped"]
 
 def default_urdf() -> Path:
     """Path of the bundled ``biped.urdf`` (wheel: ``phasewalk/models``; checkout: ``models/``)."""
@@ -120,7 +64,8 @@ def _floating_base() -> pin.JointModelComposite:
 
 
 def _check_layout(model: pin.Model, path: Path) -> None:
-    expected = {f"{s.value}_{j}": _LEG_START[s] + k for s in Stance for k, j in enumerate(_JOINTS)}
+    expected = {f"{s.value}_{j}": LEG_START[s] + k
+                for s in Stance for k, j in enumerate(LEG_JOINTS)}
     for name, idx in expected.items():
         if not model.existJointName(name):
             raise ModelError(f"{path}: joint {name!r} is missing (the biped needs "
@@ -220,6 +165,54 @@ class Biped:
         name = "hip" if frame is BipedFrame.HIP else frame.value
         return self.cached(f"{name}_kinematics",
                            functools.partial(self._build_frame, frame, f"{name}_kinematics"))
+
+    def output_map(self, stance: Stance) -> ca.Function:
+        """``output_map_<stance>(q, v) -> (r[9], J_r[9×12], jdot_r_v[9])`` of Eq. 20."""
+        return self.cached(f"output_map_{stance.value}",
+                           functools.partial(outputs.build_output_map, self, stance))
+
+    def guard(self, stance: Stance) -> ca.Function:
+        """``guard_<stance>(q, v, terrain_height) -> (height, vertical_velocity)`` of the swing
+        ankle (Section 5.1)."""
+        return self.cached(f"guard_{stance.value}",
+                           functools.partial(outputs.build_guard, self, stance))
+
+    def stance_constraint(self, stance: Stance) -> ca.Function:
+        """``stance_constraint_<stance>(q, v) -> (J_p[3×12], jdot_p_v[3], J_omega[3×12])``."""
+        return self.cached(f"stance_constraint_{stance.value}",
+                           functools.partial(contact.build_stance_constraint, self, stance))
+
+    def stance_dynamics(self, stance: Stance) -> ca.Function:
+        """``stance_dynamics_<stance>(q, v, tau[6], tau_ankle[3]) -> (vdot[12], force[3])``."""
+        return self.cached(f"stance_dynamics_{stance.value}",
+                           functools.partial(contact.build_stance_dynamics, self, stance))
+
+    def decoupling(self, stance: Stance) -> ca.Function:
+        """``decoupling_<stance>(q, v) -> (D[9×9], drift[9])``: r̈ = D (τ, τ_ankle) + drift."""
+        return self.cached(f"decoupling_{stance.value}",
+                           functools.partial(contact.build_decoupling, self, stance))
+
+    def impact_map(self, landing: Stance) -> ca.Function:
+        """``impact_map_<landing>(q, v_minus) -> (v_plus[12], impulse[3])`` of Eq. 11."""
+        return self.cached(f"impact_map_{landing.value}",
+                           functools.partial(impact.build_impact_map, self, landing))
+
+    def leg_inverse_kinematics(self, side: Stance) -> ca.Function:
+        """``leg_inverse_kinematics_<side>(hip, trunk_rpy, ankle) -> (angles[3], reach[3])``."""
+        return self.cached(f"leg_inverse_kinematics_{side.value}",
+                           functools.partial(ik.build_leg_inverse_kinematics, self, side))
+
+    def inverse_kinematics(self, stance: Stance) -> ca.Function:
+        """``inverse_kinematics_<stance>(p[9], p_dot[9], stance_ankle[3]) -> (q[12], v[12])``
+        (unchecked; :meth:`solve_inverse_kinematics` checks reach and limits)."""
+        return self.cached(f"inverse_kinematics_{stance.value}",
+                           functools.partial(ik.build_inverse_kinematics, self, stance))
+
+    def solve_inverse_kinematics(self, stance: Stance, p: np.ndarray, p_dot: np.ndarray,
+                                 stance_ankle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Checked r⁻¹: (q, v) from outputs p, ṗ and the stance ankle; see
+        :func:`phasewalk.model.ik.solve_inverse_kinematics`."""
+        return ik.solve_inverse_kinematics(self, stance, p, p_dot, stance_ankle)
 
     def _build_basic(self, what: str) -> ca.Function:
         q, v = self.symbols()
