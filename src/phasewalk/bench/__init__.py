@@ -1,5 +1,23 @@
-"""``phasewalk bench``: each layer's speed beside its baseline, measured in one run."""
+"""``phasewalk bench``: each layer's speed beside its baseline, measured in one run.
 
+:data:`SUITES` lists each layer's suite, ``suite(quick: bool) -> list[Row]``; a layer adds its
+own by appending one line here.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from phasewalk.bench import planner
 from phasewalk.bench.core import Row, Timing, time_call
 
-__all__ = ["Row", "Timing", "time_call"]
+__all__ = ["SUITES", "Row", "Timing", "run", "time_call"]
+
+SUITES: list[tuple[str, Callable[[bool], list[Row]]]] = [
+    ("planner", planner.suite),
+]
+
+
+def run(quick: bool = False) -> list[tuple[str, Row]]:
+    """Run every suite in :data:`SUITES`; returns (suite name, row) pairs."""
+    return [(name, row) for name, suite in SUITES for row in suite(quick)]

@@ -1,0 +1,53 @@
+"""Benchmark of Algorithm 1: the 8-step uneven-terrain plan beside numerical integration."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from phasewalk.bench.core import Row, time_call
+from phasewalk.planner import Plan, plan
+from phasewalk.problem import Problem, load_problem
+
+__all__ = ["suite"]
+
+_PROBLEM = Path(__file__).resolve().parents[3] / "problems" / "uneven_terrain.toml"
+
+
+def _integrated(problem: Problem, nominal: Plan) -> float:
+    """Baseline: the sagittal and lateral flows of the same plan by solve_ivp (DOP853), each
+    step ended by the event ẋ² = curve of the next step (the switch), as a planner without the
+    closed form would. Returns the last landing instant [s]."""
+    t, state = 0.0, np.array(nominal.steps[0].start_state)[[0, 1, 3, 4]]
+    nxt = [(s.omega, s.foot[0], s.apex_velocity) for s in nominal.steps[1:]]
+    nxt.append((nominal.next_omega, nominal.next_foot[0], nominal.next_apex_velocity))
+    for s, (w2, f2, v2) in zip(nominal.steps, nxt, strict=True):
+        fx, fy, w = s.foot[0], s.foot[1], s.omega
+
+        def rhs(_t: float, q: np.ndarray, fx: float = fx, fy: float = fy,
+                w: float = w) -> list[float]:
+            return [q[2], q[3], w * w * (q[0] - fx), w * w * (q[1] - fy)]
+
+        def switch(_t: float, q: np.ndarray, w2: float = w2, f2: float = f2,
+                   v2: float = v2) -> float:
+            return q[2] ** 2 - v2**2 - w2**2 * (q[0] - f2) ** 2
+
+        switch.terminal = True  # type: ignore[attr-defined]
+        sol = solve_ivp(rhs, (t, t + 5.0), state, method="DOP853", rtol=1e-10, atol=1e-12,
+                        events=switch)
+        t, state = float(sol.t[-1]), sol.y[:, -1]
+    return t
+
+
+def suite(quick: bool) -> list[Row]:
+    """Time Algorithm 1 on problems/uneven_terrain.toml (8 footholds) after its Functions are
+    built, beside the solve_ivp baseline."""
+    problem = load_problem(_PROBLEM)
+    nominal = plan(problem)
+    repeats = 5 if quick else 30
+    ours = time_call(lambda: plan(problem), repeats=repeats)
+    base = time_call(lambda: _integrated(problem, nominal), repeats=max(3, repeats // 3))
+    return [Row(f"Algorithm 1, {problem.n_steps}-foothold uneven plan (Plan + com Function)",
+                ours, "solve_ivp DOP853 of Eq. 4 with switch events", base, "< 50 ms", 0.05)]

@@ -1,0 +1,108 @@
+"""The ``phasewalk`` command: ``phasewalk plan FILE`` and ``phasewalk bench``.
+
+Any :class:`~phasewalk.exceptions.PhasewalkError` is printed as one line
+``phasewalk: error: <message>`` on stderr, with exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+
+from phasewalk.exceptions import PhasewalkError
+
+__all__ = ["main"]
+
+
+def _plan(args: argparse.Namespace) -> int:
+    from phasewalk.planner import plan
+    from phasewalk.problem import load_problem
+
+    problem = load_problem(args.file)
+    result = plan(problem)
+    head = (f"{'k':>2} {'stance':<6} {'foot x':>7} {'foot y':>7} {'foot z':>7} {'ω':>6} "
+            f"{'ẋ_apex':>7} {'x_sw':>7} {'ẋ_sw':>7} {'y_sw':>7} {'ẏ_sw':>7} {'ζ_k':>7}")
+    print(f"{problem.name}: {len(result.steps)} steps, duration {result.duration:.3f} s")
+    print(head)
+    for s in result.steps:
+        x, y, _, xd, yd, _ = s.switch_state
+        print(f"{s.index:>2} {s.stance.value:<6} {s.foot[0]:7.3f} {s.foot[1]:7.3f} "
+              f"{s.foot[2]:7.3f} {s.omega:6.3f} {s.apex_velocity:7.3f} {x:7.3f} {xd:7.3f} "
+              f"{y:7.3f} {yd:7.3f} {s.t_end:7.3f}")
+    f = result.next_foot
+    print(f"landing at ζ_{len(result.steps)}: {result.next_stance.value} foot at "
+          f"({f[0]:.3f}, {f[1]:.3f}, {f[2]:.3f}) m")
+    return 0
+
+
+def _ms(t: float | None) -> str:
+    return "-" if t is None else f"{1e3 * t:.3f} ms"
+
+
+def _bench(args: argparse.Namespace) -> int:
+    from phasewalk.bench import run
+
+    rows = run(quick=args.quick)
+    cols = ("suite", "figure", "median", "IQR", "baseline", "baseline median", "speed-up",
+            "target", "met")
+    table = []
+    for name, r in rows:
+        base = r.baseline_timing.median if r.baseline_timing else None
+        table.append((name, r.figure, _ms(r.timing.median), _ms(r.timing.spread),
+                      r.baseline or "-", _ms(base),
+                      "-" if r.speedup is None else f"{r.speedup:.2f}x", r.target or "-",
+                      {None: "-", True: "yes", False: "NO"}[r.met]))
+    widths = [max(len(c), *(len(t[i]) for t in table)) for i, c in enumerate(cols)]
+    for line in (cols, *table):
+        print("  ".join(v.ljust(w) for v, w in zip(line, widths, strict=True)))
+    if args.json:
+        data = [{"suite": name, "figure": r.figure, "median_s": r.timing.median,
+                 "q1_s": r.timing.q1, "q3_s": r.timing.q3, "repeats": r.timing.repeats,
+                 "baseline": r.baseline,
+                 "baseline_median_s": r.baseline_timing.median if r.baseline_timing else None,
+                 "speedup": r.speedup, "target": r.target, "target_s": r.target_s,
+                 "met": r.met} for name, r in rows]
+        target = Path(args.json)
+        fd, tmp = tempfile.mkstemp(dir=target.parent.resolve(), prefix=f".{target.name}.")
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8") as fh:
+                json.dump(data, fh, indent=2)
+            os.replace(tmp, target)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+    return 0
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="phasewalk", description="phase-space biped planning "
+                                     "and control")
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("plan", help="run Algorithm 1 on a problem file and print its steps")
+    p.add_argument("file", help="problem TOML file")
+    p.set_defaults(func=_plan)
+    b = sub.add_parser("bench", help="time each layer beside its baseline")
+    b.add_argument("--quick", action="store_true", help="fewer repeats")
+    b.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
+    b.set_defaults(func=_bench)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``phasewalk`` console script; returns the exit status."""
+    args = _parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except PhasewalkError as e:
+        message = " ".join(str(e).split())
+        print(f"phasewalk: error: {message}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
