@@ -45,7 +45,8 @@ def test_stance_ankle_does_not_accelerate(biped: Biped, stance: Stance) -> None:
 @pytest.mark.parametrize("stance", STANCES)
 def test_decoupling_predicts_output_accelerations(biped: Biped, stance: Stance) -> None:
     """D u + drift = J_r v̇ + J̇_r v of the stance dynamics (to 1e-9)."""
-    dyn, dec, out = biped.stance_dynamics(stance), biped.decoupling(stance), biped.output_map(stance)
+    dyn, dec = biped.stance_dynamics(stance), biped.decoupling(stance)
+    out = biped.output_map(stance)
     for (q, v), (tau, tau_ankle) in zip(random_states(biped, n=10), _torques(3, 10), strict=True):
         vdot = np.array(dyn(q, v, tau, tau_ankle)[0]).ravel()
         _, jr, jdr = (np.array(x) for x in out(q, v))

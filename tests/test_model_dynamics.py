@@ -10,7 +10,7 @@ import pytest
 
 from model_fixtures import SOURCES, pin_frame, pin_mass_matrix, random_states
 from phasewalk.exceptions import ModelError, PhasewalkError
-from phasewalk.model import BipedFrame, SourceKind, load_biped, make_source
+from phasewalk.model import BipedFrame, SourceKind, available_sources, load_biped, make_source
 
 TOL = 1e-9
 
@@ -96,3 +96,11 @@ def test_missing_urdf_raises(tmp_path: Path) -> None:
     """Loading a URDF that does not exist raises ModelError naming the file."""
     with pytest.raises(ModelError, match="does not exist"):
         load_biped(tmp_path / "nothing.urdf")
+
+
+@pytest.mark.skipif(SourceKind.PINOCCHIO_CASADI in available_sources(),
+                    reason="pinocchio.casadi is importable here")
+def test_missing_pinocchio_casadi_is_reported() -> None:
+    """Requesting pinocchio.casadi where it is absent raises ModelError saying so."""
+    with pytest.raises(ModelError, match="pinocchio.casadi is not importable"):
+        load_biped(source=SourceKind.PINOCCHIO_CASADI)

@@ -80,7 +80,8 @@ class SpatialAlgebraSource:
         out = []
         for e, (r, p) in zip(self._tree.joints, poses, strict=True):
             w = r @ ca.DM(e.axis)
-            out.append(ca.vertcat(ca.cross(p, w), w) if e.revolute else ca.vertcat(w, ca.SX.zeros(3)))
+            out.append(ca.vertcat(ca.cross(p, w), w) if e.revolute
+                       else ca.vertcat(w, ca.SX.zeros(3)))
         return out
 
     def _world_inertia(self, e: int, pose: tuple[ca.SX, ca.SX]) -> ca.SX:
