@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -104,3 +105,53 @@ def test_missing_pinocchio_casadi_is_reported() -> None:
     """Requesting pinocchio.casadi where it is absent raises ModelError saying so."""
     with pytest.raises(ModelError, match="pinocchio.casadi is not importable"):
         load_biped(source=SourceKind.PINOCCHIO_CASADI)
+
+
+def _mixed_model() -> pin.Model:
+    """A chain with every supported joint type, offset composite sub-joints and a branch."""
+    rng = np.random.default_rng(5)
+
+    def place() -> pin.SE3:
+        return pin.SE3(pin.rpy.rpyToMatrix(*rng.uniform(-1, 1, 3)), rng.uniform(-0.3, 0.3, 3))
+
+    def inertia() -> pin.Inertia:
+        return pin.Inertia(rng.uniform(0.5, 3.0), rng.uniform(-0.1, 0.1, 3),
+                           np.diag(rng.uniform(0.01, 0.1, 3)))
+
+    model = pin.Model()
+    base = pin.JointModelComposite()
+    base.addJoint(pin.JointModelPX(), place())
+    base.addJoint(pin.JointModelPrismaticUnaligned(np.array([0.3, 0.4, 0.866])), place())
+    base.addJoint(pin.JointModelRZ(), place())
+    base.addJoint(pin.JointModelRevoluteUnaligned(np.array([0.6, 0.0, 0.8])), place())
+    parent = 0
+    for k, joint in enumerate([base, pin.JointModelRX(), pin.JointModelRY(), pin.JointModelPZ()]):
+        parent = model.addJoint(parent, joint, place(), f"j{k}")
+        model.appendBodyToJoint(parent, inertia(), pin.SE3.Identity())
+    branch = model.addJoint(1, pin.JointModelRZ(), place(), "branch")
+    model.appendBodyToJoint(branch, inertia(), pin.SE3.Identity())
+    model.addFrame(pin.Frame("tip", parent, place(), pin.FrameType.OP_FRAME))
+    return model
+
+
+def test_spatial_source_on_every_supported_joint_type() -> None:
+    """M, h and a frame Jacobian match Pinocchio on a model mixing all supported joint types."""
+    model = _mixed_model()
+    src = make_source(model, SourceKind.SPATIAL_ALGEBRA)
+    q, v = ca.SX.sym("q", model.nv), ca.SX.sym("v", model.nv)
+    fid = model.getFrameId("tip")
+    fn = ca.Function("f", [q, v], [src.mass_matrix(q), src.nonlinear_effects(q, v),
+                                   src.frame_jacobian(q, fid), src.frame_pose(q, fid)[1]])
+    data = model.createData()
+    rng = np.random.default_rng(6)
+    for _ in range(20):
+        qq, vv = rng.uniform(-1, 1, model.nq), rng.uniform(-1, 1, model.nv)
+        m, h, jac, pos = (np.array(x) for x in fn(qq, vv))
+        ref = pin.crba(model, data, qq)
+        assert np.abs(m - (np.triu(ref) + np.triu(ref, 1).T)).max() < TOL
+        assert np.abs(h.ravel() - pin.nonLinearEffects(model, data, qq, vv)).max() < TOL
+        pin.computeJointJacobians(model, data, qq)
+        pin.updateFramePlacements(model, data)
+        assert np.abs(jac - pin.getFrameJacobian(model, data, fid,
+                                                 pin.LOCAL_WORLD_ALIGNED)).max() < TOL
+        assert np.abs(pos.ravel() - data.oMf[fid].translation).max() < TOL

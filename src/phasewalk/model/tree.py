@@ -30,7 +30,7 @@ class ElementaryJoint:
         parent: Index of the parent elementary joint's body, or -1 for the world.
         rotation: Rotation of the joint frame in the parent body frame (3×3) [-].
         translation: Position of the joint frame in the parent body frame [m].
-        axis: Unit motion axis in the joint frame [-].
+        axis: Motion axis in the joint frame (unit for revolute joints) [-].
         revolute: True for a revolute joint, False for a prismatic one.
         index: Index in q and v.
         mass: Body mass [kg] (0 for inner sub-bodies of a composite).
@@ -83,7 +83,9 @@ def _axis_of(jmodel: object, name: str) -> tuple[bool, np.ndarray]:
             return revolute, np.array(_AXES[short[-1]])
     if short in ("JointModelRevoluteUnaligned", "JointModelPrismaticUnaligned"):
         axis = np.asarray(jmodel.extract().axis, dtype=float).ravel()  # type: ignore[attr-defined]
-        return short.startswith("JointModelRevolute"), axis / np.linalg.norm(axis)
+        revolute = short.startswith("JointModelRevolute")
+        # Pinocchio scales a prismatic joint's motion by its axis as stored, unit or not.
+        return revolute, axis / np.linalg.norm(axis) if revolute else axis
     raise ModelError(
         f"joint {name!r} has type {short}: the spatial-algebra source supports revolute "
         "(RX, RY, RZ, RevoluteUnaligned), prismatic (PX, PY, PZ, PrismaticUnaligned) and "
