@@ -24,6 +24,7 @@ import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+from xml.etree import ElementTree
 
 from phasewalk.exceptions import ProblemError
 
@@ -154,7 +155,7 @@ def _validate(obj: Any) -> None:
             if n is not None and len(value) != n:
                 raise ProblemError(f.name, list(value), f"must have exactly {n} entries")
             if meta.get("min_length") is not None and len(value) < meta["min_length"]:
-                raise ProblemError(f.name, f"{len(value)} entries",
+                raise ProblemError(f.name, list(value) if len(value) < 4 else f"{len(value)} entries",
                                    f"must have at least {meta['min_length']} entries")
             item = args[0]
             for i, v in enumerate(value):
@@ -190,7 +191,7 @@ class Step:
             planner checks that it meets its neighbours at the switch positions.
     """
 
-    foot_x: float = _f(unit="m", doc="sagittal stance-foot position")
+    foot_x: float = _f(unit="m", doc="sagittal stance-foot position", ge=-1e3, le=1e3)
     terrain_height: float = _f(0.0, unit="m", doc="terrain height at the foothold",
                                ge=-2.0, le=2.0)
     apex_velocity: float = _f(0.5, unit="m/s", doc="keyframe apex velocity", gt=0.0, le=5.0)
@@ -543,6 +544,23 @@ def problem_from_dict(data: dict[str, Any], base_dir: str | os.PathLike[str] = "
     return dataclasses.replace(problem, base_dir=str(base_dir))
 
 
+def _check_urdf(problem: Problem) -> None:
+    """The robot URDF named by a problem file must exist and have a <robot> root element."""
+    path = problem.urdf_path()
+    if path is None:
+        return
+    if not path.is_file():
+        raise ProblemError("robot.urdf", problem.robot.urdf,
+                           f"does not exist or is not a file (resolved to {path})")
+    try:
+        root = ElementTree.parse(path).getroot()
+    except (ElementTree.ParseError, OSError, UnicodeDecodeError) as e:
+        raise ProblemError("robot.urdf", problem.robot.urdf, f"is not a URDF ({e})") from None
+    if root.tag != "robot":
+        raise ProblemError("robot.urdf", problem.robot.urdf,
+                           f"is not a URDF: root element <{root.tag}>, expected <robot>")
+
+
 def load_problem(path: str | os.PathLike[str]) -> Problem:
     """Read a problem TOML file.
 
@@ -560,6 +578,7 @@ def load_problem(path: str | os.PathLike[str]) -> Problem:
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
         raise ProblemError("problem file", str(p), f"is not valid TOML ({e})") from None
     problem = problem_from_dict(data, base_dir=p.resolve().parent)
+    _check_urdf(problem)
     if problem.name == "problem" and "name" not in data:
         problem = dataclasses.replace(problem, name=p.stem)
     return problem

@@ -97,8 +97,10 @@ def omega_from_surface(surface: Sequence[float], foot: Sequence[float], gravity:
     z = float(apex_height()(ca.DM(surface), ca.DM(foot)))
     if not z > 0.0:
         where = f"step {step}: " if step is not None else ""
-        raise PlanningError(f"{where}CoM surface {tuple(surface)} is not above the foot "
-                            f"{tuple(foot)}: z_apex = {z:.4g} m, must be > 0")
+        surf = ", ".join(f"{float(v):.4g}" for v in surface)
+        ft = ", ".join(f"{float(v):.4g}" for v in foot)
+        raise PlanningError(f"{where}CoM surface (a, b, c) = ({surf}) is not above the foot "
+                            f"({ft}) m: z_apex = {z:.4g} m, must be > 0")
     return float(np.sqrt(gravity / z))
 
 
