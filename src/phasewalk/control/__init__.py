@@ -1,5 +1,20 @@
 """Low-level control: input-output linearization as a torque QP, and its stability analysis."""
 
+from phasewalk.control.contact_limits import (
+    CONTACT_GROUPS,
+    MARGIN_NAMES,
+    ContactGroup,
+    ContactLimits,
+    contact_margins,
+    contact_rows,
+)
+from phasewalk.control.linearization import (
+    PinocchioTerms,
+    StanceTerms,
+    closed_form_law,
+    gain_vector,
+)
+from phasewalk.control.qp import Controller, QPSolution, TorqueQP, build_qp_data
 from phasewalk.control.stability import (
     ImpactRecord,
     LyapunovConstants,
@@ -10,10 +25,24 @@ from phasewalk.control.stability import (
 )
 
 __all__ = [
+    "CONTACT_GROUPS",
+    "MARGIN_NAMES",
+    "ContactGroup",
+    "ContactLimits",
+    "Controller",
     "ImpactRecord",
     "LyapunovConstants",
+    "PinocchioTerms",
     "PostImpactAnalysis",
+    "QPSolution",
+    "StanceTerms",
+    "TorqueQP",
+    "build_qp_data",
+    "closed_form_law",
     "closed_loop_matrix",
+    "contact_margins",
+    "contact_rows",
+    "gain_vector",
     "lyapunov_constants",
     "post_impact_analysis",
 ]

@@ -1,0 +1,153 @@
+r"""Contact limits of the flat stance foot: friction, unilateral force, CoP and yaw friction.
+
+The stance ankle point lies on the sole plane (the guard measures the ankle height above the
+terrain). The ankle torques τ_ankle act between the ground and the stance shank
+(``model/contact.py``: M v̇ + h = Sᵀτ + J_ωᵀ τ_ankle + J_pᵀ f), and the foot is massless, so
+(f, τ_ankle) is the whole ground wrench on the foot, taken about the ankle point, in the world
+frame. A pressure distribution with centre of pressure c = a + (d_x, d_y, 0) under the ankle a
+and a free yaw moment τ_n gives, about a,
+
+    τ_ankle = (c − a) × f + (0, 0, τ_n) = (d_y f_z,  −d_x f_z,  d_x f_y − d_y f_x + τ_n),
+
+hence the centre of pressure relative to the ankle
+
+    CoP_x = d_x = −τ_ankle,y / f_z,        CoP_y = d_y = τ_ankle,x / f_z.
+
+For a foot of length L and width W centred under the ankle, the foot holds (no slip, no tip)
+when
+
+- unilateral force: f_z ≥ 0;
+- friction: ‖(f_x, f_y)‖ ≤ μ f_z (the QP uses the inscribed pyramid |f_x|, |f_y| ≤ μ f_z/√2,
+  so an enforced solution is inside the true cone);
+- CoP: |τ_ankle,y| ≤ (L/2) f_z and |τ_ankle,x| ≤ (W/2) f_z;
+- yaw friction: |τ_ankle,z| ≤ ρ f_z with ρ = (2/3) μ (W/2), the torsional friction of a
+  uniform pressure disc inscribed in the sole (a conservative linear bound).
+
+All of these are linear in (τ_ankle, f): :func:`contact_rows` gives them as rows
+``C_c (τ_ankle, f) ≤ 0``; :func:`contact_margins` evaluates the true (monitored) margins.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from phasewalk.model.layout import Foot
+
+__all__ = [
+    "CONTACT_GROUPS",
+    "MARGIN_NAMES",
+    "ContactGroup",
+    "ContactLimits",
+    "contact_margins",
+    "contact_rows",
+    "contact_upper",
+]
+
+
+class ContactGroup(enum.Enum):
+    """The groups of QP inequality rows, in row order (torque rows first)."""
+
+    TORQUE = "torque"
+    FRICTION = "friction"
+    NORMAL_FORCE = "normal_force"
+    COP_X = "cop_x"
+    COP_Y = "cop_y"
+    YAW = "yaw"
+
+
+CONTACT_GROUPS = tuple(ContactGroup)
+"""Row groups in the order of :func:`contact_rows` (after the 6 torque rows)."""
+
+MARGIN_NAMES = ("friction", "normal_force", "cop_x", "cop_y", "yaw")
+"""Names of the five monitored margins of :func:`contact_margins`."""
+
+
+@dataclass(frozen=True, slots=True)
+class ContactLimits:
+    """The stance foot's geometry and friction.
+
+    Attributes:
+        half_length: L/2, sagittal half size of the sole [m].
+        half_width: W/2, lateral half size of the sole [m].
+        friction: Coulomb coefficient μ [-].
+        min_normal_force: Smallest normal force the enforced QP allows [N].
+    """
+
+    half_length: float
+    half_width: float
+    friction: float
+    min_normal_force: float = 0.0
+
+    @classmethod
+    def from_foot(cls, foot: Foot, friction: float | None = None) -> ContactLimits:
+        """Limits of a :class:`~phasewalk.model.layout.Foot`, optionally with another μ."""
+        return cls(foot.length / 2, foot.width / 2,
+                   foot.friction if friction is None else friction)
+
+    @property
+    def yaw_radius(self) -> float:
+        """ρ = (2/3) μ W/2: yaw moment per newton of normal force the sole can resist [m]."""
+        return 2.0 / 3.0 * self.friction * self.half_width
+
+
+def contact_rows(limits: ContactLimits) -> tuple[np.ndarray, np.ndarray, list[ContactGroup]]:
+    """Linear contact rows on z = (τ_ankle [3], f [3]): lower ≤ C_c z ≤ upper.
+
+    Returns:
+        C_c (11×6), its lower bounds (11) and the group of each row. Upper bounds are 0 except
+        the normal-force row (+inf); lower bounds are −inf except f_z ≥ ``min_normal_force``.
+    """
+    mu = limits.friction / math.sqrt(2.0)
+    lx, ly, rho = limits.half_length, limits.half_width, limits.yaw_radius
+    rows: list[tuple[list[float], ContactGroup]] = [
+        ([0, 0, 0, 1, 0, -mu], ContactGroup.FRICTION),
+        ([0, 0, 0, -1, 0, -mu], ContactGroup.FRICTION),
+        ([0, 0, 0, 0, 1, -mu], ContactGroup.FRICTION),
+        ([0, 0, 0, 0, -1, -mu], ContactGroup.FRICTION),
+        ([0, 0, 0, 0, 0, 1], ContactGroup.NORMAL_FORCE),
+        ([0, 1, 0, 0, 0, -lx], ContactGroup.COP_X),
+        ([0, -1, 0, 0, 0, -lx], ContactGroup.COP_X),
+        ([1, 0, 0, 0, 0, -ly], ContactGroup.COP_Y),
+        ([-1, 0, 0, 0, 0, -ly], ContactGroup.COP_Y),
+        ([0, 0, 1, 0, 0, -rho], ContactGroup.YAW),
+        ([0, 0, -1, 0, 0, -rho], ContactGroup.YAW),
+    ]
+    matrix = np.array([r for r, _ in rows], dtype=float)
+    groups = [g for _, g in rows]
+    lower = np.full(len(rows), -np.inf)
+    lower[groups.index(ContactGroup.NORMAL_FORCE)] = limits.min_normal_force
+    return matrix, lower, groups
+
+
+def contact_upper(groups: list[ContactGroup]) -> np.ndarray:
+    """Upper bounds of :func:`contact_rows`: 0, except +inf for the normal-force row."""
+    return np.array([np.inf if g is ContactGroup.NORMAL_FORCE else 0.0 for g in groups])
+
+
+def contact_margins(limits: ContactLimits, tau_ankle: np.ndarray, force: np.ndarray
+                    ) -> np.ndarray:
+    """The five monitored margins, each ≥ 0 when the foot holds.
+
+    Args:
+        limits: The foot.
+        tau_ankle: Ground-to-shank ankle torques, world frame [N·m] (3).
+        force: Ground force on the stance ankle, world frame [N] (3).
+
+    Returns:
+        (μ f_z − ‖f_xy‖ [N], f_z [N], L/2 − |CoP_x| [m], W/2 − |CoP_y| [m],
+        ρ f_z − |τ_z| [N·m]). Without a positive normal force the CoP is undefined and its
+        margins are −L/2 and −W/2.
+    """
+    fx, fy, fz = float(force[0]), float(force[1]), float(force[2])
+    friction = limits.friction * fz - math.hypot(fx, fy)
+    if fz > 0.0:
+        cop_x = limits.half_length - abs(tau_ankle[1]) / fz
+        cop_y = limits.half_width - abs(tau_ankle[0]) / fz
+    else:
+        cop_x, cop_y = -limits.half_length, -limits.half_width
+    yaw = limits.yaw_radius * fz - abs(float(tau_ankle[2]))
+    return np.array([friction, fz, cop_x, cop_y, yaw])
