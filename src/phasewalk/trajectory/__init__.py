@@ -1,0 +1,52 @@
+"""Middle layer (Section 6): Algorithm 2 and the nominal swing-ankle and trunk trajectories.
+
+:func:`generate` turns a plan into a :class:`NominalTrajectory` whose ``outputs`` Function
+gives p(t), ṗ(t), p̈(t) of Eq. 20; :func:`regenerate` re-plans from a step on.
+"""
+
+from phasewalk.trajectory.algorithm2 import (
+    PARAMETERS,
+    Algorithm2,
+    StepSolution,
+    Touchdown,
+    algorithm2,
+    default_options,
+)
+from phasewalk.trajectory.bezier import bernstein, bezier, bezier_derivatives, subdivision_matrix
+from phasewalk.trajectory.curves import (
+    CLEARANCE_WINDOW,
+    SWING_DEGREE,
+    TRUNK_DEGREE,
+    swing_control_points,
+    trunk_control_points,
+)
+from phasewalk.trajectory.nominal import (
+    NominalTrajectory,
+    StepRecord,
+    generate,
+    initial_swing_foot,
+    regenerate,
+)
+
+__all__ = [
+    "CLEARANCE_WINDOW",
+    "PARAMETERS",
+    "SWING_DEGREE",
+    "TRUNK_DEGREE",
+    "Algorithm2",
+    "NominalTrajectory",
+    "StepRecord",
+    "StepSolution",
+    "Touchdown",
+    "algorithm2",
+    "bernstein",
+    "bezier",
+    "bezier_derivatives",
+    "default_options",
+    "generate",
+    "initial_swing_foot",
+    "regenerate",
+    "subdivision_matrix",
+    "swing_control_points",
+    "trunk_control_points",
+]

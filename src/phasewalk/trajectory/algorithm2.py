@@ -1,0 +1,261 @@
+r"""Algorithm 2 as one smooth, callback-free CasADi NLP per stance.
+
+For step k (stance s, landing foot s.other at ζ_k) the decision variables are the pre-impact
+swing-ankle velocity v_td = ṗ_Sw,k(ζ_k⁻) (3) and the heights of the free swing control points
+(3, see :mod:`phasewalk.trajectory.curves`). With p_k(ζ_k) = (p_CoM,k(ζ_k⁻), 0, p_foot,k+1)
+and ṗ_k(ζ_k) = (ṗ_CoM,k(ζ_k⁻), 0, v_td) (the trunk is upright and still after t_p):
+
+    θ⁻, θ̇⁻ = r⁻¹(p_k(ζ_k), ṗ_k(ζ_k))                (analytic IK of ``model``)
+    θ̇⁺, Λ  = Δ_f(θ⁻, θ̇⁻)                              (Eq. 11, landing foot s.other)
+    (ṽ_H, ṽ_Tr, ṽ_Sw) = J_r^{s.other}(θ⁻) θ̇⁺            (constraint (i), new stance's outputs)
+
+    min  ‖ṽ_H − ṗ_CoM,k+1(ζ_k)‖² + ε ‖D P_z‖²
+    s.t. |ṽ_Sw| ≤ max_swing_velocity, 0 ≤ ṽ_Sw,z,   |ṽ_Tr| ≤ max_trunk_rate    (ii)
+         v_td,z ≤ −min_touchdown_speed                 (guard: the ankle lands moving down)
+         S P_z ≥ max terrain + clearance               (clearance on the middle part)
+
+Constraints (iii)-(v) hold by construction of the curves. ε ‖D P_z‖² (second differences of
+the swing heights, ε = ``SHAPE_WEIGHT``) only fixes the otherwise free shape; the residual
+reported is ‖ṽ_H − ṗ_CoM,k+1(ζ_k)‖ alone. The lower bound 0 on ṽ_Sw,z keeps the next step's
+swing from starting into the ground.
+
+The NLP is built once per robot and stance; :attr:`Algorithm2.problem` is the ``nlpsol``
+problem dict so another plugin (``sqpmethod`` + ``qrqp``, fatrop) can be swapped in.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from phasewalk.exceptions import TrajectoryError
+from phasewalk.problem import Stance, Trajectory
+
+from phasewalk.model import Biped
+from phasewalk.trajectory.curves import (
+    SWING_DEGREE,
+    clearance_matrix,
+    smoothness_matrix,
+    swing_control_points,
+)
+
+__all__ = ["PARAMETERS", "SHAPE_WEIGHT", "Algorithm2", "StepSolution", "Touchdown", "algorithm2",
+           "default_options"]
+
+SHAPE_WEIGHT = 1e-6
+"""ε of the swing-shape regularization [1/s²·(m/s)²/m² ~ dimensionless weight]."""
+
+PARAMETERS: tuple[tuple[str, int], ...] = (
+    ("com_position", 3), ("com_velocity", 3), ("next_com_velocity", 3), ("stance_ankle", 3),
+    ("landing", 3), ("lift_off", 3), ("lift_off_velocity", 3), ("duration", 1),
+    ("clear_height", 1),
+)
+"""Names and sizes of the NLP parameter vector p, in order: p_CoM,k(ζ_k⁻) [m],
+ṗ_CoM,k(ζ_k⁻) [m/s], ṗ_CoM,k+1(ζ_k) [m/s], stance ankle p_foot,k [m], p_foot,k+1 [m],
+lift-off ankle [m], ṽ_Sw,k−1 [m/s], T [s], max terrain height + clearance [m]."""
+
+_N_X = 6
+_CACHE: dict[tuple[int, str], tuple[Biped, Algorithm2]] = {}
+
+
+@dataclass(frozen=True, slots=True)
+class StepSolution:
+    """One solve of Algorithm 2.
+
+    Attributes:
+        touchdown_velocity: Pre-impact swing velocity ṗ_Sw,k(ζ_k⁻) [m/s].
+        heights: Heights of the free swing control points [m].
+        residual: ‖ṽ_H,k − ṗ_CoM,k+1(ζ_k)‖ [m/s].
+        post_velocity: (ṽ_H, ṽ_Tr, ṽ_Sw) [m/s, rad/s, m/s] (9).
+        impulse: Ground impulse Λ on the landing ankle [N·s] (3).
+        q: θ⁻ = θ⁺ [m, rad] (12).
+        v_minus: θ̇⁻ [m/s, rad/s] (12).
+        v_plus: θ̇⁺ (12).
+        status: Solver return status.
+        iterations: Solver iterations.
+    """
+
+    touchdown_velocity: np.ndarray
+    heights: np.ndarray
+    residual: float
+    post_velocity: np.ndarray
+    impulse: np.ndarray
+    q: np.ndarray
+    v_minus: np.ndarray
+    v_plus: np.ndarray
+    status: str
+    iterations: int
+
+
+class Touchdown(enum.Enum):
+    """How the touchdown velocity is chosen."""
+
+    OPTIMAL = "optimal"
+    """Algorithm 2: minimize the post-impact hip-velocity mismatch."""
+    NAIVE = "naive"
+    """Baseline: zero horizontal velocity, the minimum downward speed."""
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Algorithm2:
+    """The Algorithm 2 NLP of one stance, built once, solved per step.
+
+    Attributes:
+        stance: Stance foot of the steps it solves (the landing foot is ``stance.other``).
+        problem: The ``nlpsol`` problem dict {x, p, f, g} (MX).
+        evaluate: Function ``algorithm2_eval_<stance>``: inputs ``x`` (6), ``p``; outputs
+            ``residual`` [m/s], ``post_velocity`` (9), ``impulse`` (3), ``q`` (12),
+            ``v_minus`` (12), ``v_plus`` (12).
+        solver: The ``nlpsol`` Function (IPOPT unless another plugin was given).
+        solver_name: Its plugin name.
+    """
+
+    stance: Stance
+    problem: dict[str, ca.MX] = field(repr=False)
+    evaluate: ca.Function = field(repr=False)
+    solver: ca.Function = field(repr=False)
+    solver_name: str
+
+    @staticmethod
+    def parameters(**values: Any) -> np.ndarray:
+        """Pack named parameters (see :data:`PARAMETERS`) into the vector p."""
+        parts = []
+        for name, size in PARAMETERS:
+            v = np.atleast_1d(np.asarray(values[name], dtype=float)).ravel()
+            if v.size != size:
+                raise ValueError(f"parameter {name} needs {size} entries, got {v.size}")
+            parts.append(v)
+        return np.concatenate(parts)
+
+    @staticmethod
+    def bounds(settings: Trajectory) -> dict[str, np.ndarray]:
+        """lbx, ubx, lbg, ubg for the settings (speeds are bounds, not baked in)."""
+        vmax, wmax = settings.max_swing_velocity, settings.max_trunk_rate
+        lbx = np.array([-vmax, -vmax, -vmax, -np.inf, -np.inf, -np.inf])
+        ubx = np.array([vmax, vmax, -settings.min_touchdown_speed, np.inf, np.inf, np.inf])
+        n_hull = SWING_DEGREE + 1
+        lbg = np.r_[-vmax, -vmax, 0.0, -wmax, -wmax, -wmax, np.zeros(n_hull)]
+        ubg = np.r_[vmax, vmax, vmax, wmax, wmax, wmax, np.full(n_hull, np.inf)]
+        return {"lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
+
+    def solve(self, p: np.ndarray, settings: Trajectory, x0: np.ndarray, *,
+              touchdown: Touchdown = Touchdown.OPTIMAL, step: int = 0,
+              lam_x0: np.ndarray | None = None, lam_g0: np.ndarray | None = None
+              ) -> tuple[StepSolution, dict[str, np.ndarray]]:
+        """Solve for one step, warm-started from x0 (and multipliers when given).
+
+        Returns:
+            The solution and the raw solver output (x, lam_x, lam_g) for the next warm start.
+
+        Raises:
+            TrajectoryError: If the solver does not succeed (status attached, step named).
+        """
+        b = self.bounds(settings)
+        if touchdown is Touchdown.NAIVE:
+            fixed = np.array([0.0, 0.0, -settings.min_touchdown_speed])
+            b["lbx"][:3] = b["ubx"][:3] = fixed
+            x0 = np.r_[fixed, x0[3:]]
+        args: dict[str, Any] = {"x0": x0, "p": p, **b}
+        if lam_x0 is not None:
+            args["lam_x0"] = lam_x0
+        if lam_g0 is not None:
+            args["lam_g0"] = lam_g0
+        out = self.solver(**args)
+        stats = self.solver.stats()
+        status = str(stats.get("return_status", "unknown"))
+        if not stats.get("success", False):
+            raise TrajectoryError(self.solver_name, status, _diagnose(step, out, b))
+        x = np.array(out["x"]).ravel()
+        sol = self._solution(x, p, status, int(stats.get("iter_count", -1)))
+        raw = {k: np.array(out[k]).ravel() for k in ("x", "lam_x", "lam_g")}
+        return sol, raw
+
+    def _solution(self, x: np.ndarray, p: np.ndarray, status: str, iters: int) -> StepSolution:
+        res, post, imp, q, vm, vp = (np.array(o).ravel() for o in self.evaluate(x, p))
+        return StepSolution(x[:3].copy(), x[3:].copy(), float(res[0]), post, imp, q, vm, vp,
+                            status, iters)
+
+    def at(self, x: np.ndarray, p: np.ndarray) -> StepSolution:
+        """Evaluate (no solve) at a given x = (touchdown velocity, heights)."""
+        return self._solution(np.asarray(x, dtype=float), p, "evaluated", 0)
+
+
+def _diagnose(step: int, out: dict[str, Any], b: dict[str, np.ndarray]) -> str:
+    """Name the step and the violated quantity of a failed solve."""
+    g = np.array(out["g"]).ravel()
+    names = (["post-impact swing velocity " + c for c in "xyz"]
+             + ["post-impact trunk rate " + c for c in ("roll", "pitch", "yaw")]
+             + [f"swing clearance control point {i}" for i in range(SWING_DEGREE + 1)])
+    worst, what = 0.0, "no constraint violated (solver did not converge)"
+    for name, val, lo, hi in zip(names, g, b["lbg"], b["ubg"], strict=True):
+        viol = max(lo - val, val - hi, 0.0)
+        if viol > worst:
+            worst, what = viol, f"{name} = {val:.4g} outside [{lo:.4g}, {hi:.4g}]"
+    return f"step {step}: Algorithm 2 infeasible or unsolved; worst violation: {what}"
+
+
+def _build(biped: Biped, stance: Stance, solver: str, options: dict[str, Any]) -> Algorithm2:
+    landing = stance.other
+    x = ca.MX.sym("x", _N_X)
+    p = ca.MX.sym("p", sum(n for _, n in PARAMETERS))
+    named, i = {}, 0
+    for name, size in PARAMETERS:
+        named[name] = p[i:i + size]
+        i += size
+    v_td, heights = x[:3], x[3:]
+    p_out = ca.vertcat(named["com_position"], ca.MX.zeros(3), named["landing"])
+    pd_out = ca.vertcat(named["com_velocity"], ca.MX.zeros(3), v_td)
+    q, v_minus = biped.inverse_kinematics(stance)(p_out, pd_out, named["stance_ankle"])
+    v_plus, impulse = biped.impact_map(landing)(q, v_minus)
+    _, j_new, _ = biped.output_map(landing)(q, v_plus)
+    post = j_new @ v_plus
+    err = post[0:3] - named["next_com_velocity"]
+    ctrl = swing_control_points(named["lift_off"], named["lift_off_velocity"], named["landing"],
+                                v_td, heights, named["duration"])
+    z = ctrl[2, :].T
+    hull = ca.DM(clearance_matrix()) @ z - named["clear_height"]
+    shape = ca.DM(smoothness_matrix()) @ z
+    f = ca.sumsqr(err) + SHAPE_WEIGHT * ca.sumsqr(shape)
+    g = ca.vertcat(post[6:9], post[3:6], hull)
+    problem = {"x": x, "p": p, "f": f, "g": g}
+    evaluate = ca.Function(f"algorithm2_eval_{stance.value}", [x, p],
+                           [ca.norm_2(err), post, impulse, q, v_minus, v_plus],
+                           ["x", "p"], ["residual", "post_velocity", "impulse", "q", "v_minus",
+                                        "v_plus"])
+    nlp = ca.nlpsol(f"algorithm2_{stance.value}", solver, problem, options)
+    return Algorithm2(stance, problem, evaluate, nlp, solver)
+
+
+def default_options(solver: str) -> dict[str, Any]:
+    """Quiet options for IPOPT (and an exact-Hessian SQP with qrqp for ``sqpmethod``)."""
+    if solver == "ipopt":
+        return {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+                "ipopt.tol": 1e-12, "ipopt.acceptable_tol": 1e-10}
+    if solver == "sqpmethod":
+        return {"qpsol": "qrqp", "print_time": False, "print_header": False,
+                "print_iteration": False, "qpsol_options": {"print_iter": False,
+                                                            "print_header": False}}
+    return {"print_time": False}
+
+
+def algorithm2(biped: Biped, stance: Stance, solver: str = "ipopt",
+               options: dict[str, Any] | None = None) -> Algorithm2:
+    """The Algorithm 2 NLP of a robot and stance, built once and cached on the robot.
+
+    Args:
+        biped: The robot.
+        stance: Stance foot of the step (the landing foot is ``stance.other``).
+        solver: ``nlpsol`` plugin name.
+        options: Solver options; None for :func:`default_options`.
+    """
+    opts = default_options(solver) if options is None else options
+    key = f"algorithm2_{stance.value}_{solver}_{sorted(opts.items())!r}"
+    entry = _CACHE.get((id(biped), key))
+    if entry is None or entry[0] is not biped:
+        entry = (biped, _build(biped, stance, solver, opts))
+        _CACHE[(id(biped), key)] = entry
+    return entry[1]

@@ -1,0 +1,329 @@
+r"""The nominal output trajectories p(t) of Eq. 20 over a whole plan (Section 6).
+
+:func:`generate` runs Algorithm 2 step by step: step k starts from the previous step's
+post-impact swing and trunk velocities (constraint (iii)), its swing ankle lands on
+p_foot,k+1 (iv), its trunk is upright after t_p (v), and its touchdown velocity minimizes the
+post-impact hip-velocity mismatch (i). :class:`NominalTrajectory` holds the per-step records
+and one casadi Function ``outputs``: [t] → [p, dp, ddp], 9-vectors in the order of Eq. 20
+(hip xyz [m], trunk roll/pitch/yaw [rad], swing ankle xyz [m]) for the stance of the step
+containing t; at exactly ζ_k it gives step k+1's values, like ``Plan.com``.
+
+Step 1's swing foot lifts off from rest at the foothold behind step 1's foot, mirrored across
+the walking line, at terrain height 0: (x_1 − (x_2 − x_1), 2 y_line − y_1, 0) with x_2 the
+next foothold (``initial_swing_foot``). Outside the plan the first and last steps' curves
+are extended (polynomials, so p, ṗ, p̈ stay consistent).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from phasewalk.exceptions import PhasewalkError, UnreachableError
+from phasewalk.model import Biped
+from phasewalk.planner import Plan
+from phasewalk.problem import Stance, Trajectory
+from phasewalk.trajectory.algorithm2 import Algorithm2, StepSolution, Touchdown, algorithm2
+from phasewalk.trajectory.bezier import bezier_derivatives
+from phasewalk.trajectory.curves import swing_control_points, trunk_control_points
+
+__all__ = ["NominalTrajectory", "StepRecord", "generate", "initial_swing_foot", "regenerate"]
+
+_LOG = logging.getLogger(__name__)
+_REACH_SAMPLES = 11
+
+
+@dataclass(frozen=True, slots=True)
+class StepRecord:
+    """Algorithm 2's result for one step k (from t_start = ζ_{k−1} to t_end = ζ_k).
+
+    Attributes:
+        index: k.
+        stance: Stance foot of the step; ``stance.other`` lands at t_end.
+        t_start: ζ_{k−1} (or the re-planning time) [s].
+        t_end: ζ_k [s].
+        t_upright: t_p = t_start + λ (t_end − t_start) [s].
+        stance_ankle: p_foot,k [m].
+        landing: p_foot,k+1 [m].
+        swing_control: 3×7 Bézier control points of p_Sw,k [m].
+        trunk_control: 3×6 Bézier control points of p_Tr,k on [t_start, t_upright] [rad].
+        touchdown_velocity: ṗ_Sw,k(ζ_k⁻) [m/s].
+        target_velocity: ṗ_CoM,k+1(ζ_k), the next step's CoM velocity after the switch [m/s].
+        post_velocity: (ṽ_H, ṽ_Tr, ṽ_Sw) = J_r(θ⁺) θ̇⁺ [m/s, rad/s, m/s] (9).
+        residual: ‖ṽ_H − ṗ_CoM,k+1(ζ_k)‖, Algorithm 2's cost [m/s].
+        impulse: Ground impulse Λ on the landing ankle [N·s].
+        q: θ⁻ = θ⁺ at ζ_k [m, rad] (12).
+        v_minus: θ̇⁻ [m/s, rad/s] (12).
+        v_plus: θ̇⁺ [m/s, rad/s] (12).
+        touchdown: How the touchdown velocity was chosen.
+        status: Solver status.
+        com: The plan's ``com`` Function this step's hip part comes from.
+    """
+
+    index: int
+    stance: Stance
+    t_start: float
+    t_end: float
+    t_upright: float
+    stance_ankle: np.ndarray
+    landing: np.ndarray
+    swing_control: np.ndarray
+    trunk_control: np.ndarray
+    touchdown_velocity: np.ndarray
+    target_velocity: np.ndarray
+    post_velocity: np.ndarray
+    residual: float
+    impulse: np.ndarray
+    q: np.ndarray
+    v_minus: np.ndarray
+    v_plus: np.ndarray
+    touchdown: Touchdown
+    status: str
+    com: ca.Function = field(repr=False)
+
+    @property
+    def post_swing_velocity(self) -> np.ndarray:
+        """ṽ_Sw,k: the next step's initial swing velocity [m/s]."""
+        return self.post_velocity[6:9]
+
+    @property
+    def post_trunk_rate(self) -> np.ndarray:
+        """ṽ_Tr,k: the next step's initial trunk rates [rad/s]."""
+        return self.post_velocity[3:6]
+
+    @property
+    def post_hip_velocity(self) -> np.ndarray:
+        """ṽ_H,k [m/s]."""
+        return self.post_velocity[0:3]
+
+
+@dataclass(frozen=True, slots=True)
+class NominalTrajectory:
+    """Nominal p(t) of Eq. 20 for a plan, and Algorithm 2's per-step records.
+
+    Attributes:
+        plan: The plan (the latest one after a re-plan).
+        steps: Per-step records, in order of k.
+        settings: The trajectory-generator settings used.
+        outputs: Function ``outputs``: input ``t`` [s]; outputs ``p`` (9), ``dp`` (9),
+            ``ddp`` (9): p(t), ṗ(t), p̈(t) in the order of Eq. 20 for the step containing t.
+    """
+
+    plan: Plan
+    steps: tuple[StepRecord, ...]
+    settings: Trajectory
+    outputs: ca.Function = field(repr=False)
+
+    @property
+    def landing_instants(self) -> tuple[float, ...]:
+        """(ζ_1, ..., ζ_N) [s]."""
+        return tuple(r.t_end for r in self.steps)
+
+    def step_at(self, t: float) -> StepRecord:
+        """The record whose interval [ζ_{k−1}, ζ_k) holds t (the first/last outside)."""
+        i = int(np.searchsorted(self.landing_instants, t, side="right"))
+        return self.steps[min(i, len(self.steps) - 1)]
+
+    def stance_at(self, t: float) -> Stance:
+        """Stance foot at time t (the new stance at exactly ζ_k)."""
+        return self.step_at(t).stance
+
+    def at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Numeric p(t), ṗ(t), p̈(t) (9 each)."""
+        p, dp, ddp = self.outputs(t)
+        return np.array(p).ravel(), np.array(dp).ravel(), np.array(ddp).ravel()
+
+    @property
+    def residuals(self) -> tuple[float, ...]:
+        """Algorithm 2's residual per step [m/s]."""
+        return tuple(r.residual for r in self.steps)
+
+
+def initial_swing_foot(plan: Plan) -> np.ndarray:
+    """Where step 1's swing foot rests at t_start (see the module docstring) [m]."""
+    first = plan.steps[0]
+    nxt = plan.steps[1].foot if len(plan.steps) > 1 else plan.next_foot
+    x, y, _ = first.foot
+    return np.array([x - (nxt[0] - x), 2 * plan.y_line - y, 0.0])
+
+
+def _landing_foot(plan: Plan, i: int) -> np.ndarray:
+    return np.array(plan.steps[i + 1].foot if i + 1 < len(plan.steps) else plan.next_foot)
+
+
+def _next_com_velocity(plan: Plan, i: int) -> np.ndarray:
+    """ṗ_CoM,k+1(ζ_k): the next surface's velocity just after the switch."""
+    s = plan.steps[i]
+    if i + 1 < len(plan.steps):
+        return np.array(plan.steps[i + 1].start_state[3:6])
+    a, b, _ = plan.next_surface
+    xd, yd = s.switch_state[3], s.switch_state[4]
+    return np.array([xd, yd, a * xd + b * yd])
+
+
+def _step_curves(s_start: float, s_end: float, lam: float, lift: np.ndarray,
+                 lift_v: np.ndarray, trunk0: np.ndarray, trunk_v: np.ndarray, landing: np.ndarray,
+                 sol: StepSolution) -> tuple[np.ndarray, np.ndarray, float]:
+    dur = s_end - s_start
+    swing = np.array(swing_control_points(lift, lift_v, landing, sol.touchdown_velocity,
+                                          sol.heights, dur))
+    trunk = np.array(trunk_control_points(trunk0, trunk_v, lam * dur))
+    return swing, trunk, s_start + lam * dur
+
+
+def _check_reach(biped: Biped, rec: StepRecord) -> None:
+    """Numeric IK along the step: every sampled configuration must be reachable."""
+    for t in np.linspace(rec.t_start, rec.t_end, _REACH_SAMPLES):
+        p, dp, _ = _record_outputs(rec, float(t), numeric=True)
+        try:
+            biped.solve_inverse_kinematics(rec.stance, p, dp, rec.stance_ankle)
+        except UnreachableError as e:
+            raise UnreachableError(f"step {rec.index} at t = {t:.4f} s (ζ_{rec.index - 1} = "
+                                   f"{rec.t_start:.4f}, ζ_{rec.index} = {rec.t_end:.4f} s): "
+                                   f"{e}") from None
+
+
+def _record_outputs(rec: StepRecord, t: ca.SX | float, numeric: bool = False
+                    ) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """p, ṗ, p̈ of one step's curves at t (symbolic, or numeric arrays)."""
+    dur = rec.t_end - rec.t_start
+    sw = bezier_derivatives(ca.DM(rec.swing_control), (t - rec.t_start) / dur, dur)
+    tp = rec.t_upright - rec.t_start
+    tr = bezier_derivatives(ca.DM(rec.trunk_control), (t - rec.t_start) / tp, tp)
+    upright = t < rec.t_upright
+    tr = [ca.if_else(upright, x, ca.DM.zeros(3)) for x in tr]
+    com = rec.com(t)
+    out = [ca.vertcat(com[i], tr[i], sw[i]) for i in range(3)]
+    if numeric:
+        return tuple(np.array(o, dtype=float).ravel() for o in out)  # type: ignore[return-value]
+    return out[0], out[1], out[2]
+
+
+def _outputs_function(records: Sequence[StepRecord]) -> ca.Function:
+    t = ca.SX.sym("t")
+    out = list(_record_outputs(records[-1], t))
+    for rec in reversed(records[:-1]):
+        mine = _record_outputs(rec, t)
+        out = [ca.if_else(t < rec.t_end, mine[i], out[i]) for i in range(3)]
+    return ca.Function("outputs", [t], out, ["t"], ["p", "dp", "ddp"])
+
+
+def _run(plan: Plan, biped: Biped, settings: Trajectory, start: int, lift: np.ndarray,
+         lift_v: np.ndarray, trunk0: np.ndarray, trunk_v: np.ndarray, touchdown: Touchdown,
+         solver: str) -> list[StepRecord]:
+    records: list[StepRecord] = []
+    warm: dict[Stance, dict[str, np.ndarray]] = {}
+    for i in range(start, len(plan.steps)):
+        s = plan.steps[i]
+        landing = _landing_foot(plan, i)
+        sw = np.array(s.switch_state)
+        target = _next_com_velocity(plan, i)
+        clear = max(lift[2], s.foot[2], landing[2]) + settings.clearance
+        a2: Algorithm2 = algorithm2(biped, s.stance, solver)
+        p = Algorithm2.parameters(com_position=sw[:3], com_velocity=sw[3:], next_com_velocity=target,
+                                  stance_ankle=s.foot, landing=landing, lift_off=lift,
+                                  lift_off_velocity=lift_v, duration=s.duration, clear_height=clear)
+        _precheck(biped, s.index, s.stance, sw, landing, s.foot, settings)
+        prev = warm.get(s.stance)
+        x0 = prev["x"] if prev is not None else np.r_[0.0, 0.0, -settings.min_touchdown_speed,
+                                                      np.full(3, clear + 0.05)]
+        sol, raw = a2.solve(p, settings, x0, touchdown=touchdown, step=s.index,
+                            lam_x0=None if prev is None else prev["lam_x"],
+                            lam_g0=None if prev is None else prev["lam_g"])
+        warm[s.stance] = raw
+        swing, trunk, tp = _step_curves(s.t_start, s.t_end, settings.upright_fraction, lift,
+                                        lift_v, trunk0, trunk_v, landing, sol)
+        rec = StepRecord(s.index, s.stance, s.t_start, s.t_end, tp, np.array(s.foot), landing,
+                         swing, trunk, sol.touchdown_velocity, target, sol.post_velocity,
+                         sol.residual, sol.impulse, sol.q, sol.v_minus, sol.v_plus, touchdown,
+                         sol.status, plan.com)
+        _check_reach(biped, rec)
+        _LOG.debug("step %d: residual %.3g m/s (%s, %d iterations)", s.index, sol.residual,
+                   sol.status, sol.iterations)
+        records.append(rec)
+        lift, lift_v = np.array(s.foot), rec.post_swing_velocity.copy()
+        trunk0, trunk_v = np.zeros(3), rec.post_trunk_rate.copy()
+    return records
+
+
+def _precheck(biped: Biped, index: int, stance: Stance, switch: np.ndarray, landing: np.ndarray,
+              foot: Sequence[float], settings: Trajectory) -> None:
+    """The pre-impact pose must be reachable before the NLP sees it (else IK gives NaN)."""
+    p = np.r_[switch[:3], np.zeros(3), landing]
+    dp = np.r_[switch[3:6], np.zeros(3), 0.0, 0.0, -settings.min_touchdown_speed]
+    try:
+        biped.solve_inverse_kinematics(stance, p, dp, np.asarray(foot, dtype=float))
+    except UnreachableError as e:
+        raise UnreachableError(f"step {index}: pre-impact pose at ζ_{index} (hip "
+                               f"{np.round(switch[:3], 4).tolist()} m, stance foot "
+                               f"{list(foot)}, landing foot {landing.tolist()}): {e}") from None
+
+
+def generate(plan: Plan, biped: Biped, settings: Trajectory, *,
+             touchdown: Touchdown = Touchdown.OPTIMAL, solver: str = "ipopt"
+             ) -> NominalTrajectory:
+    """Algorithm 2 over a whole plan.
+
+    Args:
+        plan: The nominal CoM plan (Algorithm 1).
+        biped: The robot.
+        settings: Trajectory-generator settings (clearance, speeds, λ).
+        touchdown: ``OPTIMAL`` (Algorithm 2) or ``NAIVE`` (zero horizontal touchdown velocity
+            at the minimum downward speed: the baseline).
+        solver: ``nlpsol`` plugin.
+
+    Raises:
+        UnreachableError: If a pose along a step is out of the legs' reach or joint limits.
+        TrajectoryError: If a step's NLP fails (infeasible clearance or velocity bounds).
+    """
+    zero = np.zeros(3)
+    records = _run(plan, biped, settings, 0, initial_swing_foot(plan), zero, zero, zero,
+                   touchdown, solver)
+    return NominalTrajectory(plan, tuple(records), settings, _outputs_function(records))
+
+
+def regenerate(nominal: NominalTrajectory, new_plan: Plan, biped: Biped, *,
+               from_step: int | None = None, settings: Trajectory | None = None,
+               touchdown: Touchdown = Touchdown.OPTIMAL, solver: str = "ipopt"
+               ) -> NominalTrajectory:
+    """Re-plan: keep the records before ``from_step``, regenerate the new plan's steps.
+
+    The new plan's first step starts at its t_start (ζ_{k−1}, or a re-planning time inside
+    step k); its swing and trunk curves start from the old nominal's p(t_start), ṗ(t_start),
+    so p stays C¹ across the re-plan.
+
+    Args:
+        nominal: The current nominal trajectory.
+        new_plan: The re-planned CoM plan (``plan_from_state``), starting with step k.
+        biped: The robot.
+        from_step: k; None for the new plan's first step index.
+        settings: Settings; None keeps the nominal's.
+        touchdown: As :func:`generate`.
+        solver: As :func:`generate`.
+
+    Raises:
+        PhasewalkError: If ``from_step`` is not the new plan's first step or its stance
+            differs from the old step k's.
+        UnreachableError, TrajectoryError: As :func:`generate`.
+    """
+    settings = nominal.settings if settings is None else settings
+    first = new_plan.steps[0]
+    k = first.index if from_step is None else from_step
+    if k != first.index:
+        raise PhasewalkError(f"regenerate: from_step = {k} but the new plan starts with step "
+                             f"{first.index}")
+    kept = [r for r in nominal.steps if r.index < k]
+    t0 = first.t_start
+    old = nominal.step_at(t0)
+    if old.stance is not first.stance:
+        raise PhasewalkError(f"regenerate: step {k} has stance {first.stance.value} in the new "
+                             f"plan but {old.stance.value} in the nominal at t = {t0:.4f} s")
+    p, dp, _ = nominal.at(t0)
+    records = kept + _run(new_plan, biped, settings, 0, p[6:9], dp[6:9], p[3:6], dp[3:6],
+                          touchdown, solver)
+    return NominalTrajectory(new_plan, tuple(records), settings, _outputs_function(records))
+
