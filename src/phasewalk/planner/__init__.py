@@ -1,5 +1,21 @@
-"""Reduced-order planner: the PIPM (Section 3.1) and the keyframe planner (Algorithm 1, Def. 4)."""
+"""Reduced-order planner: the PIPM (Section 3.1), the keyframe planner (Algorithm 1, Def. 4),
+the robust bundles and hybrid automaton (Section 4.1, Def. 1) and re-planning (Section 4.2)."""
 
+from phasewalk.planner.automaton import (
+    Automaton,
+    Classification,
+    Domain,
+    Edge,
+    Region,
+    classifier,
+)
+from phasewalk.planner.bundles import (
+    lateral_bundles,
+    lateral_recovery_torque,
+    orbital_deviation,
+    sagittal_bundles,
+    sagittal_recovery_torque,
+)
 from phasewalk.planner.keyframes import (
     Keyframes,
     Plan,
@@ -20,8 +36,33 @@ from phasewalk.planner.pipm import (
     surface_height,
     travel_time,
 )
+from phasewalk.planner.replan import (
+    ReplanNLP,
+    ReplanResult,
+    ReplanWeights,
+    pushed_state,
+    replan,
+    replan_solver,
+)
 
 __all__ = [
+    "Automaton",
+    "Classification",
+    "Domain",
+    "Edge",
+    "Region",
+    "classifier",
+    "lateral_bundles",
+    "lateral_recovery_torque",
+    "orbital_deviation",
+    "sagittal_bundles",
+    "sagittal_recovery_torque",
+    "ReplanNLP",
+    "ReplanResult",
+    "ReplanWeights",
+    "pushed_state",
+    "replan",
+    "replan_solver",
     "Keyframes",
     "Plan",
     "StepPlan",

@@ -295,8 +295,13 @@ def _side(stance: Stance) -> float:
     return 1.0 if stance is Stance.LEFT else -1.0
 
 
-def _surfaces(kf: Keyframes, xs: np.ndarray, ys: np.ndarray, index0: int) -> np.ndarray:
-    """Given surfaces, or the piecewise-linear path through vertices at the switches."""
+def _surfaces(kf: Keyframes, xs: np.ndarray, ys: np.ndarray, index0: int,
+              check: bool = False) -> np.ndarray:
+    """Given surfaces, or the piecewise-linear path through vertices at the switches.
+
+    With ``check``, explicit neighbours must meet at the switches (only meaningful once the
+    switch positions have converged).
+    """
     m = len(kf.foot_x)
     apex = [(kf.foot_x[k], kf.terrain_height[k] + kf.com_height[k]) for k in range(m)]
     given = [np.array(s, float) if s is not None else None for s in kf.surfaces]
@@ -305,7 +310,7 @@ def _surfaces(kf: Keyframes, xs: np.ndarray, ys: np.ndarray, index0: int) -> np.
         left, right = given[k], given[k + 1]
         if left is not None and right is not None:
             gap = (left - right) @ [xs[k], ys[k], 1.0]
-            if abs(gap) > 1e-6:
+            if check and abs(gap) > 1e-6:
                 raise PlanningError(f"steps {index0 + k} and {index0 + k + 1}: CoM surfaces do "
                                     f"not meet at the switch x = {xs[k]:.4f} m (gap {gap:.3g} m)")
         if left is not None or right is not None:
@@ -394,6 +399,7 @@ def _solve(pl: Planner, kf: Keyframes, *, x0: float, y0: float, xd0: float | Non
     else:
         raise PlanningError(f"CoM surface construction did not converge in {_MAX_ITER} "
                             "iterations")
+    _surfaces(kf, xs, ys, first_index, check=True)
     for k in range(1, m):
         if _side(stances[k]) * (yf[k] - line) <= 0:
             raise PlanningError(f"step {first_index + k}: lateral foot y = {yf[k]:.4g} m is on "
