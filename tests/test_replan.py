@@ -1,0 +1,147 @@
+"""Tests of the re-planning NLP (planner/replan.py) on the Section 7.3 push."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from phasewalk.exceptions import PhasewalkError, ProblemError, ReplanError
+from phasewalk.planner import (
+    Automaton,
+    Plan,
+    Region,
+    orbital_energy,
+    plan,
+    pushed_state,
+    replan,
+)
+from phasewalk.problem import Problem, Replanning, ReplanStrategy, load_problem
+
+
+@pytest.fixture(scope="module")
+def case(problems_dir) -> tuple[Problem, Plan, float, np.ndarray]:
+    """The push problem, its nominal plan, the push time and the pushed state."""
+    problem = load_problem(problems_dir / "push_recovery.toml")
+    nominal = plan(problem)
+    t, state = pushed_state(nominal, problem.push)
+    return problem, nominal, t, state
+
+
+def _settings(strategy: ReplanStrategy, horizon: int = 1, **bounds: float) -> Replanning:
+    return Replanning(strategy=strategy, horizon=horizon, **bounds)
+
+
+def _rejoins(result, nominal: Plan, horizon: int) -> None:
+    """Keyframes after the horizon, and the phase-space plan there, are the original ones."""
+    new, first = result.plan, 2  # the push acts in step 3 (position 2)
+    for a, b in zip(new.steps[horizon + 1:], nominal.steps[first + horizon + 1:], strict=True):
+        assert a.index == b.index and a.foot[0] == b.foot[0]
+        assert a.apex_velocity == pytest.approx(b.apex_velocity, abs=1e-9)
+        assert np.allclose(a.surface, b.surface, atol=1e-12)
+        assert a.omega == pytest.approx(b.omega, abs=1e-9)
+    for a, b in zip(new.steps[horizon + 1:-1], nominal.steps[first + horizon + 1:-1],
+                    strict=True):
+        assert a.switch_state[0] == pytest.approx(b.switch_state[0], abs=1e-9)
+        assert a.switch_state[3] == pytest.approx(b.switch_state[3], abs=1e-9)
+
+
+@pytest.mark.parametrize("strategy", [ReplanStrategy.KEYFRAME, ReplanStrategy.COM_SURFACE,
+                                      ReplanStrategy.SWITCHING_INSTANT,
+                                      ReplanStrategy.COMBINED])
+def test_replan_through_pushed_state_and_rejoins(case, strategy: ReplanStrategy) -> None:
+    """Each strategy's plan passes through the pushed state (1e-8) and rejoins the keyframes."""
+    problem, nominal, t, state = case
+    result = replan(nominal, problem.planner, _settings(strategy), t, state)
+    assert isinstance(result.plan, Plan) and result.status == "Solve_Succeeded"
+    p, v, _ = result.plan.com_at(t)
+    assert np.allclose(p[:2], state[:2], atol=1e-8) and np.allclose(v[:2], state[3:5],
+                                                                       atol=1e-8)
+    s0 = result.plan.steps[0]
+    e_state = float(orbital_energy()(state[0], state[3], s0.omega, s0.foot[0]))
+    assert 2 * e_state == pytest.approx(s0.apex_velocity**2, abs=1e-8)
+    _rejoins(result, nominal, 1)
+    assert Automaton.from_plan(result.plan, problem.robustness).classify(
+        t, state).region is Region.INVARIANT
+
+
+def test_keyframe_replan_moves_next_foot_forward(case) -> None:
+    """Fig. 7a: the keyframe re-plan places foot 4 further forward, lateral feet re-searched."""
+    problem, nominal, t, state = case
+    result = replan(nominal, problem.planner, _settings(ReplanStrategy.KEYFRAME), t, state)
+    new, old = result.plan.steps[1], nominal.steps[3]
+    assert new.foot[0] > old.foot[0] + 0.01
+    assert abs(new.foot[1] - old.foot[1]) > 1e-4
+    r = problem.replanning
+    for a, b in zip(result.plan.steps[:-1], result.plan.steps[1:], strict=True):
+        assert r.step_width_min <= abs(b.foot[1] - a.foot[1]) <= r.step_width_max
+        assert r.step_length_min <= b.foot[0] - a.foot[0] <= r.step_length_max
+        assert r.omega_min <= b.omega <= r.omega_max
+
+
+@pytest.mark.parametrize("strategy", [ReplanStrategy.KEYFRAME, ReplanStrategy.COM_SURFACE])
+def test_longer_horizon_never_costs_more(case, strategy: ReplanStrategy) -> None:
+    """H = 1, 2, 3 all solve, rejoin after H steps, and cost(H+1) ≤ cost(H) (+1e-9)."""
+    problem, nominal, t, state = case
+    costs = []
+    for h in (1, 2, 3):
+        result = replan(nominal, problem.planner, _settings(strategy, h), t, state)
+        _rejoins(result, nominal, h)
+        costs.append(result.cost)
+    assert costs[1] <= costs[0] + 1e-9 and costs[2] <= costs[1] + 1e-9
+
+
+def test_warm_start_gives_same_solution(case) -> None:
+    """A warm-started solve reproduces the cold solve's cost (1e-9) in fewer iterations."""
+    problem, nominal, t, state = case
+    settings = _settings(ReplanStrategy.KEYFRAME)
+    cold = replan(nominal, problem.planner, settings, t, state, warm_start=False)
+    warm = replan(nominal, problem.planner, settings, t, state)
+    assert warm.cost == pytest.approx(cold.cost, abs=1e-9)
+    assert warm.iterations <= cold.iterations
+
+
+def test_sqpmethod_agrees_with_ipopt(case) -> None:
+    """The same NLP solved by sqpmethod/qrqp reaches IPOPT's cost (1e-6)."""
+    problem, nominal, t, state = case
+    settings = _settings(ReplanStrategy.KEYFRAME)
+    ip = replan(nominal, problem.planner, settings, t, state)
+    sqp = replan(nominal, problem.planner, settings, t, state, solver="sqpmethod",
+                 warm_start=False)
+    assert sqp.cost == pytest.approx(ip.cost, abs=1e-6)
+
+
+def test_infeasible_bounds_raise_replan_error(case) -> None:
+    """Step lengths ≥ 0.35 m around a 0.6 m gap exclude every re-plan: ReplanError + status."""
+    problem, nominal, t, state = case
+    settings = _settings(ReplanStrategy.KEYFRAME, step_length_min=0.35)
+    with pytest.raises(ReplanError, match="ipopt failed with status") as info:
+        replan(nominal, problem.planner, settings, t, state)
+    assert info.value.solver == "ipopt" and info.value.status != "Solve_Succeeded"
+    # The next, feasible re-plan still succeeds (no poisoned warm start).
+    ok = replan(nominal, problem.planner, _settings(ReplanStrategy.KEYFRAME), t, state)
+    assert ok.status == "Solve_Succeeded"
+
+
+def test_inconsistent_settings_raise_problem_error(case) -> None:
+    """Crossed bounds, strategy none and a horizon past the landing target name the field."""
+    problem, nominal, t, state = case
+    with pytest.raises(ProblemError, match="omega_min"):
+        Replanning(omega_min=5.0, omega_max=3.0)
+    with pytest.raises(PhasewalkError, match="replanning.strategy"):
+        replan(nominal, problem.planner, _settings(ReplanStrategy.NONE), t, state)
+    with pytest.raises(ProblemError, match=r"replanning.horizon = 5: must be <= 4"):
+        replan(nominal, problem.planner, _settings(ReplanStrategy.KEYFRAME, 5), t, state)
+
+
+def test_replan_from_nominal_state_is_nominal(case) -> None:
+    """From the unpushed state the re-plan keeps the original keyframes (cost < 1e-12)."""
+    problem, nominal, t, _ = case
+    p, v, _ = nominal.com_at(t)
+    result = replan(nominal, problem.planner, _settings(ReplanStrategy.KEYFRAME), t, np.r_[p, v])
+    assert result.cost < 1e-12
+    for a, b in zip(result.plan.steps, nominal.steps[2:], strict=True):
+        assert a.t_end == pytest.approx(b.t_end, abs=1e-8)
+        assert np.allclose(a.foot, b.foot, atol=1e-8)
+    assert dataclasses.is_dataclass(result)
