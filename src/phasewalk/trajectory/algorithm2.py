@@ -13,6 +13,7 @@ and ṗ_k(ζ_k) = (ṗ_CoM,k(ζ_k⁻), 0, v_td) (the trunk is upright and still 
     s.t. |ṽ_Sw| ≤ max_swing_velocity, 0 ≤ ṽ_Sw,z,   |ṽ_Tr| ≤ max_trunk_rate    (ii)
          v_td,z ≤ −min_touchdown_speed                 (guard: the ankle lands moving down)
          S P_z ≥ max terrain + clearance               (clearance on the middle part)
+         d_min² ≤ ‖p_Sw(s_j) − hip joint(s_j)‖² ≤ d_max²  (swing leg reach at ``REACH_PHASES``)
 
 Constraints (iii)-(v) hold by construction of the curves. ε ‖D P_z‖² (second differences of
 the swing heights, ε = ``SHAPE_WEIGHT``) only fixes the otherwise free shape; the residual
@@ -35,7 +36,9 @@ import numpy as np
 from phasewalk.exceptions import TrajectoryError
 from phasewalk.problem import Stance, Trajectory
 
-from phasewalk.model import Biped
+from phasewalk.model import KNEE, Biped
+from phasewalk.model.ik import leg_geometry
+from phasewalk.trajectory.bezier import bezier
 from phasewalk.trajectory.curves import (
     SWING_DEGREE,
     clearance_matrix,
@@ -43,20 +46,26 @@ from phasewalk.trajectory.curves import (
     swing_control_points,
 )
 
-__all__ = ["PARAMETERS", "SHAPE_WEIGHT", "Algorithm2", "StepSolution", "Touchdown", "algorithm2",
-           "default_options"]
+__all__ = ["KNEE_MARGIN", "PARAMETERS", "REACH_PHASES", "SHAPE_WEIGHT", "Algorithm2",
+           "StepSolution", "Touchdown", "algorithm2", "default_options"]
 
 SHAPE_WEIGHT = 1e-6
 """ε of the swing-shape regularization [1/s²·(m/s)²/m² ~ dimensionless weight]."""
 
+REACH_PHASES = (0.2, 0.35, 0.5, 0.65, 0.8)
+"""Phases s at which the swing ankle is kept within the swing leg's reach."""
+KNEE_MARGIN = 0.1
+"""Margin from the knee limits (straight, fully bent) for the reach constraint [rad]."""
+
 PARAMETERS: tuple[tuple[str, int], ...] = (
     ("com_position", 3), ("com_velocity", 3), ("next_com_velocity", 3), ("stance_ankle", 3),
     ("landing", 3), ("lift_off", 3), ("lift_off_velocity", 3), ("duration", 1),
-    ("clear_height", 1),
+    ("clear_height", 1), ("hip_samples", 3 * len(REACH_PHASES)),
 )
 """Names and sizes of the NLP parameter vector p, in order: p_CoM,k(ζ_k⁻) [m],
 ṗ_CoM,k(ζ_k⁻) [m/s], ṗ_CoM,k+1(ζ_k) [m/s], stance ankle p_foot,k [m], p_foot,k+1 [m],
-lift-off ankle [m], ṽ_Sw,k−1 [m/s], T [s], max terrain height + clearance [m]."""
+lift-off ankle [m], ṽ_Sw,k−1 [m/s], T [s], max terrain height + clearance [m], the
+nominal hip p_CoM,k at the phases ``REACH_PHASES`` [m] (3 each)."""
 
 _N_X = 6
 _CACHE: dict[tuple[int, str], tuple[Biped, Algorithm2]] = {}
@@ -138,8 +147,10 @@ class Algorithm2:
         lbx = np.array([-vmax, -vmax, -vmax, -np.inf, -np.inf, -np.inf])
         ubx = np.array([vmax, vmax, -settings.min_touchdown_speed, np.inf, np.inf, np.inf])
         n_hull = SWING_DEGREE + 1
-        lbg = np.r_[-vmax, -vmax, 0.0, -wmax, -wmax, -wmax, np.zeros(n_hull)]
-        ubg = np.r_[vmax, vmax, vmax, wmax, wmax, wmax, np.full(n_hull, np.inf)]
+        n_reach = len(REACH_PHASES)
+        lbg = np.r_[-vmax, -vmax, 0.0, -wmax, -wmax, -wmax, np.zeros(n_hull), np.zeros(n_reach)]
+        ubg = np.r_[vmax, vmax, vmax, wmax, wmax, wmax, np.full(n_hull, np.inf),
+                    np.ones(n_reach)]
         return {"lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
 
     def solve(self, p: np.ndarray, settings: Trajectory, x0: np.ndarray, *,
@@ -189,13 +200,33 @@ def _diagnose(step: int, out: dict[str, Any], b: dict[str, np.ndarray]) -> str:
     g = np.array(out["g"]).ravel()
     names = (["post-impact swing velocity " + c for c in "xyz"]
              + ["post-impact trunk rate " + c for c in ("roll", "pitch", "yaw")]
-             + [f"swing clearance control point {i}" for i in range(SWING_DEGREE + 1)])
+             + [f"swing clearance control point {i} (m above the required height)"
+                for i in range(SWING_DEGREE + 1)]
+             + [f"swing leg reach at s = {s} (0 = fully bent, 1 = straight knee)"
+                for s in REACH_PHASES])
     worst, what = 0.0, "no constraint violated (solver did not converge)"
     for name, val, lo, hi in zip(names, g, b["lbg"], b["ubg"], strict=True):
         viol = max(lo - val, val - hi, 0.0)
         if viol > worst:
             worst, what = viol, f"{name} = {val:.4g} outside [{lo:.4g}, {hi:.4g}]"
     return f"step {step}: Algorithm 2 infeasible or unsolved; worst violation: {what}"
+
+
+def _reach(biped: Biped, side: Stance, ctrl: ca.MX, hips: ca.MX) -> ca.MX:
+    """(‖p_Sw − hip joint‖² − d_min²)/(d_max² − d_min²) at the reach phases (trunk upright)."""
+    geo = leg_geometry(biped, side)
+    knee = (0 if side is Stance.LEFT else 3) + KNEE
+    lo, hi = biped.joint_lower[knee], biped.joint_upper[knee]
+
+    def dist2(angle: float) -> float:
+        return geo.thigh**2 + geo.shank**2 + 2 * geo.thigh * geo.shank * np.cos(angle)
+
+    d_min2, d_max2 = dist2(hi - KNEE_MARGIN), dist2(lo + KNEE_MARGIN)
+    rows = []
+    for j, s in enumerate(REACH_PHASES):
+        joint = hips[3 * j:3 * j + 3] + ca.DM(geo.hip_offset)
+        rows.append((ca.sumsqr(bezier(ctrl, s) - joint) - d_min2) / (d_max2 - d_min2))
+    return ca.vertcat(*rows)
 
 
 def _build(biped: Biped, stance: Stance, solver: str, options: dict[str, Any]) -> Algorithm2:
@@ -220,7 +251,7 @@ def _build(biped: Biped, stance: Stance, solver: str, options: dict[str, Any]) -
     hull = ca.DM(clearance_matrix()) @ z - named["clear_height"]
     shape = ca.DM(smoothness_matrix()) @ z
     f = ca.sumsqr(err) + SHAPE_WEIGHT * ca.sumsqr(shape)
-    g = ca.vertcat(post[6:9], post[3:6], hull)
+    g = ca.vertcat(post[6:9], post[3:6], hull, _reach(biped, landing, ctrl, named["hip_samples"]))
     problem = {"x": x, "p": p, "f": f, "g": g}
     evaluate = ca.Function(f"algorithm2_eval_{stance.value}", [x, p],
                            [ca.norm_2(err), post, impulse, q, v_minus, v_plus],
@@ -234,7 +265,8 @@ def default_options(solver: str) -> dict[str, Any]:
     """Quiet options for IPOPT (and an exact-Hessian SQP with qrqp for ``sqpmethod``)."""
     if solver == "ipopt":
         return {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-                "ipopt.tol": 1e-12, "ipopt.acceptable_tol": 1e-10}
+                "ipopt.tol": 1e-12, "ipopt.acceptable_tol": 1e-10,
+                "ipopt.bound_relax_factor": 0.0}
     if solver == "sqpmethod":
         return {"qpsol": "qrqp", "print_time": False, "print_header": False,
                 "print_iteration": False, "qpsol_options": {"print_iter": False,

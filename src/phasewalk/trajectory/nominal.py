@@ -27,7 +27,7 @@ from phasewalk.exceptions import PhasewalkError, UnreachableError
 from phasewalk.model import Biped
 from phasewalk.planner import Plan
 from phasewalk.problem import Stance, Trajectory
-from phasewalk.trajectory.algorithm2 import Algorithm2, StepSolution, Touchdown, algorithm2
+from phasewalk.trajectory.algorithm2 import REACH_PHASES, Algorithm2, StepSolution, Touchdown, algorithm2
 from phasewalk.trajectory.bezier import bezier_derivatives
 from phasewalk.trajectory.curves import swing_control_points, trunk_control_points
 
@@ -226,7 +226,9 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, start: int, lift: np.nd
         a2: Algorithm2 = algorithm2(biped, s.stance, solver)
         p = Algorithm2.parameters(com_position=sw[:3], com_velocity=sw[3:], next_com_velocity=target,
                                   stance_ankle=s.foot, landing=landing, lift_off=lift,
-                                  lift_off_velocity=lift_v, duration=s.duration, clear_height=clear)
+                                  lift_off_velocity=lift_v, duration=s.duration, clear_height=clear,
+                                  hip_samples=[plan.com_at(s.t_start + ph * s.duration)[0]
+                                               for ph in REACH_PHASES])
         _precheck(biped, s.index, s.stance, sw, landing, s.foot, settings)
         prev = warm.get(s.stance)
         x0 = prev["x"] if prev is not None else np.r_[0.0, 0.0, -settings.min_touchdown_speed,

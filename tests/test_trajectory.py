@@ -1,0 +1,245 @@
+"""Algorithm 2 and the nominal trajectories of Section 6, checked against independent paths."""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+
+import numpy as np
+import pytest
+
+from phasewalk.exceptions import PhasewalkError, TrajectoryError, UnreachableError
+from phasewalk.model import Biped, load_biped
+from phasewalk.model.impact import pinocchio_impact
+from phasewalk.planner import Plan, plan
+from phasewalk.planner.keyframes import plan_from_state
+from phasewalk.problem import Problem, Trajectory
+from phasewalk.trajectory import (
+    CLEARANCE_WINDOW,
+    NominalTrajectory,
+    Touchdown,
+    bezier_derivatives,
+    generate,
+    regenerate,
+)
+
+_LOG = logging.getLogger(__name__)
+
+# problems/uneven_terrain.toml asks for a hip (= CoM) 0.66 m above each foothold, which puts
+# the stance ankle up to 0.729 m from the hip joint (legs are 0.7 m): out of reach (see
+# test_unreachable_plan_names_the_step). The same terrain with 0.60 m is walkable.
+UNEVEN_COM_HEIGHT = 0.60
+
+
+def _with_com_height(problem: Problem, height: float) -> Problem:
+    return problem.replace(steps=tuple(dataclasses.replace(s, com_height=height)
+                                       for s in problem.steps))
+
+
+@pytest.fixture(scope="module")
+def biped() -> Biped:
+    """The bundled biped."""
+    return load_biped()
+
+
+@pytest.fixture(scope="module")
+def uneven(uneven_problem: Problem) -> Problem:
+    """The Section 7.2 terrain with a reachable CoM height."""
+    return _with_com_height(uneven_problem, UNEVEN_COM_HEIGHT)
+
+
+@pytest.fixture(scope="module")
+def nominals(biped: Biped, flat_problem: Problem, uneven: Problem
+             ) -> dict[str, tuple[Problem, NominalTrajectory, NominalTrajectory]]:
+    """Optimal and naive nominal trajectories of the flat and uneven plans."""
+    out = {}
+    for name, problem in (("flat", flat_problem), ("uneven", uneven)):
+        p = plan(problem)
+        out[name] = (problem, generate(p, biped, problem.trajectory),
+                     generate(p, biped, problem.trajectory, touchdown=Touchdown.NAIVE))
+    return out
+
+
+TERRAINS = ["flat", "uneven"]
+
+
+def _swing_end(rec: object) -> tuple[np.ndarray, np.ndarray]:
+    dur = rec.t_end - rec.t_start  # type: ignore[attr-defined]
+    p, dp, _ = bezier_derivatives(rec.swing_control, 1.0, dur)  # type: ignore[attr-defined]
+    return np.asarray(p).ravel(), np.asarray(dp).ravel()
+
+
+@pytest.mark.parametrize("terrain", TERRAINS)
+def test_boundary_conditions_iii_iv(nominals: dict, terrain: str) -> None:
+    """(iii) each step starts with the previous post-impact swing and trunk velocities and
+    (iv) the swing ankle lands on p_foot,k+1 (to 1e-8)."""
+    _, nom, _ = nominals[terrain]
+    for prev, rec in zip(nom.steps[:-1], nom.steps[1:], strict=True):
+        _, dp, _ = nom.at(rec.t_start)
+        assert np.abs(dp[6:9] - prev.post_swing_velocity).max() < 1e-8
+        assert np.abs(dp[3:6] - prev.post_trunk_rate).max() < 1e-8
+    for rec in nom.steps:
+        p_end, _ = _swing_end(rec)
+        assert np.abs(p_end - rec.landing).max() < 1e-8
+        p_near, _, _ = nom.at(rec.t_end - 1e-10)
+        assert np.abs(p_near[6:9] - rec.landing).max() < 1e-8
+
+
+@pytest.mark.parametrize("terrain", TERRAINS)
+def test_trunk_upright_after_tp_v(nominals: dict, terrain: str) -> None:
+    """(v) roll = pitch = yaw = 0 (with zero rates and accelerations) for t > t_p (to 1e-8)."""
+    problem, nom, _ = nominals[terrain]
+    lam = problem.trajectory.upright_fraction
+    for rec in nom.steps:
+        assert rec.t_upright == pytest.approx(rec.t_start + lam * (rec.t_end - rec.t_start))
+        for t in np.linspace(rec.t_upright + 1e-9, rec.t_end - 1e-9, 25):
+            p, dp, ddp = nom.at(float(t))
+            assert np.abs(np.r_[p[3:6], dp[3:6], ddp[3:6]]).max() < 1e-8
+
+
+@pytest.mark.parametrize("terrain", TERRAINS)
+def test_swing_clears_terrain(nominals: dict, terrain: str) -> None:
+    """The swing ankle is ≥ max(terrain heights passed over) + clearance at 201 sampled
+    instants of the middle part of every swing (to 1e-9 m)."""
+    problem, nom, _ = nominals[terrain]
+    prev_foot = None
+    for rec in nom.steps:
+        lift_z = rec.swing_control[2, 0]
+        heights = [lift_z, rec.stance_ankle[2], rec.landing[2]]
+        if prev_foot is not None:
+            heights.append(prev_foot[2])
+        need = max(heights) + problem.trajectory.clearance
+        s_a, s_b = CLEARANCE_WINDOW
+        dur = rec.t_end - rec.t_start
+        for s in np.linspace(s_a, s_b, 201):
+            p, _, _ = nom.at(rec.t_start + float(s) * dur)
+            assert p[8] >= need - 1e-9
+        prev_foot = rec.stance_ankle
+
+
+@pytest.mark.parametrize("terrain", TERRAINS)
+def test_touchdown_is_downward(nominals: dict, terrain: str) -> None:
+    """The swing ankle reaches the ground with ż ≤ −min_touchdown_speed (to 1e-9 m/s)."""
+    problem, nom, _ = nominals[terrain]
+    for rec in nom.steps:
+        _, dp = _swing_end(rec)
+        assert dp[2] <= -problem.trajectory.min_touchdown_speed + 1e-9
+        assert rec.touchdown_velocity[2] <= -problem.trajectory.min_touchdown_speed + 1e-9
+
+
+@pytest.mark.parametrize("terrain", TERRAINS)
+def test_residual_matches_independent_impact(biped: Biped, nominals: dict, terrain: str) -> None:
+    """Numeric IK + pinocchio impulseDynamics on the generated pre-impact outputs give a
+    post-impact hip velocity whose distance to ṗ_CoM,k+1(ζ_k) is the reported residual
+    (to 1e-8 m/s)."""
+    _, nom, _ = nominals[terrain]
+    p_plan: Plan = nom.plan
+    for i, rec in enumerate(nom.steps):
+        s = p_plan.steps[i]
+        sw = np.array(s.switch_state)
+        p_sw, dp_sw = _swing_end(rec)
+        p = np.r_[sw[:3], np.zeros(3), p_sw]
+        dp = np.r_[sw[3:6], np.zeros(3), dp_sw]
+        q, v = biped.solve_inverse_kinematics(rec.stance, p, dp, rec.stance_ankle)
+        v_plus, impulse = pinocchio_impact(biped, rec.stance.other, q, v)
+        jac = np.array(biped.output_map(rec.stance.other)(q, v_plus)[1])
+        post = jac @ v_plus
+        if i + 1 < len(p_plan.steps):
+            target = np.array(p_plan.com(rec.t_end)[1]).ravel()
+            assert np.abs(target - rec.target_velocity).max() < 1e-12
+        else:
+            target = rec.target_velocity
+        assert abs(np.linalg.norm(post[:3] - target) - rec.residual) < 1e-8
+        assert np.abs(post - rec.post_velocity).max() < 1e-8
+        assert np.abs(impulse - rec.impulse).max() < 1e-8
+
+
+def test_optimal_residual_beats_naive(nominals: dict) -> None:
+    """On the uneven plan Algorithm 2's residual is ≤ the naive touchdown's on every step (to
+    1e-6 m/s, the shape regularization) and smaller in sum."""
+    _, nom, naive = nominals["uneven"]
+    for opt, base in zip(nom.steps, naive.steps, strict=True):
+        _LOG.info("step %d: residual optimal %.5f m/s, naive %.5f m/s", opt.index,
+                  opt.residual, base.residual)
+        assert opt.residual <= base.residual + 1e-6
+    assert sum(nom.residuals) < sum(naive.residuals) - 1e-3
+
+
+@pytest.mark.parametrize("terrain", TERRAINS)
+def test_derivatives_match_finite_differences(nominals: dict, terrain: str) -> None:
+    """Within each step ṗ and p̈ equal central differences of p and ṗ (h = 1e-6 s; to 1e-5),
+    and p, ṗ are continuous across t_p (C¹ within steps, to 1e-6)."""
+    _, nom, _ = nominals[terrain]
+    h = 1e-6
+    for rec in nom.steps:
+        for t in np.linspace(rec.t_start + 1e-3, rec.t_end - 1e-3, 17):
+            p0, dp0, ddp0 = nom.at(float(t))
+            pp, dpp, _ = nom.at(float(t) + h)
+            pm, dpm, _ = nom.at(float(t) - h)
+            assert np.abs((pp - pm) / (2 * h) - dp0).max() < 1e-5
+            assert np.abs((dpp - dpm) / (2 * h) - ddp0).max() < 1e-5 * max(1.0, np.abs(ddp0).max())
+        a, b = nom.at(rec.t_upright - 1e-9), nom.at(rec.t_upright + 1e-9)
+        assert np.abs(a[0] - b[0]).max() < 1e-6
+        assert np.abs(a[1] - b[1]).max() < 1e-6
+
+
+def test_outputs_function_and_stance(nominals: dict) -> None:
+    """``outputs`` is [t] → [p, dp, ddp] (9 each) and at ζ_k gives step k+1's values and
+    stance (hip part = Plan.com to 1e-12)."""
+    _, nom, _ = nominals["flat"]
+    f = nom.outputs
+    assert f.name_in() == ["t"] and f.name_out() == ["p", "dp", "ddp"]
+    for i, rec in enumerate(nom.steps[:-1]):
+        nxt = nom.steps[i + 1]
+        assert nom.stance_at(rec.t_end) is nxt.stance
+        p, _, _ = nom.at(rec.t_end)
+        assert np.abs(p[6:9] - nxt.swing_control[:, 0]).max() < 1e-12
+        assert np.abs(p[0:3] - np.array(nom.plan.com(rec.t_end)[0]).ravel()).max() < 1e-12
+
+
+def test_regenerate_from_a_step_keeps_earlier_steps(biped: Biped, flat_problem: Problem,
+                                                    nominals: dict) -> None:
+    """Re-planning from step 3 at ζ_2 with the same keyframes keeps steps 1-2 and reproduces
+    steps 3.. (touchdown velocities to 1e-6 m/s)."""
+    _, nom, _ = nominals["flat"]
+    p0 = nom.plan
+    s3 = p0.steps[2]
+    kf = p0.keyframes
+    sub = dataclasses.replace(kf, **{n: getattr(kf, n)[2:] for n in (
+        "foot_x", "terrain_height", "apex_velocity", "com_height", "surfaces")})
+    new = plan_from_state(flat_problem.planner, sub, s3.start_state, s3.t_start,
+                          first_index=3, first_stance=s3.stance, first_foot_y=s3.foot[1])
+    re = regenerate(nom, new, biped, from_step=3)
+    assert [r.index for r in re.steps] == [r.index for r in nom.steps]
+    assert re.steps[0] is nom.steps[0] and re.steps[1] is nom.steps[1]
+    for a, b in zip(re.steps[2:], nom.steps[2:], strict=True):
+        assert np.abs(a.touchdown_velocity - b.touchdown_velocity).max() < 1e-6
+    with pytest.raises(PhasewalkError, match="from_step"):
+        regenerate(nom, new, biped, from_step=4)
+
+
+def test_unreachable_plan_names_the_step(biped: Biped, uneven_problem: Problem) -> None:
+    """A plan whose hip is out of the legs' reach raises UnreachableError naming the step."""
+    too_high = plan(_with_com_height(uneven_problem, 0.72))
+    with pytest.raises(UnreachableError, match=r"step 1.*beyond the leg length"):
+        generate(too_high, biped, uneven_problem.trajectory)
+
+
+def test_impossible_clearance_names_the_step(biped: Biped, flat_problem: Problem) -> None:
+    """A clearance the swing leg cannot reach raises TrajectoryError with the solver status,
+    the step and the violated quantity."""
+    settings = dataclasses.replace(flat_problem.trajectory, clearance=0.5)
+    with pytest.raises(TrajectoryError, match=r"step 1: .*worst violation") as info:
+        generate(plan(flat_problem), biped, settings)
+    assert info.value.solver == "ipopt" and info.value.status
+
+
+def test_trajectory_settings_are_used(nominals: dict) -> None:
+    """Post-impact swing and trunk velocities respect the box bounds (ii) (to 1e-8)."""
+    for terrain in TERRAINS:
+        problem, nom, _ = nominals[terrain]
+        st: Trajectory = problem.trajectory
+        for rec in nom.steps:
+            assert np.abs(rec.post_swing_velocity).max() <= st.max_swing_velocity + 1e-8
+            assert rec.post_swing_velocity[2] >= -1e-8
+            assert np.abs(rec.post_trunk_rate).max() <= st.max_trunk_rate + 1e-8
