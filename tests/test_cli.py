@@ -62,3 +62,15 @@ def test_bench_quick_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]) ->
     rows = json.loads(target.read_text())
     assert rows[0]["suite"] == "planner" and rows[0]["median_s"] > 0
     assert not list(tmp_path.glob(".bench.json.*"))
+
+
+def test_plan_with_push_shows_replan(problems_dir: Path,
+                                     capsys: pytest.CaptureFixture[str]) -> None:
+    """`phasewalk plan` on the push problem shows the pushed state's bundle and the re-plan."""
+    assert main(["plan", str(problems_dir / "push_recovery.toml")]) == 0
+    out = capsys.readouterr().out.splitlines()
+    push = next(line for line in out if line.startswith("push Δv"))
+    assert "x = 0.7000 m" in push and "step 3" in push and ": outside" in push
+    i = next(i for i, line in enumerate(out) if line.startswith("re-plan (keyframe, H = 1)"))
+    assert "Solve_Succeeded" in out[i] and out[i + 2].split()[0] == "3"
+    assert out[-1].startswith("landing at ζ_7")

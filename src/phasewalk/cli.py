@@ -1,5 +1,8 @@
 """The ``phasewalk`` command: ``phasewalk plan FILE`` and ``phasewalk bench``.
 
+``phasewalk plan`` prints the nominal plan; for a problem with a ``[push]`` it also prints where
+the pushed state falls (B(ε), R or outside) and the re-planned steps.
+
 Any :class:`~phasewalk.exceptions.PhasewalkError` is printed as one line
 ``phasewalk: error: <message>`` on stderr, with exit status 2.
 """
@@ -14,9 +17,31 @@ import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
+from typing import TYPE_CHECKING
+
 from phasewalk.exceptions import PhasewalkError
 
+if TYPE_CHECKING:
+    from phasewalk.planner import Plan
+    from phasewalk.problem import Problem
+
 __all__ = ["main"]
+
+
+_HEAD = (f"{'k':>2} {'stance':<6} {'foot x':>7} {'foot y':>7} {'foot z':>7} {'ω':>6} "
+         f"{'ẋ_apex':>7} {'x_sw':>7} {'ẋ_sw':>7} {'y_sw':>7} {'ẏ_sw':>7} {'ζ_k':>7}")
+
+
+def _rows(result: Plan) -> None:
+    print(_HEAD)
+    for s in result.steps:
+        x, y, _, xd, yd, _ = s.switch_state
+        print(f"{s.index:>2} {s.stance.value:<6} {s.foot[0]:7.3f} {s.foot[1]:7.3f} "
+              f"{s.foot[2]:7.3f} {s.omega:6.3f} {s.apex_velocity:7.3f} {x:7.3f} {xd:7.3f} "
+              f"{y:7.3f} {yd:7.3f} {s.t_end:7.3f}")
+    f = result.next_foot
+    print(f"landing at ζ_{result.steps[-1].index}: {result.next_stance.value} foot at "
+          f"({f[0]:.3f}, {f[1]:.3f}, {f[2]:.3f}) m")
 
 
 def _plan(args: argparse.Namespace) -> int:
@@ -25,19 +50,34 @@ def _plan(args: argparse.Namespace) -> int:
 
     problem = load_problem(args.file)
     result = plan(problem)
-    head = (f"{'k':>2} {'stance':<6} {'foot x':>7} {'foot y':>7} {'foot z':>7} {'ω':>6} "
-            f"{'ẋ_apex':>7} {'x_sw':>7} {'ẋ_sw':>7} {'y_sw':>7} {'ẏ_sw':>7} {'ζ_k':>7}")
     print(f"{problem.name}: {len(result.steps)} steps, duration {result.duration:.3f} s")
-    print(head)
-    for s in result.steps:
-        x, y, _, xd, yd, _ = s.switch_state
-        print(f"{s.index:>2} {s.stance.value:<6} {s.foot[0]:7.3f} {s.foot[1]:7.3f} "
-              f"{s.foot[2]:7.3f} {s.omega:6.3f} {s.apex_velocity:7.3f} {x:7.3f} {xd:7.3f} "
-              f"{y:7.3f} {yd:7.3f} {s.t_end:7.3f}")
-    f = result.next_foot
-    print(f"landing at ζ_{len(result.steps)}: {result.next_stance.value} foot at "
-          f"({f[0]:.3f}, {f[1]:.3f}, {f[2]:.3f}) m")
+    _rows(result)
+    if problem.push is not None:
+        _push(problem, result)
     return 0
+
+
+def _push(problem: Problem, nominal: Plan) -> None:
+    """The pushed state's bundle and, when re-planning is on, the re-planned keyframes."""
+    from phasewalk.planner import Automaton, pushed_state, replan
+    from phasewalk.problem import ReplanStrategy
+
+    t, state = pushed_state(nominal, problem.push)
+    c = Automaton.from_plan(nominal, problem.robustness).classify(t, state)
+    dv = problem.push.delta_velocity
+    print(f"push Δv = ({dv[0]:g}, {dv[1]:g}, {dv[2]:g}) m/s at t = {t:.4f} s, x = {state[0]:.4f} m"
+          f" (step {c.step}, {c.mode.value} stance): ẋ = {state[3]:.4f} m/s, "
+          f"σ = {c.sigma:.4f} m²/s² vs ε = {problem.robustness.epsilon:g}, ρ = {c.rho:.4f}: "
+          f"{c.region.name.lower()} (sagittal {c.sagittal.name.lower()}, "
+          f"lateral {c.lateral.name.lower()})")
+    r = problem.replanning
+    if r.strategy is ReplanStrategy.NONE:
+        print("re-planning is off (replanning.strategy = none)")
+        return
+    result = replan(nominal, problem.planner, r, t, state, step=c.step)
+    print(f"re-plan ({r.strategy.value}, H = {r.horizon}): cost {result.cost:.4g}, "
+          f"{result.status}, {result.iterations} iterations, {1e3 * result.solve_time:.2f} ms")
+    _rows(result.plan)
 
 
 def _ms(t: float | None) -> str:

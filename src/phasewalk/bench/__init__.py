@@ -8,13 +8,14 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from phasewalk.bench import planner
+from phasewalk.bench import planner, replan
 from phasewalk.bench.core import Row, Timing, time_call
 
 __all__ = ["SUITES", "Row", "Timing", "run", "time_call"]
 
 SUITES: list[tuple[str, Callable[[bool], list[Row]]]] = [
     ("planner", planner.suite),
+    ("replan", replan.suite),
 ]
 
 

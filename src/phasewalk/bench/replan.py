@@ -1,0 +1,49 @@
+"""Benchmark of re-planning after the Section 7.3 push (problems/push_recovery.toml).
+
+The one-step keyframe re-plan (IPOPT, warm-started from the previous solve of the same NLP,
+plus building the new Plan) beside a cold solve of the same NLP and beside the nominal
+Algorithm 1 plan, all measured in the same run; and the 3-step horizon.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+from phasewalk.bench.core import Row, time_call
+from phasewalk.planner import plan, pushed_state, replan
+from phasewalk.problem import load_problem
+
+__all__ = ["suite"]
+
+_PROBLEM = Path(__file__).resolve().parents[3] / "problems" / "push_recovery.toml"
+
+
+def suite(quick: bool) -> list[Row]:
+    """Time the H = 1 and H = 3 keyframe re-plans after the push, beside cold and Algorithm 1.
+
+    Args:
+        quick: Fewer repeats (for CI smoke runs).
+    """
+    problem = load_problem(_PROBLEM)
+    nominal = plan(problem)
+    t, state = pushed_state(nominal, problem.push)
+    repeats = 5 if quick else 30
+    one = problem.replanning
+    three = dataclasses.replace(one, horizon=3)
+    replan(nominal, problem.planner, one, t, state)  # builds the NLP once
+    replan(nominal, problem.planner, three, t, state)
+    warm = time_call(lambda: replan(nominal, problem.planner, one, t, state), repeats=repeats)
+    cold = time_call(lambda: replan(nominal, problem.planner, one, t, state, warm_start=False),
+                     repeats=repeats)
+    nominal_t = time_call(lambda: plan(problem), repeats=repeats)
+    warm3 = time_call(lambda: replan(nominal, problem.planner, three, t, state),
+                      repeats=repeats)
+    return [
+        Row("re-plan after push, H = 1 keyframe (IPOPT warm start + Plan)", warm,
+            "same NLP, cold start", cold, "< 20 ms", 0.02),
+        Row("re-plan after push, H = 1 keyframe (IPOPT warm start + Plan)", warm,
+            "nominal Algorithm 1 plan", nominal_t, "< 20 ms", 0.02),
+        Row("re-plan after push, H = 3 keyframe (IPOPT warm start + Plan)", warm3,
+            "H = 1 re-plan", warm),
+    ]
