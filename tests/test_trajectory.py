@@ -25,9 +25,9 @@ from phasewalk.trajectory import (
 
 _LOG = logging.getLogger(__name__)
 
-# problems/uneven_terrain.toml asks for a hip (= CoM) 0.66 m above each foothold, which puts
-# the stance ankle up to 0.729 m from the hip joint (legs are 0.7 m): out of reach (see
-# test_unreachable_plan_names_the_step). The same terrain with 0.60 m is walkable.
+# A hip (= CoM) 0.66 m above each foothold of the Section 7.2 terrain puts the stance ankle up
+# to 0.729 m from the hip joint (legs are 0.7 m): out of reach. The uneven tests pin 0.60 m,
+# walkable (and idempotent if problems/uneven_terrain.toml already uses it).
 UNEVEN_COM_HEIGHT = 0.60
 
 
@@ -243,3 +243,17 @@ def test_trajectory_settings_are_used(nominals: dict) -> None:
             assert np.abs(rec.post_swing_velocity).max() <= st.max_swing_velocity + 1e-8
             assert rec.post_swing_velocity[2] >= -1e-8
             assert np.abs(rec.post_trunk_rate).max() <= st.max_trunk_rate + 1e-8
+
+
+def test_sqpmethod_qrqp_solves_the_same_nlp(biped: Biped, nominals: dict) -> None:
+    """The exposed NLP solved by sqpmethod + qrqp (warm-started near the IPOPT optimum) gives
+    the IPOPT residual on every uneven step (to 1e-8 m/s)."""
+    from phasewalk.trajectory import algorithm2
+
+    problem, nom, _ = nominals["uneven"]
+    for rec in nom.steps:
+        a2 = algorithm2(biped, rec.stance, "sqpmethod")
+        x0 = np.r_[0.9 * rec.touchdown_velocity, rec.swing_control[2, 2:5] + 0.01]
+        sol, _ = a2.solve(rec.parameters, problem.trajectory, x0, step=rec.index)
+        assert abs(sol.residual - rec.residual) < 1e-8
+        assert set(a2.problem) == {"x", "p", "f", "g"}

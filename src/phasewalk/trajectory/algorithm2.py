@@ -36,7 +36,7 @@ import numpy as np
 from phasewalk.exceptions import TrajectoryError
 from phasewalk.problem import Stance, Trajectory
 
-from phasewalk.model import KNEE, Biped
+from phasewalk.model import KNEE, Biped, BipedFrame
 from phasewalk.model.ik import leg_geometry
 from phasewalk.trajectory.bezier import bezier
 from phasewalk.trajectory.curves import (
@@ -115,7 +115,8 @@ class Algorithm2:
 
     Attributes:
         stance: Stance foot of the steps it solves (the landing foot is ``stance.other``).
-        problem: The ``nlpsol`` problem dict {x, p, f, g} (MX).
+        problem: The ``nlpsol`` problem dict {x, p, f, g} (SX: the impact's KKT system is
+            solved symbolically, so the NLP is one flat expression graph).
         evaluate: Function ``algorithm2_eval_<stance>``: inputs ``x`` (6), ``p``; outputs
             ``residual`` [m/s], ``post_velocity`` (9), ``impulse`` (3), ``q`` (12),
             ``v_minus`` (12), ``v_plus`` (12).
@@ -124,7 +125,7 @@ class Algorithm2:
     """
 
     stance: Stance
-    problem: dict[str, ca.MX] = field(repr=False)
+    problem: dict[str, ca.SX] = field(repr=False)
     evaluate: ca.Function = field(repr=False)
     solver: ca.Function = field(repr=False)
     solver_name: str
@@ -212,7 +213,7 @@ def _diagnose(step: int, out: dict[str, Any], b: dict[str, np.ndarray]) -> str:
     return f"step {step}: Algorithm 2 infeasible or unsolved; worst violation: {what}"
 
 
-def _reach(biped: Biped, side: Stance, ctrl: ca.MX, hips: ca.MX) -> ca.MX:
+def _reach(biped: Biped, side: Stance, ctrl: ca.SX, hips: ca.SX) -> ca.SX:
     """(‖p_Sw − hip joint‖² − d_min²)/(d_max² − d_min²) at the reach phases (trunk upright)."""
     geo = leg_geometry(biped, side)
     knee = (0 if side is Stance.LEFT else 3) + KNEE
@@ -229,19 +230,29 @@ def _reach(biped: Biped, side: Stance, ctrl: ca.MX, hips: ca.MX) -> ca.MX:
     return ca.vertcat(*rows)
 
 
+def _impact(biped: Biped, landing: Stance, q: ca.SX, v_minus: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """Δ_f of Eq. 11 as SX, the KKT system of ``Biped.impact_map`` solved symbolically (one
+    flat expression graph instead of a linsol node: ~3× faster Hessians in IPOPT)."""
+    _, _, jac, _ = biped.frame_kinematics(BipedFrame.ankle(landing))(q, v_minus)
+    m = biped.mass_matrix()(q)
+    kkt = ca.vertcat(ca.horzcat(m, -jac[:3, :].T), ca.horzcat(jac[:3, :], ca.SX.zeros(3, 3)))
+    sol = ca.solve(kkt, ca.vertcat(m @ v_minus, ca.SX.zeros(3)))
+    return sol[:12], sol[12:]
+
+
 def _build(biped: Biped, stance: Stance, solver: str, options: dict[str, Any]) -> Algorithm2:
     landing = stance.other
-    x = ca.MX.sym("x", _N_X)
-    p = ca.MX.sym("p", sum(n for _, n in PARAMETERS))
+    x = ca.SX.sym("x", _N_X)
+    p = ca.SX.sym("p", sum(n for _, n in PARAMETERS))
     named, i = {}, 0
     for name, size in PARAMETERS:
         named[name] = p[i:i + size]
         i += size
     v_td, heights = x[:3], x[3:]
-    p_out = ca.vertcat(named["com_position"], ca.MX.zeros(3), named["landing"])
-    pd_out = ca.vertcat(named["com_velocity"], ca.MX.zeros(3), v_td)
+    p_out = ca.vertcat(named["com_position"], ca.SX.zeros(3), named["landing"])
+    pd_out = ca.vertcat(named["com_velocity"], ca.SX.zeros(3), v_td)
     q, v_minus = biped.inverse_kinematics(stance)(p_out, pd_out, named["stance_ankle"])
-    v_plus, impulse = biped.impact_map(landing)(q, v_minus)
+    v_plus, impulse = _impact(biped, landing, q, v_minus)
     _, j_new, _ = biped.output_map(landing)(q, v_plus)
     post = j_new @ v_plus
     err = post[0:3] - named["next_com_velocity"]
@@ -269,7 +280,7 @@ def default_options(solver: str) -> dict[str, Any]:
                 "ipopt.bound_relax_factor": 0.0}
     if solver == "sqpmethod":
         return {"qpsol": "qrqp", "print_time": False, "print_header": False,
-                "print_iteration": False, "qpsol_options": {"print_iter": False,
+                "print_iteration": False, "print_status": False, "qpsol_options": {"print_iter": False,
                                                             "print_header": False}}
     return {"print_time": False}
 

@@ -61,6 +61,8 @@ class StepRecord:
         v_plus: θ̇⁺ [m/s, rad/s] (12).
         touchdown: How the touchdown velocity was chosen.
         status: Solver status.
+        parameters: The NLP parameter vector p of the step (see ``PARAMETERS``), e.g. to
+            solve the same step with another ``nlpsol`` plugin.
         com: The plan's ``com`` Function this step's hip part comes from.
     """
 
@@ -83,6 +85,7 @@ class StepRecord:
     v_plus: np.ndarray
     touchdown: Touchdown
     status: str
+    parameters: np.ndarray = field(repr=False)
     com: ca.Function = field(repr=False)
 
     @property
@@ -242,7 +245,7 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, start: int, lift: np.nd
         rec = StepRecord(s.index, s.stance, s.t_start, s.t_end, tp, np.array(s.foot), landing,
                          swing, trunk, sol.touchdown_velocity, target, sol.post_velocity,
                          sol.residual, sol.impulse, sol.q, sol.v_minus, sol.v_plus, touchdown,
-                         sol.status, plan.com)
+                         sol.status, p, plan.com)
         _check_reach(biped, rec)
         _LOG.debug("step %d: residual %.3g m/s (%s, %d iterations)", s.index, sol.residual,
                    sol.status, sol.iterations)
