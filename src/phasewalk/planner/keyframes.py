@@ -388,6 +388,10 @@ def _solve(pl: Planner, kf: Keyframes, *, x0: float, y0: float, xd0: float | Non
             ch, sh = np.cosh(w[k] * T[k]), np.sinh(w[k] * T[k])
             yk, ydk = (yf[k] + (yk - yf[k]) * ch + ydk / w[k] * sh,
                        w[k] * (yk - yf[k]) * sh + ydk * ch)
+            if k > 0 or yd0 is None:
+                # The placement puts y(ζ_k) on the walking line exactly; re-anchoring stops
+                # round-off from growing by e^{ωT} per step along the unstable flow.
+                yk = line
             ys[k] = yk
         surf = _surfaces(kf, xs, ys, first_index)
         w_new = np.array([pipm.omega_from_surface(surf[k], (xf[k], yf[k], zf[k]), g,
@@ -413,15 +417,21 @@ def _solve(pl: Planner, kf: Keyframes, *, x0: float, y0: float, xd0: float | Non
     records, exprs, t_k = [], [], t0
     for k in range(n):
         args = (ca.DM(state), T[k], w[k], ca.DM(feet[k]), ca.DM(surf[k]), zeros)
-        p_end, v_end, _ = (np.asarray(o).ravel() for o in flow(*args))
+        _, v_end, _ = (np.asarray(o).ravel() for o in flow(*args))
         exprs.append(flow(ca.DM(state), t_sym - t_k, *args[2:]))
+        # The switch state is Φ's exact (x_s, ẋ_s) with the synchronized lateral position, not
+        # the propagated flow (equal to round-off), so that round-off does not grow by e^{ωT}
+        # from step to step along the unstable flow.
+        xk, yk, xdk, ydk = float(xs[k]), float(ys[k]), float(xds[k]), float(v_end[1])
+        ak, bk, ck = surf[k]
+        switch = (xk, yk, ak * xk + bk * yk + ck, xdk, ydk, ak * xdk + bk * ydk)
         records.append(StepPlan(first_index + k, stances[k], feet[k],
                                 tuple(float(c) for c in surf[k]), float(w[k]), float(v[k]),
                                 t_k, t_k + float(T[k]), tuple(float(c) for c in state),
-                                tuple(float(c) for c in np.r_[p_end, v_end])))
+                                tuple(float(c) for c in switch)))
         t_k += float(T[k])
-        a, b, _ = surf[k + 1]
-        state = np.r_[p_end, v_end[:2], a * v_end[0] + b * v_end[1]]
+        a, b, c = surf[k + 1]
+        state = np.array([xk, yk, a * xk + b * yk + c, xdk, ydk, a * xdk + b * ydk])
     com = [ca.vertcat(*[e[i] for e in exprs[-1:]]) for i in range(3)]
     for k in range(n - 2, -1, -1):
         cond = t_sym < records[k].t_end
