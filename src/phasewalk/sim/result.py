@@ -7,6 +7,7 @@ Arrays are indexed by control tick (one row per tick).
 from __future__ import annotations
 
 import enum
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -81,6 +82,8 @@ class TickLog:
     margins: list[np.ndarray] = field(default_factory=list)
     solve_time: list[float] = field(default_factory=list)
     bundle: list[int] = field(default_factory=list)
+    active: list[np.ndarray] = field(default_factory=list)
+    residual: list[float] = field(default_factory=list)
 
     def freeze(self) -> dict[str, np.ndarray]:
         """The lists as arrays (empty lists become empty arrays)."""
@@ -110,6 +113,12 @@ class SimResult:
         impacts: Pre/post-impact output errors at each touchdown.
         outcome: How the run ended.
         wall_time: Wall-clock time of the run [s].
+        active: Per tick, which QP inequality groups are active (torque, friction, normal
+            force, CoP x, CoP y, yaw; see ``control.ContactGroup``), shape (T, 6), bool.
+        residual: Per tick, the QP's tracking residual ‖J_r v̇ + J̇_r v − r̈_des‖ (0 when the
+            closed-form law is feasible) [m/s², rad/s²], shape (T,).
+        reset_map: Δ_{f,x}(t, x_f⁻) of Eq. 12 for this run's impacts (for
+            ``post_impact_analysis``), or None.
     """
 
     t: np.ndarray
@@ -129,6 +138,10 @@ class SimResult:
     impacts: tuple[ImpactRecord, ...]
     outcome: Outcome
     wall_time: float
+    active: np.ndarray = field(default_factory=lambda: np.zeros((0, 6), dtype=bool))
+    residual: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    reset_map: Callable[[float, np.ndarray], np.ndarray] | None = field(default=None,
+                                                                      repr=False)
 
     @property
     def real_time_factor(self) -> float:
@@ -136,6 +149,26 @@ class SimResult:
         if self.wall_time <= 0 or len(self.t) == 0:
             return float("nan")
         return float(self.t[-1] - self.t[0]) / self.wall_time
+
+    def convergence_time(self, threshold: float, outputs: slice = slice(0, 3)) -> float | None:
+        """First tick time after which ‖y[outputs]‖ stays below ``threshold`` to the end [s].
+
+        Args:
+            threshold: Bound on the norm of the selected output errors (hip position by
+                default) [m or rad].
+            outputs: Which of the nine outputs.
+
+        Returns:
+            The time, or None if the error is above the threshold at the last tick.
+        """
+        if len(self.t) == 0:
+            return None
+        above = np.flatnonzero(np.linalg.norm(self.y[:, outputs], axis=1) >= threshold)
+        if above.size == 0:
+            return float(self.t[0])
+        if above[-1] == len(self.t) - 1:
+            return None
+        return float(self.t[above[-1] + 1])
 
     def events_of(self, kind: EventKind) -> tuple[Event, ...]:
         """The events of one kind."""

@@ -1,0 +1,336 @@
+r"""The hybrid full-order simulation loop: controller, RK4, touchdowns, impacts, pushes, failures.
+
+Each control tick (period ``control_period``, zero-order hold) the supervisor hook runs, a due
+push is applied, the controller computes (τ, τ_ankle) for the current step's reference, the
+tick is logged, failures are checked, and the stance-constrained dynamics are integrated by
+RK4 sub-steps of ``sim_step`` to the next tick. When a sub-step crosses the guard, the
+touchdown instant T_k is located to ``touchdown_tolerance`` (:func:`events.locate_touchdown`),
+the impact map is applied, the stance foot swaps (held where it landed), the reference moves to
+step k+1 and a new control tick starts at T_k (then the tick grid resumes). The run ends after
+the last planned touchdown, at ``duration``, or at the first failure; a failed run still returns
+everything up to it.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from phasewalk.control import (
+    MARGIN_NAMES,
+    ContactLimits,
+    Controller,
+    ImpactRecord,
+    QPSolution,
+    contact_margins,
+)
+from phasewalk.exceptions import ControlError, SimulationError, UnreachableError
+from phasewalk.model.biped import Biped, load_biped
+from phasewalk.model.layout import ACTUATED, PITCH, ROLL
+from phasewalk.planner.keyframes import Plan, StepPlan
+from phasewalk.problem import ContactModel, Problem, Stance
+from phasewalk.sim.dynamics import StanceDynamics
+from phasewalk.sim.events import (
+    FailureLimits,
+    OutputResetMap,
+    apply_impact,
+    locate_touchdown,
+    output_state,
+)
+from phasewalk.sim.push import apply_push, push_due
+from phasewalk.sim.reference import Retarget, StepReference, Supervisor, TickState
+from phasewalk.sim.result import Event, EventKind, Outcome, SimResult, TickLog
+
+__all__ = ["TorquePolicy", "initial_state", "simulate"]
+
+_LOG = logging.getLogger(__name__)
+GUARD_ARM = 1e-3
+"""Swing-ankle height above the landing terrain that arms the guard after lift-off [m]."""
+_VIOLATION_TEXT = {"friction": "foot slips (friction cone violated)",
+                   "normal_force": "negative normal force",
+                   "cop_x": "foot tips (centre of pressure outside the sole, x)",
+                   "cop_y": "foot tips (centre of pressure outside the sole, y)",
+                   "yaw": "foot yaws (yaw friction exceeded)"}
+
+
+class TorquePolicy(Protocol):
+    """A controller: (stance, q, v, p, ṗ, p̈) → :class:`~phasewalk.control.QPSolution`."""
+
+    def __call__(self, stance: Stance, q: np.ndarray, v: np.ndarray, p: np.ndarray,
+                 dp: np.ndarray, ddp: np.ndarray) -> QPSolution:
+        """Inputs for one tick (raises ControlError on failure)."""
+        ...
+
+
+def initial_state(biped: Biped, problem: Problem, plan: Plan, reference: StepReference
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """(q, v) at t = t_start: IK of the nominal outputs plus the problem's initial error.
+
+    The hip position and velocity get ``initial_error`` (p_H(0) − p_CoM(0), ṗ_H(0) − ṗ_CoM(0));
+    the other outputs are at their nominal; the stance ankle is at the first foothold.
+
+    Raises:
+        SimulationError: If that state is out of the legs' reach or joint limits.
+    """
+    first = plan.steps[0]
+    p, dp, _ = reference(first, first.t_start)
+    p[:3] += np.asarray(problem.initial_error.position)
+    dp[:3] += np.asarray(problem.initial_error.velocity)
+    try:
+        return biped.solve_inverse_kinematics(first.stance, p, dp, np.asarray(first.foot))
+    except UnreachableError as e:
+        raise SimulationError(f"initial state with initial_error {problem.initial_error} "
+                              f"is unreachable: {e}") from None
+
+
+@dataclass(slots=True)
+class _State:
+    t: float
+    q: np.ndarray
+    v: np.ndarray
+    index: int
+    stance: Stance
+    armed: bool
+    steps_taken: int = 0
+
+
+def simulate(problem: Problem, nominal: Any, *, plan: Plan | None = None,
+             biped: Biped | None = None, controller: TorquePolicy | None = None,
+             supervisor: Supervisor | None = None, duration: float | None = None,
+             limits: FailureLimits = FailureLimits()) -> SimResult:
+    """Simulate the hybrid full-order biped tracking ``nominal``.
+
+    Args:
+        problem: Control, initial-error, push and simulation settings.
+        nominal: A ``trajectory.NominalTrajectory`` or any reference accepted by
+            :func:`~phasewalk.sim.reference.outputs_function`.
+        plan: The plan giving the step windows and footholds; default ``nominal.plan``.
+        biped: The robot; default the problem's.
+        controller: The torque policy; default :class:`~phasewalk.control.Controller` with
+            ``problem.control``.
+        supervisor: Per-tick hook (re-planning); default none.
+        duration: Simulated time from the plan's start [s]; default until the last landing.
+        limits: Failure thresholds.
+
+    Raises:
+        SimulationError: If there is no plan or the initial state is unreachable.
+    """
+    plan = plan if plan is not None else getattr(nominal, "plan", None)
+    if plan is None:
+        raise SimulationError("simulate needs a plan (pass plan= or a NominalTrajectory)")
+    biped = biped if biped is not None else load_biped(problem.urdf_path())
+    policy = controller if controller is not None else Controller(biped, problem.control)
+    return _Run(problem, plan, StepReference(nominal, plan), biped, policy, supervisor,
+                duration, limits).run()
+
+
+class _Run:
+    """The state and bookkeeping of one simulation."""
+
+    def __init__(self, problem: Problem, plan: Plan, reference: StepReference, biped: Biped,
+                 policy: TorquePolicy, supervisor: Supervisor | None, duration: float | None,
+                 limits: FailureLimits) -> None:
+        self.problem, self.plan, self.reference, self.biped = problem, plan, reference, biped
+        self.policy, self.supervisor, self.limits = policy, supervisor, limits
+        self.sim = problem.simulation
+        self.enforced = problem.control.contact_model is ContactModel.ENFORCED
+        self.contact = ContactLimits.from_foot(biped.foot, problem.control.friction)
+        self.dyn = StanceDynamics(biped)
+        self.t_stop = plan.t_start + duration if duration is not None else np.inf
+        self.log = TickLog()
+        self.events: list[Event] = []
+        self.impacts: list[ImpactRecord] = []
+        self.reset_data: list[tuple[float, StepPlan, StepPlan, np.ndarray]] = []
+        self.violated = dict.fromkeys(MARGIN_NAMES, False)
+        self.push_pending = problem.push is not None
+        self.lower = biped.joint_lower - limits.joint_tolerance
+        self.upper = biped.joint_upper + limits.joint_tolerance
+
+    def run(self) -> SimResult:
+        wall = time.perf_counter()
+        first = self.plan.steps[0]
+        q, v = initial_state(self.biped, self.problem, self.plan, self.reference)
+        self.dyn.set_stance(first.stance, np.asarray(first.foot))
+        st = _State(first.t_start, q, v, 0, first.stance, armed=False)
+        outcome = self._loop(st)
+        return self._result(outcome, time.perf_counter() - wall)
+
+    def _loop(self, st: _State) -> Outcome:
+        period, h = self.sim.control_period, self.sim.sim_step
+        grid = st.t
+        while True:
+            step = self.plan.steps[st.index]
+            if st.t >= self.t_stop - 1e-12:
+                return Outcome(True, "", st.t, st.steps_taken)
+            if st.t > step.t_end + self.sim.max_step_overrun:
+                return self._fail(st, f"no touchdown within max_step_overrun = "
+                                  f"{self.sim.max_step_overrun:g} s of zeta_{step.index}")
+            self._supervise(st)
+            step = self.plan.steps[st.index]
+            self._maybe_push(st)
+            p, dp, ddp = self.reference(step, st.t)
+            t0 = time.perf_counter()
+            try:
+                sol = self.policy(st.stance, st.q, st.v, p, dp, ddp)
+            except ControlError as e:
+                self.events.append(Event(st.t, EventKind.SOLVER_FAILURE, str(e), step.index))
+                return self._fail(st, f"solver failure: {e.status}")
+            solve_time = time.perf_counter() - t0
+            tau, tau_ankle = np.array(sol.tau), np.array(sol.tau_ankle)
+            _, force = self.dyn(st.q, st.v, tau, tau_ankle)
+            margins = contact_margins(self.contact, tau_ankle, force)
+            self._record(st, step, sol, p, tau, tau_ankle, force, margins, solve_time)
+            reason = self._failure(st, step, margins)
+            if reason:
+                return self._fail(st, reason)
+            while grid <= st.t + 1e-12:
+                grid += period
+            touched = self._integrate(st, step, tau, tau_ankle, min(grid, self.t_stop), h)
+            if touched and st.index >= len(self.plan.steps):
+                st.index = len(self.plan.steps) - 1
+                return Outcome(True, "", st.t, st.steps_taken)
+
+    def _integrate(self, st: _State, step: StepPlan, tau: np.ndarray, tau_ankle: np.ndarray,
+                   until: float, h: float) -> bool:
+        """RK4 sub-steps to ``until``; True if a touchdown ended the interval early."""
+        terrain = self._landing_foot(st.index)[2]
+        swing = st.stance.other
+        while st.t < until - 1e-12:
+            dt = min(h, until - st.t)
+            q1, v1, _ = self.dyn.rk4(st.q, st.v, tau, tau_ankle, dt)
+            pos, vel = self.dyn.ankle(swing, q1, v1)
+            height = pos[2] - terrain
+            if st.armed and height <= 0.0 and vel[2] < 0.0:
+                s, q1, v1 = locate_touchdown(self.dyn, st.q, st.v, tau, tau_ankle, dt, terrain,
+                                             self.sim.touchdown_tolerance)
+                st.t += s
+                st.q, st.v = q1, v1
+                self._touchdown(st, step)
+                return True
+            st.armed = st.armed or height > GUARD_ARM
+            st.t += dt
+            st.q, st.v = q1, v1
+        return False
+
+    def _touchdown(self, st: _State, step: StepPlan) -> None:
+        landing = st.stance.other
+        v_plus, impulse = apply_impact(self.biped, landing, st.q, st.v)
+        ankle, _ = self.dyn.ankle(landing, st.q, st.v)
+        old_anchor = self.dyn.anchor.copy()
+        st.steps_taken += 1
+        self.events.append(Event(st.t, EventKind.TOUCHDOWN,
+                                 f"step {step.index}: {landing.value} foot lands "
+                                 f"{st.t - step.t_end:+.4f} s from zeta_{step.index}",
+                                 step.index, {"time_error": st.t - step.t_end,
+                                              "impulse_z": float(impulse[2])}))
+        if st.index + 1 < len(self.plan.steps):
+            nxt = self.plan.steps[st.index + 1]
+            p, dp, _ = self.reference(step, st.t)
+            p2, dp2, _ = self.reference(nxt, st.t)
+            x_minus = output_state(self.biped, st.stance, st.q, st.v, p, dp)
+            x_plus = output_state(self.biped, landing, st.q, v_plus, p2, dp2)
+            self.impacts.append(ImpactRecord(step.index, st.t, step.t_end, x_minus, x_plus))
+            self.reset_data.append((st.t, step, nxt, old_anchor))
+        st.v = v_plus
+        st.stance = landing
+        st.index += 1
+        st.armed = False
+        self.dyn.set_stance(landing, ankle)
+
+    def _landing_foot(self, index: int) -> tuple[float, float, float]:
+        steps = self.plan.steps
+        return steps[index + 1].foot if index + 1 < len(steps) else self.plan.next_foot
+
+    def _supervise(self, st: _State) -> None:
+        if self.supervisor is None:
+            return
+        reply = self.supervisor(TickState(st.t, st.q.copy(), st.v.copy(),
+                                          self.plan.steps[st.index].index, st.stance))
+        if not isinstance(reply, Retarget):
+            return
+        k = self.plan.steps[st.index].index
+        self.plan = reply.plan
+        self.reference = StepReference(reply.reference, reply.plan)
+        matches = [i for i, s in enumerate(self.plan.steps) if s.index == k]
+        st.index = matches[0] if matches else self.plan.steps.index(self.plan.step_at(st.t))
+        self.events.append(Event(st.t, EventKind.REPLAN, reply.text, k, dict(reply.data or {})))
+
+    def _maybe_push(self, st: _State) -> None:
+        push = self.problem.push
+        if not self.push_pending or push is None or not push_due(push, st.t, float(st.q[0])):
+            return
+        self.push_pending = False
+        st.v = apply_push(self.biped, st.stance, st.q, st.v, np.asarray(push.delta_velocity))
+        self.events.append(Event(st.t, EventKind.PUSH, f"push {push.delta_velocity} m/s at "
+                                 f"x = {st.q[0]:.3f} m", self.plan.steps[st.index].index,
+                                 {"dx": push.delta_velocity[0], "dy": push.delta_velocity[1],
+                                  "dz": push.delta_velocity[2]}))
+
+    def _record(self, st: _State, step: StepPlan, sol: QPSolution, p: np.ndarray,
+                tau: np.ndarray, tau_ankle: np.ndarray, force: np.ndarray,
+                margins: np.ndarray, solve_time: float) -> None:
+        log = self.log
+        log.t.append(st.t)
+        log.step.append(step.index)
+        log.stance.append(0 if st.stance is Stance.LEFT else 1)
+        log.q.append(st.q.copy())
+        log.v.append(st.v.copy())
+        log.y.append(sol.y)
+        log.dy.append(sol.dy)
+        log.p_ref.append(p)
+        log.tau.append(np.concatenate([tau, tau_ankle]))
+        log.force.append(force.copy())
+        log.margins.append(margins)
+        log.solve_time.append(solve_time)
+        log.bundle.append(-1)
+        log.active.append(np.asarray(sol.active, dtype=bool))
+        log.residual.append(sol.residual)
+
+    def _failure(self, st: _State, step: StepPlan, margins: np.ndarray) -> str:
+        q = st.q
+        if q[2] - step.foot[2] < self.limits.min_hip_height:
+            return f"hip too low ({q[2] - step.foot[2]:.3f} m above the foothold)"
+        if abs(q[ROLL]) > self.limits.max_trunk_tilt or abs(q[PITCH]) > self.limits.max_trunk_tilt:
+            return "trunk tilted past its limit"
+        joints = q[ACTUATED]
+        bad = np.flatnonzero((joints < self.lower) | (joints > self.upper))
+        if bad.size:
+            names = [self.biped.model.names[int(j) + 2] for j in bad]
+            return f"joint limit exceeded: {', '.join(names)}"
+        tol = self.limits.contact_tolerance
+        if margins[1] < -tol:
+            return _VIOLATION_TEXT["normal_force"]
+        for name, m in zip(MARGIN_NAMES, margins, strict=True):
+            bad_now = m < -tol
+            if bad_now and self.enforced:
+                return _VIOLATION_TEXT[name]
+            if bad_now and not self.violated[name]:
+                self.events.append(Event(st.t, EventKind.CONTACT_VIOLATION,
+                                         f"{_VIOLATION_TEXT[name]} (margin {m:.4g})",
+                                         step.index, {name: float(m)}))
+            self.violated[name] = bad_now
+        return ""
+
+    def _fail(self, st: _State, reason: str) -> Outcome:
+        _LOG.info("simulation failed at t = %.4f s: %s", st.t, reason)
+        self.events.append(Event(st.t, EventKind.FAILURE, reason,
+                                 self.plan.steps[min(st.index, len(self.plan.steps) - 1)].index))
+        return Outcome(False, reason, st.t, st.steps_taken)
+
+    def _result(self, outcome: Outcome, wall: float) -> SimResult:
+        arr = self.log.freeze()
+        n = len(self.log.t)
+        def shaped(name: str, width: int) -> np.ndarray:
+            return arr[name] if n else np.zeros((0, width))
+        return SimResult(
+            t=arr["t"], step=arr["step"], stance=arr["stance"], q=shaped("q", 12),
+            v=shaped("v", 12), y=shaped("y", 9), dy=shaped("dy", 9), p_ref=shaped("p_ref", 9),
+            tau=shaped("tau", 9), force=shaped("force", 3), margins=shaped("margins", 5),
+            solve_time=arr["solve_time"], bundle=arr["bundle"], events=tuple(self.events),
+            impacts=tuple(self.impacts), outcome=outcome, wall_time=wall,
+            active=shaped("active", 6).astype(bool), residual=arr["residual"],
+            reset_map=OutputResetMap(self.biped, self.reference, self.reset_data))
