@@ -108,7 +108,8 @@ class SimResult:
         margins: Contact margins (friction, normal force, CoP x, CoP y, yaw), ≥ 0 when the
             foot holds, shape (T, 5).
         solve_time: Controller time per tick (QP data + solve) [s], shape (T,).
-        bundle: CoM classification per tick: 0 in B(ε), 1 in R, 2 outside both, (T,).
+        bundle: CoM classification per tick: 0 in B(ε), 1 in R, 2 outside both, −1 not
+            classified (the simulator alone does not classify), (T,).
         events: Events in time order.
         impacts: Pre/post-impact output errors at each touchdown.
         outcome: How the run ended.
