@@ -47,3 +47,61 @@ def test_margins_flag_slip_and_lift() -> None:
     lift = contact_margins(LIMITS, np.zeros(3), np.array([0.0, 0.0, -10.0]))
     assert slip[0] < 0 and slip[1] > 0
     assert lift[1] < 0 and lift[2] < 0 and lift[3] < 0
+
+
+def _corner_lp(force: np.ndarray, tau_xy: np.ndarray, sign: float) -> float | None:
+    """Extreme yaw moment of four corner forces in their pyramids with the given (f, τ_x, τ_y)."""
+    from scipy.optimize import linprog
+
+    mu, lx, ly = LIMITS.pyramid, LIMITS.half_length, LIMITS.half_width
+    corners = [(sx * lx, sy * ly) for sx in (1, -1) for sy in (1, -1)]
+    a_eq = np.zeros((5, 12))
+    for i, (cx, cy) in enumerate(corners):
+        j = 3 * i
+        a_eq[0:3, j:j + 3] = np.eye(3)
+        a_eq[3, j + 2], a_eq[4, j + 2] = cy, -cx  # τ_x = y f_z, τ_y = −x f_z (z = 0)
+    c = np.zeros(12)
+    for i, (cx, cy) in enumerate(corners):
+        c[3 * i], c[3 * i + 1] = -cy, cx  # τ_z = x f_y − y f_x
+    a_ub, b_ub = [], []
+    for i in range(4):
+        for k in (0, 1):
+            for s in (1.0, -1.0):
+                row = np.zeros(12)
+                row[3 * i + k], row[3 * i + 2] = s, -mu
+                a_ub.append(row)
+                b_ub.append(0.0)
+    res = linprog(-sign * c, A_ub=np.array(a_ub), b_ub=b_ub, A_eq=a_eq,
+                  b_eq=np.r_[force, tau_xy], bounds=[(None, None)] * 12, method="highs")
+    return None if res.status != 0 else float(c @ res.x)
+
+
+def test_yaw_bounds_equal_corner_force_linear_program() -> None:
+    """The wrench-cone yaw bounds equal the extreme yaw of admissible corner forces (1e-6)."""
+    rng = np.random.default_rng(4)
+    checked = 0
+    for _ in range(60):
+        fz = rng.uniform(100, 500)
+        force = np.array([*rng.uniform(-0.3, 0.3, 2) * fz, fz])
+        cop = rng.uniform(-0.8, 0.8, 2) * [LIMITS.half_length, LIMITS.half_width]
+        tau = _wrench(cop, force)
+        hi, lo = _corner_lp(force, tau[:2], 1.0), _corner_lp(force, tau[:2], -1.0)
+        b_lo, b_hi = LIMITS.yaw_bounds(tau, force)
+        if hi is None:
+            assert b_lo > b_hi - 1e-9  # infeasible wrench: the cone is empty there too
+            continue
+        checked += 1
+        assert abs(hi - b_hi) < 1e-6 and abs(lo - b_lo) < 1e-6
+    assert checked >= 20
+
+
+def test_yaw_rows_match_yaw_bounds() -> None:
+    """The linear yaw rows accept τ_z inside [τ_min, τ_max] and reject it 0.1 N·m outside."""
+    matrix, _, groups = contact_rows(LIMITS)
+    yaw = [i for i, g in enumerate(groups) if g.value == "yaw"]
+    force = np.array([20.0, -15.0, 300.0])
+    tau = _wrench(np.array([0.02, -0.01]), force)
+    lo, hi = LIMITS.yaw_bounds(tau, force)
+    for tz, ok in ((lo + 0.1, True), (hi - 0.1, True), (lo - 0.1, False), (hi + 0.1, False)):
+        z = np.r_[tau[:2], tz, force]
+        assert bool(np.all(matrix[yaw] @ z <= 1e-12)) is ok

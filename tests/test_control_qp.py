@@ -112,3 +112,25 @@ def test_qp_reports_output_errors(biped: Biped) -> None:
     assert np.abs(sol.y - (t.r - p)).max() < 1e-10
     assert np.abs(sol.dy - (t.J_r @ v - dp)).max() < 1e-10
     assert sol.x[VDOT].shape == (12,) and sol.x[TAU_ANKLE].shape == (3,)
+
+
+def test_enforced_qp_solves_whenever_feasible(biped: Biped) -> None:
+    """On random states, the enforced QP solves wherever a HiGHS LP finds its constraints feasible."""
+    from scipy.optimize import linprog
+
+    qp = TorqueQP(biped, Control(contact_model=ContactModel.ENFORCED), Stance.LEFT)
+    feasible = 0
+    for q, v, p, dp, ddp in _cases(biped, Stance.LEFT, 12, seed=7):
+        out = qp.evaluate(q, v, p, dp, ddp)
+        a_eq, b_eq = out["At"].T.copy(), out["b"].copy()
+        c, lo, up = out["C"].copy(), out["l"].copy(), out["u"].copy()
+        fu, fl = np.isfinite(up), np.isfinite(lo)
+        lp = linprog(np.zeros(a_eq.shape[1]), A_ub=np.vstack([c[fu], -c[fl]]),
+                     b_ub=np.r_[up[fu], -lo[fl]], A_eq=a_eq, b_eq=b_eq,
+                     bounds=[(None, None)] * a_eq.shape[1], method="highs")
+        if lp.status != 0:
+            continue
+        feasible += 1
+        sol = qp.solve(q, v, p, dp, ddp)
+        assert np.all(out["C"] @ sol.x <= out["u"] + 1e-7)
+    assert feasible >= 8

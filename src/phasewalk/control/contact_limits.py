@@ -20,8 +20,17 @@ when
 - friction: ‖(f_x, f_y)‖ ≤ μ f_z (the QP uses the inscribed pyramid |f_x|, |f_y| ≤ μ f_z/√2,
   so an enforced solution is inside the true cone);
 - CoP: |τ_ankle,y| ≤ (L/2) f_z and |τ_ankle,x| ≤ (W/2) f_z;
-- yaw friction: |τ_ankle,z| ≤ ρ f_z with ρ = (2/3) μ (W/2), the torsional friction of a
-  uniform pressure disc inscribed in the sole (a conservative linear bound).
+- yaw friction: the yaw bounds of the contact wrench cone of a rectangular sole (Caron,
+  Pham and Nakamura, "Stability of surface contacts for humanoid robots: closed-form formulae
+  of the contact wrench cone for rectangular support areas", ICRA 2015), with X = L/2,
+  Y = W/2 and the vertex friction pyramids of coefficient μ_p = μ/√2 used for the force,
+
+      τ_z ≥ −μ_p (X + Y) f_z + |Y f_x − μ_p τ_x| + |X f_y − μ_p τ_y|,
+      τ_z ≤  μ_p (X + Y) f_z − |Y f_x + μ_p τ_x| − |X f_y + μ_p τ_y|,
+
+  eight linear rows. They are exactly the yaw moments that friction forces at the four corners
+  (each in its pyramid) can produce together with the given (f, τ_x, τ_y); a test checks them
+  against a linear program over the corner forces.
 
 All of these are linear in (τ_ankle, f): :func:`contact_rows` gives them as rows
 ``C_c (τ_ankle, f) ≤ 0``; :func:`contact_margins` evaluates the true (monitored) margins.
@@ -89,20 +98,29 @@ class ContactLimits:
                    foot.friction if friction is None else friction)
 
     @property
-    def yaw_radius(self) -> float:
-        """ρ = (2/3) μ W/2: yaw moment per newton of normal force the sole can resist [m]."""
-        return 2.0 / 3.0 * self.friction * self.half_width
+    def pyramid(self) -> float:
+        """μ_p = μ/√2, the inscribed friction pyramid's coefficient [-]."""
+        return self.friction / math.sqrt(2.0)
+
+    def yaw_bounds(self, tau_ankle: np.ndarray, force: np.ndarray) -> tuple[float, float]:
+        """(τ_z,min, τ_z,max) of the contact wrench cone for the given (f, τ_x, τ_y) [N·m]."""
+        mu, lx, ly = self.pyramid, self.half_length, self.half_width
+        fx, fy, fz = (float(v) for v in force)
+        tx, ty = float(tau_ankle[0]), float(tau_ankle[1])
+        lo = -mu * (lx + ly) * fz + abs(ly * fx - mu * tx) + abs(lx * fy - mu * ty)
+        hi = mu * (lx + ly) * fz - abs(ly * fx + mu * tx) - abs(lx * fy + mu * ty)
+        return lo, hi
 
 
 def contact_rows(limits: ContactLimits) -> tuple[np.ndarray, np.ndarray, list[ContactGroup]]:
     """Linear contact rows on z = (τ_ankle [3], f [3]): lower ≤ C_c z ≤ upper.
 
     Returns:
-        C_c (11×6), its lower bounds (11) and the group of each row. Upper bounds are 0 except
+        C_c (17×6), its lower bounds (17) and the group of each row. Upper bounds are 0 except
         the normal-force row (+inf); lower bounds are −inf except f_z ≥ ``min_normal_force``.
     """
-    mu = limits.friction / math.sqrt(2.0)
-    lx, ly, rho = limits.half_length, limits.half_width, limits.yaw_radius
+    mu = limits.pyramid
+    lx, ly = limits.half_length, limits.half_width
     rows: list[tuple[list[float], ContactGroup]] = [
         ([0, 0, 0, 1, 0, -mu], ContactGroup.FRICTION),
         ([0, 0, 0, -1, 0, -mu], ContactGroup.FRICTION),
@@ -113,9 +131,16 @@ def contact_rows(limits: ContactLimits) -> tuple[np.ndarray, np.ndarray, list[Co
         ([0, -1, 0, 0, 0, -lx], ContactGroup.COP_X),
         ([1, 0, 0, 0, 0, -ly], ContactGroup.COP_Y),
         ([-1, 0, 0, 0, 0, -ly], ContactGroup.COP_Y),
-        ([0, 0, 1, 0, 0, -rho], ContactGroup.YAW),
-        ([0, 0, -1, 0, 0, -rho], ContactGroup.YAW),
     ]
+    # Yaw rows of the contact wrench cone: every sign choice (s1, s2) of the absolute values.
+    for s1 in (1.0, -1.0):
+        for s2 in (1.0, -1.0):
+            # −τ_z + s1 (Y f_x − μ τ_x) + s2 (X f_y − μ τ_y) − μ (X + Y) f_z ≤ 0
+            rows.append(([-s1 * mu, -s2 * mu, -1.0, s1 * ly, s2 * lx, -mu * (lx + ly)],
+                         ContactGroup.YAW))
+            # τ_z + s1 (Y f_x + μ τ_x) + s2 (X f_y + μ τ_y) − μ (X + Y) f_z ≤ 0
+            rows.append(([s1 * mu, s2 * mu, 1.0, s1 * ly, s2 * lx, -mu * (lx + ly)],
+                         ContactGroup.YAW))
     matrix = np.array([r for r, _ in rows], dtype=float)
     groups = [g for _, g in rows]
     lower = np.full(len(rows), -np.inf)
@@ -139,7 +164,7 @@ def contact_margins(limits: ContactLimits, tau_ankle: np.ndarray, force: np.ndar
 
     Returns:
         (μ f_z − ‖f_xy‖ [N], f_z [N], L/2 − |CoP_x| [m], W/2 − |CoP_y| [m],
-        ρ f_z − |τ_z| [N·m]). Without a positive normal force the CoP is undefined and its
+        the distance of τ_z to the nearer yaw bound of the wrench cone [N·m]). Without a positive normal force the CoP is undefined and its
         margins are −L/2 and −W/2.
     """
     fx, fy, fz = float(force[0]), float(force[1]), float(force[2])
@@ -149,5 +174,7 @@ def contact_margins(limits: ContactLimits, tau_ankle: np.ndarray, force: np.ndar
         cop_y = limits.half_width - abs(tau_ankle[0]) / fz
     else:
         cop_x, cop_y = -limits.half_length, -limits.half_width
-    yaw = limits.yaw_radius * fz - abs(float(tau_ankle[2]))
+    lo, hi = limits.yaw_bounds(tau_ankle, force)
+    tz = float(tau_ankle[2])
+    yaw = min(tz - lo, hi - tz)
     return np.array([friction, fz, cop_x, cop_y, yaw])

@@ -207,6 +207,10 @@ class TorqueQP:
         self.qp.settings.eps_abs = eps
         self.qp.settings.eps_rel = 0.0
         self.qp.settings.max_iter = max_iter
+        # ProxSuite's default infeasibility test (1e-4) fires falsely on the wrench-cone rows of
+        # feasible QPs (checked with a HiGHS feasibility LP in tests/test_control_qp.py).
+        self.qp.settings.eps_primal_inf = 1e-9
+        self.qp.settings.eps_dual_inf = 1e-9
         self.qp.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
         self._initialized = False
 
