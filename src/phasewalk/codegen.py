@@ -8,32 +8,61 @@ Algorithm 2 solver of the problem's first step) with fixed inputs and prints its
 buildable and runnable with no Python.
 
 NLP solvers generate as self-contained C when they use ``sqpmethod`` with the ``qrqp`` QP solver
-(no IPOPT or other third-party library is linked).
+(no IPOPT or other third-party library is linked). A generated solver reports no statistics
+(``stats()`` is empty, and it returns its last iterate even when it fails), so its solutions are
+accepted through a KKT certificate (:func:`nlp_certificate`, :func:`certify`): primal bound
+violation and the Lagrangian's gradient at the returned point and multipliers.
+
+:func:`build` writes a problem's whole pipeline (:class:`Pipeline`: PIPM flow, keyframe map Φ,
+Algorithm 2 per stance, the re-planning horizon NLP, the controller's QP data per stance) into
+one library plus a standalone program that solves the problem's first Algorithm 2 step, into a
+temporary folder beside the target that is renamed into place only when everything compiled.
 """
 
 from __future__ import annotations
 
+import json
+import logging
 import os
 import shutil
 import subprocess
 import tempfile
+import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import casadi as ca
 import numpy as np
 
 from phasewalk.exceptions import PhasewalkError
 
+if TYPE_CHECKING:
+    from phasewalk.model import Biped
+    from phasewalk.problem import Problem, Stance
+
 __all__ = [
+    "MANIFEST",
+    "Build",
     "CodegenError",
     "GeneratedLibrary",
+    "Pipeline",
+    "algorithm2_sqp_options",
+    "build",
     "c_compiler",
+    "certify",
     "compile_library",
     "generate_library",
+    "load_build",
+    "nlp_certificate",
+    "pipeline_functions",
     "write_standalone",
 ]
+
+_LOG = logging.getLogger(__name__)
+MANIFEST = "manifest.json"
+"""Name of the file :func:`build` writes beside the library (problem, Functions, timings)."""
 
 
 class CodegenError(PhasewalkError):
@@ -245,3 +274,302 @@ int main(void) {{
         f"clean:\n\trm -f {program}\n\n.PHONY: run clean\n",
         encoding="utf-8")
     return makefile
+
+
+def algorithm2_sqp_options() -> dict[str, Any]:
+    """``sqpmethod`` options of the generated Algorithm 2 solver.
+
+    Exact Hessian of the Lagrangian, ``qrqp`` sub-problems, tight tolerances (IPOPT's run at
+    ``tol`` 1e-12): from the naive touchdown x0 it reaches IPOPT's optimum in 1–5 iterations on
+    every step of the bundled plans. Failures are not raised (generated code cannot): the
+    caller certifies the solution (:func:`certify`).
+    """
+    return {"qpsol": "qrqp", "print_time": False, "print_header": False,
+            "print_iteration": False, "print_status": False, "error_on_fail": False,
+            "max_iter": 100, "tol_pr": 1e-12, "tol_du": 1e-10,
+            "qpsol_options": {"print_iter": False, "print_header": False, "print_info": False,
+                              "error_on_fail": False}}
+
+
+def nlp_certificate(problem: Mapping[str, ca.SX], name: str) -> ca.Function:
+    r"""The KKT residuals of an ``nlpsol`` problem dict at a point, as one Function.
+
+    CasADi's Lagrangian is L = f + λ_gᵀ g + λ_xᵀ x; a KKT point has ∇_x L = 0, bounds met, and
+    each multiplier's sign pointing at an active bound (λ > 0 at an upper, λ < 0 at a lower).
+
+    Args:
+        problem: {x, p, f, g} (SX).
+        name: Name of the Function.
+
+    Returns:
+        Function ``name``: inputs ``x, p, lam_x, lam_g, lbx, ubx, lbg, ubg``; outputs
+        ``primal`` (largest bound violation), ``stationarity`` (‖∇_x L‖_∞) and
+        ``complementarity`` (largest min(|λ_i|, distance to the bound λ_i points at)).
+    """
+    x, f = problem["x"], problem["f"]
+    p = problem.get("p", ca.SX.sym("p", 0))
+    g = problem.get("g", ca.SX.zeros(0, 1))
+    nx, ng = x.numel(), g.numel()
+    lam_x, lam_g = ca.SX.sym("lam_x", nx), ca.SX.sym("lam_g", ng)
+    lbx, ubx = ca.SX.sym("lbx", nx), ca.SX.sym("ubx", nx)
+    lbg, ubg = ca.SX.sym("lbg", ng), ca.SX.sym("ubg", ng)
+    grad = ca.gradient(f + ca.dot(lam_g, g) + ca.dot(lam_x, x), x)
+
+    def worst(v: ca.SX) -> ca.SX:
+        return ca.mmax(ca.vertcat(0, v))
+
+    primal = worst(ca.vertcat(lbx - x, x - ubx, lbg - g, g - ubg))
+    comp = worst(ca.vertcat(ca.fmin(ca.fmax(lam_x, 0), ubx - x),
+                            ca.fmin(ca.fmax(-lam_x, 0), x - lbx),
+                            ca.fmin(ca.fmax(lam_g, 0), ubg - g),
+                            ca.fmin(ca.fmax(-lam_g, 0), g - lbg)))
+    return ca.Function(name, [x, p, lam_x, lam_g, lbx, ubx, lbg, ubg],
+                       [primal, ca.norm_inf(grad), comp],
+                       ["x", "p", "lam_x", "lam_g", "lbx", "ubx", "lbg", "ubg"],
+                       ["primal", "stationarity", "complementarity"])
+
+
+def certify(certificate: ca.Function, out: Mapping[str, Any], args: Mapping[str, Any],
+            primal_tol: float = 1e-8, dual_tol: float = 1e-6) -> tuple[bool, str]:
+    """Check a solver output against the KKT conditions (for solvers without statistics).
+
+    Args:
+        certificate: From :func:`nlp_certificate` for the solver's problem.
+        out: The solver's outputs (``x``, ``lam_x``, ``lam_g``).
+        args: The solver's inputs (``p`` and all four bounds).
+        primal_tol: Allowed bound violation [units of x and g].
+        dual_tol: Allowed stationarity and complementarity residuals [units of ∇f].
+
+    Returns:
+        Whether the point is a KKT point within tolerance, and a status string naming the
+        three residuals.
+    """
+    primal, dual, comp = (float(v) for v in certificate(
+        out["x"], args["p"], out["lam_x"], out["lam_g"], args["lbx"], args["ubx"],
+        args["lbg"], args["ubg"]))
+    ok = bool(primal <= primal_tol and dual <= dual_tol and comp <= dual_tol)
+    status = (f"{'KKT_certified' if ok else 'KKT_violated'} (primal {primal:.1e}, "
+              f"stationarity {dual:.1e}, complementarity {comp:.1e})")
+    return ok, status
+
+
+@dataclass(frozen=True, slots=True)
+class Pipeline:
+    """The Functions of one problem's pipeline that :func:`build` generates.
+
+    Each stands for the symbolic original, or (after :meth:`generated`) its compiled twin;
+    the twins plug into the pipeline's hooks: ``algorithm2(..., solver=pipeline.algorithm2)``
+    and ``generate(..., solver=pipeline.algorithm2)``, ``replan(..., solver=pipeline.replan)``,
+    ``Controller(..., qp_data=pipeline.qp_data)``.
+
+    Attributes:
+        pipm_flow: ``pipm_flow`` (Eq. 4) for the problem's mass and g.
+        keyframe_map: Φ (Eq. 9).
+        algorithm2: The Algorithm 2 ``sqpmethod``/``qrqp`` solver per stance
+            (``algorithm2_left``, ``algorithm2_right``).
+        replan: The re-planning NLP solver (``sqpmethod``/``qrqp``) for the problem's horizon
+            and strategy (``keyframe`` when re-planning is off).
+        qp_data: The controller's QP data per stance (``qp_data_left``, ``qp_data_right``).
+        replan_horizon: H of ``replan``.
+    """
+
+    pipm_flow: ca.Function
+    keyframe_map: ca.Function
+    algorithm2: Mapping[Stance, ca.Function]
+    replan: ca.Function
+    qp_data: Mapping[Stance, ca.Function]
+    replan_horizon: int
+
+    def functions(self) -> tuple[ca.Function, ...]:
+        """Every Function, in generation order."""
+        return (self.pipm_flow, self.keyframe_map, *self.algorithm2.values(), self.replan,
+                *self.qp_data.values())
+
+    def generated(self, lib: GeneratedLibrary) -> Pipeline:
+        """The same pipeline with every Function swapped for its twin loaded from ``lib``.
+
+        Raises:
+            CodegenError: If ``lib`` is not compiled or lacks one of the Functions.
+        """
+        def twin(f: ca.Function) -> ca.Function:
+            return lib.load(f.name())
+
+        return Pipeline(twin(self.pipm_flow), twin(self.keyframe_map),
+                        {s: twin(f) for s, f in self.algorithm2.items()}, twin(self.replan),
+                        {s: twin(f) for s, f in self.qp_data.items()}, self.replan_horizon)
+
+
+def pipeline_functions(problem: Problem, biped: Biped | None = None,
+                       replan_horizon: int | None = None) -> Pipeline:
+    """The symbolic Functions of a problem's pipeline (see :class:`Pipeline`).
+
+    Args:
+        problem: The problem (mass, g, re-planning, control settings).
+        biped: The robot; None loads the problem's.
+        replan_horizon: H of the re-planning solver; None for the problem's.
+    """
+    from phasewalk.control import ContactLimits, build_qp_data
+    from phasewalk.model import load_biped
+    from phasewalk.planner import keyframe_map, pipm_flow, replan_solver
+    from phasewalk.problem import ContactModel, ReplanStrategy, Stance
+    from phasewalk.trajectory import algorithm2
+
+    robot = load_biped(problem.urdf_path()) if biped is None else biped
+    r = problem.replanning
+    strategy = ReplanStrategy.KEYFRAME if r.strategy is ReplanStrategy.NONE else r.strategy
+    h = r.horizon if replan_horizon is None else replan_horizon
+    contact = (ContactLimits.from_foot(robot.foot, problem.control.friction)
+               if problem.control.contact_model is ContactModel.ENFORCED else None)
+    opts = algorithm2_sqp_options()
+    return Pipeline(
+        pipm_flow(problem.planner.mass, problem.planner.gravity), keyframe_map(),
+        {s: algorithm2(robot, s, "sqpmethod", opts).solver for s in Stance},
+        replan_solver(h, strategy, problem.planner.gravity, "sqpmethod").solver,
+        {s: build_qp_data(robot, s, robot.torque_limit, contact) for s in Stance}, h)
+
+
+@dataclass(frozen=True, slots=True)
+class Build:
+    """What :func:`build` wrote.
+
+    Attributes:
+        directory: The output folder.
+        library: The compiled pipeline library.
+        pipeline: The symbolic originals (``pipeline.generated(library)`` gives the twins).
+        makefile: The standalone program's Makefile (``make run`` prints the solution).
+        first_step: Inputs of the standalone call: the problem's first Algorithm 2 step
+            (``x0`` naive touchdown, ``p``, bounds).
+        first_solver: Name of the solver the standalone program calls.
+        generate_seconds: Time to write the C sources [s].
+        compile_seconds: Time to compile the library [s].
+    """
+
+    directory: Path
+    library: GeneratedLibrary
+    pipeline: Pipeline = field(repr=False)
+    makefile: Path
+    first_step: Mapping[str, np.ndarray] = field(repr=False)
+    first_solver: str
+    generate_seconds: float
+    compile_seconds: float
+
+
+def _first_step(problem: Problem, biped: Biped) -> tuple[Stance, dict[str, np.ndarray]]:
+    """The first Algorithm 2 step's solver inputs (parameters from the IPOPT nominal
+    trajectory, x0 the naive touchdown: zero horizontal, minimum downward speed, swing
+    control points 5 cm above the required height)."""
+    from phasewalk.planner import plan
+    from phasewalk.trajectory import PARAMETERS, Algorithm2, generate
+
+    settings = problem.trajectory
+    rec = generate(plan(problem), biped, settings).steps[0]
+    names = [n for n, _ in PARAMETERS]
+    clear = float(rec.parameters[sum(n for _, n in PARAMETERS[:names.index("clear_height")])])
+    x0 = np.r_[0.0, 0.0, -settings.min_touchdown_speed, np.full(3, clear + 0.05)]
+    return rec.stance, {"x0": x0, "p": rec.parameters, **Algorithm2.bounds(settings)}
+
+
+def _prepare_target(out: Path) -> Path:
+    """The resolved target; refuses to replace a folder that :func:`build` did not write."""
+    target = out.resolve()
+    if target.exists() and (not target.is_dir() or (any(target.iterdir())
+                                                     and not (target / MANIFEST).exists())):
+        raise CodegenError(f"--out {out}: exists and is not a phasewalk codegen folder "
+                           f"(no {MANIFEST}); refusing to replace it")
+    target.parent.mkdir(parents=True, exist_ok=True)
+    return target
+
+
+def _swap_into_place(tmp: Path, target: Path) -> None:
+    """Rename the finished folder onto the target (the old one, if any, is removed after)."""
+    old = None
+    if target.exists():
+        old = Path(tempfile.mkdtemp(dir=target.parent, prefix=f".{target.name}.old-"))
+        os.replace(target, old / target.name)
+    os.replace(tmp, target)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def build(problem: Problem, out_dir: str | os.PathLike[str], *, biped: Biped | None = None,
+          flags: Sequence[str] = ("-O3",), name: str = "phasewalk_gen",
+          replan_horizon: int | None = None) -> Build:
+    """Generate, compile and write a problem's pipeline library and standalone program.
+
+    Layout of ``out_dir``: ``<name>.c``, ``<name>.h``, ``lib<name>.so`` (every Function of
+    :class:`Pipeline`), ``manifest.json``, and ``standalone/`` (``solve_step.c``, the first
+    step's solver as ``step_solver.c``/``.h``, ``Makefile``). Everything is built in a
+    temporary folder beside ``out_dir`` and renamed into place at the end, so a failure leaves
+    no partial output.
+
+    Args:
+        problem: The problem.
+        out_dir: Output folder (replaced if it holds an earlier build).
+        biped: The robot; None loads the problem's.
+        flags: Compiler flags besides ``-fPIC -shared``.
+        name: Base name of the library files.
+        replan_horizon: H of the re-planning solver; None for the problem's.
+
+    Raises:
+        CodegenError: No C compiler, generation or compilation failed, or ``out_dir`` is a
+            folder this function did not write.
+        PhasewalkError: The problem's plan or first step cannot be computed.
+    """
+    from phasewalk.model import load_biped
+
+    target = _prepare_target(Path(out_dir))
+    if c_compiler() is None:
+        raise CodegenError("no C compiler found (set CC, or install gcc)")
+    robot = load_biped(problem.urdf_path()) if biped is None else biped
+    pipeline = pipeline_functions(problem, robot, replan_horizon)
+    stance, inputs = _first_step(problem, robot)
+    solver = pipeline.algorithm2[stance]
+    tmp = Path(tempfile.mkdtemp(dir=target.parent, prefix=f".{target.name}.tmp-"))
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp's 0700 would become the output folder's mode
+    try:
+        t0 = time.perf_counter()
+        lib = generate_library(pipeline.functions(), tmp, name)
+        t1 = time.perf_counter()
+        compile_library(lib, flags)
+        t2 = time.perf_counter()
+        step_lib = generate_library([solver], tmp / "standalone", "step_solver")
+        makefile = write_standalone(step_lib, solver, inputs, tmp / "standalone", "solve_step")
+        manifest = {"problem": problem.name, "library": f"lib{name}.so", "source": f"{name}.c",
+                    "functions": list(lib.functions), "flags": list(flags),
+                    "generate_seconds": t1 - t0, "compile_seconds": t2 - t1,
+                    "replan_horizon": pipeline.replan_horizon,
+                    "standalone": {"folder": "standalone", "program": "solve_step",
+                                   "function": solver.name(),
+                                   "x0": inputs["x0"].tolist(), "p": inputs["p"].tolist()}}
+        (tmp / MANIFEST).write_text(json.dumps(manifest, indent=2), encoding="utf-8")
+        _swap_into_place(tmp, target)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    _LOG.info("codegen %s: %d Functions, generated in %.2f s, compiled in %.1f s",
+              problem.name, len(lib.functions), t1 - t0, t2 - t1)
+    final = GeneratedLibrary(name, target / f"{name}.c", target / f"{name}.h",
+                             target / f"lib{name}.so", lib.functions)
+    return Build(target, final, pipeline, target / "standalone" / makefile.name, inputs,
+                 solver.name(), t1 - t0, t2 - t1)
+
+
+def load_build(out_dir: str | os.PathLike[str]) -> GeneratedLibrary:
+    """The compiled library of an earlier :func:`build`, from its manifest.
+
+    Raises:
+        CodegenError: If the folder has no manifest or library.
+    """
+    folder = Path(out_dir)
+    try:
+        manifest = json.loads((folder / MANIFEST).read_text(encoding="utf-8"))
+    except (OSError, ValueError) as e:
+        raise CodegenError(f"{folder}: no readable {MANIFEST} ({e})") from None
+    library = folder / manifest["library"]
+    if not library.exists():
+        raise CodegenError(f"{folder}: {library.name} is missing")
+    name = Path(manifest["source"]).stem
+    return GeneratedLibrary(name, folder / f"{name}.c", folder / f"{name}.h", library,
+                            tuple(manifest["functions"]))

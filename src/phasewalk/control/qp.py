@@ -21,6 +21,7 @@ from its previous solution.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import casadi as ca
@@ -169,6 +170,8 @@ class TorqueQP:
         torque_limit: Override of the hip/knee torque bounds [N·m] (6); None for the model's.
         eps: ProxSuite absolute tolerance ``eps_abs``.
         max_iter: ProxSuite iteration limit.
+        data: A replacement of :func:`build_qp_data`'s Function with the same signature
+            (e.g. its generated twin, ``casadi.external``); None builds the symbolic one.
     """
 
     __slots__ = ("_buf", "_eval", "_groups", "_in", "_initialized", "_n_in", "_out", "qp",
@@ -176,13 +179,13 @@ class TorqueQP:
 
     def __init__(self, biped: Biped, control: Control, stance: Stance,
                  torque_limit: np.ndarray | None = None, eps: float = 1e-10,
-                 max_iter: int = 1000) -> None:
+                 max_iter: int = 1000, data: ca.Function | None = None) -> None:
         self.control = control
         self.stance = stance
         contact = (ContactLimits.from_foot(biped.foot, control.friction)
                    if control.contact_model is ContactModel.ENFORCED else None)
         limit = biped.torque_limit if torque_limit is None else np.asarray(torque_limit, float)
-        self.data = build_qp_data(biped, stance, limit, contact)
+        self.data = build_qp_data(biped, stance, limit, contact) if data is None else data
         self._groups = _row_groups(contact)
         self._n_in = len(self._groups)
         self._in = {"q": np.zeros(12), "v": np.zeros(12), "p": np.zeros(9), "dp": np.zeros(9),
@@ -278,21 +281,26 @@ class Controller:
         biped: The robot.
         control: Gains, contact model, friction and regularization.
         torque_limit: Override of the hip/knee torque bounds [N·m] (6); None for the model's.
+        qp_data: Replacement QP-data Functions per stance (e.g. generated twins, see
+            :class:`TorqueQP`); None builds the symbolic ones.
     """
 
-    __slots__ = ("_qps", "biped", "control", "torque_limit")
+    __slots__ = ("_qp_data", "_qps", "biped", "control", "torque_limit")
 
     def __init__(self, biped: Biped, control: Control,
-                 torque_limit: np.ndarray | None = None) -> None:
+                 torque_limit: np.ndarray | None = None,
+                 qp_data: Mapping[Stance, ca.Function] | None = None) -> None:
         self.biped = biped
         self.control = control
         self.torque_limit = torque_limit
+        self._qp_data = dict(qp_data) if qp_data is not None else {}
         self._qps: dict[Stance, TorqueQP] = {}
 
     def qp(self, stance: Stance) -> TorqueQP:
         """The QP of one stance foot."""
         if stance not in self._qps:
-            self._qps[stance] = TorqueQP(self.biped, self.control, stance, self.torque_limit)
+            self._qps[stance] = TorqueQP(self.biped, self.control, stance, self.torque_limit,
+                                         data=self._qp_data.get(stance))
         return self._qps[stance]
 
     def __call__(self, stance: Stance, q: np.ndarray, v: np.ndarray, p: np.ndarray,

@@ -34,7 +34,9 @@ contains every H-step re-plan, so a larger horizon never costs more.
 
 Everything is smooth SX (no callbacks), so the same NLP runs with ``sqpmethod``/``qrqp`` and can
 be code-generated. The NLP is built once per (H, strategy, solver) and warm-started from the
-last solution.
+last solution. :func:`replan` also takes a solver Function of the same signature (e.g. the
+generated twin of the ``sqpmethod`` solver); its output, which carries no statistics, is
+accepted by the KKT certificate :attr:`ReplanNLP.certificate`.
 """
 
 from __future__ import annotations
@@ -48,6 +50,7 @@ import casadi as ca
 import numpy as np
 from scipy.optimize import brentq
 
+from phasewalk.codegen import certify, nlp_certificate
 from phasewalk.exceptions import PlanningError, ProblemError, ReplanError
 from phasewalk.planner import pipm
 from phasewalk.planner.keyframes import Keyframes, Plan, keyframe_map, lateral_placement
@@ -125,6 +128,8 @@ class ReplanNLP:
         n_widths: Step-width rows of g (bounded by step_width_min/max).
         lbg_switch: Lower bounds of the switch-placement rows.
         ubg_switch: Upper bounds of the switch-placement rows.
+        certificate: KKT residuals of the NLP (:func:`phasewalk.codegen.nlp_certificate`),
+            used to accept the output of a replacement solver Function.
     """
 
     solver: ca.Function
@@ -135,6 +140,7 @@ class ReplanNLP:
     n_widths: int
     lbg_switch: tuple[float, ...]
     ubg_switch: tuple[float, ...]
+    certificate: ca.Function | None = None
 
 
 def _n_params(h: int) -> int:
@@ -267,7 +273,8 @@ def replan_solver(horizon: int, strategy: ReplanStrategy, gravity: float,
                                       "landing_instant", "step_length", "step_width"])
     return ReplanNLP(nlp_solver, reader, tuple(names), len(g_eq), len(lengths), len(widths),
                      tuple(float(v) for v in ca.evalf(ca.vertcat(*lb_in)).full().ravel()),
-                     tuple(float(v) for v in ca.evalf(ca.vertcat(*ub_in)).full().ravel()))
+                     tuple(float(v) for v in ca.evalf(ca.vertcat(*ub_in)).full().ravel()),
+                     nlp_certificate(nlp, f"replan_kkt_h{h}_{strategy.value}"))
 
 
 _WARM: dict[tuple[object, ...], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
@@ -275,7 +282,7 @@ _WARM: dict[tuple[object, ...], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
 def replan(nominal: Plan, planner: Planner, replanning: Replanning, t: float,
            state: np.ndarray | tuple[float, ...], *, step: int | None = None,
-           weights: ReplanWeights | None = None, solver: str = "ipopt",
+           weights: ReplanWeights | None = None, solver: str | ca.Function = "ipopt",
            warm_start: bool = True) -> ReplanResult:
     r"""Re-plan the next H keyframes from a measured CoM state (module docstring).
 
@@ -287,7 +294,9 @@ def replan(nominal: Plan, planner: Planner, replanning: Replanning, t: float,
         state: Measured CoM (x, y, z, ẋ, ẏ, ż) [m, m/s].
         step: Current step index k (default: the step of ``nominal`` at time t).
         weights: Cost weights (default :class:`ReplanWeights`).
-        solver: ``"ipopt"`` (default) or ``"sqpmethod"``.
+        solver: ``"ipopt"`` (default) or ``"sqpmethod"``; or a solver Function with the
+            signature of ``replan_solver(H, strategy, g, "sqpmethod").solver`` (e.g. its
+            generated twin), accepted by the KKT certificate.
         warm_start: Start from the last solution of the same NLP when there is one.
 
     Raises:
@@ -317,9 +326,11 @@ def replan(nominal: Plan, planner: Planner, replanning: Replanning, t: float,
         p += [kf.foot_x[i], kf.terrain_height[i], kf.apex_velocity[i], *surfaces[i], omegas[i]]
     p += [cur.t_end, nominal.y_line, 1.0 if cur.stance is Stance.LEFT else -1.0,
           wts.foot_x, wts.apex_velocity, wts.omega, wts.landing_instant]
-    built = replan_solver(h, strategy, planner.gravity, solver)
-    nlp, reader = built.solver, built.outputs
-    key = (h, strategy, planner.gravity, solver)
+    replacement = isinstance(solver, ca.Function)
+    built = replan_solver(h, strategy, planner.gravity, "sqpmethod" if replacement else solver)
+    nlp, reader = (solver if replacement else built.solver), built.outputs
+    solver_name = solver.name() if replacement else solver
+    key = (h, strategy, planner.gravity, solver_name, id(solver) if replacement else 0)
     r = replanning
     lbg = np.r_[np.zeros(built.n_equalities), built.lbg_switch,
                 np.full(built.n_lengths, r.step_length_min),
@@ -347,10 +358,14 @@ def replan(nominal: Plan, planner: Planner, replanning: Replanning, t: float,
     sol = nlp(**args)
     elapsed = time.perf_counter() - start
     stats = nlp.stats()
-    status = str(stats.get("return_status", "unknown"))
-    if not stats.get("success", False):
+    if replacement and "success" not in stats and built.certificate is not None:
+        success, status = certify(built.certificate, sol, args, dual_tol=1e-7)
+    else:
+        success = bool(stats.get("success", False))
+        status = str(stats.get("return_status", "unknown"))
+    if not success:
         _WARM.pop(key, None)
-        raise ReplanError(solver, status, f"{h}-step {strategy.value} re-plan from step "
+        raise ReplanError(solver_name, status, f"{h}-step {strategy.value} re-plan from step "
                           f"{cur.index} at t = {t:.4f} s (x = {s[0]:.4f} m, ẋ = {s[3]:.4f} m/s)")
     _WARM[key] = (np.asarray(sol["x"]).ravel(), np.asarray(sol["lam_x"]).ravel(),
                   np.asarray(sol["lam_g"]).ravel())
@@ -369,7 +384,7 @@ def replan(nominal: Plan, planner: Planner, replanning: Replanning, t: float,
         new_plan = _plan_from_state(planner, new_kf, s, t, first_index=cur.index,
                                     first_stance=cur.stance, first_foot_y=cur.foot[1])
     except PlanningError as e:
-        raise ReplanError(solver, "plan_rejected", str(e)) from None
+        raise ReplanError(solver_name, "plan_rejected", str(e)) from None
     new_plan = replace(new_plan, y_line=nominal.y_line)
     _log.info("re-plan %s H=%d from step %d: cost %.4g, %s in %.2f ms", strategy.value, h,
               cur.index, float(sol["f"]), status, 1e3 * elapsed)

@@ -21,18 +21,25 @@ reported is ‖ṽ_H − ṗ_CoM,k+1(ζ_k)‖ alone. The lower bound 0 on ṽ_Sw
 swing from starting into the ground.
 
 The NLP is built once per robot and stance; :attr:`Algorithm2.problem` is the ``nlpsol``
-problem dict so another plugin (``sqpmethod`` + ``qrqp``, fatrop) can be swapped in.
+problem dict so another plugin (``sqpmethod`` + ``qrqp``, fatrop) can be swapped in, and
+:meth:`Algorithm2.with_solver` (or ``algorithm2(..., solver=<Function>)``) takes any solver
+Function of the same signature, e.g. a generated twin (``casadi.external``). Such a solver
+reports no statistics; its solutions are accepted by a KKT certificate
+(:func:`phasewalk.codegen.certify`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import enum
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypeAlias
 
 import casadi as ca
 import numpy as np
 
+from phasewalk.codegen import certify, nlp_certificate
 from phasewalk.exceptions import TrajectoryError
 from phasewalk.problem import Stance, Trajectory
 
@@ -47,7 +54,10 @@ from phasewalk.trajectory.curves import (
 )
 
 __all__ = ["KNEE_MARGIN", "PARAMETERS", "REACH_PHASES", "SHAPE_WEIGHT", "Algorithm2",
-           "StepSolution", "Touchdown", "algorithm2", "default_options"]
+           "SolverChoice", "StepSolution", "Touchdown", "algorithm2", "default_options"]
+
+SolverChoice: TypeAlias = str | ca.Function | Mapping[Stance, ca.Function]
+"""An ``nlpsol`` plugin name, a solver Function (e.g. a generated twin), or one per stance."""
 
 SHAPE_WEIGHT = 1e-6
 """ε of the swing-shape regularization [1/s²·(m/s)²/m² ~ dimensionless weight]."""
@@ -120,8 +130,11 @@ class Algorithm2:
         evaluate: Function ``algorithm2_eval_<stance>``: inputs ``x`` (6), ``p``; outputs
             ``residual`` [m/s], ``post_velocity`` (9), ``impulse`` (3), ``q`` (12),
             ``v_minus`` (12), ``v_plus`` (12).
-        solver: The ``nlpsol`` Function (IPOPT unless another plugin was given).
-        solver_name: Its plugin name.
+        solver: The ``nlpsol`` Function (IPOPT unless another plugin was given), or a
+            replacement of the same signature (:meth:`with_solver`).
+        solver_name: Its plugin name (the Function's name for a replacement).
+        certificate: KKT residuals (:func:`phasewalk.codegen.nlp_certificate`) that accept a
+            replacement solver's output, which carries no statistics; None for ``nlpsol``.
     """
 
     stance: Stance
@@ -129,6 +142,27 @@ class Algorithm2:
     evaluate: ca.Function = field(repr=False)
     solver: ca.Function = field(repr=False)
     solver_name: str
+    certificate: ca.Function | None = field(default=None, repr=False)
+
+    def with_solver(self, solver: ca.Function) -> Algorithm2:
+        """The same NLP solved by another Function with ``nlpsol``'s signature (e.g. the
+        generated twin of an ``sqpmethod`` solver loaded with ``casadi.external``).
+
+        Raises:
+            TrajectoryError: If its inputs or outputs do not match this NLP's.
+        """
+        want = {"x0": self.problem["x"].shape, "p": self.problem["p"].shape,
+                "lbg": self.problem["g"].shape, "x": self.problem["x"].shape,
+                "lam_g": self.problem["g"].shape}
+        have = {n: solver.size_in(n) for n in ("x0", "p", "lbg") if n in solver.name_in()}
+        have |= {n: solver.size_out(n) for n in ("x", "lam_g") if n in solver.name_out()}
+        if have != want:
+            raise TrajectoryError(solver.name(), "incompatible",
+                                  f"{self.stance.value} stance: solver sizes {have} do not "
+                                  f"match the Algorithm 2 NLP's {want}")
+        return dataclasses.replace(self, solver=solver, solver_name=solver.name(),
+                                   certificate=nlp_certificate(
+                                       self.problem, f"algorithm2_kkt_{self.stance.value}"))
 
     @staticmethod
     def parameters(**values: Any) -> np.ndarray:
@@ -178,8 +212,12 @@ class Algorithm2:
             args["lam_g0"] = lam_g0
         out = self.solver(**args)
         stats = self.solver.stats()
-        status = str(stats.get("return_status", "unknown"))
-        if not stats.get("success", False):
+        if self.certificate is not None and "success" not in stats:
+            success, status = certify(self.certificate, out, args)
+        else:
+            success, status = bool(stats.get("success", False)), \
+                str(stats.get("return_status", "unknown"))
+        if not success:
             raise TrajectoryError(self.solver_name, status, _diagnose(step, out, b))
         x = np.array(out["x"]).ravel()
         sol = self._solution(x, p, status, int(stats.get("iter_count", -1)))
@@ -285,16 +323,27 @@ def default_options(solver: str) -> dict[str, Any]:
     return {"print_time": False}
 
 
-def algorithm2(biped: Biped, stance: Stance, solver: str = "ipopt",
+def algorithm2(biped: Biped, stance: Stance, solver: SolverChoice = "ipopt",
                options: dict[str, Any] | None = None) -> Algorithm2:
     """The Algorithm 2 NLP of a robot and stance, built once and cached on the robot.
 
     Args:
         biped: The robot.
         stance: Stance foot of the step (the landing foot is ``stance.other``).
-        solver: ``nlpsol`` plugin name.
+        solver: ``nlpsol`` plugin name; or a solver Function of the same signature (e.g. a
+            generated twin, see :meth:`Algorithm2.with_solver`), or a mapping from stance to
+            such Functions (``options`` is then ignored).
         options: Solver options; None for :func:`default_options`.
     """
+    if isinstance(solver, Mapping):
+        solver = solver[stance]
+    if isinstance(solver, ca.Function):
+        key = f"replacement_{stance.value}_{solver.name()}_{id(solver)}"
+        entry = _CACHE.get((id(biped), key))
+        if entry is None or entry[0] is not biped or entry[1].solver is not solver:
+            entry = (biped, algorithm2(biped, stance).with_solver(solver))
+            _CACHE[(id(biped), key)] = entry
+        return entry[1]
     opts = default_options(solver) if options is None else options
     key = f"algorithm2_{stance.value}_{solver}_{sorted(opts.items())!r}"
     entry = _CACHE.get((id(biped), key))

@@ -27,7 +27,14 @@ from phasewalk.exceptions import PhasewalkError, UnreachableError
 from phasewalk.model import Biped
 from phasewalk.planner import Plan
 from phasewalk.problem import Stance, Trajectory
-from phasewalk.trajectory.algorithm2 import REACH_PHASES, Algorithm2, StepSolution, Touchdown, algorithm2
+from phasewalk.trajectory.algorithm2 import (
+    REACH_PHASES,
+    Algorithm2,
+    SolverChoice,
+    StepSolution,
+    Touchdown,
+    algorithm2,
+)
 from phasewalk.trajectory.bezier import bezier_derivatives
 from phasewalk.trajectory.curves import swing_control_points, trunk_control_points
 
@@ -217,7 +224,7 @@ def _outputs_function(records: Sequence[StepRecord]) -> ca.Function:
 
 def _run(plan: Plan, biped: Biped, settings: Trajectory, start: int, lift: np.ndarray,
          lift_v: np.ndarray, trunk0: np.ndarray, trunk_v: np.ndarray, touchdown: Touchdown,
-         solver: str) -> list[StepRecord]:
+         solver: SolverChoice) -> list[StepRecord]:
     records: list[StepRecord] = []
     warm: dict[Stance, dict[str, np.ndarray]] = {}
     for i in range(start, len(plan.steps)):
@@ -269,7 +276,7 @@ def _precheck(biped: Biped, index: int, stance: Stance, switch: np.ndarray, land
 
 
 def generate(plan: Plan, biped: Biped, settings: Trajectory, *,
-             touchdown: Touchdown = Touchdown.OPTIMAL, solver: str = "ipopt"
+             touchdown: Touchdown = Touchdown.OPTIMAL, solver: SolverChoice = "ipopt"
              ) -> NominalTrajectory:
     """Algorithm 2 over a whole plan.
 
@@ -279,7 +286,8 @@ def generate(plan: Plan, biped: Biped, settings: Trajectory, *,
         settings: Trajectory-generator settings (clearance, speeds, λ).
         touchdown: ``OPTIMAL`` (Algorithm 2) or ``NAIVE`` (zero horizontal touchdown velocity
             at the minimum downward speed: the baseline).
-        solver: ``nlpsol`` plugin.
+        solver: ``nlpsol`` plugin, or solver Functions per stance (e.g. the generated twins
+            of :class:`phasewalk.codegen.Pipeline`; see :func:`algorithm2`).
 
     Raises:
         UnreachableError: If a pose along a step is out of the legs' reach or joint limits.
@@ -293,7 +301,7 @@ def generate(plan: Plan, biped: Biped, settings: Trajectory, *,
 
 def regenerate(nominal: NominalTrajectory, new_plan: Plan, biped: Biped, *,
                from_step: int | None = None, settings: Trajectory | None = None,
-               touchdown: Touchdown = Touchdown.OPTIMAL, solver: str = "ipopt"
+               touchdown: Touchdown = Touchdown.OPTIMAL, solver: SolverChoice = "ipopt"
                ) -> NominalTrajectory:
     """Re-plan: keep the records before ``from_step``, regenerate the new plan's steps.
 
