@@ -119,6 +119,21 @@ def _bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _codegen(args: argparse.Namespace) -> int:
+    from phasewalk.codegen import build
+    from phasewalk.problem import load_problem
+
+    problem = load_problem(args.file)
+    result = build(problem, args.out, flags=tuple(args.flags.split()))
+    print(f"{problem.name}: {len(result.library.functions)} Functions "
+          f"({', '.join(result.library.functions)})")
+    print(f"generated in {result.generate_seconds:.2f} s, compiled ({args.flags}) in "
+          f"{result.compile_seconds:.1f} s: {result.library.library}")
+    print(f"standalone: make -C {result.makefile.parent} run  (calls {result.first_solver} "
+          f"on the first step)")
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="phasewalk", description="phase-space biped planning "
                                      "and control")
@@ -130,6 +145,12 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--quick", action="store_true", help="fewer repeats")
     b.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
     b.set_defaults(func=_bench)
+    c = sub.add_parser("codegen", help="generate and compile C for a problem's pipeline")
+    c.add_argument("file", help="problem TOML file")
+    c.add_argument("--out", required=True, metavar="DIR", help="output folder (replaced "
+                   "atomically if it holds an earlier codegen build)")
+    c.add_argument("--flags", default="-O3", help="C compiler flags (default: -O3)")
+    c.set_defaults(func=_codegen)
     return parser
 
 
