@@ -269,6 +269,10 @@ class Replanning:
         omega_max: Largest ω allowed [1/s].
         apex_velocity_min: Smallest apex velocity allowed [m/s].
         apex_velocity_max: Largest apex velocity allowed [m/s].
+        detection_threshold: Disturbance detector of the run-time loop: a change of the
+            measured hip velocity between control ticks that departs from the previous
+            change by more than this is an impulsive disturbance, after which the state is
+            checked against R [m/s].
     """
 
     strategy: ReplanStrategy = _f(ReplanStrategy.KEYFRAME, doc="re-planning strategy")
@@ -281,6 +285,7 @@ class Replanning:
     omega_max: float = _f(5.0, unit="1/s", gt=0.0)
     apex_velocity_min: float = _f(0.05, unit="m/s", gt=0.0)
     apex_velocity_max: float = _f(1.5, unit="m/s", gt=0.0)
+    detection_threshold: float = _f(0.05, unit="m/s", gt=0.0, le=10.0)
 
     def __post_init__(self) -> None:
         _validate(self)
