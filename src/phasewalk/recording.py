@@ -28,9 +28,13 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from phasewalk.exceptions import PhasewalkError
+from phasewalk.planner.keyframes import Plan
+from phasewalk.problem import Robustness
 from phasewalk.sim.result import EventKind, SimResult
+from phasewalk.sim.walk import Walk
 
-__all__ = ["OUTPUT_NAMES", "INPUT_NAMES", "PhasePortrait", "Scene", "write_recording"]
+__all__ = ["INPUT_NAMES", "OUTPUT_NAMES", "PhasePortrait", "Scene", "record_walk",
+           "write_recording"]
 
 OUTPUT_NAMES = ("hip_x", "hip_y", "hip_z", "trunk_roll", "trunk_pitch", "trunk_yaw",
                 "swing_x", "swing_y", "swing_z")
@@ -152,8 +156,8 @@ def _series(rec: rr.RecordingStream, path: str, times: rr.TimeColumn,
 
 def write_recording(path: str | os.PathLike[str], result: SimResult, scene: Scene,
                     model: pin.Model, hip_velocity: np.ndarray, name: str = "phasewalk",
-                    swing_actual: np.ndarray | None = None,
-                    robot_every: int = 1) -> Path:
+                    swing_actual: np.ndarray | None = None, robot_every: int = 1,
+                    extra_paths: dict[str, np.ndarray] | None = None) -> Path:
     """Write a run to an ``.rrd`` file with phasewalk's blueprint.
 
     Args:
@@ -165,6 +169,7 @@ def write_recording(path: str | os.PathLike[str], result: SimResult, scene: Scen
         name: Application id of the recording.
         swing_actual: Actual swing-ankle position per tick, shape (T, 3) [m], if known.
         robot_every: Log the robot's links every this many ticks (1 = every tick).
+        extra_paths: More static 3D paths by entity path (e.g. re-planned CoM paths).
 
     Returns:
         The written file's path.
@@ -184,6 +189,8 @@ def write_recording(path: str | os.PathLike[str], result: SimResult, scene: Scen
         rec = rr.RecordingStream(name)
         rec.save(tmp, default_blueprint=_blueprint())
         _static_scene(rec, scene)
+        for entity, points in (extra_paths or {}).items():
+            rec.log(entity, rr.LineStrips3D([points], colors=[[220, 40, 40]]), static=True)
         _log_run(rec, result, model, np.asarray(hip_velocity, dtype=float), swing_actual,
                  max(1, robot_every))
         rec.flush()
@@ -237,3 +244,53 @@ def _log_run(rec: rr.RecordingStream, result: SimResult, model: pin.Model,
                                                          for e in events],
                                                    level=[_LEVEL[e.kind] for e in events]),
                         recording=rec)
+
+
+def _portraits(plan: Plan, robustness: Robustness, samples: int = 60
+               ) -> tuple[PhasePortrait, PhasePortrait, np.ndarray]:
+    """Nominal phase curves per step with the B(ε) and R boundaries, and the nominal CoM path."""
+    eps = robustness.epsilon
+    u_max = robustness.tau_max / (plan.mass * plan.gravity)
+    sag, lat, b_lo, b_hi, r_lo, r_hi, yb_lo, yb_hi, path = ([] for _ in range(9))
+    for s in plan.steps:
+        t = np.linspace(s.t_start, s.t_end, samples)
+        pv = np.array([np.r_[plan.com_at(ti)[0], plan.com_at(ti)[1]] for ti in t[:-1]]
+                      + [np.array(s.switch_state)])
+        x, xd, y, yd = pv[:, 0], pv[:, 3], pv[:, 1], pv[:, 4]
+        path.append(pv[:, :3])
+        sag.append(np.column_stack([x, xd]))
+        lat.append(np.column_stack([y, yd]))
+        rho = eps + 2 * s.omega**2 * u_max * np.clip(np.minimum(robustness.recovery_phase,
+                                                                s.switch_state[0] - x), 0, None)
+        b_lo.append(np.column_stack([x, np.sqrt(np.maximum(xd**2 - eps, 0))]))
+        b_hi.append(np.column_stack([x, np.sqrt(xd**2 + eps)]))
+        r_lo.append(np.column_stack([x, np.sqrt(np.maximum(xd**2 - rho, 0))]))
+        r_hi.append(np.column_stack([x, np.sqrt(xd**2 + rho)]))
+        sign = np.where(yd >= 0, 1.0, -1.0)
+        yb_lo.append(np.column_stack([y, sign * np.sqrt(np.maximum(yd**2 - eps, 0))]))
+        yb_hi.append(np.column_stack([y, sign * np.sqrt(yd**2 + eps)]))
+    sagittal = PhasePortrait(tuple(sag), tuple(b_lo + r_lo), tuple(b_hi + r_hi))
+    lateral = PhasePortrait(tuple(lat), tuple(yb_lo), tuple(yb_hi))
+    return sagittal, lateral, np.vstack(path)
+
+
+def record_walk(walk: Walk, path: str | os.PathLike[str], robot_every: int = 1) -> Path:
+    """Write an end-to-end run (:func:`phasewalk.sim.walk.run_walk`) to an ``.rrd`` file.
+
+    Args:
+        walk: The run.
+        path: Target ``.rrd`` file.
+        robot_every: Log the robot's links every this many ticks.
+    """
+    plan, nominal, r = walk.plan, walk.nominal, walk.result
+    sagittal, lateral, com_path = _portraits(plan, walk.problem.robustness)
+    t = np.linspace(plan.t_start, plan.t_end, 400)
+    swing = np.array([nominal.at(ti)[0][6:9] for ti in t])
+    feet = np.array([s.foot for s in plan.steps] + [plan.next_foot], dtype=float)
+    scene = Scene(feet, (walk.biped.foot.length, walk.biped.foot.width), com_path, swing,
+                  sagittal, lateral)
+    swing_actual = r.y[:, 6:9] + r.p_ref[:, 6:9] if len(r.t) else None
+    replanned = {f"world/com/replanned_{i + 1}": _portraits(rp.plan, walk.problem.robustness)[2]
+                 for i, rp in enumerate(walk.replans)}
+    return write_recording(path, r, scene, walk.biped.model, r.v[:, :3], walk.problem.name,
+                           swing_actual, robot_every, replanned)
