@@ -109,3 +109,14 @@ def test_round_trip(tmp_path: Path, problems_dir: Path, name: str) -> None:
         dump_problem(q, out)
         back = load_problem(out)
         assert back.replace(base_dir=q.base_dir) == q.replace(name=back.name)
+
+
+def test_readme_problem_reference_is_current() -> None:
+    """README.md embeds exactly the reference table generated from the dataclasses."""
+    from pathlib import Path
+
+    from phasewalk.problem import reference_table
+
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    block = text.split("<!-- reference:start -->\n", 1)[1].split("<!-- reference:end -->", 1)[0]
+    assert block.strip() == reference_table().strip()
