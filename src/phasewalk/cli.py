@@ -100,6 +100,8 @@ def _bench(args: argparse.Namespace) -> int:
     widths = [max(len(c), *(len(t[i]) for t in table)) for i, c in enumerate(cols)]
     for line in (cols, *table):
         print("  ".join(v.ljust(w) for v, w in zip(line, widths, strict=True)))
+    if args.compare:
+        _compare(args.compare, rows)
     if args.json:
         data = [{"suite": name, "figure": r.figure, "median_s": r.timing.median,
                  "q1_s": r.timing.q1, "q3_s": r.timing.q3, "repeats": r.timing.repeats,
@@ -117,6 +119,20 @@ def _bench(args: argparse.Namespace) -> int:
             Path(tmp).unlink(missing_ok=True)
             raise
     return 0
+
+
+def _compare(path: str, rows: list) -> None:
+    """Print each figure's median beside the same figure's in an earlier ``--json`` file."""
+    try:
+        old = json.loads(Path(path).read_text(encoding="utf-8"))
+        before = {(d["suite"], d["figure"], d["baseline"]): d["median_s"] for d in old}
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise PhasewalkError(f"--compare {path}: not a phasewalk bench JSON file ({e})") from None
+    print(f"\ncompared with {path} (ratio = now / then; < 1 is faster):")
+    for name, r in rows:
+        then = before.get((name, r.figure, r.baseline))
+        ratio = "new" if not then else f"{r.timing.median / then:.2f}"
+        print(f"  {ratio:>6}  {name}: {r.figure} [{r.baseline or '-'}]")
 
 
 def _codegen(args: argparse.Namespace) -> int:
@@ -144,6 +160,8 @@ def _parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="time each layer beside its baseline")
     b.add_argument("--quick", action="store_true", help="fewer repeats")
     b.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
+    b.add_argument("--compare", metavar="OLD", help="print each median's ratio to an earlier "
+                   "--json file's")
     b.set_defaults(func=_bench)
     c = sub.add_parser("codegen", help="generate and compile C for a problem's pipeline")
     c.add_argument("file", help="problem TOML file")
