@@ -170,3 +170,36 @@ def test_directory_instead_of_file(tmp_path):
                           capture_output=True, text=True, check=False)
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+SIM_CASES: list[tuple[str, Callable[[dict], None], str]] = [
+    ("foothold-out-of-reach", _set("steps[3].foot_x", 1.6), "step"),
+    ("com-too-high-for-legs", _steps(lambda s: [{**x, "com_height": 0.9} for x in s]), "step"),
+    ("swing-speed-below-touchdown", _set("trajectory.max_swing_velocity", 1e-4),
+     "trajectory.min_touchdown_speed"),
+]
+
+
+@pytest.mark.parametrize(("case", "mutate", "expected"), SIM_CASES, ids=[c[0] for c in SIM_CASES])
+def test_hostile_sim_problem_gives_one_clear_line(case, mutate, expected, tmp_path, capsys):
+    """`phasewalk sim` on a physically impossible problem: one line, status 2, no recording."""
+    path = _write(tmp_path, mutate)
+    out = tmp_path / "runs" / "x.rrd"
+    assert main(["sim", str(path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("phasewalk: error: ") and expected in lines[0]
+    assert "Traceback" not in err and not out.exists()
+    assert not list((tmp_path / "runs").glob("*")) if (tmp_path / "runs").exists() else True
+
+
+@pytest.mark.parametrize("out", ["/proc/no/such.rrd", "{tmp}/file/x.rrd", "{tmp}/x.txt"],
+                         ids=["proc", "under-a-file", "not-rrd"])
+def test_unwritable_recording_path(out, tmp_path, capsys):
+    """An .rrd output path that cannot be written is refused before the run, status 2."""
+    (tmp_path / "file").write_text("x")
+    target = out.format(tmp=tmp_path)
+    assert main(["sim", str(ROOT / "problems" / "flat_terrain.toml"), "--out", target]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("phasewalk: error: --out")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]

@@ -1,4 +1,4 @@
-"""The ``phasewalk`` command: ``phasewalk plan FILE`` and ``phasewalk bench``.
+"""The ``phasewalk`` command: ``plan``, ``sim`` (the main job), ``view``, ``codegen``, ``bench``.
 
 ``phasewalk plan`` prints the nominal plan; for a problem with a ``[push]`` it also prints where
 the pushed state falls (B(ε), R or outside) and the re-planned steps.
@@ -12,8 +12,11 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
+import subprocess
 import sys
 import tempfile
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -150,6 +153,64 @@ def _codegen(args: argparse.Namespace) -> int:
     return 0
 
 
+def _writable(path: Path) -> None:
+    """Fail before a long run, not after it, when the recording cannot be written."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        os.close(fd)
+        os.unlink(tmp)
+    except OSError as e:
+        raise PhasewalkError(f"--out {str(path)!r}: cannot be written ({e.strerror})") from None
+    if path.suffix != ".rrd":
+        raise PhasewalkError(f"--out {str(path)!r}: must end in .rrd")
+
+
+def _sim(args: argparse.Namespace) -> int:
+    from phasewalk.problem import load_problem
+    from phasewalk.recording import record_walk
+    from phasewalk.sim.summary import summarize
+    from phasewalk.sim.walk import run_walk
+
+    problem = load_problem(args.file)
+    out = Path(args.out) if args.out else Path("runs") / f"{problem.name}.rrd"
+    _writable(out)
+    start = time.perf_counter()
+    shown = [False]
+
+    def progress(t: float, total: float) -> None:
+        if time.perf_counter() - start > 2.0:  # only runs longer than a few seconds
+            print(f"\rsimulating: t = {t:6.2f} / {total:.2f} s", end="", file=sys.stderr,
+                  flush=True)
+            shown[0] = True
+
+    walk = run_walk(problem, replan_on=False if args.no_replan else None, progress=progress)
+    if shown[0]:
+        print(file=sys.stderr)
+    path = record_walk(walk, out)
+    print(summarize(walk).table())
+    print(f"recording: {path}  (open it with: phasewalk view {path})")
+    return 0 if walk.result.outcome.completed else 1
+
+
+def _view(args: argparse.Namespace) -> int:
+    path = Path(args.file)
+    if not path.is_file() or path.suffix != ".rrd":
+        raise PhasewalkError(f"recording {str(path)!r}: not an existing .rrd file")
+    viewer = shutil.which("rerun")
+    display = (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+               or sys.platform in ("darwin", "win32"))
+    if viewer is None or not display:
+        why = "no display found" if viewer else "the rerun viewer is not on PATH"
+        print(f"{why}: copy {path} to a machine with a display and run `rerun {path.name}` "
+              "(pip install rerun-sdk==0.41.*), or here run "
+              f"`rerun --web-viewer {path}` and open the printed address in a browser")
+        return 0
+    subprocess.Popen([viewer, str(path)], start_new_session=True)  # noqa: S603
+    print(f"opened {path} in the rerun viewer")
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="phasewalk", description="phase-space biped planning "
                                      "and control")
@@ -157,6 +218,15 @@ def _parser() -> argparse.ArgumentParser:
     p = sub.add_parser("plan", help="run Algorithm 1 on a problem file and print its steps")
     p.add_argument("file", help="problem TOML file")
     p.set_defaults(func=_plan)
+    s = sub.add_parser("sim", help="the whole loop: plan, Algorithm 2, tracking, re-planning; "
+                       "writes a rerun recording (exit status 1 if the walk fails)")
+    s.add_argument("file", help="problem TOML file")
+    s.add_argument("--out", metavar="FILE.rrd", help="recording (default runs/<name>.rrd)")
+    s.add_argument("--no-replan", action="store_true", help="turn re-planning off")
+    s.set_defaults(func=_sim)
+    v = sub.add_parser("view", help="open a recording in the rerun viewer")
+    v.add_argument("file", help=".rrd recording")
+    v.set_defaults(func=_view)
     b = sub.add_parser("bench", help="time each layer beside its baseline")
     b.add_argument("--quick", action="store_true", help="fewer repeats")
     b.add_argument("--json", metavar="FILE", help="also write the rows as JSON")

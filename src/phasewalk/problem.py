@@ -273,6 +273,10 @@ class Replanning:
             measured hip velocity between control ticks that departs from the previous
             change by more than this is an impulsive disturbance, after which the state is
             checked against R [m/s].
+        swing_speed_max: Average swing-ankle speed the swing leg can sustain over the rest of
+            a swing; a re-plan may move the next foothold and the landing instant only so far
+            that the swing foot can still reach the foothold in the time left, at this
+            speed (``planner.replan`` swing reach) [m/s].
     """
 
     strategy: ReplanStrategy = _f(ReplanStrategy.KEYFRAME, doc="re-planning strategy")
@@ -286,6 +290,7 @@ class Replanning:
     apex_velocity_min: float = _f(0.05, unit="m/s", gt=0.0)
     apex_velocity_max: float = _f(1.5, unit="m/s", gt=0.0)
     detection_threshold: float = _f(0.05, unit="m/s", gt=0.0, le=10.0)
+    swing_speed_max: float = _f(3.0, unit="m/s", gt=0.0, le=20.0)
 
     def __post_init__(self) -> None:
         _validate(self)
@@ -315,6 +320,10 @@ class Trajectory:
 
     def __post_init__(self) -> None:
         _validate(self)
+        if self.min_touchdown_speed > self.max_swing_velocity:
+            raise ProblemError("min_touchdown_speed", self.min_touchdown_speed,
+                               f"must be <= max_swing_velocity = {self.max_swing_velocity:g} "
+                               "[m/s]")
 
 
 @dataclass(frozen=True, slots=True)
