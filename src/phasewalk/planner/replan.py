@@ -26,6 +26,21 @@ Constraints:
   [step_width_min, step_width_max].
 * Bounds: step lengths touching a re-planned foot, ω_i and ẋ_apex,i within the problem's
   :class:`~phasewalk.problem.Replanning` bounds.
+* Swing reach (when the current swing-ankle position p_Sw(t) is given): the swing foot is
+  under way towards foot k+1 and must still get there before it lands,
+
+      (v̄_Sw (ζ_k − t))² ≥ ‖p_foot,k+1 − p_Sw(t)‖²,
+
+  with v̄_Sw = ``Replanning.swing_speed_max`` the average swing-ankle speed the leg can sustain
+  (a straight-line bound on the remaining swing). It limits the displacement of foot k+1 and
+  the advance of the landing instant together, by the swing time that is left: early in a
+  step the NLP may move foot k+1 and the switch freely; late in a swing it keeps foot k+1
+  (nearly) where it is and lands (nearly) on time, and the disturbance is absorbed by the
+  quantities of step k+1 the strategy frees — the apex velocity ẋ_apex,k+1 (KEYFRAME), the
+  surface ω_k+1 (COM_SURFACE) — and by the keyframes after it for H > 1, i.e. the re-plan
+  effectively starts at step k+1 (Section 4.2: the strategy depends on "the occurrence
+  instant of the disturbance"). Foot k+1's lateral position, which the synchronization
+  ties to the step durations, counts in the distance as well.
 
 Cost: Σ_i w_x (Δx_foot,i)² + w_v (Δẋ_apex,i)² + w_ω (Δω_i)² + w_ζ (ζ_k − ζ_k^nom)², deviations
 from the original keyframes and the nominal landing instant of the current step (the swing
@@ -126,8 +141,10 @@ class ReplanNLP:
         n_equalities: Rows of g that are equalities (Eq. 5 and plane continuity).
         n_lengths: Step-length rows of g (bounded by step_length_min/max).
         n_widths: Step-width rows of g (bounded by step_width_min/max).
-        lbg_switch: Lower bounds of the switch-placement rows.
+        lbg_switch: Lower bounds of the switch-placement rows (the last one is the swing-reach
+            row, see ``reach_row``).
         ubg_switch: Upper bounds of the switch-placement rows.
+        reach_row: Index in g of the swing-reach row (inactive when its lower bound is −∞).
         certificate: KKT residuals of the NLP (:func:`phasewalk.codegen.nlp_certificate`),
             used to accept the output of a replacement solver Function.
     """
@@ -140,11 +157,12 @@ class ReplanNLP:
     n_widths: int
     lbg_switch: tuple[float, ...]
     ubg_switch: tuple[float, ...]
+    reach_row: int
     certificate: ca.Function | None = None
 
 
 def _n_params(h: int) -> int:
-    return 11 + 7 * (h + 1) + 3 + 4
+    return 11 + 7 * (h + 1) + 3 + 4 + 4
 
 
 @functools.cache
@@ -154,7 +172,8 @@ def replan_solver(horizon: int, strategy: ReplanStrategy, gravity: float,
 
     Parameters ``p`` (in order): measured (t, x, y, ẋ, ẏ), current foot (x, y, z), its plane
     (a, b, c); per keyframe i = 1..H+1 (original values) x_foot, z_foot, ẋ_apex, a, b, c, ω;
-    ζ_k^nom; y_line; side of step k's stance (+1 left); weights (w_x, w_v, w_ω, w_ζ).
+    ζ_k^nom; y_line; side of step k's stance (+1 left); weights (w_x, w_v, w_ω, w_ζ); the
+    swing-ankle position p_Sw(t) (3) [m] and the swing speed bound v̄_Sw [m/s] of the reach row.
 
     Args:
         horizon: H ≥ 1.
@@ -175,6 +194,7 @@ def replan_solver(horizon: int, strategy: ReplanStrategy, gravity: float,
     base = 11 + 7 * (h + 1)
     zeta_nom, y_line, side0 = p[base], p[base + 1], p[base + 2]
     wx, wv, ww, wz = (p[base + 3 + i] for i in range(4))
+    swing_now, swing_speed = p[base + 7:base + 10], p[base + 10]
     names, w_vars = [], []
 
     def var(name: str) -> ca.SX:
@@ -244,6 +264,12 @@ def replan_solver(horizon: int, strategy: ReplanStrategy, gravity: float,
         g_eq.append(gap[0] * xs[j] + gap[1] * y_sw[j] + gap[2])
     lengths = [xf[j + 1] - xf[j] for j in range(h + 1)] if free_x else []
     zeta = t0 + durations[0]
+    # Swing reach (module docstring): the last switch-placement row.
+    reach = (swing_speed * (zeta - t0)) ** 2 - ca.sumsqr(ca.vertcat(xf[1], yf[1], zf[1])
+                                                         - swing_now)
+    g_in.append(reach)
+    lb_in.append(0.0)
+    ub_in.append(ca.inf)
     cost = wz * (zeta - zeta_nom) ** 2
     for i in range(1, h + 1):
         o = orig[i - 1]
@@ -274,6 +300,7 @@ def replan_solver(horizon: int, strategy: ReplanStrategy, gravity: float,
     return ReplanNLP(nlp_solver, reader, tuple(names), len(g_eq), len(lengths), len(widths),
                      tuple(float(v) for v in ca.evalf(ca.vertcat(*lb_in)).full().ravel()),
                      tuple(float(v) for v in ca.evalf(ca.vertcat(*ub_in)).full().ravel()),
+                     len(g_eq) + len(g_in) - 1,
                      nlp_certificate(nlp, f"replan_kkt_h{h}_{strategy.value}"))
 
 
@@ -283,7 +310,7 @@ _WARM: dict[tuple[object, ...], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 def replan(nominal: Plan, planner: Planner, replanning: Replanning, t: float,
            state: np.ndarray | tuple[float, ...], *, step: int | None = None,
            weights: ReplanWeights | None = None, solver: str | ca.Function = "ipopt",
-           warm_start: bool = True) -> ReplanResult:
+           warm_start: bool = True, swing_foot: np.ndarray | None = None) -> ReplanResult:
     r"""Re-plan the next H keyframes from a measured CoM state (module docstring).
 
     Args:
@@ -298,6 +325,9 @@ def replan(nominal: Plan, planner: Planner, replanning: Replanning, t: float,
             signature of ``replan_solver(H, strategy, g, "sqpmethod").solver`` (e.g. its
             generated twin), accepted by the KKT certificate.
         warm_start: Start from the last solution of the same NLP when there is one.
+        swing_foot: Current swing-ankle position p_Sw(t) [m] (3): enables the swing-reach
+            constraint with ``replanning.swing_speed_max`` (module docstring); None leaves
+            foot k+1 and the landing instant to the cost alone.
 
     Raises:
         ProblemError: Strategy NONE, or a horizon that reaches past the plan's landing target.
@@ -326,6 +356,8 @@ def replan(nominal: Plan, planner: Planner, replanning: Replanning, t: float,
         p += [kf.foot_x[i], kf.terrain_height[i], kf.apex_velocity[i], *surfaces[i], omegas[i]]
     p += [cur.t_end, nominal.y_line, 1.0 if cur.stance is Stance.LEFT else -1.0,
           wts.foot_x, wts.apex_velocity, wts.omega, wts.landing_instant]
+    reach_on = swing_foot is not None
+    p += [*(np.asarray(swing_foot, float) if reach_on else cur.foot), replanning.swing_speed_max]
     replacement = isinstance(solver, ca.Function)
     built = replan_solver(h, strategy, planner.gravity, "sqpmethod" if replacement else solver)
     nlp, reader = (solver if replacement else built.solver), built.outputs
@@ -335,6 +367,8 @@ def replan(nominal: Plan, planner: Planner, replanning: Replanning, t: float,
     lbg = np.r_[np.zeros(built.n_equalities), built.lbg_switch,
                 np.full(built.n_lengths, r.step_length_min),
                 np.full(built.n_widths, r.step_width_min)]
+    if not reach_on:
+        lbg[built.reach_row] = -np.inf
     ubg = np.r_[np.zeros(built.n_equalities), built.ubg_switch,
                 np.full(built.n_lengths, r.step_length_max),
                 np.full(built.n_widths, r.step_width_max)]

@@ -15,7 +15,8 @@ control ticks that the previous ticks do not explain: with Δv_i = v_H(t_i) − 
     ‖Δv_i − Δv_{i−1}‖ > detection_threshold
 
 within one step (a push of 0.2 m/s gives 0.2 m/s; smooth tracking at K_P = 400, K_D = 40
-gives a few mm/s). After a detection, a state outside R triggers the problem's re-planning
+gives a few mm/s). The tick of a detected jump does not become the trend the next tick is
+compared with (a velocity step would otherwise be read as +J and then as −J). After a detection, a state outside R triggers the problem's re-planning
 strategy (:func:`~phasewalk.planner.replan`). The re-plan starts from the nominal CoM state at
 that instant plus the detected velocity jump — the disturbance, as the pushed state of
 Section 7.3 is defined — and not from the raw measurement: the tracking error present before
@@ -122,9 +123,10 @@ class Replanner:
         p_nom, v_nom, _ = self.plan.com_at(state.t)
         start = np.r_[p_nom, np.asarray(v_nom) + self._jump]
         self._jump = None
+        swing_foot = self.nominal.at(state.t)[0][6:9]
         try:
             result = replan(self.plan, self.problem.planner, self.problem.replanning, state.t,
-                            start, step=state.step)
+                            start, step=state.step, swing_foot=swing_foot)
             nominal = regenerate(self.nominal, result.plan, self.biped, from_step=state.step)
         except PhasewalkError as e:
             self.events.append(Event(state.t, EventKind.REPLAN_FAILED,
@@ -160,6 +162,10 @@ class Replanner:
                 jump = dv - self._prev_dv
                 if np.linalg.norm(jump) > self.problem.replanning.detection_threshold:
                     self._jump = jump if self._jump is None else self._jump + jump
+                    # The jump is not part of the smooth trend: the next tick's change is
+                    # compared with the trend before it, else a step in velocity would read
+                    # as +J and then as a spurious −J one tick later.
+                    dv = self._prev_dv
             self._prev_dv = dv
         self._prev_v = v_hip.copy()
 

@@ -12,7 +12,7 @@ and ṗ_k(ζ_k) = (ṗ_CoM,k(ζ_k⁻), 0, v_td) (the trunk is upright and still 
     min  ‖ṽ_H − ṗ_CoM,k+1(ζ_k)‖² + ε ‖D P_z‖²
     s.t. |ṽ_Sw| ≤ max_swing_velocity, 0 ≤ ṽ_Sw,z,   |ṽ_Tr| ≤ max_trunk_rate    (ii)
          v_td,z ≤ −min_touchdown_speed                 (guard: the ankle lands moving down)
-         S P_z ≥ max terrain + clearance               (clearance on the middle part)
+         S(s_a, s_b) P_z ≥ max terrain + clearance     (clearance on the window [s_a, s_b])
          d_min² ≤ ‖p_Sw(s_j) − hip joint(s_j)‖² ≤ d_max²  (swing leg reach at ``REACH_PHASES``)
 
 Constraints (iii)-(v) hold by construction of the curves. ε ‖D P_z‖² (second differences of
@@ -47,8 +47,9 @@ from phasewalk.model import KNEE, Biped, BipedFrame
 from phasewalk.model.ik import leg_geometry
 from phasewalk.trajectory.bezier import bezier
 from phasewalk.trajectory.curves import (
+    CLEARANCE_WINDOW,
     SWING_DEGREE,
-    clearance_matrix,
+    clearance_matrix_symbolic,
     smoothness_matrix,
     swing_control_points,
 )
@@ -70,12 +71,13 @@ KNEE_MARGIN = 0.1
 PARAMETERS: tuple[tuple[str, int], ...] = (
     ("com_position", 3), ("com_velocity", 3), ("next_com_velocity", 3), ("stance_ankle", 3),
     ("landing", 3), ("lift_off", 3), ("lift_off_velocity", 3), ("duration", 1),
-    ("clear_height", 1), ("hip_samples", 3 * len(REACH_PHASES)),
+    ("clear_height", 1), ("hip_samples", 3 * len(REACH_PHASES)), ("clearance_window", 2),
 )
 """Names and sizes of the NLP parameter vector p, in order: p_CoM,k(ζ_k⁻) [m],
 ṗ_CoM,k(ζ_k⁻) [m/s], ṗ_CoM,k+1(ζ_k) [m/s], stance ankle p_foot,k [m], p_foot,k+1 [m],
 lift-off ankle [m], ṽ_Sw,k−1 [m/s], T [s], max terrain height + clearance [m], the
-nominal hip p_CoM,k at the phases ``REACH_PHASES`` [m] (3 each)."""
+nominal hip p_CoM,k at the phases ``REACH_PHASES`` [m] (3 each), the clearance window
+(s_a, s_b) in phase [-] (default ``CLEARANCE_WINDOW``)."""
 
 _N_X = 6
 _CACHE: dict[tuple[int, str], tuple[Biped, Algorithm2]] = {}
@@ -166,7 +168,9 @@ class Algorithm2:
 
     @staticmethod
     def parameters(**values: Any) -> np.ndarray:
-        """Pack named parameters (see :data:`PARAMETERS`) into the vector p."""
+        """Pack named parameters (see :data:`PARAMETERS`) into the vector p
+        (``clearance_window`` defaults to ``CLEARANCE_WINDOW``)."""
+        values = {"clearance_window": CLEARANCE_WINDOW, **values}
         parts = []
         for name, size in PARAMETERS:
             v = np.atleast_1d(np.asarray(values[name], dtype=float)).ravel()
@@ -297,7 +301,8 @@ def _build(biped: Biped, stance: Stance, solver: str, options: dict[str, Any]) -
     ctrl = swing_control_points(named["lift_off"], named["lift_off_velocity"], named["landing"],
                                 v_td, heights, named["duration"])
     z = ctrl[2, :].T
-    hull = ca.DM(clearance_matrix()) @ z - named["clear_height"]
+    window = named["clearance_window"]
+    hull = clearance_matrix_symbolic(window[0], window[1]) @ z - named["clear_height"]
     shape = ca.DM(smoothness_matrix()) @ z
     f = ca.sumsqr(err) + SHAPE_WEIGHT * ca.sumsqr(shape)
     g = ca.vertcat(post[6:9], post[3:6], hull, _reach(biped, landing, ctrl, named["hip_samples"]))

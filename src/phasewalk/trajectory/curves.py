@@ -12,6 +12,9 @@ Swing ankle p_Sw,k: degree 6, control points P_0..P_6 (columns of a 3×7 matrix)
   NLP places them) so that the middle part s ∈ [s_a, 1 − s_a] (``CLEARANCE_WINDOW``) clears
   the highest terrain the swing passes over by ``clearance``. The bound is applied to the
   control points of the restricted curve (convex hull), so it holds on the whole middle part.
+  The window [s_a, s_b] is an NLP parameter (:func:`clearance_matrix_symbolic`): a swing
+  re-generated mid-step (re-planning) clears the terrain only over the part of its remaining
+  curve that lies in the middle of the step's swing (see :mod:`phasewalk.trajectory.nominal`).
 
 Trunk p_Tr,k (roll, pitch, yaw): degree 5 on [ζ_{k−1}, t_p], t_p = ζ_{k−1} + λ T (condition (v)),
 with P_0 = 0 (upright at the switch, from the previous step), P_1 = P_0 + ω_0 λT/5 (the previous
@@ -26,13 +29,14 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from phasewalk.trajectory.bezier import subdivision_matrix
+from phasewalk.trajectory.bezier import bernstein, subdivision_matrix
 
 __all__ = [
     "CLEARANCE_WINDOW",
     "SWING_DEGREE",
     "TRUNK_DEGREE",
     "clearance_matrix",
+    "clearance_matrix_symbolic",
     "naive_heights",
     "smoothness_matrix",
     "swing_control_points",
@@ -90,6 +94,23 @@ def trunk_control_points(start_angle: Any, start_rate: Any, upright_duration: An
 def clearance_matrix() -> np.ndarray:
     """S with S Pz the heights of the control points of p_Sw,z restricted to the middle part."""
     return subdivision_matrix(SWING_DEGREE, *CLEARANCE_WINDOW)
+
+
+def clearance_matrix_symbolic(s_a: Any, s_b: Any) -> Any:
+    """S(s_a, s_b) of :func:`clearance_matrix` for a window given as casadi expressions.
+
+    Args:
+        s_a: Start of the window in phase [-] (0 ≤ s_a ≤ s_b ≤ 1).
+        s_b: End of the window in phase [-].
+
+    Returns:
+        The 7×7 casadi matrix with S Pz the restricted control-point heights.
+    """
+    n = SWING_DEGREE
+    u = np.linspace(0.0, 1.0, n + 1)
+    on_u_inv = ca.DM(np.linalg.inv(np.array([bernstein(n, float(x)) for x in u])))
+    on_s = ca.vertcat(*[ca.horzcat(*bernstein(n, s_a + float(x) * (s_b - s_a))) for x in u])
+    return on_u_inv @ on_s
 
 
 def smoothness_matrix() -> np.ndarray:

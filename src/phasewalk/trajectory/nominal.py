@@ -8,6 +8,17 @@ and one casadi Function ``outputs``: [t] → [p, dp, ddp], 9-vectors in the orde
 (hip xyz [m], trunk roll/pitch/yaw [rad], swing ankle xyz [m]) for the stance of the step
 containing t; at exactly ζ_k it gives step k+1's values, like ``Plan.com``.
 
+Swing clearance. A step's swing clears max(lift-off terrain, stance terrain, landing terrain)
++ ``clearance`` over the middle of its swing, s ∈ ``CLEARANCE_WINDOW`` of [ζ_{k−1}, ζ_k].
+A step re-generated from inside step k (:func:`regenerate` at a re-planning time t_r) keeps
+that rule for the swing that is already under way: the lift-off terrain is the terrain height
+of the foothold the swing foot left (foot k−1), not the ankle's current height, and the
+clearance applies only to the part of the remaining curve [t_r, ζ_k'] that lies in the middle
+of the whole swing [ζ_{k−1}, ζ_k'] (ζ_k' the re-planned landing). When t_r is past that middle
+part, no clearance is required any more — the swing is coming down onto its foothold, and only
+the downward touchdown (the guard) matters; the remaining curve is then only kept from dipping
+more than ``clearance`` below the lower of its end points.
+
 Step 1's swing foot lifts off from rest at the foothold behind step 1's foot, mirrored across
 the walking line, at terrain height 0: (x_1 − (x_2 − x_1), 2 y_line − y_1, 0) with x_2 the
 next foothold (``initial_swing_foot``). Outside the plan the first and last steps' curves
@@ -36,9 +47,14 @@ from phasewalk.trajectory.algorithm2 import (
     algorithm2,
 )
 from phasewalk.trajectory.bezier import bezier_derivatives
-from phasewalk.trajectory.curves import swing_control_points, trunk_control_points
+from phasewalk.trajectory.curves import (
+    CLEARANCE_WINDOW,
+    swing_control_points,
+    trunk_control_points,
+)
 
-__all__ = ["NominalTrajectory", "StepRecord", "generate", "initial_swing_foot", "regenerate"]
+__all__ = ["NominalTrajectory", "StepRecord", "generate", "initial_swing_foot",
+           "partial_clearance", "regenerate"]
 
 _LOG = logging.getLogger(__name__)
 _REACH_SAMPLES = 11
@@ -222,9 +238,41 @@ def _outputs_function(records: Sequence[StepRecord]) -> ca.Function:
     return ca.Function("outputs", [t], out, ["t"], ["p", "dp", "ddp"])
 
 
+def partial_clearance(lift_off_time: float, t_start: float, t_end: float, lift_terrain: float,
+                      stance_terrain: float, landing: np.ndarray, start_height: float,
+                      clearance: float) -> tuple[float, tuple[float, float]]:
+    """Clearance height and window of a swing re-generated from inside its step.
+
+    The module docstring states the rule: the middle part ``CLEARANCE_WINDOW`` of the whole
+    swing [lift_off_time, t_end], mapped onto the remaining curve's phase on [t_start, t_end].
+
+    Args:
+        lift_off_time: ζ_{k−1}, when the swing foot lifted off [s].
+        t_start: Start of the re-generated curve (the re-planning time) [s].
+        t_end: Re-planned landing instant ζ_k [s].
+        lift_terrain: Terrain height of the lift-off foothold [m].
+        stance_terrain: Terrain height of the stance foothold [m].
+        landing: Landing foothold [m] (3).
+        start_height: Ankle height at t_start [m].
+        clearance: Required clearance [m].
+
+    Returns:
+        The required height [m] and the window (s_a, s_b) in the remaining curve's phase.
+    """
+    whole, rest = t_end - lift_off_time, t_end - t_start
+    s_a, s_b = (float(np.clip((lift_off_time + w * whole - t_start) / rest, 0.0, 1.0))
+                for w in CLEARANCE_WINDOW)
+    if s_b - s_a > 1e-3:
+        return max(lift_terrain, stance_terrain, float(landing[2])) + clearance, (s_a, s_b)
+    return min(start_height, float(landing[2])) - clearance, (0.0, 1.0)
+
+
 def _run(plan: Plan, biped: Biped, settings: Trajectory, start: int, lift: np.ndarray,
          lift_v: np.ndarray, trunk0: np.ndarray, trunk_v: np.ndarray, touchdown: Touchdown,
-         solver: SolverChoice) -> list[StepRecord]:
+         solver: SolverChoice, first_lift: tuple[float, float] | None = None
+         ) -> list[StepRecord]:
+    """Algorithm 2 from plan step ``start`` on; ``first_lift`` = (ζ_{k−1} [s], lift-off
+    terrain height [m]) when the first step starts mid-swing (see :func:`partial_clearance`)."""
     records: list[StepRecord] = []
     warm: dict[Stance, dict[str, np.ndarray]] = {}
     for i in range(start, len(plan.steps)):
@@ -232,13 +280,20 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, start: int, lift: np.nd
         landing = _landing_foot(plan, i)
         sw = np.array(s.switch_state)
         target = _next_com_velocity(plan, i)
-        clear = max(lift[2], s.foot[2], landing[2]) + settings.clearance
+        if i == start and first_lift is not None:
+            clear, window = partial_clearance(first_lift[0], s.t_start, s.t_end, first_lift[1],
+                                              s.foot[2], landing, float(lift[2]),
+                                              settings.clearance)
+        else:
+            clear, window = max(lift[2], s.foot[2], landing[2]) + settings.clearance, \
+                CLEARANCE_WINDOW
         a2: Algorithm2 = algorithm2(biped, s.stance, solver)
         p = Algorithm2.parameters(com_position=sw[:3], com_velocity=sw[3:], next_com_velocity=target,
                                   stance_ankle=s.foot, landing=landing, lift_off=lift,
                                   lift_off_velocity=lift_v, duration=s.duration, clear_height=clear,
                                   hip_samples=[plan.com_at(s.t_start + ph * s.duration)[0]
-                                               for ph in REACH_PHASES])
+                                               for ph in REACH_PHASES],
+                                  clearance_window=window)
         _precheck(biped, s.index, s.stance, sw, landing, s.foot, settings)
         prev = warm.get(s.stance)
         x0 = prev["x"] if prev is not None else np.r_[0.0, 0.0, -settings.min_touchdown_speed,
@@ -307,7 +362,9 @@ def regenerate(nominal: NominalTrajectory, new_plan: Plan, biped: Biped, *,
 
     The new plan's first step starts at its t_start (ζ_{k−1}, or a re-planning time inside
     step k); its swing and trunk curves start from the old nominal's p(t_start), ṗ(t_start),
-    so p stays C¹ across the re-plan.
+    so p stays C¹ across the re-plan. Its swing clearance follows the mid-step rule of the
+    module docstring, with ζ_{k−1} and the lift-off foothold of the kept step k−1 (for
+    k = 1: the nominal's first t_start and terrain height 0 of ``initial_swing_foot``).
 
     Args:
         nominal: The current nominal trajectory.
@@ -336,7 +393,9 @@ def regenerate(nominal: NominalTrajectory, new_plan: Plan, biped: Biped, *,
         raise PhasewalkError(f"regenerate: step {k} has stance {first.stance.value} in the new "
                              f"plan but {old.stance.value} in the nominal at t = {t0:.4f} s")
     p, dp, _ = nominal.at(t0)
+    lift_off = ((kept[-1].t_end, float(kept[-1].stance_ankle[2])) if kept
+                else (nominal.steps[0].t_start, 0.0))
     records = kept + _run(new_plan, biped, settings, 0, p[6:9], dp[6:9], p[3:6], dp[3:6],
-                          touchdown, solver)
+                          touchdown, solver, first_lift=lift_off)
     return NominalTrajectory(new_plan, tuple(records), settings, _outputs_function(records))
 
