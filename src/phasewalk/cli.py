@@ -1,4 +1,5 @@
-"""The ``phasewalk`` command: ``plan``, ``sim`` (the main job), ``view``, ``codegen``, ``bench``.
+"""The ``phasewalk`` command: ``plan``, ``sim`` (the main job), ``view``, ``codegen``, ``bench``,
+``sweep``.
 
 ``phasewalk plan`` prints the nominal plan; for a problem with a ``[push]`` it also prints where
 the pushed state falls (B(ε), R or outside) and the re-planned steps.
@@ -211,6 +212,13 @@ def _view(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sweep(args: argparse.Namespace) -> int:
+    from phasewalk.robustness.command import sweep
+
+    print(sweep(args, lambda line: print(line, file=sys.stderr, flush=True)))
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="phasewalk", description="phase-space biped planning "
                                      "and control")
@@ -239,6 +247,36 @@ def _parser() -> argparse.ArgumentParser:
                    "atomically if it holds an earlier codegen build)")
     c.add_argument("--flags", default="-O3", help="C compiler flags (default: -O3)")
     c.set_defaults(func=_codegen)
+    w = sub.add_parser("sweep", help="robustness maps: push map, terrain sweep (resumable JSON)")
+    ws = w.add_subparsers(dest="sweep", required=True)
+    wp = ws.add_parser("push", help="largest survived CoM velocity jump by phase and strategy; "
+                       "R's bound beside it")
+    wp.add_argument("--problem", default="problems/push_recovery.toml", help="pushed walk")
+    wp.add_argument("--steps", default="3", help="step indices k to push in (default 3)")
+    wp.add_argument("--phases", type=int, default=8, help="phases per step (default 8)")
+    wp.add_argument("--strategies", default="off,keyframe",
+                    help="of off,keyframe,com_surface,h1,h2,h3 (default off,keyframe)")
+    wp.add_argument("--directions", default="x,y", help="of x,y (default x,y)")
+    wp.add_argument("--max", type=float, default=1.0, help="largest jump tried [m/s]")
+    wp.add_argument("--tol", type=float, default=0.01, help="bisection resolution [m/s]")
+    wp.add_argument("--quick", action="store_true", help="2 phases, x, off, tol 0.05")
+    wp.add_argument("--workers", type=int, default=None, help="processes (default all cores)")
+    wp.add_argument("--out", metavar="FILE.json", help="results (default runs/push_map_*.json)")
+    wp.set_defaults(func=_sweep)
+    wt = ws.add_parser("terrain", help="seeded random terrains and keyframe speeds")
+    wt.add_argument("--problem", default="problems/uneven_terrain.toml", help="base walk")
+    wt.add_argument("--runs", type=int, default=100, help="random walks (default 100)")
+    wt.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
+    wt.add_argument("--replan", action=argparse.BooleanOptionalAction, default=True,
+                    help="re-planning on (default) or off")
+    wt.add_argument("--height", type=float, default=0.15, help="heights in ±HEIGHT [m]")
+    wt.add_argument("--speed-min", type=float, default=None, help="apex velocity range [m/s] "
+                    "(default the problem's)")
+    wt.add_argument("--speed-max", type=float, default=None)
+    wt.add_argument("--quick", action="store_true", help="4 runs")
+    wt.add_argument("--workers", type=int, default=None, help="processes (default all cores)")
+    wt.add_argument("--out", metavar="FILE.json", help="results (default runs/terrain_*.json)")
+    wt.set_defaults(func=_sweep)
     return parser
 
 

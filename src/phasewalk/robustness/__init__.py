@@ -1,0 +1,64 @@
+"""Robustness maps (issue 9): push maps, terrain sweeps, and R against measurement.
+
+- :mod:`~phasewalk.robustness.runs`: one simulation per job in worker processes, results in a
+  resumable JSON file;
+- :mod:`~phasewalk.robustness.push_map`: the largest survived CoM velocity jump by phase and
+  re-planning strategy (bisection);
+- :mod:`~phasewalk.robustness.recoverability`: the analytic bundle R's prediction at the same
+  pushes, and where it is conservative;
+- :mod:`~phasewalk.robustness.terrain_sweep`: seeded random terrains and keyframe speeds;
+- :mod:`~phasewalk.robustness.plots`: the push map as rerun plots.
+"""
+
+from phasewalk.robustness.plots import record_push_map
+from phasewalk.robustness.push_map import (
+    Direction,
+    PushCell,
+    PushMap,
+    PushMapConfig,
+    Strategy,
+    push_map,
+    push_phases,
+    strategy_problem,
+)
+from phasewalk.robustness.recoverability import (
+    BoundComparison,
+    RBound,
+    compare,
+    comparison_table,
+    predicted_bound,
+)
+from phasewalk.robustness.runs import RunRecord, RunSpec, RunStore, run_one
+from phasewalk.robustness.terrain_sweep import (
+    TerrainConfig,
+    TerrainStats,
+    random_problem,
+    terrain_stats,
+    terrain_sweep,
+)
+
+__all__ = [
+    "BoundComparison",
+    "Direction",
+    "PushCell",
+    "PushMap",
+    "PushMapConfig",
+    "RBound",
+    "RunRecord",
+    "RunSpec",
+    "RunStore",
+    "Strategy",
+    "TerrainConfig",
+    "TerrainStats",
+    "compare",
+    "comparison_table",
+    "predicted_bound",
+    "push_map",
+    "push_phases",
+    "random_problem",
+    "record_push_map",
+    "run_one",
+    "strategy_problem",
+    "terrain_stats",
+    "terrain_sweep",
+]
