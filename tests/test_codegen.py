@@ -198,7 +198,9 @@ def test_generated_algorithm2_failure_is_a_trajectory_error(uneven_build, uneven
     problem, biped, _, gen = uneven_build
     rec = uneven_nominals[0].steps[0]
     a2 = algorithm2(biped, rec.stance, gen.algorithm2)
-    tight = dataclasses.replace(problem.trajectory, max_swing_velocity=0.01)
+    # Post-impact trunk rates and swing velocities (nearly) zero: no touchdown gives that.
+    tight = dataclasses.replace(problem.trajectory, max_trunk_rate=1e-6,
+                                max_swing_velocity=1e-4, min_touchdown_speed=1e-4)
     with pytest.raises(TrajectoryError, match="KKT_violated"):
         a2.solve(rec.parameters, tight, _step_x(rec), step=rec.index)
 
