@@ -5,7 +5,8 @@ not depend on how many others there are), a terrain height for every foothold af
 uniformly in [−h, h] (h = 0.15 m, Section 7.2's range; the first foothold stays at 0) and an
 apex velocity for every keyframe uniformly in [v_min, v_max] (default: the range of the base
 problem's own keyframe apex velocities). Foothold positions, CoM heights and everything else
-are the base problem's. Each run is simulated to its last landing (re-planning on or off).
+are the base problem's. Each run is simulated to its last landing (or for ``duration``),
+with re-planning on or off.
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ class TerrainConfig:
         speed_min: Smallest apex velocity drawn [m/s]; None for the problem's smallest.
         speed_max: Largest apex velocity drawn [m/s]; None for the problem's largest.
         replan: Re-planning on (the problem's strategy) or off.
+        duration: Simulated time per run [s]; None to the last landing.
     """
 
     runs: int = 100
@@ -47,6 +49,7 @@ class TerrainConfig:
     speed_min: float | None = None
     speed_max: float | None = None
     replan: bool = True
+    duration: float | None = None
 
     def __post_init__(self) -> None:
         if self.runs < 1:
@@ -190,7 +193,7 @@ def terrain_sweep(problem: Problem, config: TerrainConfig = TerrainConfig(), *,
     """
     store = store if store is not None else RunStore(None, {})
     specs = [RunSpec(f"run{i:04d}", problem_to_dict(random_problem(problem, config, i)),
-                     problem.base_dir, config.replan, None) for i in range(config.runs)]
+                     problem.base_dir, config.replan, config.duration) for i in range(config.runs)]
     keys = {s.key for s in specs}
 
     def done(record: RunRecord) -> None:
