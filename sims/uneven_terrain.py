@@ -14,20 +14,14 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from phasewalk.problem import ContactModel
-from phasewalk.sim.scenario import SMALL_INITIAL_ERROR, Variant, run_scenario
+from phasewalk.sim.scenario import CONTACT_VARIANTS, run_scenario
 
 PROBLEM = Path(__file__).resolve().parents[1] / "problems" / "uneven_terrain.toml"
-VARIANTS = (
-    Variant("assumed", contact=ContactModel.ASSUMED),
-    Variant("enforced", contact=ContactModel.ENFORCED),
-    Variant("enforced_small", contact=ContactModel.ENFORCED, initial_error=SMALL_INITIAL_ERROR),
-)
 
 
 def main() -> int:
     """Run every variant, write the recordings and print their summaries."""
-    run_scenario(PROBLEM, VARIANTS, Path("runs"), report=print)
+    run_scenario(PROBLEM, CONTACT_VARIANTS, Path("runs"), report=print)
     return 0
 
 

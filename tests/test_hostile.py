@@ -20,33 +20,34 @@ ROOT = Path(__file__).resolve().parents[1]
 BASE: dict[str, Any] = tomllib.loads((ROOT / "problems" / "flat_terrain.toml").read_text())
 
 
+def _parent(d: dict, path: str) -> tuple[Any, str]:
+    """The container of a dotted path (``steps[2].apex_velocity``) and its last key."""
+    *head, last = path.split(".")
+    node: Any = d
+    for part in head:
+        if "[" in part:
+            name, idx = part[:-1].split("[")
+            node = node[name][int(idx)]
+        else:
+            node = node.setdefault(part, {})
+    return node, last
+
+
 def _set(path: str, value: Any) -> Callable[[dict], None]:
-    """A mutation that sets a dotted path (``steps[2].apex_velocity``) to a value."""
+    """A mutation that sets a dotted path to a value."""
 
     def apply(d: dict) -> None:
-        *head, last = path.split(".")
-        node: Any = d
-        for part in head:
-            if "[" in part:
-                name, idx = part[:-1].split("[")
-                node = node[name][int(idx)]
-            else:
-                node = node.setdefault(part, {})
+        node, last = _parent(d, path)
         node[last] = value
 
     return apply
 
 
 def _drop(path: str) -> Callable[[dict], None]:
+    """A mutation that deletes a dotted path."""
+
     def apply(d: dict) -> None:
-        *head, last = path.split(".")
-        node: Any = d
-        for part in head:
-            if "[" in part:
-                name, idx = part[:-1].split("[")
-                node = node[name][int(idx)]
-            else:
-                node = node[part]
+        node, last = _parent(d, path)
         del node[last]
 
     return apply

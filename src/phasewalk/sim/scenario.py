@@ -23,7 +23,8 @@ from phasewalk.recording import record_walk
 from phasewalk.sim.summary import Summary, summarize
 from phasewalk.sim.walk import Walk, run_walk
 
-__all__ = ["SMALL_INITIAL_ERROR", "Variant", "run_scenario", "variant_problem"]
+__all__ = ["CONTACT_VARIANTS", "SMALL_INITIAL_ERROR", "Variant", "run_scenario",
+           "variant_problem"]
 
 _LOG = logging.getLogger(__name__)
 
@@ -49,6 +50,15 @@ class Variant:
     strategy: ReplanStrategy | None = None
     initial_error: InitialError | None = None
     extra: dict[str, Any] = field(default_factory=dict)
+
+
+CONTACT_VARIANTS = (
+    Variant("assumed", contact=ContactModel.ASSUMED),
+    Variant("enforced", contact=ContactModel.ENFORCED),
+    Variant("enforced_small", contact=ContactModel.ENFORCED, initial_error=SMALL_INITIAL_ERROR),
+)
+"""The paper's Assumption 2 and a real foot, from the problem's initial errors, and a real foot
+from :data:`SMALL_INITIAL_ERROR` (the variants of the flat and uneven scenarios)."""
 
 
 def variant_problem(problem: Problem, variant: Variant) -> Problem:
