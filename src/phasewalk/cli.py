@@ -191,7 +191,7 @@ def _sim(args: argparse.Namespace) -> int:
     path = record_walk(walk, out)
     print(summarize(walk).table())
     print(f"recording: {path}  (open it with: phasewalk view {path})")
-    return 0 if walk.result.outcome.completed else 1
+    return 0
 
 
 def _view(args: argparse.Namespace) -> int:
@@ -227,7 +227,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("file", help="problem TOML file")
     p.set_defaults(func=_plan)
     s = sub.add_parser("sim", help="the whole loop: plan, Algorithm 2, tracking, re-planning; "
-                       "writes a rerun recording (exit status 1 if the walk fails)")
+                       "writes a rerun recording and prints the outcome (a walk that falls is "
+                       "a result, exit status 0; bad input exits 2)")
     s.add_argument("file", help="problem TOML file")
     s.add_argument("--out", metavar="FILE.rrd", help="recording (default runs/<name>.rrd)")
     s.add_argument("--no-replan", action="store_true", help="turn re-planning off")
