@@ -186,6 +186,30 @@ def classifier(n_steps: int) -> ca.Function:
                         "finished"])
 
 
+class _ClassifierBuffer:
+    """:func:`classifier` evaluated in preallocated memory (it runs every control tick)."""
+
+    __slots__ = ("_args", "_buf", "_call", "_out")
+
+    def __init__(self, fn: ca.Function, table: np.ndarray, epsilon: float, u_max: float,
+                 recovery_phase: float) -> None:
+        # Dense casadi matrices are column-major: the transposed C array has that layout.
+        self._args = [np.zeros(1), np.zeros(6), np.ascontiguousarray(table.T),
+                      np.array([epsilon]), np.array([u_max]), np.array([recovery_phase])]
+        self._out = np.zeros(fn.n_out())
+        self._buf, self._call = fn.buffer()
+        for i, a in enumerate(self._args):
+            self._buf.set_arg(i, memoryview(a))
+        for i in range(fn.n_out()):
+            self._buf.set_res(i, memoryview(self._out[i:i + 1]))
+
+    def __call__(self, t: float, state: Sequence[float]) -> list[float]:
+        self._args[0][0] = t
+        self._args[1][:] = state
+        self._call()
+        return self._out.tolist()
+
+
 @dataclass(frozen=True, slots=True)
 class Automaton:
     """H_PSP of Def. 1 for one plan: domains, guards, resets, edges, bundles.
@@ -212,6 +236,13 @@ class Automaton:
     u_max: float
     recovery_phase: float
     table: ca.DM = field(compare=False, repr=False)
+    _buffer: _ClassifierBuffer | None = field(default=None, init=False, compare=False,
+                                              repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_buffer", _ClassifierBuffer(
+            classifier(len(self.domains)), np.array(self.table), self.epsilon, self.u_max,
+            self.recovery_phase))
 
     @classmethod
     def from_plan(cls, plan: Plan, robustness: Robustness) -> Automaton:
@@ -244,9 +275,7 @@ class Automaton:
             t: Time [s] (sets the lateral recovery horizon ζ_k − t).
             state: CoM (x, y, z, ẋ, ẏ, ż) [m, m/s].
         """
-        out = classifier(len(self.domains))(t, ca.DM(state), self.table, self.epsilon,
-                                            self.u_max, self.recovery_phase)
-        pos, sig, rho, rx, ry, sig_y, done = (float(o) for o in out)
+        pos, sig, rho, rx, ry, sig_y, done = self._buffer(t, state)
         d = self.domains[int(pos)]
         sag, lat = Region(int(rx)), Region(int(ry))
         return Classification(d.step, d.mode, Region(max(sag.value, lat.value)), sag, lat, sig,
