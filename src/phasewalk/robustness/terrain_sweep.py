@@ -152,8 +152,7 @@ class TerrainStats:
 def _kind(reason: str) -> str:
     """A failure reason without its run-specific numbers (for counting)."""
     head = reason.split(" (", 1)[0]
-    return head.split(": ", 1)[0] if head.startswith(("planning failed", "no touchdown")) \
-        else head
+    return head.split(" within ", 1)[0] if head.startswith("no touchdown") else head
 
 
 def terrain_stats(records: list[RunRecord]) -> TerrainStats:
