@@ -289,6 +289,9 @@ def replan_solver(horizon: int, strategy: ReplanStrategy, gravity: float,
                 "qpsol_options": {"print_iter": False, "print_header": False,
                                   "print_info": False, "error_on_fail": False},
                 "tol_pr": 1e-11, "tol_du": 1e-9, "max_iter": 100, "error_on_fail": False}
+    # Trial points off the feasible region can make an orbital energy negative (NaN square
+    # roots); the line search rejects them, so CasADi's warning about each one is noise.
+    opts["show_eval_warnings"] = False
     nlp_solver = ca.nlpsol(f"replan_h{h}_{strategy.value}", solver, nlp, opts)
     reader = ca.Function("replan_outputs", [w, p],
                          [ca.vertcat(*xf[1:h + 1]), ca.vertcat(*va[1:h + 1]),
