@@ -6,8 +6,16 @@ re-planning the walk survives pushes up to 0.65 m/s (fails at 0.66 m/s: right hi
 at 3.52 s).
 The swing-reach constraint leaves the COM_SURFACE re-plan infeasible at every magnitude
 (ω_k+1 would have to exceed omega_max), so the walk keeps the plan; the KEYFRAME re-plan is
-feasible at 0.1-0.3 m/s only (completes at 0.1, fails at 0.2 and 0.3 m/s). No magnitude was
-found that re-planning survives and no re-planning fails, so no such contrast is asserted.
+feasible at 0.1-0.3 m/s only (completes at 0.1, fails at 0.2 and 0.3 m/s). No sagittal magnitude was
+found that re-planning survives and no re-planning fails, so none is asserted for the sagittal
+push.
+
+The contrast exists laterally: a −y CoM velocity jump at x = 0.7 m. Bisected to 0.01 m/s, the
+smallest magnitude that the walk survives with re-planning and fails without is 0.06 m/s:
+without re-planning the walk falls in step 4 (left knee joint limit at 2.31 s); with keyframe
+re-planning the lateral footholds are re-searched (foot 4 from y = −0.091 to −0.114 m) and the
+walk completes all 7 steps. At 0.05 m/s the jump is not above ``detection_threshold``, no
+re-plan fires, and both fail alike (right hip roll at 2.81 s).
 """
 
 from __future__ import annotations
@@ -70,3 +78,32 @@ def test_one_detection_per_push(problem: Problem) -> None:
              if e.kind in (EventKind.REPLAN, EventKind.REPLAN_FAILED)]
     assert kinds == [EventKind.REPLAN_FAILED] and not walk.replans
     assert walk.result.outcome.completed
+
+
+def _lateral(problem: Problem, magnitude: float) -> Problem:
+    from phasewalk.problem import Push
+
+    return problem.replace(push=Push((0.0, -magnitude, 0.0), at_x=0.7))
+
+
+def test_lateral_push_survived_only_with_replanning(problem: Problem) -> None:
+    """At x = 0.7 m a −0.06 m/s lateral jump fails without re-planning and completes with it."""
+    pushed = _lateral(problem, 0.06)
+    off = run_walk(pushed, replan_on=False).result
+    assert not off.outcome.completed and "joint limit" in off.outcome.reason
+    assert off.outcome.steps_taken < len(plan(problem).steps)
+    on = run_walk(pushed, replan_on=True)
+    assert on.result.outcome.completed and len(on.replans) == 1
+    feet = {s.index: s.foot for s in on.replans[0].plan.steps}
+    assert feet[4][1] < plan(problem).steps[3].foot[1] - 0.01  # lateral re-search, wider
+
+
+def test_no_contrast_below_the_detection_threshold(problem: Problem) -> None:
+    """At −0.05 m/s (not above detection_threshold) nothing re-plans: both runs end alike."""
+    pushed = _lateral(problem, 0.05)
+    nominal = plan(problem)
+    duration = nominal.steps[4].t_end - nominal.t_start
+    off = run_walk(pushed, replan_on=False, duration=duration)
+    on = run_walk(pushed, replan_on=True, duration=duration)
+    assert not on.replans
+    assert off.result.outcome == on.result.outcome and not off.result.outcome.completed
