@@ -156,6 +156,8 @@ def _codegen(args: argparse.Namespace) -> int:
 
 def _writable(path: Path) -> None:
     """Fail before a long run, not after it, when the recording cannot be written."""
+    if path.suffix != ".rrd":
+        raise PhasewalkError(f"--out {str(path)!r}: must end in .rrd")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
@@ -163,8 +165,6 @@ def _writable(path: Path) -> None:
         os.unlink(tmp)
     except OSError as e:
         raise PhasewalkError(f"--out {str(path)!r}: cannot be written ({e.strerror})") from None
-    if path.suffix != ".rrd":
-        raise PhasewalkError(f"--out {str(path)!r}: must end in .rrd")
 
 
 def _sim(args: argparse.Namespace) -> int:
