@@ -217,6 +217,15 @@ def _record_outputs(rec: StepRecord, t: ca.SX | float, numeric: bool = False
                     ) -> tuple[ca.SX, ca.SX, ca.SX]:
     """p, ṗ, p̈ of one step's curves at t (symbolic, or numeric arrays)."""
     dur = rec.t_end - rec.t_start
+    if numeric:  # numpy all the way: the reach check samples every step of every (re)plan
+        t = float(t)
+        sw = bezier_derivatives(np.asarray(rec.swing_control), (t - rec.t_start) / dur, dur)
+        tp = rec.t_upright - rec.t_start
+        tr = (bezier_derivatives(np.asarray(rec.trunk_control), (t - rec.t_start) / tp, tp)
+              if t < rec.t_upright else (np.zeros(3),) * 3)
+        com = [np.asarray(c, dtype=float).ravel() for c in rec.com(t)]
+        return tuple(np.concatenate([com[i], np.ravel(tr[i]), np.ravel(sw[i])])  # type: ignore[return-value]
+                     for i in range(3))
     sw = bezier_derivatives(ca.DM(rec.swing_control), (t - rec.t_start) / dur, dur)
     tp = rec.t_upright - rec.t_start
     tr = bezier_derivatives(ca.DM(rec.trunk_control), (t - rec.t_start) / tp, tp)
@@ -224,8 +233,6 @@ def _record_outputs(rec: StepRecord, t: ca.SX | float, numeric: bool = False
     tr = [ca.if_else(upright, x, ca.DM.zeros(3)) for x in tr]
     com = rec.com(t)
     out = [ca.vertcat(com[i], tr[i], sw[i]) for i in range(3)]
-    if numeric:
-        return tuple(np.array(o, dtype=float).ravel() for o in out)  # type: ignore[return-value]
     return out[0], out[1], out[2]
 
 
