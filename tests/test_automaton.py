@@ -90,16 +90,3 @@ def test_transitions_fire_at_guards(automaton: Automaton, nominal: Plan) -> None
     assert e.guard(nominal.steps[1].switch_state)
     k, _ = automaton.advance(1, nominal.steps[-1].switch_state)
     assert k == len(nominal.steps) + 1
-
-
-def test_classify_is_fast(automaton: Automaton) -> None:
-    """One classification costs well under a 1 kHz tick (< 200 µs median, loose for CI)."""
-    import time
-
-    st = [0.7, 0.0, 0.75, 0.78, 0.1, 0.0]
-    samples = []
-    for _ in range(300):
-        t0 = time.perf_counter()
-        automaton.classify(1.6, st)
-        samples.append(time.perf_counter() - t0)
-    assert float(np.median(samples)) < 2e-4

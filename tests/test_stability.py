@@ -101,3 +101,14 @@ def test_increasing_sequence_is_reported():
     res = post_impact_analysis(const, impacts)
     assert not res.decreasing and np.all(np.isnan(res.L_dx))
     assert "does not decrease" in res.table()
+
+
+def test_step_contraction_is_eq19_with_signed_timing_error():
+    """Eq. 19's factor uses T_k − ζ_k with its sign: an early touchdown makes it larger."""
+    c = lyapunov_constants(400.0, 40.0)
+    r, k = c.rate, c.overshoot
+    late = c.step_contraction(zeta_k=1.0, t_prev=0.5, t_k=1.01, L_d=1.0)
+    early = c.step_contraction(zeta_k=1.0, t_prev=0.5, t_k=0.99, L_d=1.0)
+    assert late == pytest.approx(k * np.exp(-r * 0.5) * (1 + np.exp(-r * 0.01)), rel=1e-12)
+    assert early == pytest.approx(k * np.exp(-r * 0.5) * (1 + np.exp(r * 0.01)), rel=1e-12)
+    assert early > late

@@ -37,6 +37,7 @@ import casadi as ca
 import numpy as np
 
 from phasewalk.exceptions import PhasewalkError
+from phasewalk.kkt import certify, nlp_certificate
 
 if TYPE_CHECKING:
     from phasewalk.model import Biped
@@ -131,17 +132,13 @@ def generate_library(functions: Sequence[ca.Function], out_dir: str | os.PathLik
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=out) as tmp:
-        cwd = os.getcwd()
         try:
-            os.chdir(tmp)  # CodeGenerator writes into the working directory
             cg = ca.CodeGenerator(f"{name}.c", {"with_header": True})
             for f in functions:
                 cg.add(f)
-            cg.generate()
+            cg.generate(str(tmp) + os.sep)  # the prefix is the folder: no chdir
         except RuntimeError as e:
             raise CodegenError(f"casadi could not generate {name!r}: {e}") from None
-        finally:
-            os.chdir(cwd)
         for ext in (".c", ".h"):
             os.replace(Path(tmp) / f"{name}{ext}", out / f"{name}{ext}")
     return GeneratedLibrary(name, out / f"{name}.c", out / f"{name}.h", None, tuple(names))
@@ -289,68 +286,6 @@ def algorithm2_sqp_options() -> dict[str, Any]:
             "max_iter": 100, "tol_pr": 1e-12, "tol_du": 1e-10,
             "qpsol_options": {"print_iter": False, "print_header": False, "print_info": False,
                               "error_on_fail": False}}
-
-
-def nlp_certificate(problem: Mapping[str, ca.SX], name: str) -> ca.Function:
-    r"""The KKT residuals of an ``nlpsol`` problem dict at a point, as one Function.
-
-    CasADi's Lagrangian is L = f + λ_gᵀ g + λ_xᵀ x; a KKT point has ∇_x L = 0, bounds met, and
-    each multiplier's sign pointing at an active bound (λ > 0 at an upper, λ < 0 at a lower).
-
-    Args:
-        problem: {x, p, f, g} (SX).
-        name: Name of the Function.
-
-    Returns:
-        Function ``name``: inputs ``x, p, lam_x, lam_g, lbx, ubx, lbg, ubg``; outputs
-        ``primal`` (largest bound violation), ``stationarity`` (‖∇_x L‖_∞) and
-        ``complementarity`` (largest min(|λ_i|, distance to the bound λ_i points at)).
-    """
-    x, f = problem["x"], problem["f"]
-    p = problem.get("p", ca.SX.sym("p", 0))
-    g = problem.get("g", ca.SX.zeros(0, 1))
-    nx, ng = x.numel(), g.numel()
-    lam_x, lam_g = ca.SX.sym("lam_x", nx), ca.SX.sym("lam_g", ng)
-    lbx, ubx = ca.SX.sym("lbx", nx), ca.SX.sym("ubx", nx)
-    lbg, ubg = ca.SX.sym("lbg", ng), ca.SX.sym("ubg", ng)
-    grad = ca.gradient(f + ca.dot(lam_g, g) + ca.dot(lam_x, x), x)
-
-    def worst(v: ca.SX) -> ca.SX:
-        return ca.mmax(ca.vertcat(0, v))
-
-    primal = worst(ca.vertcat(lbx - x, x - ubx, lbg - g, g - ubg))
-    comp = worst(ca.vertcat(ca.fmin(ca.fmax(lam_x, 0), ubx - x),
-                            ca.fmin(ca.fmax(-lam_x, 0), x - lbx),
-                            ca.fmin(ca.fmax(lam_g, 0), ubg - g),
-                            ca.fmin(ca.fmax(-lam_g, 0), g - lbg)))
-    return ca.Function(name, [x, p, lam_x, lam_g, lbx, ubx, lbg, ubg],
-                       [primal, ca.norm_inf(grad), comp],
-                       ["x", "p", "lam_x", "lam_g", "lbx", "ubx", "lbg", "ubg"],
-                       ["primal", "stationarity", "complementarity"])
-
-
-def certify(certificate: ca.Function, out: Mapping[str, Any], args: Mapping[str, Any],
-            primal_tol: float = 1e-8, dual_tol: float = 1e-6) -> tuple[bool, str]:
-    """Check a solver output against the KKT conditions (for solvers without statistics).
-
-    Args:
-        certificate: From :func:`nlp_certificate` for the solver's problem.
-        out: The solver's outputs (``x``, ``lam_x``, ``lam_g``).
-        args: The solver's inputs (``p`` and all four bounds).
-        primal_tol: Allowed bound violation [units of x and g].
-        dual_tol: Allowed stationarity and complementarity residuals [units of ∇f].
-
-    Returns:
-        Whether the point is a KKT point within tolerance, and a status string naming the
-        three residuals.
-    """
-    primal, dual, comp = (float(v) for v in certificate(
-        out["x"], args["p"], out["lam_x"], out["lam_g"], args["lbx"], args["ubx"],
-        args["lbg"], args["ubg"]))
-    ok = bool(primal <= primal_tol and dual <= dual_tol and comp <= dual_tol)
-    status = (f"{'KKT_certified' if ok else 'KKT_violated'} (primal {primal:.1e}, "
-              f"stationarity {dual:.1e}, complementarity {comp:.1e})")
-    return ok, status
 
 
 @dataclass(frozen=True, slots=True)

@@ -27,7 +27,9 @@ import pinocchio as pin
 import rerun as rr
 import rerun.blueprint as rrb
 
+from phasewalk.control.contact_limits import MARGIN_NAMES
 from phasewalk.exceptions import PhasewalkError
+from phasewalk.model.outputs import OUTPUT_NAMES
 from phasewalk.planner.keyframes import Plan
 from phasewalk.problem import Robustness
 from phasewalk.sim.result import EventKind, SimResult
@@ -36,11 +38,8 @@ from phasewalk.sim.walk import Walk
 __all__ = ["INPUT_NAMES", "OUTPUT_NAMES", "PhasePortrait", "Scene", "record_walk",
            "write_recording"]
 
-OUTPUT_NAMES = ("hip_x", "hip_y", "hip_z", "trunk_roll", "trunk_pitch", "trunk_yaw",
-                "swing_x", "swing_y", "swing_z")
 INPUT_NAMES = ("left_hip_roll", "left_hip_pitch", "left_knee", "right_hip_roll",
                "right_hip_pitch", "right_knee", "ankle_x", "ankle_y", "ankle_z")
-MARGIN_NAMES = ("friction", "normal_force", "cop_x", "cop_y", "yaw_friction")
 _LEVEL = {EventKind.TOUCHDOWN: "INFO", EventKind.PUSH: "WARN", EventKind.REPLAN: "INFO",
           EventKind.REPLAN_FAILED: "ERROR", EventKind.CONTACT_VIOLATION: "WARN",
           EventKind.SOLVER_FAILURE: "ERROR", EventKind.FAILURE: "CRITICAL"}

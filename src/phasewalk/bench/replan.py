@@ -10,8 +10,11 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+import casadi as ca
+
 from phasewalk.bench.core import Row, time_call
 from phasewalk.planner import plan, pushed_state, replan
+from phasewalk.planner.automaton import Automaton, classifier
 from phasewalk.problem import load_problem
 
 __all__ = ["suite"]
@@ -39,7 +42,16 @@ def suite(quick: bool) -> list[Row]:
     nominal_t = time_call(lambda: plan(problem), repeats=repeats)
     warm3 = time_call(lambda: replan(nominal, problem.planner, three, t, state),
                       repeats=repeats)
+    auto = Automaton.from_plan(nominal, problem.robustness)
+    fn, table = classifier(len(auto.domains)), auto.table
+    rb = problem.robustness
+    u_max = rb.tau_max / (nominal.mass * nominal.gravity)
+    classify = time_call(lambda: auto.classify(t, state), repeats=repeats, number=200)
+    direct = time_call(lambda: fn(t, ca.DM(state), table, rb.epsilon, u_max, rb.recovery_phase),
+                       repeats=repeats, number=200)
     return [
+        Row("automaton classification of a CoM state (every control tick)", classify,
+            "classifier Function called with DM inputs", direct, "< 50 µs", 5e-5),
         Row("re-plan after push, H = 1 keyframe (IPOPT warm start + Plan)", warm,
             "same NLP, cold start", cold, "< 20 ms", 0.02),
         Row("re-plan after push, H = 1 keyframe (IPOPT warm start + Plan)", warm,

@@ -174,7 +174,7 @@ class TorqueQP:
             (e.g. its generated twin, ``casadi.external``); None builds the symbolic one.
     """
 
-    __slots__ = ("_buf", "_eval", "_groups", "_in", "_initialized", "_n_in", "_out", "qp",
+    __slots__ = ("_buf", "_eval", "_group_of_row", "_groups", "_in", "_initialized", "_n_in", "_out", "qp",
                  "control", "data", "stance")
 
     def __init__(self, biped: Biped, control: Control, stance: Stance,
@@ -187,6 +187,7 @@ class TorqueQP:
         limit = biped.torque_limit if torque_limit is None else np.asarray(torque_limit, float)
         self.data = build_qp_data(biped, stance, limit, contact) if data is None else data
         self._groups = _row_groups(contact)
+        self._group_of_row = np.array([group_index(g) for g in self._groups], dtype=int)
         self._n_in = len(self._groups)
         self._in = {"q": np.zeros(12), "v": np.zeros(12), "p": np.zeros(9), "dp": np.zeros(9),
                     "ddp": np.zeros(9), "kp": gain_vector(control.kp),
@@ -261,9 +262,7 @@ class TorqueQP:
         x = np.array(self.qp.results.x)
         z = self.qp.results.z
         active = np.zeros(len(ContactGroup), dtype=bool)
-        for i, group in enumerate(self._groups):
-            if abs(z[i]) > ACTIVE_DUAL:
-                active[group_index(group)] = True
+        active[self._group_of_row[np.abs(np.asarray(z)) > ACTIVE_DUAL]] = True
         residual = float(np.linalg.norm(out["Jt"].T @ x[VDOT] - out["target"]))
         return QPSolution(x, out["y"].copy(), out["dy"].copy(), residual, active,
                           int(info.iter))

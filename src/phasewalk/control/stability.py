@@ -127,7 +127,7 @@ class LyapunovConstants:
         """
         r = self.rate
         return float(L_d * self.overshoot * np.exp(-r * (zeta_k - t_prev))
-                     * (1.0 + np.exp(-r * abs(t_k - zeta_k))))
+                     * (1.0 + np.exp(-r * (t_k - zeta_k))))
 
 
 def lyapunov_constants(kp: np.ndarray | float, kd: np.ndarray | float, m: int = 9,

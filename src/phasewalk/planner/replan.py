@@ -65,7 +65,7 @@ import casadi as ca
 import numpy as np
 from scipy.optimize import brentq
 
-from phasewalk.codegen import certify, nlp_certificate
+from phasewalk.kkt import certify, nlp_certificate
 from phasewalk.exceptions import PlanningError, ProblemError, ReplanError
 from phasewalk.planner import pipm
 from phasewalk.planner.keyframes import Keyframes, Plan, keyframe_map, lateral_placement
@@ -310,6 +310,20 @@ def replan_solver(horizon: int, strategy: ReplanStrategy, gravity: float,
 _WARM: dict[tuple[object, ...], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
 
+def _solve(nlp: ca.Function, args: dict[str, object], built: ReplanNLP, replacement: bool,
+           solver_name: str) -> tuple[dict[str, ca.DM], bool, str]:
+    """One NLP solve: (solution, success, status); evaluation errors become a failure."""
+    try:
+        sol = nlp(**args)
+    except RuntimeError as e:  # e.g. a generated twin whose evaluation fails
+        return {}, False, f"exception: {' '.join(str(e).split())[:200]}"
+    if replacement and "success" not in nlp.stats() and built.certificate is not None:
+        success, status = certify(built.certificate, sol, args, dual_tol=1e-7)
+        return sol, success, status
+    stats = nlp.stats()
+    return sol, bool(stats.get("success", False)), str(stats.get("return_status", "unknown"))
+
+
 def replan(nominal: Plan, planner: Planner, replanning: Replanning, t: float,
            state: np.ndarray | tuple[float, ...], *, step: int | None = None,
            weights: ReplanWeights | None = None, solver: str | ca.Function = "ipopt",
@@ -389,17 +403,17 @@ def replan(nominal: Plan, planner: Planner, replanning: Replanning, t: float,
         ubx.append(hi)
     args: dict[str, object] = {"x0": guess, "p": p, "lbx": lbx, "ubx": ubx, "lbg": lbg,
                                "ubg": ubg}
-    if warm_start and key in _WARM:
+    cold = dict(args)
+    warm = warm_start and key in _WARM
+    if warm:
         args["x0"], args["lam_x0"], args["lam_g0"] = _WARM[key]
     start = time.perf_counter()
-    sol = nlp(**args)
+    sol, success, status = _solve(nlp, args, built, replacement, solver_name)
+    if not success and warm:
+        # The stored start belongs to another state (or run): try once from the keyframes.
+        _WARM.pop(key, None)
+        sol, success, status = _solve(nlp, cold, built, replacement, solver_name)
     elapsed = time.perf_counter() - start
-    stats = nlp.stats()
-    if replacement and "success" not in stats and built.certificate is not None:
-        success, status = certify(built.certificate, sol, args, dual_tol=1e-7)
-    else:
-        success = bool(stats.get("success", False))
-        status = str(stats.get("return_status", "unknown"))
     if not success:
         _WARM.pop(key, None)
         raise ReplanError(solver_name, status, f"{h}-step {strategy.value} re-plan from step "
@@ -426,7 +440,7 @@ def replan(nominal: Plan, planner: Planner, replanning: Replanning, t: float,
     _log.info("re-plan %s H=%d from step %d: cost %.4g, %s in %.2f ms", strategy.value, h,
               cur.index, float(sol["f"]), status, 1e3 * elapsed)
     return ReplanResult(new_plan, new_kf, strategy, h, float(sol["f"]), status,
-                        int(stats.get("iter_count", 0)), elapsed)
+                        int(nlp.stats().get("iter_count", 0)), elapsed)
 
 
 def pushed_state(plan: Plan, push: Push) -> tuple[float, np.ndarray]:

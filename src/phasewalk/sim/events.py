@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from phasewalk.exceptions import SimulationError
+
 from phasewalk.model.biped import Biped
 from phasewalk.model.impact import pinocchio_impact
 from phasewalk.problem import Stance
@@ -130,7 +132,7 @@ class OutputResetMap:
     def __call__(self, t: float, x_minus: np.ndarray) -> np.ndarray:
         """x_f⁺ (18) for the pre-impact output error x_f⁻ (18) at time t [s]."""
         if not self._impacts:
-            raise ValueError("the run had no impact")
+            raise SimulationError("reset map: the run had no impact to evaluate it at")
         _, before, after, ankle = min(self._impacts, key=lambda i: abs(i[0] - t))
         p, dp, _ = self.reference(before, t)
         q, v = self.biped.solve_inverse_kinematics(before.stance, p + x_minus[:9],

@@ -39,7 +39,7 @@ from typing import Any, TypeAlias
 import casadi as ca
 import numpy as np
 
-from phasewalk.codegen import certify, nlp_certificate
+from phasewalk.kkt import certify, nlp_certificate
 from phasewalk.exceptions import TrajectoryError
 from phasewalk.problem import Stance, Trajectory
 
@@ -214,7 +214,11 @@ class Algorithm2:
             args["lam_x0"] = lam_x0
         if lam_g0 is not None:
             args["lam_g0"] = lam_g0
-        out = self.solver(**args)
+        try:
+            out = self.solver(**args)
+        except RuntimeError as e:  # e.g. a generated twin whose evaluation fails
+            raise TrajectoryError(self.solver_name, "exception",
+                                  f"step {step}: {' '.join(str(e).split())[:200]}") from None
         stats = self.solver.stats()
         if self.certificate is not None and "success" not in stats:
             success, status = certify(self.certificate, out, args)
