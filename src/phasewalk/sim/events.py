@@ -118,28 +118,29 @@ class OutputResetMap:
     Args:
         biped: The robot.
         reference: The per-step references the run tracked.
-        impacts: (T_k, step plan of k, step plan of k+1, stance ankle of k) per impact.
+        impacts: (T_k, step plan of k, step plan of k+1, stance ankle of k, the references in
+            effect at T_k) per impact — a re-plan later in the run does not change them.
     """
 
-    __slots__ = ("_impacts", "biped", "reference")
+    __slots__ = ("_impacts", "biped")
 
-    def __init__(self, biped: Biped, reference: StepReference,
-                 impacts: list[tuple[float, StepPlan, StepPlan, np.ndarray]]) -> None:
+    def __init__(self, biped: Biped,
+                 impacts: list[tuple[float, StepPlan, StepPlan, np.ndarray, StepReference]]
+                 ) -> None:
         self.biped = biped
-        self.reference = reference
         self._impacts = list(impacts)
 
     def __call__(self, t: float, x_minus: np.ndarray) -> np.ndarray:
         """x_f⁺ (18) for the pre-impact output error x_f⁻ (18) at time t [s]."""
         if not self._impacts:
             raise SimulationError("reset map: the run had no impact to evaluate it at")
-        _, before, after, ankle = min(self._impacts, key=lambda i: abs(i[0] - t))
-        p, dp, _ = self.reference(before, t)
+        _, before, after, ankle, reference = min(self._impacts, key=lambda i: abs(i[0] - t))
+        p, dp, _ = reference(before, t)
         q, v = self.biped.solve_inverse_kinematics(before.stance, p + x_minus[:9],
                                                    dp + x_minus[9:], ankle)
         landing = before.stance.other
         v_plus, _ = apply_impact(self.biped, landing, q, v)
-        p2, dp2, _ = self.reference(after, t)
+        p2, dp2, _ = reference(after, t)
         return output_state(self.biped, landing, q, v_plus, p2, dp2)
 
 

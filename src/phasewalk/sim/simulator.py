@@ -144,7 +144,7 @@ class _Run:
         self.log = TickLog()
         self.events: list[Event] = []
         self.impacts: list[ImpactRecord] = []
-        self.reset_data: list[tuple[float, StepPlan, StepPlan, np.ndarray]] = []
+        self.reset_data: list[tuple[float, StepPlan, StepPlan, np.ndarray, StepReference]] = []
         self.violated = dict.fromkeys(MARGIN_NAMES, False)
         self.push_pending = problem.push is not None
         self.lower = biped.joint_lower - limits.joint_tolerance
@@ -234,7 +234,7 @@ class _Run:
             x_minus = output_state(self.biped, st.stance, st.q, st.v, p, dp)
             x_plus = output_state(self.biped, landing, st.q, v_plus, p2, dp2)
             self.impacts.append(ImpactRecord(step.index, st.t, step.t_end, x_minus, x_plus))
-            self.reset_data.append((st.t, step, nxt, old_anchor))
+            self.reset_data.append((st.t, step, nxt, old_anchor, self.reference))
         st.v = v_plus
         st.stance = landing
         st.index += 1
@@ -333,4 +333,4 @@ class _Run:
             solve_time=arr["solve_time"], bundle=arr["bundle"], events=tuple(self.events),
             impacts=tuple(self.impacts), outcome=outcome, wall_time=wall,
             active=shaped("active", 6).astype(bool), residual=arr["residual"],
-            reset_map=OutputResetMap(self.biped, self.reference, self.reset_data))
+            reset_map=OutputResetMap(self.biped, self.reset_data))

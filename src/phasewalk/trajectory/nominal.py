@@ -369,7 +369,10 @@ def regenerate(nominal: NominalTrajectory, new_plan: Plan, biped: Biped, *,
 
     The new plan's first step starts at its t_start (ζ_{k−1}, or a re-planning time inside
     step k); its swing and trunk curves start from the old nominal's p(t_start), ṗ(t_start),
-    so p stays C¹ across the re-plan. Its swing clearance follows the mid-step rule of the
+    so p stays C¹ across the re-plan. The result describes the walk from the re-planning time
+    on: on [ζ_{k−1}, t_start) its ``outputs`` extend the new step k backwards rather than
+    repeating the old curve (the simulator keeps the references in effect at each impact for
+    the reset map). Its swing clearance follows the mid-step rule of the
     module docstring, with ζ_{k−1} and the lift-off foothold of the kept step k−1 (for
     k = 1: the nominal's first t_start and terrain height 0 of ``initial_swing_foot``).
 
