@@ -23,6 +23,7 @@ from pathlib import Path
 
 from typing import TYPE_CHECKING
 
+from phasewalk.atomic import write_text_atomic
 from phasewalk.exceptions import PhasewalkError
 
 if TYPE_CHECKING:
@@ -113,15 +114,7 @@ def _bench(args: argparse.Namespace) -> int:
                  "baseline_median_s": r.baseline_timing.median if r.baseline_timing else None,
                  "speedup": r.speedup, "target": r.target, "target_s": r.target_s,
                  "met": r.met} for name, r in rows]
-        target = Path(args.json)
-        fd, tmp = tempfile.mkstemp(dir=target.parent.resolve(), prefix=f".{target.name}.")
-        try:
-            with os.fdopen(fd, "w", encoding="utf-8") as fh:
-                json.dump(data, fh, indent=2)
-            os.replace(tmp, target)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        write_text_atomic(args.json, json.dumps(data, indent=2), "--json")
     return 0
 
 

@@ -17,7 +17,6 @@ import difflib
 import enum
 import math
 import os
-import tempfile
 import tomllib
 import types
 import typing
@@ -26,6 +25,7 @@ from pathlib import Path
 from typing import Any
 from xml.etree import ElementTree
 
+from phasewalk.atomic import write_text_atomic
 from phasewalk.exceptions import ProblemError
 
 __all__ = [
@@ -640,16 +640,7 @@ def _toml_text(d: dict[str, Any]) -> str:
 
 def dump_problem(problem: Problem, path: str | os.PathLike[str]) -> None:
     """Write a problem as TOML, atomically (temporary file, then rename)."""
-    target = Path(path)
-    text = _toml_text(problem_to_dict(problem))
-    fd, tmp = tempfile.mkstemp(dir=target.parent or ".", prefix=f".{target.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_text_atomic(path, _toml_text(problem_to_dict(problem)), "problem file")
 
 
 def _type_name(hint: Any) -> str:

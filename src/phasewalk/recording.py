@@ -17,7 +17,6 @@ The file is written to a temporary name and renamed, so no half-written recordin
 from __future__ import annotations
 
 import os
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,8 +26,8 @@ import pinocchio as pin
 import rerun as rr
 import rerun.blueprint as rrb
 
+from phasewalk.atomic import atomic_path
 from phasewalk.control.contact_limits import MARGIN_NAMES
-from phasewalk.exceptions import PhasewalkError
 from phasewalk.model.outputs import OUTPUT_NAMES
 from phasewalk.planner.keyframes import Plan
 from phasewalk.problem import Robustness
@@ -177,16 +176,9 @@ def write_recording(path: str | os.PathLike[str], result: SimResult, scene: Scen
         PhasewalkError: If the file cannot be written.
     """
     target = Path(path)
-    try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-        os.close(fd)
-    except OSError as e:
-        raise PhasewalkError(f"recording path {str(target)!r}: cannot be written ({e.strerror})") \
-            from None
-    try:
+    with atomic_path(target, "recording path") as tmp:
         rec = rr.RecordingStream(name)
-        rec.save(tmp, default_blueprint=_blueprint())
+        rec.save(str(tmp), default_blueprint=_blueprint())
         _static_scene(rec, scene)
         for entity, points in (extra_paths or {}).items():
             rec.log(entity, rr.LineStrips3D([points], colors=[[220, 40, 40]]), static=True)
@@ -194,11 +186,6 @@ def write_recording(path: str | os.PathLike[str], result: SimResult, scene: Scen
                  max(1, robot_every))
         rec.flush()
         rec.disconnect()
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
     return target
 
 

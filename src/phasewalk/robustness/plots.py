@@ -8,13 +8,12 @@ survived jump [m/s], and ``push_map/<direction><sign>/R`` the analytic bound of 
 from __future__ import annotations
 
 import os
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
 import rerun as rr
 
-from phasewalk.exceptions import PhasewalkError
+from phasewalk.atomic import atomic_path
 from phasewalk.robustness.push_map import PushMap
 from phasewalk.robustness.recoverability import BoundComparison
 
@@ -38,16 +37,9 @@ def record_push_map(pmap: PushMap, path: str | os.PathLike[str],
         PhasewalkError: If the file cannot be written.
     """
     target = Path(path)
-    try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-        os.close(fd)
-    except OSError as e:
-        raise PhasewalkError(f"recording path {str(target)!r}: cannot be written "
-                             f"({e.strerror})") from None
-    try:
+    with atomic_path(target, "recording path") as tmp:
         rec = rr.RecordingStream("phasewalk_push_map")
-        rec.save(tmp)
+        rec.save(str(tmp))
         for c in sorted(pmap.cells, key=lambda c: c.at_x):
             rec.set_time("push_x", sequence=int(round(1000 * c.at_x)))
             rec.log(f"{_entity(c.direction.value, c.sign)}/{c.strategy.value}",
@@ -58,9 +50,4 @@ def record_push_map(pmap: PushMap, path: str | os.PathLike[str],
                     rr.Scalars(b.bound.magnitude))
         rec.flush()
         rec.disconnect()
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
     return target
