@@ -101,7 +101,7 @@ class _State:
 def simulate(problem: Problem, nominal: Any, *, plan: Plan | None = None,
              biped: Biped | None = None, controller: TorquePolicy | None = None,
              supervisor: Supervisor | None = None, duration: float | None = None,
-             limits: FailureLimits = FailureLimits()) -> SimResult:
+             limits: FailureLimits | None = None) -> SimResult:
     """Simulate the hybrid full-order biped tracking ``nominal``.
 
     Args:
@@ -114,7 +114,7 @@ def simulate(problem: Problem, nominal: Any, *, plan: Plan | None = None,
             ``problem.control``.
         supervisor: Per-tick hook (re-planning); default none.
         duration: Simulated time from the plan's start [s]; default until the last landing.
-        limits: Failure thresholds.
+        limits: Failure thresholds; default :class:`FailureLimits`.
 
     Raises:
         SimulationError: If there is no plan or the initial state is unreachable.
@@ -125,7 +125,7 @@ def simulate(problem: Problem, nominal: Any, *, plan: Plan | None = None,
     biped = biped if biped is not None else load_biped(problem.urdf_path())
     policy = controller if controller is not None else Controller(biped, problem.control)
     return _Run(problem, plan, StepReference(nominal, plan), biped, policy, supervisor,
-                duration, limits).run()
+                duration, limits if limits is not None else FailureLimits()).run()
 
 
 class _Run:
