@@ -13,7 +13,7 @@ from phasewalk.model import Biped, load_biped
 from phasewalk.model.impact import pinocchio_impact
 from phasewalk.planner import Plan, plan
 from phasewalk.planner.keyframes import plan_from_state
-from phasewalk.problem import Problem, Trajectory
+from phasewalk.problem import HipReference, Problem, Trajectory
 from phasewalk.trajectory import (
     CLEARANCE_WINDOW,
     NominalTrajectory,
@@ -25,10 +25,10 @@ from phasewalk.trajectory import (
 
 _LOG = logging.getLogger(__name__)
 
-# A hip (= CoM) 0.66 m above each foothold of the Section 7.2 terrain puts the stance ankle up
-# to 0.729 m from the hip joint (legs are 0.7 m): out of reach. The uneven tests pin 0.60 m,
-# walkable (and idempotent if problems/uneven_terrain.toml already uses it).
-UNEVEN_COM_HEIGHT = 0.60
+# The uneven tests pin a CoM 0.49 m above each foothold of the Section 7.2 terrain (the hip
+# ~0.60 m: a hip 0.66 m up puts the stance ankle up to 0.729 m from the hip joint, out of the
+# 0.7 m legs' reach); idempotent if problems/uneven_terrain.toml already uses it.
+UNEVEN_COM_HEIGHT = 0.49
 
 
 def _with_com_height(problem: Problem, height: float) -> Problem:
@@ -129,16 +129,16 @@ def test_touchdown_is_downward(nominals: dict, terrain: str) -> None:
 
 @pytest.mark.parametrize("terrain", TERRAINS)
 def test_residual_matches_independent_impact(biped: Biped, nominals: dict, terrain: str) -> None:
-    """Numeric IK + pinocchio impulseDynamics on the generated pre-impact outputs give a
-    post-impact hip velocity whose distance to ṗ_CoM,k+1(ζ_k) is the reported residual
-    (to 1e-8 m/s)."""
+    """Numeric IK + pinocchio impulseDynamics on the generated pre-impact outputs (hip at the
+    planned CoM − δ) give a post-impact hip velocity whose distance to ṗ_CoM,k+1(ζ_k) is the
+    reported residual (to 1e-8 m/s)."""
     _, nom, _ = nominals[terrain]
     p_plan: Plan = nom.plan
     for i, rec in enumerate(nom.steps):
         s = p_plan.steps[i]
         sw = np.array(s.switch_state)
         p_sw, dp_sw = _swing_end(rec)
-        p = np.r_[sw[:3], np.zeros(3), p_sw]
+        p = np.r_[sw[:3] - nom.com_offset, np.zeros(3), p_sw]
         dp = np.r_[sw[3:6], np.zeros(3), dp_sw]
         q, v = biped.solve_inverse_kinematics(rec.stance, p, dp, rec.stance_ankle)
         v_plus, impulse = pinocchio_impact(biped, rec.stance.other, q, v)
@@ -185,7 +185,7 @@ def test_derivatives_match_finite_differences(nominals: dict, terrain: str) -> N
 
 def test_outputs_function_and_stance(nominals: dict) -> None:
     """``outputs`` is [t] → [p, dp, ddp] (9 each) and at ζ_k gives step k+1's values and
-    stance (hip part = Plan.com to 1e-12)."""
+    stance (hip part = Plan.com − δ to 1e-12)."""
     _, nom, _ = nominals["flat"]
     f = nom.outputs
     assert f.name_in() == ["t"] and f.name_out() == ["p", "dp", "ddp"]
@@ -194,7 +194,8 @@ def test_outputs_function_and_stance(nominals: dict) -> None:
         assert nom.stance_at(rec.t_end) is nxt.stance
         p, _, _ = nom.at(rec.t_end)
         assert np.abs(p[6:9] - nxt.swing_control[:, 0]).max() < 1e-12
-        assert np.abs(p[0:3] - np.array(nom.plan.com(rec.t_end)[0]).ravel()).max() < 1e-12
+        assert np.abs(p[0:3] + nom.com_offset
+                      - np.array(nom.plan.com(rec.t_end)[0]).ravel()).max() < 1e-12
 
 
 def test_regenerate_from_a_step_keeps_earlier_steps(biped: Biped, flat_problem: Problem,
@@ -219,9 +220,13 @@ def test_regenerate_from_a_step_keeps_earlier_steps(biped: Biped, flat_problem: 
 
 
 def test_unreachable_plan_names_the_step(biped: Biped, uneven_problem: Problem) -> None:
-    """A plan whose hip is out of the legs' reach raises UnreachableError naming the step."""
+    """A plan whose hip is out of the legs' reach raises UnreachableError naming the step
+    (hip = CoM, so the hip is where the plan puts it), and a CoM no posture reaches says so."""
     too_high = plan(_with_com_height(uneven_problem, 0.72))
+    hip_is_com = dataclasses.replace(uneven_problem.trajectory, hip_reference=HipReference.COM)
     with pytest.raises(UnreachableError, match=r"step 1.*beyond the leg length"):
+        generate(too_high, biped, hip_is_com)
+    with pytest.raises(UnreachableError, match=r"no nominal posture has its CoM 0\.7"):
         generate(too_high, biped, uneven_problem.trajectory)
 
 

@@ -95,11 +95,13 @@ def test_uneven_enforced_small_completes(uneven_enforced_small: Walk) -> None:
     assert np.linalg.norm(r.y[-1, :3]) < 0.01
 
 
-@pytest.mark.xfail(strict=True, reason="issue 7's 1 cm is not reached with a real foot: "
-                   "measured 19.5 mm at step 2 and 12.6 mm at step 4 (the sole's CoP-y limit "
-                   "binds and the swing lands up to 22 ms late)")
-def test_uneven_enforced_small_reaches_footholds(uneven_enforced_small: Walk) -> None:
-    """A real foot from small errors lands every foothold within 1 cm."""
+def test_uneven_enforced_small_converges_and_reaches_footholds(
+        uneven_enforced_small: Walk) -> None:
+    """A real foot from small errors: hip error < 2 cm after the first two steps and every
+    foothold within 1 cm (Fig. 5's claims, as under Assumption 2)."""
+    r = uneven_enforced_small.result
+    late = r.t > uneven_enforced_small.plan.steps[1].t_end
+    assert np.max(np.linalg.norm(r.y[late, :3], axis=1)) < 0.02
     landings = summarize(uneven_enforced_small).landings
     assert max(s.foothold_error for s in landings) < 0.01
 

@@ -1,21 +1,22 @@
 """The Section 7.3 push under the ``enforced`` contact model: what the measurements support.
 
-Measured (x = 0.7 m, H = 1): the push lands 86 % through step 3, 76 ms before ζ_3, with the
-swing ankle 0.22 m from foot 4 (2.8 m/s average needed, swing_speed_max = 3 m/s). Without
-re-planning the walk survives pushes up to 0.65 m/s (fails at 0.66 m/s: right hip-roll limit
-at 3.52 s).
-The swing-reach constraint leaves the COM_SURFACE re-plan infeasible at every magnitude
-(ω_k+1 would have to exceed omega_max), so the walk keeps the plan; the KEYFRAME re-plan is
-feasible at 0.1-0.3 m/s only (completes at 0.1, fails at 0.2 and 0.3 m/s). No sagittal magnitude was
-found that re-planning survives and no re-planning fails, so none is asserted for the sagittal
-push.
+Measured (x = 0.7 m, H = 1, hip references = planned CoM − the robot's CoM offset): the push
+lands 86 % through step 3, 75 ms before ζ_3, with the swing ankle 0.22 m from foot 4.
 
-The contrast exists laterally: a −y CoM velocity jump at x = 0.7 m. Bisected to 0.01 m/s, the
-smallest magnitude that the walk survives with re-planning and fails without is 0.06 m/s:
-without re-planning the walk falls in step 4 (left knee joint limit at 2.31 s); with keyframe
-re-planning the lateral footholds are re-searched (foot 4 from y = −0.091 to −0.114 m) and the
-walk completes all 7 steps. At 0.05 m/s the jump is not above ``detection_threshold``, no
-re-plan fires, and both fail alike (right hip roll at 2.81 s).
+Sagittal +0.2 m/s: without re-planning the walk completes (it survives 0.85 m/s and fails
+at 0.9 m/s: the hip sinks too low at 3.16 s); with KEYFRAME re-planning (foot 4 moves 0.12 m
+forward and lands 33 ms later) it completes; with COM_SURFACE re-planning (footholds kept,
+ω_4 4.704 → 4.689 1/s, less steep as in Fig. 6, apex velocity 0.40 → 0.78 m/s, step 4
+shortened to 0.29 s) it falls (left knee limit at 1.89 s). The KEYFRAME re-plan fails from 0.3 m/s
+on (0.3: the pre-impact pose of the new foot 4 is out of reach; 0.4 and up: the NLP is
+infeasible — the swing cannot reach a foothold far enough in the 75 ms left) and the walk keeps
+its plan, so no sagittal magnitude is survived only with re-planning.
+
+The contrast exists laterally: a +y CoM velocity jump at x = 0.7 m. Bisected to 0.01 m/s, the
+smallest magnitude that the walk survives with re-planning and fails without is 0.24 m/s:
+without re-planning the hip sinks too low in step 7 (3.26 s); with KEYFRAME (and COM_SURFACE)
+re-planning the lateral footholds are re-searched and the walk completes all 7 steps. At
+0.23 m/s the walk survives without re-planning.
 """
 
 from __future__ import annotations
@@ -25,9 +26,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from phasewalk.exceptions import ReplanError
 from phasewalk.planner import plan, pushed_state, replan
-from phasewalk.problem import Problem, ReplanStrategy, load_problem
+from phasewalk.problem import Problem, Push, ReplanStrategy, load_problem
 from phasewalk.sim.result import EventKind
 from phasewalk.sim.walk import run_walk
 from phasewalk.trajectory import generate
@@ -44,23 +44,36 @@ def _with(problem: Problem, strategy: ReplanStrategy) -> Problem:
                                                           strategy=strategy))
 
 
-def test_swing_reach_limits_the_late_replan(problem: Problem) -> None:
-    """At x = 0.7 m the KEYFRAME re-plan keeps foot 4 within what the swing can reach in the
-    time left; COM_SURFACE (apex velocity kept) cannot and reports it."""
+def _replan_at_push(problem: Problem, strategy: ReplanStrategy):
     from phasewalk.model import load_biped
 
     p = plan(problem)
     nom = generate(p, load_biped(problem.urdf_path()), problem.trajectory)
     t, state = pushed_state(p, problem.push)
     swing = nom.at(t)[0][6:9]
-    r = problem.replanning
+    r = dataclasses.replace(problem.replanning, strategy=strategy)
     res = replan(p, problem.planner, r, t, state, step=3, swing_foot=swing, warm_start=False)
+    return p, t, swing, res
+
+
+def test_swing_reach_limits_the_late_replan(problem: Problem) -> None:
+    """At x = 0.7 m the KEYFRAME re-plan keeps foot 4 within what the swing can reach in the
+    time left, and moves it forward (the push added energy)."""
+    p, t, swing, res = _replan_at_push(problem, ReplanStrategy.KEYFRAME)
     s3, foot4 = res.plan.steps[0], np.asarray(res.plan.steps[1].foot)
-    assert np.linalg.norm(foot4 - swing) <= r.swing_speed_max * (s3.t_end - t) + 1e-7
-    surface = dataclasses.replace(r, strategy=ReplanStrategy.COM_SURFACE)
-    with pytest.raises(ReplanError):
-        replan(p, problem.planner, surface, t, state, step=3, swing_foot=swing,
-               warm_start=False)
+    assert np.linalg.norm(foot4 - swing) <= problem.replanning.swing_speed_max * (s3.t_end - t) \
+        + 1e-7
+    assert foot4[0] > p.steps[3].foot[0] + 0.05
+
+
+def test_com_surface_replan_keeps_footholds_and_flattens_omega(problem: Problem) -> None:
+    """COM_SURFACE keeps the sagittal footholds and re-designs step 4's surface: ω_4 less
+    steep than the nominal's (Fig. 6), the apex velocity following the added energy."""
+    p, _, _, res = _replan_at_push(problem, ReplanStrategy.COM_SURFACE)
+    new4, old4 = res.plan.steps[1], p.steps[3]
+    assert new4.foot[0] == pytest.approx(old4.foot[0], abs=1e-12)
+    assert new4.omega < old4.omega
+    assert new4.apex_velocity > old4.apex_velocity + 0.1
 
 
 def test_push_without_replanning_completes(problem: Problem) -> None:
@@ -69,41 +82,43 @@ def test_push_without_replanning_completes(problem: Problem) -> None:
     assert walk.result.outcome.completed and not walk.replans
 
 
-def test_one_detection_per_push(problem: Problem) -> None:
-    """The push is detected once (a velocity step is not read again as −J the next tick): the
-    infeasible COM_SURFACE re-plan is the only re-planning event, and the walk, keeping its
-    plan, completes."""
-    walk = run_walk(_with(problem, ReplanStrategy.COM_SURFACE), replan_on=True)
+def test_keyframe_replanning_completes_after_the_push(problem: Problem) -> None:
+    """With KEYFRAME re-planning the enforced walk completes after the +0.2 m/s push; the push
+    is detected once (a velocity step is not read again as −J the next tick) and re-plans
+    once."""
+    walk = run_walk(_with(problem, ReplanStrategy.KEYFRAME), replan_on=True)
     kinds = [e.kind for e in walk.result.events
              if e.kind in (EventKind.REPLAN, EventKind.REPLAN_FAILED)]
-    assert kinds == [EventKind.REPLAN_FAILED] and not walk.replans
+    assert kinds == [EventKind.REPLAN] and len(walk.replans) == 1
     assert walk.result.outcome.completed
 
 
 def _lateral(problem: Problem, magnitude: float) -> Problem:
-    from phasewalk.problem import Push
-
-    return problem.replace(push=Push((0.0, -magnitude, 0.0), at_x=0.7))
+    return problem.replace(push=Push((0.0, magnitude, 0.0), at_x=0.7))
 
 
-def test_lateral_push_survived_only_with_replanning(problem: Problem) -> None:
-    """At x = 0.7 m a −0.06 m/s lateral jump fails without re-planning and completes with it."""
-    pushed = _lateral(problem, 0.06)
+LATERAL_CONTRAST = 0.24
+"""[m/s] The smallest +y jump at x = 0.7 m (bisected to 0.01 m/s) survived only with
+re-planning."""
+
+
+@pytest.mark.parametrize("strategy", [ReplanStrategy.KEYFRAME, ReplanStrategy.COM_SURFACE])
+def test_lateral_push_survived_only_with_replanning(problem: Problem,
+                                                    strategy: ReplanStrategy) -> None:
+    """At x = 0.7 m a +0.24 m/s lateral jump fails without re-planning and completes with it
+    (the lateral footholds re-searched)."""
+    pushed = _with(_lateral(problem, LATERAL_CONTRAST), strategy)
     off = run_walk(pushed, replan_on=False).result
-    assert not off.outcome.completed and "joint limit" in off.outcome.reason
-    assert off.outcome.steps_taken < len(plan(problem).steps)
+    assert not off.outcome.completed and off.outcome.reason
     on = run_walk(pushed, replan_on=True)
     assert on.result.outcome.completed and len(on.replans) == 1
-    feet = {s.index: s.foot for s in on.replans[0].plan.steps}
-    assert feet[4][1] < plan(problem).steps[3].foot[1] - 0.01  # lateral re-search, wider
+    new = {s.index: s.foot for s in on.replans[0].plan.steps}
+    old = {s.index: s.foot for s in plan(problem).steps}
+    assert max(abs(new[k][1] - old[k][1]) for k in new if k > 3) > 0.01
 
 
-def test_no_contrast_below_the_detection_threshold(problem: Problem) -> None:
-    """At −0.05 m/s (not above detection_threshold) nothing re-plans: both runs end alike."""
-    pushed = _lateral(problem, 0.05)
-    nominal = plan(problem)
-    duration = nominal.steps[4].t_end - nominal.t_start
-    off = run_walk(pushed, replan_on=False, duration=duration)
-    on = run_walk(pushed, replan_on=True, duration=duration)
-    assert not on.replans
-    assert off.result.outcome == on.result.outcome and not off.result.outcome.completed
+def test_lateral_push_below_the_contrast_is_survived_without_replanning(
+        problem: Problem) -> None:
+    """The bisection's other end: 0.01 m/s less, the walk survives without re-planning."""
+    off = run_walk(_lateral(problem, LATERAL_CONTRAST - 0.01), replan_on=False).result
+    assert off.outcome.completed

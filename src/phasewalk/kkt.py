@@ -54,7 +54,8 @@ def nlp_certificate(problem: Mapping[str, ca.SX], name: str) -> ca.Function:
 
 
 def certify(certificate: ca.Function, out: Mapping[str, Any], args: Mapping[str, Any],
-            primal_tol: float = 1e-8, dual_tol: float = 1e-6) -> tuple[bool, str]:
+            primal_tol: float = 1e-8, dual_tol: float = 1e-6,
+            complementarity_tol: float | None = None) -> tuple[bool, str]:
     """Check a solver output against the KKT conditions (for solvers without statistics).
 
     Args:
@@ -62,7 +63,8 @@ def certify(certificate: ca.Function, out: Mapping[str, Any], args: Mapping[str,
         out: The solver's outputs (``x``, ``lam_x``, ``lam_g``).
         args: The solver's inputs (``p`` and all four bounds).
         primal_tol: Allowed bound violation [units of x and g].
-        dual_tol: Allowed stationarity and complementarity residuals [units of ∇f].
+        dual_tol: Allowed stationarity residual [units of ∇f].
+        complementarity_tol: Allowed complementarity residual; None for ``dual_tol``.
 
     Returns:
         Whether the point is a KKT point within tolerance, and a status string naming the
@@ -71,7 +73,8 @@ def certify(certificate: ca.Function, out: Mapping[str, Any], args: Mapping[str,
     primal, dual, comp = (float(v) for v in certificate(
         out["x"], args["p"], out["lam_x"], out["lam_g"], args["lbx"], args["ubx"],
         args["lbg"], args["ubg"]))
-    ok = bool(primal <= primal_tol and dual <= dual_tol and comp <= dual_tol)
+    comp_tol = dual_tol if complementarity_tol is None else complementarity_tol
+    ok = bool(primal <= primal_tol and dual <= dual_tol and comp <= comp_tol)
     status = (f"{'KKT_certified' if ok else 'KKT_violated'} (primal {primal:.1e}, "
               f"stationarity {dual:.1e}, complementarity {comp:.1e})")
     return ok, status

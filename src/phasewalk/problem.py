@@ -31,6 +31,7 @@ from phasewalk.exceptions import ProblemError
 __all__ = [
     "Control",
     "ContactModel",
+    "HipReference",
     "InitialError",
     "Planner",
     "Problem",
@@ -59,6 +60,17 @@ class ContactModel(enum.Enum):
     """Friction, unilateral force and centre-of-pressure limits are QP constraints."""
 
 
+class HipReference(enum.Enum):
+    """How the trajectory generator turns the planned CoM p_CoM(t) into the hip output's
+    reference p_H(t)."""
+
+    COM_OFFSET = "com_offset"
+    """p_H = p_CoM − δ, δ the robot's CoM relative to its hip in the nominal posture
+    (:func:`phasewalk.model.posture.com_offset`): the plan is the whole-body CoM's."""
+    COM = "com"
+    """p_H = p_CoM: the paper's light-leg approximation (the hip is the CoM)."""
+
+
 class Stance(enum.Enum):
     """The discrete modes of H_PSP (Def. 1): which foot is the stance foot."""
 
@@ -78,7 +90,8 @@ class ReplanStrategy(enum.Enum):
     KEYFRAME = "keyframe"
     """Re-design the next keyframe: sagittal foot placement and apex velocity (Fig. 7)."""
     COM_SURFACE = "com_surface"
-    """Re-design the next CoM surface, hence ω (Fig. 6)."""
+    """Re-design the next CoM surface, hence ω (Fig. 6); footholds kept, the apex velocity
+    follows the new surface."""
     SWITCHING_INSTANT = "switching_instant"
     """Shift the contact switching instant (the next foot placement only)."""
     COMBINED = "combined"
@@ -310,6 +323,9 @@ class Trajectory:
         max_swing_velocity: Box bound on each post-impact swing-ankle velocity component [m/s].
         max_trunk_rate: Box bound on each post-impact trunk angular rate [rad/s].
         upright_fraction: λ of condition (v): the trunk is upright after ζ_k + λ(ζ_{k+1} - ζ_k).
+        hip_reference: ``com_offset`` (hip reference = planned CoM − the robot's CoM offset
+            from the hip, so the plan is the whole-body CoM's) or ``com`` (hip = CoM, the
+            paper's light-leg approximation).
     """
 
     clearance: float = _f(0.05, unit="m", ge=0.0, le=0.5)
@@ -317,6 +333,7 @@ class Trajectory:
     max_swing_velocity: float = _f(3.0, unit="m/s", gt=0.0)
     max_trunk_rate: float = _f(5.0, unit="rad/s", gt=0.0)
     upright_fraction: float = _f(1.0 / 3.0, gt=0.0, lt=1.0)
+    hip_reference: HipReference = _f(HipReference.COM_OFFSET)
 
     def __post_init__(self) -> None:
         _validate(self)

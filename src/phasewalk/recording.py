@@ -155,7 +155,8 @@ def _series(rec: rr.RecordingStream, path: str, times: rr.TimeColumn,
 def write_recording(path: str | os.PathLike[str], result: SimResult, scene: Scene,
                     model: pin.Model, hip_velocity: np.ndarray, name: str = "phasewalk",
                     swing_actual: np.ndarray | None = None, robot_every: int = 1,
-                    extra_paths: dict[str, np.ndarray] | None = None) -> Path:
+                    extra_paths: dict[str, np.ndarray] | None = None,
+                    com_offset: np.ndarray | None = None) -> Path:
     """Write a run to an ``.rrd`` file with phasewalk's blueprint.
 
     Args:
@@ -168,6 +169,8 @@ def write_recording(path: str | os.PathLike[str], result: SimResult, scene: Scen
         swing_actual: Actual swing-ankle position per tick, shape (T, 3) [m], if known.
         robot_every: Log the robot's links every this many ticks (1 = every tick).
         extra_paths: More static 3D paths by entity path (e.g. re-planned CoM paths).
+        com_offset: δ [m] (3): the actual CoM drawn against the plan is the hip + δ
+            (``NominalTrajectory.com_offset``); None for zero (the hip itself).
 
     Returns:
         The written file's path.
@@ -182,20 +185,22 @@ def write_recording(path: str | os.PathLike[str], result: SimResult, scene: Scen
         _static_scene(rec, scene)
         for entity, points in (extra_paths or {}).items():
             rec.log(entity, rr.LineStrips3D([points], colors=[[220, 40, 40]]), static=True)
+        offset = np.zeros(3) if com_offset is None else np.asarray(com_offset, dtype=float)
         _log_run(rec, result, model, np.asarray(hip_velocity, dtype=float), swing_actual,
-                 max(1, robot_every))
+                 max(1, robot_every), offset)
         rec.flush()
         rec.disconnect()
     return target
 
 
 def _log_run(rec: rr.RecordingStream, result: SimResult, model: pin.Model,
-             hip_velocity: np.ndarray, swing_actual: np.ndarray | None, every: int) -> None:
+             hip_velocity: np.ndarray, swing_actual: np.ndarray | None, every: int,
+             com_offset: np.ndarray) -> None:
     t = np.asarray(result.t, dtype=float)
     if len(t) == 0:
         return
     times = rr.TimeColumn("sim_time", duration=t)
-    hip = result.y[:, :3] + result.p_ref[:, :3]
+    hip = result.y[:, :3] + result.p_ref[:, :3] + com_offset  # the CoM estimate p_H + δ
     rr.send_columns("world/com/actual", indexes=[times],
                     columns=rr.Points3D.columns(positions=hip), recording=rec)
     if swing_actual is not None:
@@ -279,4 +284,4 @@ def record_walk(walk: Walk, path: str | os.PathLike[str], robot_every: int = 1) 
     replanned = {f"world/com/replanned_{i + 1}": _portraits(rp.plan, walk.problem.robustness)[2]
                  for i, rp in enumerate(walk.replans)}
     return write_recording(path, r, scene, walk.biped.model, r.v[:, :3], walk.problem.name,
-                           swing_actual, robot_every, replanned)
+                           swing_actual, robot_every, replanned, walk.nominal.com_offset)

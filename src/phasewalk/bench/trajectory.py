@@ -22,7 +22,7 @@ from phasewalk.trajectory import algorithm2, generate
 __all__ = ["suite"]
 
 _PROBLEM = Path(__file__).resolve().parents[3] / "problems" / "uneven_terrain.toml"
-_COM_HEIGHT = 0.60
+_COM_HEIGHT = 0.49
 
 
 def _timing(samples: list[float]) -> Timing:

@@ -9,11 +9,14 @@ that is what "rejoins the original keyframes within the horizon" means here.
 
 Variables, per re-planned step i = 1..H: the plane (a_i, c_i) of Eq. 3 (b_i kept), ω_i, and —
 by strategy (:class:`~phasewalk.problem.ReplanStrategy`) — the foot x_foot,i (KEYFRAME,
-SWITCHING_INSTANT, COMBINED) and the apex velocity ẋ_apex,i (KEYFRAME, COMBINED). The planes
-must join the CoM path, so they are always variables; COM_SURFACE and COMBINED re-design them
-(Δω_i costs w_ω), the other strategies let them only follow (Δω_i costs 100 w_ω). With H = 1
-the two continuity conditions fix the one re-planned plane, so COM_SURFACE alone then moves
-ω_k+1 only as far as the new switch positions require.
+SWITCHING_INSTANT, COMBINED) and the apex velocity ẋ_apex,i (KEYFRAME, COM_SURFACE,
+COMBINED). The planes must join the CoM path, so they are always variables; COM_SURFACE and
+COMBINED re-design them (Δω_i costs w_ω), the other strategies let them only follow (Δω_i
+costs 100 w_ω). COM_SURFACE keeps the footholds: the new surface sets how the extra (or
+missing) energy of the disturbed state carries into step k+1, and the apex velocity of that
+step follows from it (Eq. 4's orbital energy through the new switch), at the cost of its
+deviation from the keyframe's — a surface alone, with the apex velocity held, is left with no
+freedom once the landing is (nearly) fixed, which a push late in the swing does (below).
 
 Constraints:
 
@@ -37,7 +40,8 @@ Constraints:
   step the NLP may move foot k+1 and the switch freely; late in a swing it keeps foot k+1
   (nearly) where it is and lands (nearly) on time, and the disturbance is absorbed by the
   quantities of step k+1 the strategy frees — the apex velocity ẋ_apex,k+1 (KEYFRAME), the
-  surface ω_k+1 (COM_SURFACE) — and by the keyframes after it for H > 1, i.e. the re-plan
+  surface ω_k+1 and the apex velocity (COM_SURFACE) — and by the keyframes after it for
+  H > 1, i.e. the re-plan
   effectively starts at step k+1 (Section 4.2: the strategy depends on "the occurrence
   instant of the disturbance"). Foot k+1's lateral position, which the synchronization
   ties to the step durations, counts in the distance as well.
@@ -82,7 +86,7 @@ _MARGIN = 1e-3  # [m] how far a switch must stay from the feet and from the meas
 _FOLLOW = 100.0
 _FREE = {ReplanStrategy.KEYFRAME: (True, True, False),
          ReplanStrategy.SWITCHING_INSTANT: (True, False, False),
-         ReplanStrategy.COM_SURFACE: (False, False, True),
+         ReplanStrategy.COM_SURFACE: (False, True, True),
          ReplanStrategy.COMBINED: (True, True, True)}  # (foot x, apex velocity, ω in cost)
 
 

@@ -7,7 +7,7 @@ post-push velocity solves
 
 Gauss's principle for an impulse at the hip plus the contact impulse at the stance ankle:
 M (v⁺ − v) = J_Hᵀ λ_H + J_pᵀ λ_p. It is applied at the first control tick at which t ≥
-``at_time`` or the hip's x ≥ ``at_x``.
+``at_time`` or the CoM's x (estimate p_H + δ) ≥ ``at_x``.
 """
 
 from __future__ import annotations
@@ -22,11 +22,12 @@ from phasewalk.problem import Push, Stance
 __all__ = ["apply_push", "push_due"]
 
 
-def push_due(push: Push, t: float, hip_x: float) -> bool:
-    """Whether a pending push fires at time t [s] with the hip at x = ``hip_x`` [m]."""
+def push_due(push: Push, t: float, com_x: float) -> bool:
+    """Whether a pending push fires at time t [s] with the CoM (estimate p_H + δ, see
+    :class:`~phasewalk.trajectory.NominalTrajectory`) at x = ``com_x`` [m]."""
     if push.at_time is not None:
         return t >= push.at_time
-    return push.at_x is not None and hip_x >= push.at_x
+    return push.at_x is not None and com_x >= push.at_x
 
 
 def apply_push(biped: Biped, stance: Stance, q: np.ndarray, v: np.ndarray,

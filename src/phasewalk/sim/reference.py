@@ -50,7 +50,7 @@ class StepReference:
         plan: The plan whose steps give the windows.
     """
 
-    __slots__ = ("_buf", "_eval", "_out", "_t", "plan")
+    __slots__ = ("_buf", "_eval", "_out", "_t", "com_offset", "plan")
 
     def __init__(self, reference: Any, plan: Plan) -> None:
         fn = outputs_function(reference)
@@ -59,6 +59,8 @@ class StepReference:
         dense = ca.Function("reference", [t], [ca.densify(ca.reshape(o, 9, 1))
                                                for o in outs[:3]], ["t"], ["p", "dp", "ddp"])
         self.plan = plan
+        # δ of the hip references p_CoM − δ (NominalTrajectory.com_offset; zero for others)
+        self.com_offset = np.asarray(getattr(reference, "com_offset", np.zeros(3)), float)
         self._t = np.zeros(1)
         self._out = (np.zeros(9), np.zeros(9), np.zeros(9))
         self._buf, self._eval = dense.buffer()

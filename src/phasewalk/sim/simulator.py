@@ -261,12 +261,13 @@ class _Run:
 
     def _maybe_push(self, st: _State) -> None:
         push = self.problem.push
-        if not self.push_pending or push is None or not push_due(push, st.t, float(st.q[0])):
+        com_x = float(st.q[0] + self.reference.com_offset[0])  # the CoM estimate p_H + δ
+        if not self.push_pending or push is None or not push_due(push, st.t, com_x):
             return
         self.push_pending = False
         st.v = apply_push(self.biped, st.stance, st.q, st.v, np.asarray(push.delta_velocity))
         self.events.append(Event(st.t, EventKind.PUSH, f"push {push.delta_velocity} m/s at "
-                                 f"x = {st.q[0]:.3f} m", self.plan.steps[st.index].index,
+                                 f"x = {com_x:.3f} m", self.plan.steps[st.index].index,
                                  {"dx": push.delta_velocity[0], "dy": push.delta_velocity[1],
                                   "dz": push.delta_velocity[2]}))
 

@@ -3,8 +3,9 @@ r"""The framework of Fig. 2 end to end: plan → trajectory generator → tracki
 :func:`run_walk` plans a problem (Algorithm 1), completes the nominal outputs p(t) (Algorithm 2),
 and simulates the full-order biped tracking them. At every control tick the
 :class:`Replanner` supervisor classifies the measured CoM state — the hip position and
-velocity, as in the paper — with the hybrid automaton H_PSP against B(ε) and R of the current
-step, and records the region.
+velocity, as in the paper, shifted by the robot's CoM offset δ that the hip references were
+built with (``NominalTrajectory.com_state``) — with the hybrid automaton H_PSP against B(ε)
+and R of the current step, and records the region.
 
 When it re-plans. The paper sends measured states to the planner "when a disturbance is
 detected". Tracking transients (the Section 7 initial errors, the velocity jumps of every
@@ -121,8 +122,7 @@ class Replanner:
     def __call__(self, state: TickState) -> Retarget | None:
         """Classify the measured CoM state; re-plan after a disturbance that left R."""
         q, v = state.q, state.v
-        com = np.r_[q[0:3], v[0:3]]
-        c = self.automaton.classify(state.t, com)
+        c = self.automaton.classify(state.t, self.nominal.com_state(q, v))
         self.times.append(state.t)
         self.regions.append(c.region.value)
         self._detect(state, v[0:3])

@@ -24,6 +24,7 @@ from phasewalk.trajectory.nominal import (
     NominalTrajectory,
     StepRecord,
     generate,
+    hip_offset,
     initial_swing_foot,
     regenerate,
 )
@@ -44,6 +45,7 @@ __all__ = [
     "bezier_derivatives",
     "default_options",
     "generate",
+    "hip_offset",
     "initial_swing_foot",
     "regenerate",
     "subdivision_matrix",

@@ -80,6 +80,7 @@ nominal hip p_CoM,k at the phases ``REACH_PHASES`` [m] (3 each), the clearance w
 (s_a, s_b) in phase [-] (default ``CLEARANCE_WINDOW``)."""
 
 _N_X = 6
+_STATIONARITY_TOL = 1e-8  # [∇f units] KKT certificate of a replacement solver's output
 _CACHE: dict[tuple[int, str], tuple[Biped, Algorithm2]] = {}
 
 
@@ -221,7 +222,10 @@ class Algorithm2:
                                   f"step {step}: {' '.join(str(e).split())[:200]}") from None
         stats = self.solver.stats()
         if self.certificate is not None and "success" not in stats:
-            success, status = certify(self.certificate, out, args)
+            # Stationarity to 1e-8: the generated sqpmethod runs at tol_du 1e-10, and a point
+            # it stalled at (its own status would say so) must not pass for an optimum.
+            success, status = certify(self.certificate, out, args, dual_tol=_STATIONARITY_TOL,
+                                      complementarity_tol=1e-6)
         else:
             success, status = bool(stats.get("success", False)), \
                 str(stats.get("return_status", "unknown"))

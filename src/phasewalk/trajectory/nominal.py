@@ -8,6 +8,13 @@ and one casadi Function ``outputs``: [t] → [p, dp, ddp], 9-vectors in the orde
 (hip xyz [m], trunk roll/pitch/yaw [rad], swing ankle xyz [m]) for the stance of the step
 containing t; at exactly ζ_k it gives step k+1's values, like ``Plan.com``.
 
+Hip and CoM. The plan is the CoM's; the hip output follows p_H(t) = p_CoM(t) − δ with δ the
+trajectory's ``com_offset`` (``Trajectory.hip_reference``: the robot's CoM relative to its hip
+in the nominal posture, :func:`phasewalk.model.posture.com_offset`, at the plan's mean apex
+height; or zero, the paper's hip-as-CoM). δ is constant over a walk, so ṗ_H = ṗ_CoM and
+Algorithm 2's velocity targets are the plan's; only positions shift (the pre-impact pose, the
+reach samples). The measured CoM state the planner layer sees is p_H + δ, ṗ_H.
+
 Swing clearance. A step's swing clears max(lift-off terrain, stance terrain, landing terrain)
 + ``clearance`` over the middle of its swing, s ∈ ``CLEARANCE_WINDOW`` of [ζ_{k−1}, ζ_k].
 A step re-generated from inside step k (:func:`regenerate` at a re-planning time t_r) keeps
@@ -34,10 +41,12 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from phasewalk.exceptions import PhasewalkError, UnreachableError
+from phasewalk.exceptions import PhasewalkError, TrajectoryError, UnreachableError
 from phasewalk.model import Biped
 from phasewalk.planner import Plan
-from phasewalk.problem import Stance, Trajectory
+from phasewalk.model.posture import com_offset as model_com_offset
+from phasewalk.planner import pipm
+from phasewalk.problem import HipReference, Stance, Trajectory
 from phasewalk.trajectory.algorithm2 import (
     REACH_PHASES,
     Algorithm2,
@@ -53,7 +62,7 @@ from phasewalk.trajectory.curves import (
     trunk_control_points,
 )
 
-__all__ = ["NominalTrajectory", "StepRecord", "generate", "initial_swing_foot",
+__all__ = ["NominalTrajectory", "StepRecord", "generate", "hip_offset", "initial_swing_foot",
            "partial_clearance", "regenerate"]
 
 _LOG = logging.getLogger(__name__)
@@ -84,6 +93,7 @@ class StepRecord:
         v_plus: θ̇⁺ [m/s, rad/s] (12).
         touchdown: How the touchdown velocity was chosen.
         status: Solver status.
+        com_offset: δ: the hip reference is p_CoM − δ [m] (3).
         parameters: The NLP parameter vector p of the step (see ``PARAMETERS``), e.g. to
             solve the same step with another ``nlpsol`` plugin.
         com: The plan's ``com`` Function this step's hip part comes from.
@@ -108,6 +118,7 @@ class StepRecord:
     v_plus: np.ndarray
     touchdown: Touchdown
     status: str
+    com_offset: np.ndarray
     parameters: np.ndarray = field(repr=False)
     com: ca.Function = field(repr=False)
 
@@ -135,6 +146,8 @@ class NominalTrajectory:
         plan: The plan (the latest one after a re-plan).
         steps: Per-step records, in order of k.
         settings: The trajectory-generator settings used.
+        com_offset: δ [m] (3): the hip references are p_CoM(t) − δ, the measured CoM state is
+            (p_H + δ, ṗ_H).
         outputs: Function ``outputs``: input ``t`` [s]; outputs ``p`` (9), ``dp`` (9),
             ``ddp`` (9): p(t), ṗ(t), p̈(t) in the order of Eq. 20 for the step containing t.
     """
@@ -142,6 +155,7 @@ class NominalTrajectory:
     plan: Plan
     steps: tuple[StepRecord, ...]
     settings: Trajectory
+    com_offset: np.ndarray
     outputs: ca.Function = field(repr=False)
 
     @property
@@ -162,6 +176,11 @@ class NominalTrajectory:
         """Numeric p(t), ṗ(t), p̈(t) (9 each)."""
         p, dp, ddp = self.outputs(t)
         return np.array(p).ravel(), np.array(dp).ravel(), np.array(ddp).ravel()
+
+    def com_state(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The CoM state (x, y, z, ẋ, ẏ, ż) the plan is compared with: (p_H + δ, ṗ_H)
+        from the floating-base coordinates q[0:3], v[0:3]."""
+        return np.r_[np.asarray(q[0:3], float) + self.com_offset, np.asarray(v[0:3], float)]
 
     @property
     def residuals(self) -> tuple[float, ...]:
@@ -224,6 +243,7 @@ def _record_outputs(rec: StepRecord, t: ca.SX | float, numeric: bool = False
         tr = (bezier_derivatives(np.asarray(rec.trunk_control), (t - rec.t_start) / tp, tp)
               if t < rec.t_upright else (np.zeros(3),) * 3)
         com = [np.asarray(c, dtype=float).ravel() for c in rec.com(t)]
+        com[0] = com[0] - rec.com_offset
         return tuple(np.concatenate([com[i], np.ravel(tr[i]), np.ravel(sw[i])])  # type: ignore[return-value]
                      for i in range(3))
     sw = bezier_derivatives(ca.DM(rec.swing_control), (t - rec.t_start) / dur, dur)
@@ -231,7 +251,8 @@ def _record_outputs(rec: StepRecord, t: ca.SX | float, numeric: bool = False
     tr = bezier_derivatives(ca.DM(rec.trunk_control), (t - rec.t_start) / tp, tp)
     upright = t < rec.t_upright
     tr = [ca.if_else(upright, x, ca.DM.zeros(3)) for x in tr]
-    com = rec.com(t)
+    com = list(rec.com(t))
+    com[0] = com[0] - ca.DM(rec.com_offset)
     out = [ca.vertcat(com[i], tr[i], sw[i]) for i in range(3)]
     return out[0], out[1], out[2]
 
@@ -274,8 +295,9 @@ def partial_clearance(lift_off_time: float, t_start: float, t_end: float, lift_t
     return min(start_height, float(landing[2])) - clearance, (0.0, 1.0)
 
 
-def _run(plan: Plan, biped: Biped, settings: Trajectory, start: int, lift: np.ndarray,
-         lift_v: np.ndarray, trunk0: np.ndarray, trunk_v: np.ndarray, touchdown: Touchdown,
+def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, start: int,
+         lift: np.ndarray, lift_v: np.ndarray, trunk0: np.ndarray, trunk_v: np.ndarray,
+         touchdown: Touchdown,
          solver: SolverChoice, first_lift: tuple[float, float] | None = None
          ) -> list[StepRecord]:
     """Algorithm 2 from plan step ``start`` on; ``first_lift`` = (ζ_{k−1} [s], lift-off
@@ -286,6 +308,7 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, start: int, lift: np.nd
         s = plan.steps[i]
         landing = _landing_foot(plan, i)
         sw = np.array(s.switch_state)
+        sw[:3] -= offset  # the hip's pre-impact state
         target = _next_com_velocity(plan, i)
         if i == start and first_lift is not None:
             clear, window = partial_clearance(first_lift[0], s.t_start, s.t_end, first_lift[1],
@@ -298,23 +321,29 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, start: int, lift: np.nd
         p = Algorithm2.parameters(com_position=sw[:3], com_velocity=sw[3:], next_com_velocity=target,
                                   stance_ankle=s.foot, landing=landing, lift_off=lift,
                                   lift_off_velocity=lift_v, duration=s.duration, clear_height=clear,
-                                  hip_samples=[plan.com_at(s.t_start + ph * s.duration)[0]
-                                               for ph in REACH_PHASES],
+                                  hip_samples=[np.ravel(plan.com_at(s.t_start + ph * s.duration)[0])
+                                               - offset for ph in REACH_PHASES],
                                   clearance_window=window)
         _precheck(biped, s.index, s.stance, sw, landing, s.foot, settings)
         prev = warm.get(s.stance)
-        x0 = prev["x"] if prev is not None else np.r_[0.0, 0.0, -settings.min_touchdown_speed,
-                                                      np.full(3, clear + 0.05)]
-        sol, raw = a2.solve(p, settings, x0, touchdown=touchdown, step=s.index,
-                            lam_x0=None if prev is None else prev["lam_x"],
-                            lam_g0=None if prev is None else prev["lam_g"])
+        cold = np.r_[0.0, 0.0, -settings.min_touchdown_speed, np.full(3, clear + 0.05)]
+        try:  # warm start from the last step of the same stance ...
+            sol, raw = a2.solve(p, settings, cold if prev is None else prev["x"],
+                                touchdown=touchdown, step=s.index,
+                                lam_x0=None if prev is None else prev["lam_x"],
+                                lam_g0=None if prev is None else prev["lam_g"])
+        except TrajectoryError:
+            if prev is None:
+                raise
+            # ... whose active set may not be this step's (an SQP can stall on it): cold
+            sol, raw = a2.solve(p, settings, cold, touchdown=touchdown, step=s.index)
         warm[s.stance] = raw
         swing, trunk, tp = _step_curves(s.t_start, s.t_end, settings.upright_fraction, lift,
                                         lift_v, trunk0, trunk_v, landing, sol)
         rec = StepRecord(s.index, s.stance, s.t_start, s.t_end, tp, np.array(s.foot), landing,
                          swing, trunk, sol.touchdown_velocity, target, sol.post_velocity,
                          sol.residual, sol.impulse, sol.q, sol.v_minus, sol.v_plus, touchdown,
-                         sol.status, p, plan.com)
+                         sol.status, offset, p, plan.com)
         _check_reach(biped, rec)
         _LOG.debug("step %d: residual %.3g m/s (%s, %d iterations)", s.index, sol.residual,
                    sol.status, sol.iterations)
@@ -337,9 +366,29 @@ def _precheck(biped: Biped, index: int, stance: Stance, switch: np.ndarray, land
                                f"{list(foot)}, landing foot {landing.tolist()}): {e}") from None
 
 
+def hip_offset(plan: Plan, biped: Biped, settings: Trajectory) -> np.ndarray:
+    """δ of ``settings.hip_reference`` for a plan [m] (3): the robot's CoM offset from the hip
+    in the nominal posture at the plan's mean apex CoM height (``com_offset``), or zero
+    (``com``).
+
+    Raises:
+        UnreachableError: If no posture of the robot has its CoM that high.
+    """
+    if settings.hip_reference is HipReference.COM:
+        return np.zeros(3)
+    heights = [float(pipm.apex_height()(ca.DM(s.surface), ca.DM(s.foot))) for s in plan.steps]
+    try:
+        return model_com_offset(biped, float(np.mean(heights)))
+    except UnreachableError as e:
+        raise UnreachableError(f"steps {plan.steps[0].index}..{plan.steps[-1].index}: mean apex "
+                               f"CoM height {np.mean(heights):.4g} m (steps[].com_height or "
+                               f"surface) with trajectory.hip_reference = com_offset: {e}"
+                               ) from None
+
+
 def generate(plan: Plan, biped: Biped, settings: Trajectory, *,
-             touchdown: Touchdown = Touchdown.OPTIMAL, solver: SolverChoice = "ipopt"
-             ) -> NominalTrajectory:
+             touchdown: Touchdown = Touchdown.OPTIMAL, solver: SolverChoice = "ipopt",
+             com_offset: np.ndarray | None = None) -> NominalTrajectory:
     """Algorithm 2 over a whole plan.
 
     Args:
@@ -350,15 +399,19 @@ def generate(plan: Plan, biped: Biped, settings: Trajectory, *,
             at the minimum downward speed: the baseline).
         solver: ``nlpsol`` plugin, or solver Functions per stance (e.g. the generated twins
             of :class:`phasewalk.codegen.Pipeline`; see :func:`algorithm2`).
+        com_offset: δ [m] (3) of the hip references p_CoM − δ; None for :func:`hip_offset`.
 
     Raises:
         UnreachableError: If a pose along a step is out of the legs' reach or joint limits.
         TrajectoryError: If a step's NLP fails (infeasible clearance or velocity bounds).
     """
     zero = np.zeros(3)
-    records = _run(plan, biped, settings, 0, initial_swing_foot(plan), zero, zero, zero,
-                   touchdown, solver)
-    return NominalTrajectory(plan, tuple(records), settings, _outputs_function(records))
+    offset = (hip_offset(plan, biped, settings) if com_offset is None
+              else np.asarray(com_offset, dtype=float).reshape(3))
+    records = _run(plan, biped, settings, offset, 0, initial_swing_foot(plan), zero, zero,
+                   zero, touchdown, solver)
+    return NominalTrajectory(plan, tuple(records), settings, offset,
+                             _outputs_function(records))
 
 
 def regenerate(nominal: NominalTrajectory, new_plan: Plan, biped: Biped, *,
@@ -372,7 +425,7 @@ def regenerate(nominal: NominalTrajectory, new_plan: Plan, biped: Biped, *,
     so p stays C¹ across the re-plan. The result describes the walk from the re-planning time
     on: on [ζ_{k−1}, t_start) its ``outputs`` extend the new step k backwards rather than
     repeating the old curve (the simulator keeps the references in effect at each impact for
-    the reset map). Its swing clearance follows the mid-step rule of the
+    the reset map). It keeps the nominal's ``com_offset``. Its swing clearance follows the mid-step rule of the
     module docstring, with ζ_{k−1} and the lift-off foothold of the kept step k−1 (for
     k = 1: the nominal's first t_start and terrain height 0 of ``initial_swing_foot``).
 
@@ -405,7 +458,9 @@ def regenerate(nominal: NominalTrajectory, new_plan: Plan, biped: Biped, *,
     p, dp, _ = nominal.at(t0)
     lift_off = ((kept[-1].t_end, float(kept[-1].stance_ankle[2])) if kept
                 else (nominal.steps[0].t_start, 0.0))
-    records = kept + _run(new_plan, biped, settings, 0, p[6:9], dp[6:9], p[3:6], dp[3:6],
-                          touchdown, solver, first_lift=lift_off)
-    return NominalTrajectory(new_plan, tuple(records), settings, _outputs_function(records))
+    offset = nominal.com_offset
+    records = kept + _run(new_plan, biped, settings, offset, 0, p[6:9], dp[6:9], p[3:6],
+                          dp[3:6], touchdown, solver, first_lift=lift_off)
+    return NominalTrajectory(new_plan, tuple(records), settings, offset,
+                             _outputs_function(records))
 
