@@ -16,6 +16,7 @@ from phasewalk.planner.keyframes import plan_from_state
 from phasewalk.problem import HipReference, Problem, Trajectory
 from phasewalk.trajectory import (
     CLEARANCE_WINDOW,
+    LIFT_OFF_TOLERANCE,
     NominalTrajectory,
     Touchdown,
     bezier_derivatives,
@@ -240,14 +241,18 @@ def test_impossible_clearance_names_the_step(biped: Biped, flat_problem: Problem
 
 
 def test_trajectory_settings_are_used(nominals: dict) -> None:
-    """Post-impact swing and trunk velocities respect the box bounds (ii) (to 1e-8)."""
+    """Post-impact swing and trunk velocities respect the box bounds (ii), the lifting ankle
+    does not move down faster than LIFT_OFF_TOLERANCE, and the touchdown is no flatter than
+    the landing slope bound (all to 1e-8)."""
     for terrain in TERRAINS:
         problem, nom, _ = nominals[terrain]
         st: Trajectory = problem.trajectory
         for rec in nom.steps:
             assert np.abs(rec.post_swing_velocity).max() <= st.max_swing_velocity + 1e-8
-            assert rec.post_swing_velocity[2] >= -1e-8
+            assert rec.post_swing_velocity[2] >= -LIFT_OFF_TOLERANCE - 1e-8
             assert np.abs(rec.post_trunk_rate).max() <= st.max_trunk_rate + 1e-8
+            v = rec.touchdown_velocity
+            assert np.hypot(v[0], v[1]) <= st.max_touchdown_slope * -v[2] + 1e-8
 
 
 def test_sqpmethod_qrqp_solves_the_same_nlp(biped: Biped, nominals: dict) -> None:

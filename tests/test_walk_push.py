@@ -1,22 +1,23 @@
 """The Section 7.3 push under the ``enforced`` contact model: what the measurements support.
 
-Measured (x = 0.7 m, H = 1, hip references = planned CoM − the robot's CoM offset): the push
-lands 86 % through step 3, 75 ms before ζ_3, with the swing ankle 0.22 m from foot 4.
+Measured (x = 0.7 m, H = 1, hip references = planned CoM − the robot's CoM offset, landing
+slope ≤ 2): the push lands 86 % through step 3, 75 ms before ζ_3, with the swing ankle
+0.12 m from foot 4.
 
-Sagittal +0.2 m/s: without re-planning the walk completes (it survives 0.85 m/s and fails
-at 0.9 m/s: the hip sinks too low at 3.16 s); with KEYFRAME re-planning (foot 4 moves 0.12 m
-forward and lands 33 ms later) it completes; with COM_SURFACE re-planning (footholds kept,
-ω_4 4.704 → 4.689 1/s, less steep as in Fig. 6, apex velocity 0.40 → 0.78 m/s, step 4
-shortened to 0.29 s) it falls (left knee limit at 1.89 s). The KEYFRAME re-plan fails from 0.3 m/s
-on (0.3: the pre-impact pose of the new foot 4 is out of reach; 0.4 and up: the NLP is
-infeasible — the swing cannot reach a foothold far enough in the 75 ms left) and the walk keeps
+Sagittal +0.2 m/s: without re-planning the walk completes (bisected to 0.01 m/s it survives
+0.79 m/s and fails at 0.80 m/s: right hip roll limit at 3.51 s); with KEYFRAME re-planning
+(foot 4 moves 0.12 m forward and lands 34 ms later) it completes; with COM_SURFACE re-planning
+(footholds kept, ω_4 4.704 → 4.689 1/s, less steep as in Fig. 6, the apex velocity 0.40 →
+0.78 m/s, step 4 shortened to 0.29 s) it falls (left knee limit at 1.90 s; under Assumption 2
+the same re-plan completes). The KEYFRAME re-plan fails from 0.3 m/s on (0.3: the new
+pre-impact pose of foot 4 is out of reach; 0.4: the NLP does not converge) and the walk keeps
 its plan, so no sagittal magnitude is survived only with re-planning.
 
 The contrast exists laterally: a +y CoM velocity jump at x = 0.7 m. Bisected to 0.01 m/s, the
 smallest magnitude that the walk survives with re-planning and fails without is 0.24 m/s:
-without re-planning the hip sinks too low in step 7 (3.26 s); with KEYFRAME (and COM_SURFACE)
-re-planning the lateral footholds are re-searched and the walk completes all 7 steps. At
-0.23 m/s the walk survives without re-planning.
+without re-planning the left hip roll leaves its range in step 6 (3.27 s); with KEYFRAME and
+with COM_SURFACE re-planning the lateral footholds are re-searched and the walk completes all
+7 steps. At 0.23 m/s the walk survives without re-planning.
 """
 
 from __future__ import annotations

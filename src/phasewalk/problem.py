@@ -322,6 +322,9 @@ class Trajectory:
         min_touchdown_speed: Smallest downward swing-ankle speed at touchdown [m/s].
         max_swing_velocity: Box bound on each post-impact swing-ankle velocity component [m/s].
         max_trunk_rate: Box bound on each post-impact trunk angular rate [rad/s].
+        max_touchdown_slope: Largest ratio of horizontal to downward swing-ankle speed at
+            touchdown [-]: a swing foot that reaches the ground δz early or late lands about
+            this ratio × δz from its foothold.
         upright_fraction: λ of condition (v): the trunk is upright after ζ_k + λ(ζ_{k+1} - ζ_k).
         hip_reference: ``com_offset`` (hip reference = planned CoM − the robot's CoM offset
             from the hip, so the plan is the whole-body CoM's) or ``com`` (hip = CoM, the
@@ -332,6 +335,7 @@ class Trajectory:
     min_touchdown_speed: float = _f(0.05, unit="m/s", ge=0.0, le=5.0)
     max_swing_velocity: float = _f(3.0, unit="m/s", gt=0.0)
     max_trunk_rate: float = _f(5.0, unit="rad/s", gt=0.0)
+    max_touchdown_slope: float = _f(2.0, gt=0.0)
     upright_fraction: float = _f(1.0 / 3.0, gt=0.0, lt=1.0)
     hip_reference: HipReference = _f(HipReference.COM_OFFSET)
 

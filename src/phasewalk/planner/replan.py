@@ -35,7 +35,9 @@ Constraints:
       (v̄_Sw (ζ_k − t))² ≥ ‖p_foot,k+1 − p_Sw(t)‖²,
 
   with v̄_Sw = ``Replanning.swing_speed_max`` the average swing-ankle speed the leg can sustain
-  (a straight-line bound on the remaining swing). It limits the displacement of foot k+1 and
+  (a straight-line bound on the remaining swing), or the average speed the nominal swing needs
+  to reach its foothold ``p_foot,k+1`` on time if that is more: the plan in effect is always
+  within reach. It limits the displacement of foot k+1 and
   the advance of the landing instant together, by the swing time that is left: early in a
   step the NLP may move foot k+1 and the switch freely; late in a swing it keeps foot k+1
   (nearly) where it is and lands (nearly) on time, and the disturbance is absorbed by the
@@ -378,7 +380,12 @@ def replan(nominal: Plan, planner: Planner, replanning: Replanning, t: float,
     p += [cur.t_end, nominal.y_line, 1.0 if cur.stance is Stance.LEFT else -1.0,
           wts.foot_x, wts.apex_velocity, wts.omega, wts.landing_instant]
     reach_on = swing_foot is not None
-    p += [*(np.asarray(swing_foot, float) if reach_on else cur.foot), replanning.swing_speed_max]
+    speed = replanning.swing_speed_max
+    if reach_on and cur.t_end > t and j + 1 < n:  # the nominal swing is always within reach
+        nominal_need = float(np.linalg.norm(np.asarray(nominal.steps[j + 1].foot, float)
+                                            - np.asarray(swing_foot, float))) / (cur.t_end - t)
+        speed = max(speed, nominal_need)
+    p += [*(np.asarray(swing_foot, float) if reach_on else cur.foot), speed]
     replacement = isinstance(solver, ca.Function)
     built = replan_solver(h, strategy, planner.gravity, "sqpmethod" if replacement else solver)
     nlp, reader = (solver if replacement else built.solver), built.outputs

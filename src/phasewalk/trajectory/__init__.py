@@ -5,6 +5,7 @@ gives p(t), ṗ(t), p̈(t) of Eq. 20; :func:`regenerate` re-plans from a step on
 """
 
 from phasewalk.trajectory.algorithm2 import (
+    LIFT_OFF_TOLERANCE,
     PARAMETERS,
     Algorithm2,
     StepSolution,
@@ -31,6 +32,7 @@ from phasewalk.trajectory.nominal import (
 
 __all__ = [
     "CLEARANCE_WINDOW",
+    "LIFT_OFF_TOLERANCE",
     "PARAMETERS",
     "SWING_DEGREE",
     "TRUNK_DEGREE",

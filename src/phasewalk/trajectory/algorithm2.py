@@ -10,15 +10,22 @@ and ṗ_k(ζ_k) = (ṗ_CoM,k(ζ_k⁻), 0, v_td) (the trunk is upright and still 
     (ṽ_H, ṽ_Tr, ṽ_Sw) = J_r^{s.other}(θ⁻) θ̇⁺            (constraint (i), new stance's outputs)
 
     min  ‖ṽ_H − ṗ_CoM,k+1(ζ_k)‖² + ε ‖D P_z‖²
-    s.t. |ṽ_Sw| ≤ max_swing_velocity, 0 ≤ ṽ_Sw,z,   |ṽ_Tr| ≤ max_trunk_rate    (ii)
+    s.t. |ṽ_Sw| ≤ max_swing_velocity, −ϵ ≤ ṽ_Sw,z,  |ṽ_Tr| ≤ max_trunk_rate    (ii)
          v_td,z ≤ −min_touchdown_speed                 (guard: the ankle lands moving down)
+         v_td,x² + v_td,y² ≤ σ² v_td,z²                  (landing slope, σ = max_touchdown_slope)
          S(s_a, s_b) P_z ≥ max terrain + clearance     (clearance on the window [s_a, s_b])
          d_min² ≤ ‖p_Sw(s_j) − hip joint(s_j)‖² ≤ d_max²  (swing leg reach at ``REACH_PHASES``)
 
 Constraints (iii)-(v) hold by construction of the curves. ε ‖D P_z‖² (second differences of
 the swing heights, ε = ``SHAPE_WEIGHT``) only fixes the otherwise free shape; the residual
-reported is ‖ṽ_H − ṗ_CoM,k+1(ζ_k)‖ alone. The lower bound 0 on ṽ_Sw,z keeps the next step's
-swing from starting into the ground.
+reported is ‖ṽ_H − ṗ_CoM,k+1(ζ_k)‖ alone. The lower bound on ṽ_Sw,z keeps the next step's
+swing from starting into the ground; ϵ = ``LIFT_OFF_TOLERANCE`` (1 mm/s, a dip of well under a
+micrometre before the swing curve turns up) because the exact bound 0 can be infeasible
+together with the landing slope (measured: −2.7e-4 m/s was the best a re-planned step
+reached). The landing-slope row bounds where the foot lands when it
+reaches the ground a little early or late: a swing-height error δz at touchdown moves the
+contact point by about σ δz along the ground, so a grazing touchdown (σ ≫ 1) turns a
+millimetre of height error into centimetres of foothold error.
 
 The NLP is built once per robot and stance; :attr:`Algorithm2.problem` is the ``nlpsol``
 problem dict so another plugin (``sqpmethod`` + ``qrqp``, fatrop) can be swapped in, and
@@ -54,11 +61,14 @@ from phasewalk.trajectory.curves import (
     swing_control_points,
 )
 
-__all__ = ["KNEE_MARGIN", "PARAMETERS", "REACH_PHASES", "SHAPE_WEIGHT", "Algorithm2",
+__all__ = ["KNEE_MARGIN", "LIFT_OFF_TOLERANCE", "PARAMETERS", "REACH_PHASES", "SHAPE_WEIGHT", "Algorithm2",
            "SolverChoice", "StepSolution", "Touchdown", "algorithm2", "default_options"]
 
 SolverChoice: TypeAlias = str | ca.Function | Mapping[Stance, ca.Function]
 """An ``nlpsol`` plugin name, a solver Function (e.g. a generated twin), or one per stance."""
+
+LIFT_OFF_TOLERANCE = 1e-3
+"""ϵ: how fast the lifting (old stance) ankle may move down right after the impact [m/s]."""
 
 SHAPE_WEIGHT = 1e-6
 """ε of the swing-shape regularization [1/s²·(m/s)²/m² ~ dimensionless weight]."""
@@ -72,12 +82,14 @@ PARAMETERS: tuple[tuple[str, int], ...] = (
     ("com_position", 3), ("com_velocity", 3), ("next_com_velocity", 3), ("stance_ankle", 3),
     ("landing", 3), ("lift_off", 3), ("lift_off_velocity", 3), ("duration", 1),
     ("clear_height", 1), ("hip_samples", 3 * len(REACH_PHASES)), ("clearance_window", 2),
+    ("touchdown_slope", 1),
 )
 """Names and sizes of the NLP parameter vector p, in order: p_CoM,k(ζ_k⁻) [m],
 ṗ_CoM,k(ζ_k⁻) [m/s], ṗ_CoM,k+1(ζ_k) [m/s], stance ankle p_foot,k [m], p_foot,k+1 [m],
 lift-off ankle [m], ṽ_Sw,k−1 [m/s], T [s], max terrain height + clearance [m], the
 nominal hip p_CoM,k at the phases ``REACH_PHASES`` [m] (3 each), the clearance window
-(s_a, s_b) in phase [-] (default ``CLEARANCE_WINDOW``)."""
+(s_a, s_b) in phase [-] (default ``CLEARANCE_WINDOW``), the landing slope bound σ [-]
+(``Trajectory.max_touchdown_slope``)."""
 
 _N_X = 6
 _STATIONARITY_TOL = 1e-8  # [∇f units] KKT certificate of a replacement solver's output
@@ -188,9 +200,10 @@ class Algorithm2:
         ubx = np.array([vmax, vmax, -settings.min_touchdown_speed, np.inf, np.inf, np.inf])
         n_hull = SWING_DEGREE + 1
         n_reach = len(REACH_PHASES)
-        lbg = np.r_[-vmax, -vmax, 0.0, -wmax, -wmax, -wmax, np.zeros(n_hull), np.zeros(n_reach)]
+        lbg = np.r_[-vmax, -vmax, -LIFT_OFF_TOLERANCE, -wmax, -wmax, -wmax, np.zeros(n_hull), np.zeros(n_reach),
+                    -np.inf]
         ubg = np.r_[vmax, vmax, vmax, wmax, wmax, wmax, np.full(n_hull, np.inf),
-                    np.ones(n_reach)]
+                    np.ones(n_reach), 0.0]
         return {"lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
 
     def solve(self, p: np.ndarray, settings: Trajectory, x0: np.ndarray, *,
@@ -254,7 +267,8 @@ def _diagnose(step: int, out: dict[str, Any], b: dict[str, np.ndarray]) -> str:
              + [f"swing clearance control point {i} (m above the required height)"
                 for i in range(SWING_DEGREE + 1)]
              + [f"swing leg reach at s = {s} (0 = fully bent, 1 = straight knee)"
-                for s in REACH_PHASES])
+                for s in REACH_PHASES]
+             + ["landing slope (horizontal² − σ² vertical² touchdown speed) [m²/s²]"])
     worst, what = 0.0, "no constraint violated (solver did not converge)"
     for name, val, lo, hi in zip(names, g, b["lbg"], b["ubg"], strict=True):
         viol = max(lo - val, val - hi, 0.0)
@@ -313,7 +327,9 @@ def _build(biped: Biped, stance: Stance, solver: str, options: dict[str, Any]) -
     hull = clearance_matrix_symbolic(window[0], window[1]) @ z - named["clear_height"]
     shape = ca.DM(smoothness_matrix()) @ z
     f = ca.sumsqr(err) + SHAPE_WEIGHT * ca.sumsqr(shape)
-    g = ca.vertcat(post[6:9], post[3:6], hull, _reach(biped, landing, ctrl, named["hip_samples"]))
+    slope = ca.sumsqr(v_td[:2]) - named["touchdown_slope"] ** 2 * v_td[2] ** 2
+    g = ca.vertcat(post[6:9], post[3:6], hull, _reach(biped, landing, ctrl, named["hip_samples"]),
+                   slope)
     problem = {"x": x, "p": p, "f": f, "g": g}
     evaluate = ca.Function(f"algorithm2_eval_{stance.value}", [x, p],
                            [ca.norm_2(err), post, impulse, q, v_minus, v_plus],

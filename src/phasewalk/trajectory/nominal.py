@@ -323,7 +323,8 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
                                   lift_off_velocity=lift_v, duration=s.duration, clear_height=clear,
                                   hip_samples=[np.ravel(plan.com_at(s.t_start + ph * s.duration)[0])
                                                - offset for ph in REACH_PHASES],
-                                  clearance_window=window)
+                                  clearance_window=window,
+                                  touchdown_slope=settings.max_touchdown_slope)
         _precheck(biped, s.index, s.stance, sw, landing, s.foot, settings)
         prev = warm.get(s.stance)
         cold = np.r_[0.0, 0.0, -settings.min_touchdown_speed, np.full(3, clear + 0.05)]
