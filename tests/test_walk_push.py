@@ -7,9 +7,11 @@ slope ≤ 2): the push lands 86 % through step 3, 75 ms before ζ_3, with the sw
 Sagittal +0.2 m/s: without re-planning the walk completes (bisected to 0.01 m/s it survives
 0.79 m/s and fails at 0.80 m/s: right hip roll limit at 3.51 s); with KEYFRAME re-planning
 (foot 4 moves 0.12 m forward and lands 34 ms later) it completes; with COM_SURFACE re-planning
-(footholds kept, ω_4 4.704 → 4.689 1/s, less steep as in Fig. 6, the apex velocity 0.40 →
-0.78 m/s, step 4 shortened to 0.29 s) it falls (left knee limit at 1.90 s; under Assumption 2
-the same re-plan completes). The KEYFRAME re-plan fails from 0.3 m/s on (0.3: the new
+over the problem's one-step horizon (footholds kept, ω_4 4.704 → 4.689 1/s, less steep as in
+Fig. 6, the apex velocity 0.40 → 0.78 m/s, step 4 shortened to 0.29 s) it falls (left knee
+limit at 1.90 s; under Assumption 2 the same re-plan completes); over two steps (ω_4 → 5.0,
+the surface of step 4 descending at a = −0.40, ω_5 4.34 → 4.55, apex velocities 0.73 and
+0.45 m/s) it completes, and so over three. The KEYFRAME re-plan fails from 0.3 m/s on (0.3: the new
 pre-impact pose of foot 4 is out of reach; 0.4: the NLP does not converge) and the walk keeps
 its plan, so no sagittal magnitude is survived only with re-planning.
 
@@ -83,6 +85,21 @@ def test_push_without_replanning_completes(problem: Problem) -> None:
     assert walk.result.outcome.completed and not walk.replans
 
 
+@pytest.mark.parametrize("horizon", [2, 3])
+def test_com_surface_replanning_over_two_steps_completes_after_the_push(
+        problem: Problem, horizon: int) -> None:
+    """COM_SURFACE over a 2- or 3-step horizon re-designs the surfaces of steps 4 and 5 (and 6),
+    keeps every sagittal foothold, and the enforced walk completes after the +0.2 m/s push."""
+    r = dataclasses.replace(problem.replanning, strategy=ReplanStrategy.COM_SURFACE,
+                            horizon=horizon)
+    walk = run_walk(problem.replace(replanning=r), replan_on=True)
+    assert walk.result.outcome.completed and len(walk.replans) == 1
+    new = walk.replans[0].plan.steps
+    old = {s.index: s for s in plan(problem).steps}
+    assert all(s.foot[0] == pytest.approx(old[s.index].foot[0], abs=1e-12) for s in new)
+    assert any(abs(s.omega - old[s.index].omega) > 0.1 for s in new)
+
+
 def test_keyframe_replanning_completes_after_the_push(problem: Problem) -> None:
     """With KEYFRAME re-planning the enforced walk completes after the +0.2 m/s push; the push
     is detected once (a velocity step is not read again as −J the next tick) and re-plans
@@ -123,3 +140,14 @@ def test_lateral_push_below_the_contrast_is_survived_without_replanning(
     """The bisection's other end: 0.01 m/s less, the walk survives without re-planning."""
     off = run_walk(_lateral(problem, LATERAL_CONTRAST - 0.01), replan_on=False).result
     assert off.outcome.completed
+
+
+def test_variant_sets_strategy_and_horizon(problem: Problem) -> None:
+    """A scenario variant's strategy and horizon both reach the problem (neither drops the
+    other), and NONE turns re-planning off."""
+    from phasewalk.sim.scenario import Variant, variant_problem
+
+    v = variant_problem(problem, Variant("x", strategy=ReplanStrategy.COM_SURFACE, horizon=2))
+    assert v.replanning.strategy is ReplanStrategy.COM_SURFACE and v.replanning.horizon == 2
+    off = variant_problem(problem, Variant("off", strategy=ReplanStrategy.NONE))
+    assert not off.simulation.replan and off.replanning == problem.replanning

@@ -42,6 +42,7 @@ class Variant:
         strategy: Re-planning strategy, or None to keep the problem's; ``NONE`` turns
             re-planning off.
         initial_error: Initial error, or None to keep the problem's.
+        horizon: Re-planning horizon H, or None to keep the problem's.
         extra: Other top-level replacements of the problem.
     """
 
@@ -49,6 +50,7 @@ class Variant:
     contact: ContactModel | None = None
     strategy: ReplanStrategy | None = None
     initial_error: InitialError | None = None
+    horizon: int | None = None
     extra: dict[str, Any] = field(default_factory=dict)
 
 
@@ -66,12 +68,16 @@ def variant_problem(problem: Problem, variant: Variant) -> Problem:
     changes: dict[str, Any] = dict(variant.extra)
     if variant.contact is not None:
         changes["control"] = dataclasses.replace(problem.control, contact_model=variant.contact)
+    replanning = changes.get("replanning", problem.replanning)
     if variant.strategy is not None:
         if variant.strategy is ReplanStrategy.NONE:
             changes["simulation"] = dataclasses.replace(problem.simulation, replan=False)
         else:
-            changes["replanning"] = dataclasses.replace(problem.replanning,
-                                                        strategy=variant.strategy)
+            replanning = dataclasses.replace(replanning, strategy=variant.strategy)
+    if variant.horizon is not None:
+        replanning = dataclasses.replace(replanning, horizon=variant.horizon)
+    if replanning is not problem.replanning:
+        changes["replanning"] = replanning
     if variant.initial_error is not None:
         changes["initial_error"] = variant.initial_error
     return problem.replace(**changes) if changes else problem
