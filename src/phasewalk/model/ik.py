@@ -53,13 +53,26 @@ class LegGeometry:
     shank: float
 
 
+_GEOMETRY: dict[tuple[int, Stance], tuple[Biped, LegGeometry]] = {}
+
+
 def leg_geometry(biped: Biped, side: Stance) -> LegGeometry:
-    """Read one leg's geometry from the model, checking it has the shape the IK assumes.
+    """Read one leg's geometry from the model, checking it has the shape the IK assumes
+    (read once per robot and side: every checked IK asks for it).
 
     Raises:
         ModelError: If the leg is not hip roll (x), hip pitch (y), knee (y) with straight
             links along −z.
     """
+    hit = _GEOMETRY.get((id(biped), side))
+    if hit is not None and hit[0] is biped:
+        return hit[1]
+    geometry = _read_geometry(biped, side)
+    _GEOMETRY[(id(biped), side)] = (biped, geometry)
+    return geometry
+
+
+def _read_geometry(biped: Biped, side: Stance) -> LegGeometry:
     model = biped.model
     ids = [model.getJointId(f"{side.value}_{j}") for j in LEG_JOINTS]
     types = [model.joints[i].shortname() for i in ids]

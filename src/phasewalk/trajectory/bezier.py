@@ -15,9 +15,12 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import casadi as ca
 import numpy as np
 
 __all__ = ["bernstein", "bezier", "bezier_derivatives", "subdivision_matrix"]
+
+_CASADI = (ca.SX, ca.MX, ca.DM)
 
 
 def bernstein(n: int, s: Any) -> list[Any]:
@@ -26,13 +29,16 @@ def bernstein(n: int, s: Any) -> list[Any]:
 
 
 def bezier(control: Any, s: Any) -> Any:
-    """B(s) for control points as columns of a d×(n+1) matrix (casadi or numpy) [units of P]."""
+    """B(s) for control points as columns of a d×(n+1) matrix (casadi or numpy) [units of P].
+
+    One matrix product with the basis vector (a single casadi node, or numpy's ``@``).
+    """
     n = control.shape[1] - 1
     basis = bernstein(n, s)
-    out = control[:, 0] * basis[0]
-    for i in range(1, n + 1):
-        out = out + control[:, i] * basis[i]
-    return out
+    if isinstance(control, np.ndarray) and not isinstance(s, _CASADI):
+        return control @ np.asarray(basis, dtype=float)
+    ctrl = ca.DM(control) if isinstance(control, np.ndarray) else control
+    return ca.mtimes(ctrl, ca.vertcat(*basis))
 
 
 def _differences(control: Any) -> Any:
