@@ -1,7 +1,8 @@
 """Benchmark of Algorithm 2: per-step IPOPT solve time, warm-started, beside a cold start.
 
-The uneven-terrain problem is used with its CoM height pinned to 0.60 m above the footholds
-(0.66 m is out of the 0.7 m legs' reach at the switches between low and high footholds).
+The uneven-terrain problem is used with its CoM height pinned to 0.49 m above the footholds
+(the hip ~0.60 m up; a hip 0.66 m up is out of the 0.7 m legs' reach at the switches between
+low and high footholds).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-r"""Impulsive pushes (Section 7.3): a hip (CoM) velocity jump consistent with the stance contact.
+r"""Impulsive pushes (Section 7.3): a hip velocity jump consistent with the stance contact.
 
 A push Δ [m/s] on the hip is an impulse at the hip point, so with the stance ankle held the
 post-push velocity solves
