@@ -61,8 +61,8 @@ from phasewalk.trajectory.curves import (
     swing_control_points,
 )
 
-__all__ = ["KNEE_MARGIN", "LIFT_OFF_TOLERANCE", "PARAMETERS", "REACH_PHASES", "SHAPE_WEIGHT", "Algorithm2",
-           "SolverChoice", "StepSolution", "Touchdown", "algorithm2", "default_options"]
+__all__ = ["KNEE_MARGIN", "LIFT_OFF_TOLERANCE", "PARAMETERS", "REACH_PHASES", "SHAPE_WEIGHT",
+           "Algorithm2", "SolverChoice", "StepSolution", "Touchdown", "algorithm2", "default_options"]
 
 SolverChoice: TypeAlias = str | ca.Function | Mapping[Stance, ca.Function]
 """An ``nlpsol`` plugin name, a solver Function (e.g. a generated twin), or one per stance."""
@@ -84,10 +84,10 @@ PARAMETERS: tuple[tuple[str, int], ...] = (
     ("clear_height", 1), ("hip_samples", 3 * len(REACH_PHASES)), ("clearance_window", 2),
     ("touchdown_slope", 1),
 )
-"""Names and sizes of the NLP parameter vector p, in order: p_CoM,k(ζ_k⁻) [m],
-ṗ_CoM,k(ζ_k⁻) [m/s], ṗ_CoM,k+1(ζ_k) [m/s], stance ankle p_foot,k [m], p_foot,k+1 [m],
+"""Names and sizes of the NLP parameter vector p, in order: the hip's pre-impact position
+p_CoM,k(ζ_k⁻) − δ [m] (δ = ``NominalTrajectory.com_offset``), ṗ_CoM,k(ζ_k⁻) [m/s], ṗ_CoM,k+1(ζ_k) [m/s], stance ankle p_foot,k [m], p_foot,k+1 [m],
 lift-off ankle [m], ṽ_Sw,k−1 [m/s], T [s], max terrain height + clearance [m], the
-nominal hip p_CoM,k at the phases ``REACH_PHASES`` [m] (3 each), the clearance window
+nominal hip p_CoM,k − δ at the phases ``REACH_PHASES`` [m] (3 each), the clearance window
 (s_a, s_b) in phase [-] (default ``CLEARANCE_WINDOW``), the landing slope bound σ [-]
 (``Trajectory.max_touchdown_slope``)."""
 
@@ -200,8 +200,8 @@ class Algorithm2:
         ubx = np.array([vmax, vmax, -settings.min_touchdown_speed, np.inf, np.inf, np.inf])
         n_hull = SWING_DEGREE + 1
         n_reach = len(REACH_PHASES)
-        lbg = np.r_[-vmax, -vmax, -LIFT_OFF_TOLERANCE, -wmax, -wmax, -wmax, np.zeros(n_hull), np.zeros(n_reach),
-                    -np.inf]
+        lbg = np.r_[-vmax, -vmax, -LIFT_OFF_TOLERANCE, -wmax, -wmax, -wmax, np.zeros(n_hull),
+                    np.zeros(n_reach), -np.inf]
         ubg = np.r_[vmax, vmax, vmax, wmax, wmax, wmax, np.full(n_hull, np.inf),
                     np.ones(n_reach), 0.0]
         return {"lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
