@@ -48,8 +48,8 @@ def test_out_of_reach_height_is_an_unreachable_error(biped) -> None:
 
 def test_walk_com_follows_the_plan(biped, uneven_problem) -> None:
     """Along the nominal uneven walk (IK of the hip references p_CoM − δ) the whole-body CoM
-    follows the plan's CoM to < 2 cm RMS and < 4 cm at worst per axis (measured 1.0/0.7/1.6 cm
-    RMS, 2.7/1.2/3.2 cm worst: the swing leg's motion), where the hip alone is
+    follows the plan's CoM to < 2 cm RMS and < 4 cm at worst per axis (measured 1.3/0.7/1.8 cm
+    RMS, 2.7/1.1/3.4 cm worst: the swing leg's motion), where the hip alone is
     δ ≈ (4.5, 0, −10.5) cm away: the constant offset carries the mass distribution."""
     nom = generate(plan(uneven_problem), biped, uneven_problem.trajectory)
     com = biped.center_of_mass()

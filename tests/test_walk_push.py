@@ -2,7 +2,7 @@
 
 Measured (x = 0.7 m, H = 1, hip references = planned CoM − the robot's CoM offset, landing
 slope ≤ 2): the push lands 86 % through step 3, 75 ms before ζ_3, with the swing ankle
-0.12 m from foot 4.
+0.21 m from foot 4.
 
 Sagittal +0.2 m/s: without re-planning the walk completes (bisected to 0.01 m/s it survives
 0.79 m/s and fails at 0.80 m/s: right hip roll limit at 3.51 s); with KEYFRAME re-planning

@@ -289,7 +289,8 @@ class Replanning:
         swing_speed_max: Average swing-ankle speed the swing leg can sustain over the rest of
             a swing; a re-plan may move the next foothold and the landing instant only so far
             that the swing foot can still reach the foothold in the time left, at this
-            speed (``planner.replan`` swing reach) [m/s].
+            speed or at the speed the nominal swing needs if that is more (``planner.replan``
+            swing reach) [m/s].
     """
 
     strategy: ReplanStrategy = _f(ReplanStrategy.KEYFRAME, doc="re-planning strategy")

@@ -349,7 +349,8 @@ def replan(nominal: Plan, planner: Planner, replanning: Replanning, t: float,
             generated twin), accepted by the KKT certificate.
         warm_start: Start from the last solution of the same NLP when there is one.
         swing_foot: Current swing-ankle position p_Sw(t) [m] (3): enables the swing-reach
-            constraint with ``replanning.swing_speed_max`` (module docstring); None leaves
+            constraint with ``replanning.swing_speed_max`` or the nominal swing's speed if
+            that is more (module docstring); None leaves
             foot k+1 and the landing instant to the cost alone.
 
     Raises:

@@ -10,7 +10,8 @@ boundary it found, and every probe is kept.
 
 Phases. Step k runs from the sagittal CoM position x₀ at ζ_{k−1} to its switch position x_s
 (the plan's :class:`~phasewalk.planner.StepPlan`); phase i of n puts the push at
-x = x₀ + (i + ½)/n · (x_s − x₀) (``Push.at_x``: the first control tick with the hip past it).
+x = x₀ + (i + ½)/n · (x_s − x₀) (``Push.at_x``: the first control tick with the CoM estimate
+p_H + δ past it).
 
 Survival. Each probe simulates until the end of step k + 2 (two steps after the pushed one, or
 the plan's last landing): survived means no failure until then.

@@ -70,7 +70,8 @@ def initial_state(biped: Biped, problem: Problem, plan: Plan, reference: StepRef
                   ) -> tuple[np.ndarray, np.ndarray]:
     """(q, v) at t = t_start: IK of the nominal outputs plus the problem's initial error.
 
-    The hip position and velocity get ``initial_error`` (p_H(0) − p_CoM(0), ṗ_H(0) − ṗ_CoM(0));
+    The hip position and velocity get ``initial_error`` (p_H(0) + δ − p_CoM(0), ṗ_H(0) − ṗ_CoM(0),
+    δ the reference's CoM offset, i.e. the error of the hip about its reference);
     the other outputs are at their nominal; the stance ankle is at the first foothold.
 
     Raises:

@@ -32,12 +32,13 @@ measured per event. A failed re-plan keeps the previous plan and is recorded as 
 Where in the step the push lands decides what a re-plan can do: the current swing-ankle
 position (nominal, like the CoM start) goes to the NLP, whose swing-reach constraint limits
 the move of foot k+1 and the advance of the landing by the swing time left
-(``replanning.swing_speed_max``). Early in a step the strategy re-designs foot k+1 and the
-switch; late in a swing foot k+1 and the landing stay (nearly) put and the quantities of step
-k+1 absorb the push, or, if they cannot (e.g. COM_SURFACE keeps the apex velocity and ω is
-bounded), the re-plan is infeasible and the walk keeps its plan. The Section 7.3 push at
-x = 0.7 m lands 86 % through step 3, 76 ms before the landing, with the swing ankle 0.22 m
-from its foothold: the late case.
+(``replanning.swing_speed_max``, or the speed the nominal swing needs if that is more). Early
+in a step the strategy re-designs foot k+1 and the switch; late in a swing foot k+1 and the
+landing stay (nearly) put and the quantities of step k+1 absorb the push (its apex velocity,
+and its surface for COM_SURFACE), or, if they cannot within their bounds, the re-plan is
+infeasible and the walk keeps its plan. The Section 7.3 push at x = 0.7 m lands 86 % through
+step 3, 75 ms before the landing, with the swing ankle 0.21 m from its foothold: the late
+case.
 """
 
 from __future__ import annotations

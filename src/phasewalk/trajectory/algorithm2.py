@@ -2,8 +2,10 @@ r"""Algorithm 2 as one smooth, callback-free CasADi NLP per stance.
 
 For step k (stance s, landing foot s.other at ζ_k) the decision variables are the pre-impact
 swing-ankle velocity v_td = ṗ_Sw,k(ζ_k⁻) (3) and the heights of the free swing control points
-(3, see :mod:`phasewalk.trajectory.curves`). With p_k(ζ_k) = (p_CoM,k(ζ_k⁻), 0, p_foot,k+1)
-and ṗ_k(ζ_k) = (ṗ_CoM,k(ζ_k⁻), 0, v_td) (the trunk is upright and still after t_p):
+(3, see :mod:`phasewalk.trajectory.curves`). With p_k(ζ_k) = (p_CoM,k(ζ_k⁻) − δ, 0,
+p_foot,k+1) and ṗ_k(ζ_k) = (ṗ_CoM,k(ζ_k⁻), 0, v_td) (the hip at the planned CoM less the
+robot's CoM offset δ, see :mod:`phasewalk.trajectory.nominal`; the trunk is upright and still
+after t_p):
 
     θ⁻, θ̇⁻ = r⁻¹(p_k(ζ_k), ṗ_k(ζ_k))                (analytic IK of ``model``)
     θ̇⁺, Λ  = Δ_f(θ⁻, θ̇⁻)                              (Eq. 11, landing foot s.other)
@@ -47,7 +49,7 @@ import casadi as ca
 import numpy as np
 
 from phasewalk.kkt import certify, nlp_certificate
-from phasewalk.exceptions import TrajectoryError
+from phasewalk.exceptions import ProblemError, TrajectoryError
 from phasewalk.problem import Stance, Trajectory
 
 from phasewalk.model import KNEE, Biped, BipedFrame
@@ -62,7 +64,8 @@ from phasewalk.trajectory.curves import (
 )
 
 __all__ = ["KNEE_MARGIN", "LIFT_OFF_TOLERANCE", "PARAMETERS", "REACH_PHASES", "SHAPE_WEIGHT",
-           "Algorithm2", "SolverChoice", "StepSolution", "Touchdown", "algorithm2", "default_options"]
+           "Algorithm2", "SolverChoice", "StepSolution", "Touchdown", "algorithm2",
+           "default_options"]
 
 SolverChoice: TypeAlias = str | ca.Function | Mapping[Stance, ca.Function]
 """An ``nlpsol`` plugin name, a solver Function (e.g. a generated twin), or one per stance."""
@@ -85,7 +88,8 @@ PARAMETERS: tuple[tuple[str, int], ...] = (
     ("touchdown_slope", 1),
 )
 """Names and sizes of the NLP parameter vector p, in order: the hip's pre-impact position
-p_CoM,k(ζ_k⁻) − δ [m] (δ = ``NominalTrajectory.com_offset``), ṗ_CoM,k(ζ_k⁻) [m/s], ṗ_CoM,k+1(ζ_k) [m/s], stance ankle p_foot,k [m], p_foot,k+1 [m],
+p_CoM,k(ζ_k⁻) − δ [m] (δ = ``NominalTrajectory.com_offset``), ṗ_CoM,k(ζ_k⁻) [m/s],
+ṗ_CoM,k+1(ζ_k) [m/s], stance ankle p_foot,k [m], p_foot,k+1 [m],
 lift-off ankle [m], ṽ_Sw,k−1 [m/s], T [s], max terrain height + clearance [m], the
 nominal hip p_CoM,k − δ at the phases ``REACH_PHASES`` [m] (3 each), the clearance window
 (s_a, s_b) in phase [-] (default ``CLEARANCE_WINDOW``), the landing slope bound σ [-]
@@ -186,9 +190,13 @@ class Algorithm2:
         values = {"clearance_window": CLEARANCE_WINDOW, **values}
         parts = []
         for name, size in PARAMETERS:
+            if name not in values:
+                raise ProblemError(f"Algorithm2.parameters {name}", None,
+                                   f"must be given ({size} entries)")
             v = np.atleast_1d(np.asarray(values[name], dtype=float)).ravel()
             if v.size != size:
-                raise ValueError(f"parameter {name} needs {size} entries, got {v.size}")
+                raise ProblemError(f"Algorithm2.parameters {name}", v.tolist(),
+                                   f"must have {size} entries")
             parts.append(v)
         return np.concatenate(parts)
 
@@ -211,6 +219,9 @@ class Algorithm2:
               lam_x0: np.ndarray | None = None, lam_g0: np.ndarray | None = None
               ) -> tuple[StepSolution, dict[str, np.ndarray]]:
         """Solve for one step, warm-started from x0 (and multipliers when given).
+
+        ``settings`` gives the bounds (speeds, trunk rates); the landing slope σ is an entry of
+        the parameter vector ``p`` (``touchdown_slope``), fixed when ``p`` was packed.
 
         Returns:
             The solution and the raw solver output (x, lam_x, lam_g) for the next warm start.

@@ -12,6 +12,7 @@ at P_0 with velocity n (P_1 − P_0)/T and ends at P_n with velocity n (P_n − 
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any
 
@@ -31,14 +32,22 @@ def bernstein(n: int, s: Any) -> list[Any]:
 def bezier(control: Any, s: Any) -> Any:
     """B(s) for control points as columns of a d×(n+1) matrix (casadi or numpy) [units of P].
 
-    One matrix product with the basis vector (a single casadi node, or numpy's ``@``).
+    One matrix product with the basis vector (numpy's ``@``, or one casadi product).
     """
     n = control.shape[1] - 1
-    basis = bernstein(n, s)
     if isinstance(control, np.ndarray) and not isinstance(s, _CASADI):
-        return control @ np.asarray(basis, dtype=float)
+        return control @ np.asarray(bernstein(n, s), dtype=float)
     ctrl = ca.DM(control) if isinstance(control, np.ndarray) else control
-    return ca.mtimes(ctrl, ca.vertcat(*basis))
+    basis = _basis(n)(s) if isinstance(s, _CASADI) else ca.vertcat(*bernstein(n, s))
+    return ca.mtimes(ctrl, basis)
+
+
+@functools.cache
+def _basis(n: int) -> ca.Function:
+    """The Bernstein basis of degree n as one Function (s) → (n+1): called on a symbolic phase
+    it expands in C++ instead of one Python-level casadi operation per term."""
+    s = ca.SX.sym("s")
+    return ca.Function(f"bernstein_{n}", [s], [ca.vertcat(*bernstein(n, s))])
 
 
 def _differences(control: Any) -> Any:

@@ -41,11 +41,15 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from phasewalk.exceptions import PhasewalkError, TrajectoryError, UnreachableError
+from phasewalk.exceptions import (
+    PhasewalkError,
+    ProblemError,
+    TrajectoryError,
+    UnreachableError,
+)
 from phasewalk.model import Biped
-from phasewalk.planner import Plan
 from phasewalk.model.posture import com_offset as model_com_offset
-from phasewalk.planner import pipm
+from phasewalk.planner import Plan, pipm
 from phasewalk.problem import HipReference, Stance, Trajectory
 from phasewalk.trajectory.algorithm2 import (
     REACH_PHASES,
@@ -407,8 +411,13 @@ def generate(plan: Plan, biped: Biped, settings: Trajectory, *,
         TrajectoryError: If a step's NLP fails (infeasible clearance or velocity bounds).
     """
     zero = np.zeros(3)
-    offset = (hip_offset(plan, biped, settings) if com_offset is None
-              else np.asarray(com_offset, dtype=float).reshape(3))
+    if com_offset is None:
+        offset = hip_offset(plan, biped, settings)
+    else:
+        offset = np.asarray(com_offset, dtype=float).ravel()
+        if offset.shape != (3,) or not np.all(np.isfinite(offset)):
+            raise ProblemError("com_offset", np.asarray(com_offset).tolist(),
+                               "must be 3 finite numbers [m]")
     records = _run(plan, biped, settings, offset, 0, initial_swing_foot(plan), zero, zero,
                    zero, touchdown, solver)
     return NominalTrajectory(plan, tuple(records), settings, offset,
@@ -426,9 +435,10 @@ def regenerate(nominal: NominalTrajectory, new_plan: Plan, biped: Biped, *,
     so p stays C¹ across the re-plan. The result describes the walk from the re-planning time
     on: on [ζ_{k−1}, t_start) its ``outputs`` extend the new step k backwards rather than
     repeating the old curve (the simulator keeps the references in effect at each impact for
-    the reset map). It keeps the nominal's ``com_offset``. Its swing clearance follows the mid-step rule of the
-    module docstring, with ζ_{k−1} and the lift-off foothold of the kept step k−1 (for
-    k = 1: the nominal's first t_start and terrain height 0 of ``initial_swing_foot``).
+    the reset map). It keeps the nominal's ``com_offset``. Its swing clearance follows the
+    mid-step rule of the module docstring, with ζ_{k−1} and the lift-off foothold of the kept
+    step k−1 (for k = 1: the nominal's first t_start and terrain height 0 of
+    ``initial_swing_foot``).
 
     Args:
         nominal: The current nominal trajectory.
