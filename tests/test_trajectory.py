@@ -267,3 +267,17 @@ def test_sqpmethod_qrqp_solves_the_same_nlp(biped: Biped, nominals: dict) -> Non
         sol, _ = a2.solve(rec.parameters, problem.trajectory, x0, step=rec.index)
         assert abs(sol.residual - rec.residual) < 1e-8
         assert set(a2.problem) == {"x", "p", "f", "g"}
+
+
+def test_bad_com_offset_and_parameters_name_the_field(biped: Biped, flat_problem: Problem) -> None:
+    """generate(com_offset=) and Algorithm2.parameters reject bad input with a ProblemError
+    naming the field and what is allowed."""
+    from phasewalk.exceptions import ProblemError
+    from phasewalk.trajectory import Algorithm2
+
+    with pytest.raises(ProblemError, match=r"com_offset.*3 finite numbers"):
+        generate(plan(flat_problem), biped, flat_problem.trajectory, com_offset=[0.0, np.nan, 0])
+    with pytest.raises(ProblemError, match=r"parameters com_position.*must be given"):
+        Algorithm2.parameters()
+    with pytest.raises(ProblemError, match=r"parameters com_position.*3 entries"):
+        Algorithm2.parameters(com_position=[0.0, 1.0])
