@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import json
+import re
+import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -39,7 +42,7 @@ def test_bad_problem_one_line(tmp_path: Path, problems_dir: Path,
     bad.write_text(text)
     assert main(["plan", str(bad)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "steps[0].apex_velocity" in err[0]
+    assert len(err) == 1 and "steps[k=1].apex_velocity" in err[0]
 
 
 def test_planning_error_one_line(tmp_path: Path, problems_dir: Path,
@@ -74,3 +77,220 @@ def test_plan_with_push_shows_replan(problems_dir: Path,
     i = next(i for i, line in enumerate(out) if line.startswith("re-plan (keyframe, H = 1)"))
     assert "Solve_Succeeded" in out[i] and out[i + 2].split()[0] == "3"
     assert out[-1].startswith("landing at ζ_7")
+
+
+# --- issue 18: what a new user hit --------------------------------------------------------
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _no_nan(token: str) -> float:
+    raise ValueError(f"non-strict JSON constant {token}")
+
+
+def test_version(capsys: pytest.CaptureFixture[str]) -> None:
+    """`phasewalk --version` prints the package version and exits 0."""
+    import phasewalk
+
+    with pytest.raises(SystemExit) as e:
+        main(["--version"])
+    assert e.value.code == 0
+    assert capsys.readouterr().out.strip() == f"phasewalk {phasewalk.__version__}"
+
+
+@pytest.mark.parametrize(("argv", "option"), [
+    (["sweep", "push", "--quick", "--strategies", "foo"], "--strategies"),
+    (["sweep", "push", "--quick", "--tol", "0.02", "--directions", "y"], "--directions, --tol"),
+    (["sweep", "push", "--quick", "--phases", "3"], "--phases"),
+    (["sweep", "terrain", "--quick", "--runs", "6"], "--runs"),
+], ids=["strategies", "tol-directions", "phases", "runs"])
+def test_quick_refuses_the_options_it_overrides(argv, option, tmp_path, monkeypatch, capsys):
+    """--quick with an option it would override: status 2, the option named, nothing run."""
+    monkeypatch.chdir(tmp_path)  # outside the repository: the default problem is still found
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--quick" in err[0] and option in err[0], err
+    assert not list(tmp_path.iterdir())
+
+
+def test_sweep_argument_errors_come_first_outside_the_repo(tmp_path, monkeypatch, capsys):
+    """From another folder a bad option is reported as itself, not as a missing problem file."""
+    monkeypatch.chdir(tmp_path)
+    assert main(["sweep", "push", "--strategies", "off,sideways"]) == 2
+    err = capsys.readouterr().err
+    assert "--strategies 'off,sideways'" in err and "problem file" not in err
+    assert main(["sweep", "terrain", "--workers", "0"]) == 2
+    assert "--workers 0" in capsys.readouterr().err
+
+
+def _terrain(tmp_path: Path, *extra: str) -> list[str]:
+    return ["sweep", "terrain", "--workers", "1", "--out", str(tmp_path / "t.json"), *extra]
+
+
+def test_terrain_sweep_json_is_strict_and_grows(tmp_path, monkeypatch, capsys):
+    """A terrain sweep from another folder: strict JSON (no NaN), each run's drawn terrain and
+    failure details stored; grown from 1 to 2 runs it keeps run 0 and adds run 1; other
+    settings are refused naming the setting."""
+    from phasewalk.problem import load_problem
+    from phasewalk.robustness import TerrainConfig, random_problem
+
+    monkeypatch.chdir(tmp_path)
+    assert main(_terrain(tmp_path, "--runs", "1", "--duration", "0.3")) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert err[0].startswith("terrain sweep of uneven_terrain: 1 runs, 0 already in")
+    text = (tmp_path / "t.json").read_text()
+    data = json.loads(text, parse_constant=_no_nan)
+    first = data["runs"]["run0000"]
+    base = load_problem(ROOT / "problems" / "uneven_terrain.toml")
+    drawn = random_problem(base, TerrainConfig(runs=1, seed=0), 0)
+    assert first["inputs"]["terrain_height"] == [s.terrain_height for s in drawn.steps]
+    assert first["inputs"]["apex_velocity"] == [s.apex_velocity for s in drawn.steps]
+    assert first["inputs"]["terrain_height"][0] == 0.0
+    if not first["survived"]:  # the failure names its step, as the message does
+        assert first["failure_step"] is not None
+        assert f"step {first['failure_step']}" in first["reason"]
+    assert main(_terrain(tmp_path, "--runs", "2", "--duration", "0.3")) == 0
+    out = capsys.readouterr().out
+    assert "1 simulations" in out
+    grown = json.loads((tmp_path / "t.json").read_text(), parse_constant=_no_nan)
+    assert sorted(grown["runs"]) == ["run0000", "run0001"]
+    assert grown["runs"]["run0000"] == first
+    assert main(_terrain(tmp_path, "--runs", "2", "--duration", "0.3", "--seed", "1")) == 2
+    err = capsys.readouterr().err
+    assert "other settings (config.seed is 0 in the file, 1 now)" in err
+
+
+def test_planning_failure_details_are_stored(tmp_path):
+    """A run whose plan cannot be built is a record with the error's class, message and step."""
+    from phasewalk.problem import load_problem, problem_to_dict
+    from phasewalk.robustness.runs import RunSpec, run_one
+
+    base = load_problem(ROOT / "problems" / "flat_terrain.toml")
+    steps = list(base.steps)
+    steps[3] = steps[3].__class__(foot_x=steps[3].foot_x, terrain_height=0.3,
+                                  apex_velocity=steps[3].apex_velocity,
+                                  com_height=steps[3].com_height)
+    bad = base.replace(steps=tuple(steps))
+    rec = run_one(RunSpec("x", problem_to_dict(bad), bad.base_dir, False, 0.2,
+                          {"terrain_height": [s.terrain_height for s in bad.steps]}))
+    assert not rec.survived and rec.reason.startswith("planning failed: UnreachableError: step")
+    assert rec.failure_step is not None and f"step {rec.failure_step}" in rec.reason
+    assert "ankle target" in rec.reason and rec.inputs["terrain_height"][3] == 0.3
+
+
+def test_bench_checks_arguments_before_running(tmp_path, capsys):
+    """--compare of a missing file and --json under /proc fail at once, before any suite."""
+    assert main(["bench", "--compare", str(tmp_path / "missing.json")]) == 2
+    err = capsys.readouterr().err
+    assert "--compare" in err and "cannot be read" in err and "bench [1/" not in err
+    assert main(["bench", "--json", "/proc/x.json"]) == 2
+    err = capsys.readouterr().err
+    assert "--json '/proc/x.json': cannot be written" in err and "bench [1/" not in err
+    (tmp_path / "bad.json").write_text('{"not": "rows"}')
+    assert main(["bench", "--compare", str(tmp_path / "bad.json")]) == 2
+    assert "not a phasewalk bench JSON file" in capsys.readouterr().err
+    assert main(["bench", "--only", "planer"]) == 2
+    assert "planer is not a suite" in capsys.readouterr().err
+
+
+def test_bench_check_exits_1_on_a_missed_target(monkeypatch, capsys):
+    """A row that misses its target: reported, status 0; with --check, status 1."""
+    import phasewalk.bench as bench
+    from phasewalk.bench.core import Row, time_call
+
+    def suite(quick: bool) -> list[Row]:
+        slow = time_call(lambda: time.sleep(2e-3), repeats=3, warmup=0)
+        fast = time_call(lambda: None, repeats=3)
+        return [Row("sleep 2 ms", slow, target="< 1 ms", target_s=1e-3),
+                Row("nothing", fast, target="< 1 s", target_s=1.0)]
+
+    monkeypatch.setattr(bench, "SUITES", [("fake", suite)])
+    assert main(["bench"]) == 0
+    out = capsys.readouterr().out
+    assert "target < 1 ms: MISSED" in out and "target < 1 s: met" in out
+    assert "1 of 2 targets missed" in out and "fake: sleep 2 ms" in out
+    assert main(["bench", "--check"]) == 1
+    assert "1 of 2 targets missed" in capsys.readouterr().out
+
+
+def test_bench_table_is_narrow_with_one_unit_spelling(capsys):
+    """The model suite's table: <= 100 columns, times in µs (never 'us'), no repeated label,
+    and each figure printed once with its baselines under it; progress on stderr first."""
+    assert main(["bench", "--quick", "--only", "model"]) == 0
+    captured = capsys.readouterr()
+    lines = captured.out.splitlines()
+    assert max(map(len, lines)) <= 100
+    assert "µs" in captured.out and not re.search(r"\d us\b", captured.out)
+    assert "model: model" not in captured.out and "model: M(q)" not in captured.out
+    figures = [ln for ln in lines if ln.startswith("  M(q)")]
+    assert len(figures) == len({*figures}) >= 1
+    assert captured.err.splitlines()[0].startswith("bench [1/1]")
+
+
+def _recording(path: Path) -> Path:
+    import rerun as rr
+
+    rec = rr.RecordingStream("phasewalk_test")
+    rec.save(str(path))
+    rec.log("p", rr.Points3D([[0.0, 0.0, 0.0]]))
+    rec.flush()
+    del rec
+    return path
+
+
+def test_view_refuses_a_non_recording(tmp_path, capsys):
+    """A text file named .rrd is not a recording: status 2, one line saying so."""
+    fake = tmp_path / "fake.rrd"
+    fake.write_text("hello\n")
+    assert main(["view", str(fake)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "not a rerun recording" in err[0]
+
+
+def test_view_without_display_exits_1(tmp_path, monkeypatch, capsys):
+    """A real recording but no display: no viewer opened, status 1, how to open it elsewhere."""
+    path = _recording(tmp_path / "r.rrd")
+    assert path.read_bytes()[:4] == b"RRF2"
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert main(["view", str(path)]) == 1
+    err = capsys.readouterr().err
+    assert "no viewer opened" in err and "--web-viewer" in err
+
+
+def test_minimal_problem_walks_with_default_com_height(tmp_path, capsys):
+    """A problem file with only footholds plans and walks (default CoM height 0.49 m is within
+    the bundled robot's reach); sim shows progress from its start and says which way the
+    real-time factor runs."""
+    path = tmp_path / "minimal.toml"
+    path.write_text("[[steps]]\nfoot_x = 0.0\n[[steps]]\nfoot_x = 0.3\n[[steps]]\nfoot_x = 0.6\n")
+    assert main(["sim", str(path), "--out", str(tmp_path / "m.rrd")]) == 0
+    captured = capsys.readouterr()
+    assert captured.out.startswith("minimal: completed")
+    assert re.search(r"real-time factor [\d.]+ \(simulated s per wall-clock s: "
+                     r"(faster|slower) than real time\)", captured.out)
+    assert captured.err.splitlines()[0].startswith("sim minimal: planning")
+
+
+@pytest.mark.skipif(shutil.which("make") is None or shutil.which("gcc") is None
+                    and shutil.which("cc") is None, reason="needs make and a C compiler")
+def test_codegen_progress_and_labelled_standalone(tmp_path, capsys):
+    """codegen reports each stage as it starts; the standalone program labels every output
+    and prints the solver's KKT status (exit 0 when certified)."""
+    out = tmp_path / "gen"
+    assert main(["codegen", str(ROOT / "problems" / "flat_terrain.toml"), "--out", str(out),
+                 "--flags=-O0"]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert "building the pipeline's Functions" in err[0]
+    assert any("compiling phasewalk_gen.c" in ln for ln in err)
+    proc = subprocess.run(["make", "-s", "-C", str(out / "standalone"), "run"],
+                          capture_output=True, text=True, check=False)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    assert lines[0].startswith("algorithm2_left: Algorithm 2 NLP of flat_terrain's first step")
+    for name in ("x", "f", "g", "lam_x", "lam_g", "lam_p"):
+        i = next(i for i, ln in enumerate(lines) if ln.startswith(f"{name} ="))
+        assert lines[i - 1].startswith(f"# {name}: ")
+    assert "touchdown swing-ankle velocity [m/s]" in proc.stdout
+    assert re.fullmatch(r"status: KKT_certified \(primal \S+ <= 1e-08, stationarity \S+ <= "
+                        r"1e-06, complementarity \S+ <= 1e-06\)", lines[-1])

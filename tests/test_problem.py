@@ -55,19 +55,19 @@ def test_nan_and_inf(tmp_path: Path) -> None:
 
 def test_out_of_range(tmp_path: Path) -> None:
     """A negative apex velocity names the step and the allowed range."""
-    with pytest.raises(PhasewalkError, match=r"steps\[1\]\.apex_velocity = -0\.2.*must be > 0"):
+    with pytest.raises(PhasewalkError, match=r"steps\[k=2\]\.apex_velocity = -0\.2.*must be > 0"):
         _load(tmp_path, BASE + "apex_velocity = -0.2\n")
 
 
 def test_non_increasing_footholds(tmp_path: Path) -> None:
     """Footholds must increase along x."""
-    with pytest.raises(PhasewalkError, match=r"steps\[1\]\.foot_x.*footholds increase"):
+    with pytest.raises(PhasewalkError, match=r"steps\[k=2\]\.foot_x.*footholds increase"):
         _load(tmp_path, BASE.replace("foot_x = 0.3", "foot_x = -0.1"))
 
 
 def test_missing_required(tmp_path: Path) -> None:
     """A step without foot_x names the missing field; a file without steps too."""
-    with pytest.raises(PhasewalkError, match=r"steps\[1\]\.foot_x.*is required"):
+    with pytest.raises(PhasewalkError, match=r"steps\[k=2\]\.foot_x.*is required"):
         _load(tmp_path, BASE.replace("foot_x = 0.3", "apex_velocity = 0.4"))
     with pytest.raises(PhasewalkError, match=r"steps.*is required"):
         _load(tmp_path, "[planner]\nstep_width = 0.2\n")
@@ -83,7 +83,7 @@ def test_wrong_list_length(tmp_path: Path) -> None:
     """A 2-entry initial error or surface is rejected: exactly 3 entries."""
     with pytest.raises(PhasewalkError, match=r"initial_error\.position.*exactly 3"):
         _load(tmp_path, BASE + "\n[initial_error]\nposition = [0.1, 0.2]\n")
-    with pytest.raises(PhasewalkError, match=r"steps\[1\]\.surface.*exactly 3"):
+    with pytest.raises(PhasewalkError, match=r"steps\[k=2\]\.surface.*exactly 3"):
         _load(tmp_path, BASE + "surface = [0.0, 0.6]\n")
 
 

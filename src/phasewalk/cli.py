@@ -4,8 +4,12 @@
 ``phasewalk plan`` prints the nominal plan; for a problem with a ``[push]`` it also prints where
 the pushed state falls (B(ε), R or outside) and the re-planned steps.
 
-Any :class:`~phasewalk.exceptions.PhasewalkError` is printed as one line
-``phasewalk: error: <message>`` on stderr, with exit status 2.
+Exit status: 0 when the command did what was asked; 2 for bad input (any
+:class:`~phasewalk.exceptions.PhasewalkError`, printed as one line ``phasewalk: error:
+<message>`` on stderr), reported before any long work starts; 1 when the command ran but did
+not achieve its purpose: ``view`` opened no viewer, ``bench --check`` found a missed target,
+a sweep lost jobs to dead workers. A walk that falls in ``sim`` is a result (status 0).
+Commands that can take longer than 2 s print progress on stderr from their start.
 """
 
 from __future__ import annotations
@@ -85,51 +89,35 @@ def _push(problem: Problem, nominal: Plan) -> None:
     _rows(result.plan)
 
 
-def _ms(t: float | None) -> str:
-    return "-" if t is None else f"{1e3 * t:.3f} ms"
+def _say(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
 
 
 def _bench(args: argparse.Namespace) -> int:
-    from phasewalk.bench import run
+    from phasewalk.bench import SUITES, run
+    from phasewalk.bench.report import compare_lines, load_previous, missed, table, to_json
 
-    rows = run(quick=args.quick)
-    cols = ("suite", "figure", "median", "IQR", "baseline", "baseline median", "speed-up",
-            "target", "met")
-    table = []
-    for name, r in rows:
-        base = r.baseline_timing.median if r.baseline_timing else None
-        table.append((name, r.figure, _ms(r.timing.median), _ms(r.timing.spread),
-                      r.baseline or "-", _ms(base),
-                      "-" if r.speedup is None else f"{r.speedup:.2f}x", r.target or "-",
-                      {None: "-", True: "yes", False: "NO"}[r.met]))
-    widths = [max(len(c), *(len(t[i]) for t in table)) for i, c in enumerate(cols)]
-    for line in (cols, *table):
-        print("  ".join(v.ljust(w) for v, w in zip(line, widths, strict=True)))
-    if args.compare:
-        _compare(args.compare, rows)
+    known = [n for n, _ in SUITES]
+    only = tuple(t.strip() for t in (args.only or "").split(",") if t.strip())
+    unknown = [n for n in only if n not in known]
+    if unknown:
+        raise PhasewalkError(f"--only {args.only!r}: {', '.join(unknown)} is not a suite "
+                             f"(suites: {', '.join(known)})")
+    before = load_previous(args.compare) if args.compare else None  # checked before the run
     if args.json:
-        data = [{"suite": name, "figure": r.figure, "median_s": r.timing.median,
-                 "q1_s": r.timing.q1, "q3_s": r.timing.q3, "repeats": r.timing.repeats,
-                 "baseline": r.baseline,
-                 "baseline_median_s": r.baseline_timing.median if r.baseline_timing else None,
-                 "speedup": r.speedup, "target": r.target, "target_s": r.target_s,
-                 "met": r.met} for name, r in rows]
-        write_text_atomic(args.json, json.dumps(data, indent=2), "--json")
-    return 0
-
-
-def _compare(path: str, rows: list) -> None:
-    """Print each figure's median beside the same figure's in an earlier ``--json`` file."""
-    try:
-        old = json.loads(Path(path).read_text(encoding="utf-8"))
-        before = {(d["suite"], d["figure"], d["baseline"]): d["median_s"] for d in old}
-    except (OSError, ValueError, KeyError, TypeError) as e:
-        raise PhasewalkError(f"--compare {path}: not a phasewalk bench JSON file ({e})") from None
-    print(f"\ncompared with {path} (ratio = now / then; < 1 is faster):")
-    for name, r in rows:
-        then = before.get((name, r.figure, r.baseline))
-        ratio = "new" if not then else f"{r.timing.median / then:.2f}"
-        print(f"  {ratio:>6}  {name}: {r.figure} [{r.baseline or '-'}]")
+        _writable_file(Path(args.json), "--json")
+    rows = run(quick=args.quick, progress=_say, only=only)
+    print(table(rows))
+    if before is not None:
+        print()
+        print("\n".join(compare_lines(args.compare, before, rows)))
+    if args.json:
+        write_text_atomic(args.json, to_json(rows), "--json")
+    bad = missed(rows)
+    if bad:
+        print(f"\n{len(bad)} of {sum(1 for _, r in rows if r.target_s is not None)} targets "
+              "missed:\n" + "\n".join(f"  {b}" for b in bad))
+    return 1 if bad and args.check else 0
 
 
 def _codegen(args: argparse.Namespace) -> int:
@@ -137,13 +125,19 @@ def _codegen(args: argparse.Namespace) -> int:
     from phasewalk.problem import load_problem
 
     problem = load_problem(args.file)
-    result = build(problem, args.out, flags=tuple(args.flags.split()))
+    start = time.perf_counter()
+
+    def progress(line: str) -> None:
+        _say(f"codegen {time.perf_counter() - start:6.1f} s  {line}")
+
+    result = build(problem, args.out, flags=tuple(args.flags.split()), progress=progress)
     print(f"{problem.name}: {len(result.library.functions)} Functions "
           f"({', '.join(result.library.functions)})")
     print(f"generated in {result.generate_seconds:.2f} s, compiled ({args.flags}) in "
           f"{result.compile_seconds:.1f} s: {result.library.library}")
     print(f"standalone: make -C {result.makefile.parent} run  (calls {result.first_solver} "
-          f"on the first step)")
+          "on the first step, prints its labelled solution and KKT status; exit status 2 when "
+          "the status is KKT_violated)")
     return 0
 
 
@@ -151,13 +145,21 @@ def _writable(path: Path) -> None:
     """Fail before a long run, not after it, when the recording cannot be written."""
     if path.suffix != ".rrd":
         raise PhasewalkError(f"--out {str(path)!r}: must end in .rrd")
+    _writable_file(path, "--out")
+
+
+def _writable_file(path: Path, option: str) -> None:
+    """Fail now, not after the work, when an output file cannot be written there."""
+    if path.is_dir():
+        raise PhasewalkError(f"{option} {str(path)!r}: is a folder, give a file name")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
         os.close(fd)
         os.unlink(tmp)
     except OSError as e:
-        raise PhasewalkError(f"--out {str(path)!r}: cannot be written ({e.strerror})") from None
+        raise PhasewalkError(f"{option} {str(path)!r}: cannot be written ({e.strerror})") \
+            from None
 
 
 def _sim(args: argparse.Namespace) -> int:
@@ -170,16 +172,21 @@ def _sim(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("runs") / f"{problem.name}.rrd"
     _writable(out)
     start = time.perf_counter()
-    shown = [False]
+    tty = sys.stderr.isatty()
+    _say(f"sim {problem.name}: planning, Algorithm 2 for every step, then simulating")
+    last = [-1.0]
 
     def progress(t: float, total: float) -> None:
-        if time.perf_counter() - start > 2.0:  # only runs longer than a few seconds
-            print(f"\rsimulating: t = {t:6.2f} / {total:.2f} s", end="", file=sys.stderr,
-                  flush=True)
-            shown[0] = True
+        now = time.perf_counter() - start
+        if tty:
+            print(f"\rsimulating: t = {t:6.2f} / {total:.2f} s ({now:.0f} s)", end="",
+                  file=sys.stderr, flush=True)
+        elif now - last[0] >= 2.0:  # a log file gets a line every 2 s, not every update
+            last[0] = now
+            _say(f"simulating: t = {t:6.2f} / {total:.2f} s ({now:.0f} s)")
 
     walk = run_walk(problem, replan_on=False if args.no_replan else None, progress=progress)
-    if shown[0]:
+    if tty:
         print(file=sys.stderr)
     path = record_walk(walk, out)
     print(summarize(walk).table())
@@ -187,34 +194,56 @@ def _sim(args: argparse.Namespace) -> int:
     return 0
 
 
+_RRD_MAGIC = (b"RRF0", b"RRF1", b"RRF2")
+"""First four bytes of a rerun recording (encoding versions 0-2)."""
+
+
 def _view(args: argparse.Namespace) -> int:
     path = Path(args.file)
     if not path.is_file() or path.suffix != ".rrd":
         raise PhasewalkError(f"recording {str(path)!r}: not an existing .rrd file")
+    try:
+        with path.open("rb") as f:
+            head = f.read(4)
+    except OSError as e:
+        raise PhasewalkError(f"recording {str(path)!r}: cannot be read ({e.strerror})") from None
+    if head not in _RRD_MAGIC:
+        raise PhasewalkError(f"recording {str(path)!r}: not a rerun recording (it starts with "
+                             f"{head!r}, a recording with RRF0/RRF1/RRF2)")
     viewer = shutil.which("rerun")
     display = (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
                or sys.platform in ("darwin", "win32"))
     if viewer is None or not display:
         why = "no display found" if viewer else "the rerun viewer is not on PATH"
-        print(f"{why}: copy {path} to a machine with a display and run `rerun {path.name}` "
-              "(pip install rerun-sdk==0.41.*), or here run "
-              f"`rerun --web-viewer {path}` and open the printed address in a browser")
+        _say(f"phasewalk view: no viewer opened ({why}). Copy {path} to a machine with a "
+             f"display and run `rerun {path.name}` (pip install rerun-sdk==0.41.*), or here "
+             f"run `rerun --web-viewer {path}` and open the printed address in a browser")
+        return 1
+    proc = subprocess.Popen([viewer, str(path)], start_new_session=True)  # noqa: S603
+    try:
+        code = proc.wait(timeout=2.0)  # a viewer that cannot start exits at once
+    except subprocess.TimeoutExpired:
+        print(f"opened {path} in the rerun viewer (process {proc.pid})")
         return 0
-    subprocess.Popen([viewer, str(path)], start_new_session=True)  # noqa: S603
-    print(f"opened {path} in the rerun viewer")
-    return 0
+    _say(f"phasewalk view: the rerun viewer exited at once with status {code}; no viewer "
+         "opened")
+    return 1
 
 
 def _sweep(args: argparse.Namespace) -> int:
     from phasewalk.robustness.command import sweep
 
-    print(sweep(args, lambda line: print(line, file=sys.stderr, flush=True)))
-    return 0
+    text, status = sweep(args, _say)
+    print(text)
+    return status
 
 
 def _parser() -> argparse.ArgumentParser:
+    from phasewalk import __version__
+
     parser = argparse.ArgumentParser(prog="phasewalk", description="phase-space biped planning "
                                      "and control")
+    parser.add_argument("--version", action="version", version=f"phasewalk {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("plan", help="run Algorithm 1 on a problem file and print its steps")
     p.add_argument("file", help="problem TOML file")
@@ -226,7 +255,8 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--out", metavar="FILE.rrd", help="recording (default runs/<name>.rrd)")
     s.add_argument("--no-replan", action="store_true", help="turn re-planning off")
     s.set_defaults(func=_sim)
-    v = sub.add_parser("view", help="open a recording in the rerun viewer")
+    v = sub.add_parser("view", help="open a recording in the rerun viewer (exit status 1 when "
+                       "no viewer could be opened, with how to open it elsewhere)")
     v.add_argument("file", help=".rrd recording")
     v.set_defaults(func=_view)
     b = sub.add_parser("bench", help="time each layer beside its baseline")
@@ -234,6 +264,10 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
     b.add_argument("--compare", metavar="OLD", help="print each median's ratio to an earlier "
                    "--json file's")
+    b.add_argument("--check", action="store_true", help="exit with status 1 when a row misses "
+                   "its target (without it a missed target is reported, status 0)")
+    b.add_argument("--only", metavar="SUITES", help="comma-separated suites to run (planner, "
+                   "model, replan, trajectory, control, codegen)")
     b.set_defaults(func=_bench)
     c = sub.add_parser("codegen", help="generate and compile C for a problem's pipeline")
     c.add_argument("file", help="problem TOML file")
@@ -245,21 +279,23 @@ def _parser() -> argparse.ArgumentParser:
     ws = w.add_subparsers(dest="sweep", required=True)
     wp = ws.add_parser("push", help="largest survived CoM velocity jump by phase and strategy; "
                        "R's bound beside it")
-    wp.add_argument("--problem", default="problems/push_recovery.toml", help="pushed walk")
-    wp.add_argument("--steps", default="3", help="step indices k to push in (default 3)")
-    wp.add_argument("--phases", type=int, default=8, help="phases per step (default 8)")
-    wp.add_argument("--strategies", default="off,keyframe",
+    wp.add_argument("--problem", help="pushed walk (default: the bundled push_recovery.toml)")
+    wp.add_argument("--steps", help="step indices k to push in (default 3)")
+    wp.add_argument("--phases", type=int, help="phases per step (default 8)")
+    wp.add_argument("--strategies",
                     help="of off,keyframe,com_surface,h1,h2,h3 (default off,keyframe)")
-    wp.add_argument("--directions", default="x,y", help="of x,y (default x,y)")
-    wp.add_argument("--max", type=float, default=1.0, help="largest jump tried [m/s]")
-    wp.add_argument("--tol", type=float, default=0.01, help="bisection resolution [m/s]")
-    wp.add_argument("--quick", action="store_true", help="2 phases, x, off, tol 0.05")
+    wp.add_argument("--directions", help="of x,y (default x,y)")
+    wp.add_argument("--max", type=float, help="largest jump tried [m/s] (default 1)")
+    wp.add_argument("--tol", type=float, help="bisection resolution [m/s] (default 0.01)")
+    wp.add_argument("--quick", action="store_true", help="preset: step 3, 2 phases, x, off, "
+                    "tol 0.05 (refuses the options it sets)")
     wp.add_argument("--workers", type=int, default=None, help="processes (default all cores)")
     wp.add_argument("--out", metavar="FILE.json", help="results (default runs/push_map_*.json)")
     wp.set_defaults(func=_sweep)
     wt = ws.add_parser("terrain", help="seeded random terrains and keyframe speeds")
-    wt.add_argument("--problem", default="problems/uneven_terrain.toml", help="base walk")
-    wt.add_argument("--runs", type=int, default=100, help="random walks (default 100)")
+    wt.add_argument("--problem", help="base walk (default: the bundled uneven_terrain.toml)")
+    wt.add_argument("--runs", type=int, help="random walks (default 100; a finished sweep "
+                    "grows when rerun with more)")
     wt.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
     wt.add_argument("--replan", action=argparse.BooleanOptionalAction, default=True,
                     help="re-planning on (default) or off")
@@ -267,7 +303,9 @@ def _parser() -> argparse.ArgumentParser:
     wt.add_argument("--speed-min", type=float, default=None, help="apex velocity range [m/s] "
                     "(default the problem's)")
     wt.add_argument("--speed-max", type=float, default=None)
-    wt.add_argument("--quick", action="store_true", help="4 runs")
+    wt.add_argument("--duration", type=float, default=None, help="simulated time per run [s] "
+                    "(default: to the last landing)")
+    wt.add_argument("--quick", action="store_true", help="preset: 4 runs (refuses --runs)")
     wt.add_argument("--workers", type=int, default=None, help="processes (default all cores)")
     wt.add_argument("--out", metavar="FILE.json", help="results (default runs/terrain_*.json)")
     wt.set_defaults(func=_sweep)

@@ -28,7 +28,7 @@ import shutil
 import subprocess
 import tempfile
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -173,18 +173,66 @@ def _c_number(v: float) -> str:
     return repr(float(v))
 
 
+def _c_string(text: str) -> str:
+    """A C string literal of ``text`` (UTF-8 bytes outside ASCII as octal escapes)."""
+    out = []
+    for b in text.encode("utf-8"):
+        ch = chr(b)
+        if ch in '"\\':
+            out.append("\\" + ch)
+        elif ch == "%":
+            out.append("%%")
+        elif 32 <= b < 127:
+            out.append(ch)
+        else:
+            out.append(f"\\{b:03o}")
+    return '"' + "".join(out) + '"'
+
+
 def _c_array(values: np.ndarray) -> str:
     vals = np.asarray(values, dtype=float).ravel(order="F")
     return "{" + ", ".join(_c_number(v) for v in vals) + "}" if vals.size else "{0}"
 
 
+def _call_block(fn: ca.Function, args: Sequence[str], results: Sequence[str], tag: str) -> str:
+    """C statements that call a generated Function; ``flag_<tag>`` holds its return value."""
+    name = fn.name()
+    return f"""  {{
+    const casadi_real* arg[{name}_SZ_ARG];
+    casadi_real* res[{name}_SZ_RES];
+    casadi_int sz_arg, sz_res, sz_iw, sz_w;
+    {name}_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
+    casadi_int* iw = (casadi_int*)malloc(sizeof(casadi_int) * (sz_iw > 0 ? sz_iw : 1));
+    casadi_real* w = (casadi_real*)malloc(sizeof(casadi_real) * (sz_w > 0 ? sz_w : 1));
+    const casadi_real* ins[] = {{{", ".join(args) or "0"}}};
+    for (int i = 0; i < {fn.n_in()}; ++i) arg[i] = ins[i];
+    casadi_real* outs[] = {{{", ".join(results) or "0"}}};
+    for (int i = 0; i < {fn.n_out()}; ++i) res[i] = outs[i];
+    {name}_incref();
+    int mem = {name}_checkout();
+    flag_{tag} = {name}(arg, res, iw, w, mem);
+    {name}_release(mem);
+    {name}_decref();
+    free(iw);
+    free(w);
+  }}"""
+
+
 def write_standalone(lib: GeneratedLibrary, function: ca.Function,
                      inputs: Mapping[str, np.ndarray], out_dir: str | os.PathLike[str],
-                     program: str = "solve_step") -> Path:
+                     program: str = "solve_step", *, title: str = "",
+                     labels: Mapping[str, str] | None = None,
+                     certificate: ca.Function | None = None,
+                     tolerances: tuple[float, float, float] = (1e-8, 1e-6, 1e-6)) -> Path:
     """Write a C program and Makefile that call one generated Function and print its outputs.
 
     The program links the generated source statically; ``make`` builds it and ``make run`` runs
-    it. Each output is printed as ``name = v0 v1 ...`` with 17 significant digits.
+    it. It prints ``title``, then each output as a label line ``# name: label`` followed by
+    ``name = v0 v1 ...`` (17 significant digits). With a ``certificate``
+    (:func:`~phasewalk.kkt.nlp_certificate` of an NLP solver's problem, generated into the same
+    library) it then prints ``status: KKT_certified (...)`` or ``status: KKT_violated (...)``
+    with the three residuals against ``tolerances`` and exits with status 2 when violated (a
+    generated solver returns its last iterate whether or not it converged).
 
     Args:
         lib: The generated (not necessarily compiled) library holding ``function``.
@@ -193,6 +241,11 @@ def write_standalone(lib: GeneratedLibrary, function: ca.Function,
             defaults, e.g. ±inf bounds of an NLP solver).
         out_dir: Folder for ``<program>.c`` and ``Makefile``.
         program: Name of the executable.
+        title: First line the program prints (what it solves).
+        labels: What each output is, with units, by output name.
+        certificate: KKT residual Function of ``function``'s NLP (inputs ``x, p, lam_x,
+            lam_g, lbx, ubx, lbg, ubg``), or None.
+        tolerances: Allowed primal violation, stationarity and complementarity residuals.
 
     Returns:
         The Makefile's path.
@@ -217,13 +270,37 @@ def write_standalone(lib: GeneratedLibrary, function: ca.Function,
         nz = np.asarray(ca.DM(dense)[sp]).ravel() if sp.nnz() else np.zeros(0)
         decl.append(f"  static const casadi_real in_{i}[] = {_c_array(nz)};")
         args.append(f"in_{i}")
+    labels = labels or {}
     res_decl, res_print = [], []
     for i, n in enumerate(function.name_out()):
         nnz = max(function.sparsity_out(i).nnz(), 1)
         res_decl.append(f"  static casadi_real out_{i}[{nnz}];")
+        label = _c_string(f"# {n}: {labels[n]}") + '"\\n"' if n in labels else None
         res_print.append(
-            f'  printf("{n} =");\n  for (int k = 0; k < {function.sparsity_out(i).nnz()}; ++k) '
+            (f"  printf({label});\n" if label else "")
+            + f'  printf("{n} =");\n  for (int k = 0; k < {function.sparsity_out(i).nnz()}; ++k) '
             f'printf(" %.17g", out_{i}[k]);\n  printf("\\n");')
+    check = ""
+    if certificate is not None:
+        if certificate.name() not in lib.functions:
+            raise CodegenError(f"library {lib.name!r}: has no Function {certificate.name()!r}")
+        by_name = {n: f"in_{i}" for i, n in enumerate(function.name_in())}
+        by_name |= {n: f"out_{i}" for i, n in enumerate(function.name_out())}
+        try:
+            cargs = [by_name[n] for n in certificate.name_in()]
+        except KeyError as e:
+            raise CodegenError(f"certificate {certificate.name()!r}: input {e} is neither an "
+                               f"input nor an output of {fname!r}") from None
+        tp, td, tc = tolerances
+        check = f"""  static casadi_real kkt[3];
+  int flag_kkt = 0;
+{_call_block(certificate, cargs, ["kkt", "kkt + 1", "kkt + 2"], "kkt")}
+  int certified = !flag_kkt && kkt[0] <= {tp!r} && kkt[1] <= {td!r} && kkt[2] <= {tc!r};
+  printf("status: %s (primal %.1e <= {tp:g}, stationarity %.1e <= {td:g}, "
+         "complementarity %.1e <= {tc:g})\\n", certified ? "KKT_certified" : "KKT_violated",
+         kkt[0], kkt[1], kkt[2]);
+  if (!certified) return 2;"""
+    heading = f"  printf({_c_string(title)}" + ' "\\n");' if title else ""
     src = f"""/* Generated by phasewalk: calls {fname} from {lib.source.name} and prints its outputs. */
 #include <math.h>
 #include <stdio.h>
@@ -233,28 +310,15 @@ def write_standalone(lib: GeneratedLibrary, function: ca.Function,
 int main(void) {{
 {chr(10).join(decl)}
 {chr(10).join(res_decl)}
-  const casadi_real* arg[{fname}_SZ_ARG];
-  casadi_real* res[{fname}_SZ_RES];
-  casadi_int sz_arg, sz_res, sz_iw, sz_w;
-  {fname}_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
-  casadi_int* iw = (casadi_int*)malloc(sizeof(casadi_int) * (sz_iw > 0 ? sz_iw : 1));
-  casadi_real* w = (casadi_real*)malloc(sizeof(casadi_real) * (sz_w > 0 ? sz_w : 1));
-  const casadi_real* ins[] = {{{", ".join(args)}}};
-  for (int i = 0; i < {function.n_in()}; ++i) arg[i] = ins[i];
-  casadi_real* outs[] = {{{", ".join(f"out_{i}" for i in range(function.n_out()))}}};
-  for (int i = 0; i < {function.n_out()}; ++i) res[i] = outs[i];
-  {fname}_incref();
-  int mem = {fname}_checkout();
-  int flag = {fname}(arg, res, iw, w, mem);
-  {fname}_release(mem);
-  {fname}_decref();
-  free(iw);
-  free(w);
-  if (flag) {{
-    fprintf(stderr, "{fname} returned %d\\n", flag);
+  int flag_main = 0;
+{_call_block(function, args, [f"out_{i}" for i in range(function.n_out())], "main")}
+  if (flag_main) {{
+    fprintf(stderr, "{fname} returned %d\\n", flag_main);
     return 1;
   }}
+{heading}
 {chr(10).join(res_print)}
+{check}
   return 0;
 }}
 """
@@ -426,9 +490,24 @@ def _swap_into_place(tmp: Path, target: Path) -> None:
         shutil.rmtree(old, ignore_errors=True)
 
 
+_STEP_LABELS = {
+    "x": "touchdown swing-ankle velocity [m/s] (3), then the free swing control-point "
+         "heights [m] (3)",
+    "f": "cost: ||post-impact hip velocity - planned CoM velocity of the next step||^2 "
+         "[m^2/s^2] plus the swing-shape regularization",
+    "g": "constraints (lbg <= g <= ubg): post-impact swing-ankle velocity [m/s] (3), trunk "
+         "rates [rad/s] (3), swing control-point clearance [m], reach ratio at each of "
+         "REACH_PHASES [-] (5), landing slope |v_xy|^2 - sigma^2 v_z^2 [m^2/s^2] (1)",
+    "lam_x": "multipliers of the bounds on x",
+    "lam_g": "multipliers of g",
+    "lam_p": "sensitivity of the cost to the parameters p",
+}
+
+
 def build(problem: Problem, out_dir: str | os.PathLike[str], *, biped: Biped | None = None,
           flags: Sequence[str] = ("-O3",), name: str = "phasewalk_gen",
-          replan_horizon: int | None = None) -> Build:
+          replan_horizon: int | None = None,
+          progress: Callable[[str], None] | None = None) -> Build:
     """Generate, compile and write a problem's pipeline library and standalone program.
 
     Layout of ``out_dir``: ``<name>.c``, ``<name>.h``, ``lib<name>.so`` (every Function of
@@ -444,6 +523,8 @@ def build(problem: Problem, out_dir: str | os.PathLike[str], *, biped: Biped | N
         flags: Compiler flags besides ``-fPIC -shared``.
         name: Base name of the library files.
         replan_horizon: H of the re-planning solver; None for the problem's.
+        progress: Called with one line as each stage starts (building the Functions,
+            generating C, compiling, the standalone program).
 
     Raises:
         CodegenError: No C compiler, generation or compilation failed, or ``out_dir`` is a
@@ -451,26 +532,46 @@ def build(problem: Problem, out_dir: str | os.PathLike[str], *, biped: Biped | N
         PhasewalkError: The problem's plan or first step cannot be computed.
     """
     from phasewalk.model import load_biped
+    from phasewalk.trajectory import algorithm2
+
+    def say(line: str) -> None:
+        if progress is not None:
+            progress(line)
 
     target = _prepare_target(Path(out_dir))
     if c_compiler() is None:
         raise CodegenError("no C compiler found (set CC, or install gcc)")
+    say("building the pipeline's Functions (robot, PIPM, Algorithm 2, re-plan NLP, QP data)")
     robot = load_biped(problem.urdf_path()) if biped is None else biped
     pipeline = pipeline_functions(problem, robot, replan_horizon)
+    say("planning the first step for the standalone program")
     stance, inputs = _first_step(problem, robot)
     solver = pipeline.algorithm2[stance]
+    kkt = nlp_certificate(algorithm2(robot, stance, "sqpmethod",
+                                     algorithm2_sqp_options()).problem,
+                          f"{solver.name()}_kkt")
     tmp = Path(tempfile.mkdtemp(dir=target.parent, prefix=f".{target.name}.tmp-"))
     umask = os.umask(0)
     os.umask(umask)
     os.chmod(tmp, 0o777 & ~umask)  # mkdtemp's 0700 would become the output folder's mode
     try:
         t0 = time.perf_counter()
+        say(f"generating C for {len(pipeline.functions())} Functions")
         lib = generate_library(pipeline.functions(), tmp, name)
         t1 = time.perf_counter()
+        size = lib.source.stat().st_size / 1e6
+        say(f"compiling {lib.source.name} ({size:.1f} MB of C, {' '.join(flags)}; "
+            "about 25 s at -O3 on a 2-core machine)")
         compile_library(lib, flags)
         t2 = time.perf_counter()
-        step_lib = generate_library([solver], tmp / "standalone", "step_solver")
-        makefile = write_standalone(step_lib, solver, inputs, tmp / "standalone", "solve_step")
+        say("writing the standalone program (Algorithm 2 solver of the first step + its KKT "
+            "check)")
+        step_lib = generate_library([solver, kkt], tmp / "standalone", "step_solver")
+        makefile = write_standalone(
+            step_lib, solver, inputs, tmp / "standalone", "solve_step",
+            title=f"{solver.name()}: Algorithm 2 NLP of {problem.name}'s first step "
+                  f"({stance.value} stance), generated sqpmethod/qrqp",
+            labels=_STEP_LABELS, certificate=kkt)
         manifest = {"problem": problem.name, "library": f"lib{name}.so", "source": f"{name}.c",
                     "functions": list(lib.functions), "flags": list(flags),
                     "generate_seconds": t1 - t0, "compile_seconds": t2 - t1,

@@ -4,7 +4,9 @@ A :class:`Problem` can be built in Python or loaded with :func:`load_problem`; t
 a serialization of the same objects (:func:`dump_problem` writes it back). Every field is checked
 when its dataclass is constructed, so a bad value never reaches CasADi: the error names the
 field, the value and what is allowed, e.g.
-``steps[3].apex_velocity = -0.2: must be > 0 [m/s]``.
+``steps[k=4].apex_velocity = -0.2: must be > 0 [m/s]``. Steps are counted from k = 1, as in
+the plan table and the paper (``steps[k=4]`` is the fourth ``[[steps]]`` table); the entries of
+a vector keep their 0-based index (``initial_error.position[2]`` is z).
 
 Each field's bounds and unit live in its ``metadata`` (one table, one loop), not in ad-hoc
 checks.
@@ -178,7 +180,8 @@ def _validate(obj: Any) -> None:
                     except ProblemError as e:
                         raise ProblemError(e.field, e.value, e.allowed) from None
                 elif dataclasses.is_dataclass(item) and not isinstance(v, item):
-                    raise ProblemError(f"{f.name}[{i}]", v, f"must be a {item.__name__} table")
+                    raise ProblemError(f"{f.name}[k={i + 1}]", v,
+                                       f"must be a {item.__name__} table")
         elif dataclasses.is_dataclass(hint):
             if not isinstance(value, hint):
                 raise ProblemError(f.name, value, f"must be a [{f.name}] table")
@@ -208,7 +211,7 @@ class Step:
     terrain_height: float = _f(0.0, unit="m", doc="terrain height at the foothold",
                                ge=-2.0, le=2.0)
     apex_velocity: float = _f(0.5, unit="m/s", doc="keyframe apex velocity", gt=0.0, le=5.0)
-    com_height: float = _f(0.8, unit="m", doc="CoM height above the foothold at apex",
+    com_height: float = _f(0.49, unit="m", doc="CoM height above the foothold at apex",
                            gt=0.0, le=3.0)
     surface: tuple[float, ...] | None = _f(None, doc="explicit CoM surface (a, b, c)",
                                            length=3, ge=-10.0, le=10.0)
@@ -484,12 +487,12 @@ class Problem:
         _validate(self)
         for k in range(1, len(self.steps)):
             if self.steps[k].foot_x <= self.steps[k - 1].foot_x:
-                raise ProblemError(f"steps[{k}].foot_x", self.steps[k].foot_x,
-                                   f"must be > steps[{k - 1}].foot_x = "
+                raise ProblemError(f"steps[k={k + 1}].foot_x", self.steps[k].foot_x,
+                                   f"must be > steps[k={k}].foot_x = "
                                    f"{self.steps[k - 1].foot_x:g} [m] (footholds increase)")
         if self.steps and self.planner.initial_x >= self.steps[0].foot_x:
             raise ProblemError("planner.initial_x", self.planner.initial_x,
-                               f"must be < steps[0].foot_x = {self.steps[0].foot_x:g} [m]")
+                               f"must be < steps[k=1].foot_x = {self.steps[0].foot_x:g} [m]")
 
     @property
     def n_steps(self) -> int:
@@ -534,7 +537,9 @@ def _convert(hint: Any, value: Any, name: str) -> Any:
     if origin is tuple:
         if not isinstance(value, list):
             raise ProblemError(name, value, "must be a list")
-        return tuple(_convert(args[0], v, f"{name}[{i}]") for i, v in enumerate(value))
+        item = (lambda i: f"{name}[k={i + 1}]") if dataclasses.is_dataclass(args[0]) \
+            else (lambda i: f"{name}[{i}]")  # steps count from 1; vector entries from 0
+        return tuple(_convert(args[0], v, item(i)) for i, v in enumerate(value))
     if hint is float and isinstance(value, int) and not isinstance(value, bool):
         return float(value)
     return value

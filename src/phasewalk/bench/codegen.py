@@ -112,9 +112,9 @@ def _dynamics_rows(biped: Biped, lib: GeneratedLibrary, repeats: int, number: in
         t_gen = time_call(lambda g=gen, a=args: g(*a), repeats=repeats, number=number)
         t_sym = time_call(lambda s=sym, a=args: s(*a), repeats=repeats, number=number)
         t_pin = time_call(pin_call, repeats=repeats, number=number)
-        rows.append(Row(f"model: {figure}, generated C from Python", t_gen,
+        rows.append(Row(f"{figure}, generated C from Python", t_gen,
                         "symbolic casadi.Function", t_sym))
-        rows.append(Row(f"model: {figure}, generated C from Python", t_gen, pin_name, t_pin))
+        rows.append(Row(f"{figure}, generated C from Python", t_gen, pin_name, t_pin))
     return rows
 
 @contextlib.contextmanager
@@ -176,9 +176,9 @@ def _control_rows(problem: Problem, biped: Biped, lib: GeneratedLibrary, repeats
     t_qpoases = time_call(lambda: qpoases(*args), repeats=repeats, number=20)
     figure = (f"control tick, uneven ({control.contact_model.value}): generated QP data + "
               "warm ProxSuite")
-    return [Row(figure, t_tick, "closed-form law, numpy", t_closed, "<= 100 us", 100e-6),
+    return [Row(figure, t_tick, "closed-form law, numpy", t_closed, "<= 100 µs", 100e-6),
             Row(figure, t_tick, "same QP data + ca.conic qpoases (cold)", t_qpoases,
-                "<= 100 us", 100e-6)]
+                "<= 100 µs", 100e-6)]
 
 def _algorithm2_rows(problem: Problem, biped: Biped, lib: GeneratedLibrary, rounds: int
                      ) -> list[Row]:
@@ -238,7 +238,7 @@ def _sim_rows(problem: Problem, biped: Biped, lib: GeneratedLibrary, runs: int) 
         out[key] = _timing(samples)
     return [Row(f"simulator wall time per simulated second, uneven walk ({res.t[-1]:.2f} s): "
                 "generated QP data + Algorithm 2", out["gen"], "symbolic Functions", out["sym"],
-                "<= 0.2 s (RTF >= 5)", 0.2)]
+                "<= 0.2 s (5x faster than real time)", 0.2)]
 
 def suite(quick: bool) -> list[Row]:
     """Generated-vs-symbolic rows (``quick``: fewer repeats)."""

@@ -50,7 +50,7 @@ def suite(quick: bool) -> list[Row]:
         tick = time_call(lambda c=controller: c(first.stance, q, v, p_off, dp, ddp),
                          repeats=repeats, number=20)
         rows.append(Row(f"control tick (QP data + warm ProxSuite), {model.value}", tick,
-                        "closed-form law, numpy", closed, "< 200 us", 200e-6))
+                        "closed-form law, numpy", closed, "< 200 µs", 200e-6))
     horizon = 0.5 if quick else 1.5
     samples = []
     for _ in range(1 if quick else 3):
@@ -60,5 +60,5 @@ def suite(quick: bool) -> list[Row]:
     med = float(np.median(samples))
     rows.append(Row(f"simulator wall time per simulated second (flat walk, {horizon:g} s)",
                     Timing(med, min(samples), max(samples), len(samples)),
-                    target="< 0.5 s (RTF > 2)", target_s=0.5))
+                    target="< 0.5 s (2x faster than real time)", target_s=0.5))
     return rows

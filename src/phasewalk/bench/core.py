@@ -80,7 +80,6 @@ class Row:
         baseline_timing: The baseline's timing, or None.
         target: The target in words, e.g. ``"< 50 ms"`` (empty when there is none).
         target_s: The target as a bound on the median [s], or None.
-        unit: How the figure is shown: ``"time"`` or ``"ratio"`` (real-time factor).
     """
 
     figure: str

@@ -51,7 +51,7 @@ def suite(quick: bool) -> list[Row]:
         ]
         for figure, fn, baseline, ref in cases:
             rows.append(Row(
-                figure=f"model: {figure}, {kind.value} casadi.Function",
+                figure=f"{figure}, {kind.value} casadi.Function",
                 timing=time_call(fn, repeats=repeats, number=number),
                 baseline=baseline,
                 baseline_timing=time_call(ref, repeats=repeats, number=number)))

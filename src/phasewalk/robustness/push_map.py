@@ -18,6 +18,11 @@ the plan's last landing): survived means no failure until then.
 
 Strategies (:class:`Strategy`): off, keyframe (H = 1), CoM surface (H = 1), and the combined
 keyframe + CoM-surface re-plan with a 1-, 2- and 3-step horizon.
+
+A probe's key names its strategy, step, push position, direction and magnitude on the ``tol``
+grid, so a map grows: rerunning with more steps, phases, directions or strategies (same
+``max`` and ``tol``) reuses every probe already in the file. A probe whose worker died and
+could not be re-run leaves its cell *lost* (shown as ``lost``; the next run retries it).
 """
 
 from __future__ import annotations
@@ -34,7 +39,8 @@ from typing import Any
 from phasewalk.exceptions import PhasewalkError
 from phasewalk.planner.keyframes import Plan, plan
 from phasewalk.problem import Problem, Push, ReplanStrategy, problem_to_dict
-from phasewalk.robustness.runs import Pool, RunRecord, RunSpec, RunStore
+from phasewalk.robustness.pool import Pool
+from phasewalk.robustness.runs import RunRecord, RunSpec, RunStore
 
 __all__ = ["Direction", "PushCell", "PushMap", "PushMapConfig", "Strategy", "push_map",
            "push_phases", "strategy_problem"]
@@ -146,6 +152,7 @@ class PushCell:
         limit: Largest magnitude survived [m/s] (0 when every probe failed).
         first_failure: Smallest failed magnitude found [m/s]; None when ``max`` survived.
         probes: (magnitude [m/s], survived, failure reason) of every simulation, in order.
+        lost: True when a probe's worker died (the bisection stopped there; rerun the map).
     """
 
     step: int
@@ -157,6 +164,7 @@ class PushCell:
     limit: float
     first_failure: float | None
     probes: tuple[tuple[float, bool, str], ...]
+    lost: bool = False
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict."""
@@ -164,7 +172,7 @@ class PushCell:
                 "direction": self.direction.value, "sign": self.sign,
                 "strategy": self.strategy.value, "limit": self.limit,
                 "first_failure": self.first_failure,
-                "probes": [list(p) for p in self.probes]}
+                "probes": [list(p) for p in self.probes], "lost": self.lost}
 
 
 @dataclass(frozen=True, slots=True)
@@ -207,14 +215,19 @@ class PushMap:
             for d, s, st in cols:
                 c = self.cell(k, ph, d, s, st)
                 mark = ">=" if c.first_failure is None else ""
-                vals.append(f"{mark + format(c.limit, '.2f'):>13}")
+                vals.append(f"{'lost' if c.lost else mark + format(c.limit, '.2f'):>13}")
             lines.append(f"{k:>4} {ph:>5.3f} {x:>6.3f} | " + " ".join(vals))
         return "\n".join(lines)
+
+    @property
+    def lost(self) -> int:
+        """Cells left unfinished because a probe's worker died."""
+        return sum(1 for c in self.cells if c.lost)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict."""
         return {"problem": self.problem, "config": self.config.to_dict(),
-                "cells": [c.to_dict() for c in self.cells]}
+                "cells": [c.to_dict() for c in self.cells], "lost_cells": self.lost}
 
 
 def push_phases(nominal: Plan, step: int, n: int) -> list[tuple[float, float]]:
@@ -254,6 +267,7 @@ class _Bisection:
     hi: int | None = None
     probe: int | None = None
     probes: list[tuple[float, bool, str]] = field(default_factory=list)
+    lost: bool = False
 
     def __post_init__(self) -> None:
         self.probe = self.top
@@ -265,6 +279,9 @@ class _Bisection:
     def update(self, record: RunRecord, tol: float) -> None:
         m = self.probe
         assert m is not None
+        if record.lost:
+            self.lost, self.probe = True, None
+            return
         self.probes.append((round(m * tol, 10), record.survived, record.reason))
         if record.survived:
             self.lo = m
@@ -279,11 +296,12 @@ class _Bisection:
         return PushCell(self.step, self.phase, self.at_x, self.direction, self.sign,
                         self.strategy, round(self.lo * tol, 10),
                         None if self.hi is None else round(self.hi * tol, 10),
-                        tuple(self.probes))
+                        tuple(self.probes), self.lost)
 
 
 def push_map(problem: Problem, config: PushMapConfig = PushMapConfig(), *,
              store: RunStore | None = None, workers: int | None = None,
+             cluster: str | None = None,
              progress: Callable[[int, int, RunRecord], None] | None = None) -> PushMap:
     """Measure a push map (module docstring).
 
@@ -292,7 +310,8 @@ def push_map(problem: Problem, config: PushMapConfig = PushMapConfig(), *,
         config: The extent.
         store: Finished probes (from an earlier, interrupted run of the same map) and where new
             ones are written; default in memory only.
-        workers: Processes (default ``os.cpu_count()``).
+        workers: Local processes (default ``os.cpu_count()``).
+        cluster: Address of a Dask scheduler to run on instead (``phasewalk[cluster]``).
         progress: Called after each probe with (probes done, upper bound of probes, record).
 
     Raises:
@@ -326,7 +345,7 @@ def push_map(problem: Problem, config: PushMapConfig = PushMapConfig(), *,
         return RunSpec(c.key(c.probe), data, problem.base_dir, on, durations[c.step])
 
     simulations = 0
-    with Pool(workers or os.cpu_count()) as pool:
+    with Pool(workers or os.cpu_count(), cluster) as pool:
         running: dict[Future[RunRecord], _Bisection] = {}
         ready = list(cells)
         while ready or running:

@@ -6,7 +6,10 @@ uniformly in [−h, h] (h = 0.15 m, Section 7.2's range; the first foothold stay
 apex velocity for every keyframe uniformly in [v_min, v_max] (default: the range of the base
 problem's own keyframe apex velocities). Foothold positions, CoM heights and everything else
 are the base problem's. Each run is simulated to its last landing (or for ``duration``),
-with re-planning on or off.
+with re-planning on or off. Each run's record keeps its drawn terrain heights [m] and apex
+velocities [m/s] (``inputs``) and, when it failed, the step and the full message. Because run
+i does not depend on the number of runs, a sweep grows: rerunning it with more runs keeps the
+finished ones and adds the rest.
 """
 
 from __future__ import annotations
@@ -22,7 +25,8 @@ import numpy as np
 
 from phasewalk.exceptions import PhasewalkError
 from phasewalk.problem import Problem, problem_to_dict
-from phasewalk.robustness.runs import RunRecord, RunSpec, RunStore, execute
+from phasewalk.robustness.pool import execute
+from phasewalk.robustness.runs import RunRecord, RunSpec, RunStore
 
 __all__ = ["TerrainConfig", "TerrainStats", "random_problem", "terrain_stats", "terrain_sweep"]
 
@@ -97,6 +101,8 @@ class TerrainStats:
         runs: Runs finished.
         successes: Runs that took every planned step.
         failures: Failure reason → count (reasons shortened to their kind).
+        failure_steps: Failure kind → {step k → count} (steps counted from 1).
+        lost: Runs whose worker died and that have no result (run again by the next call).
         rms_mean: Mean over successful runs of the settled RMS tracking error per output group
             (hip [m], trunk [rad], swing [m]).
         rms_max: Largest such RMS per group.
@@ -117,6 +123,8 @@ class TerrainStats:
     foothold_max: float
     replans: int
     replan_failure_runs: int
+    failure_steps: dict[str, dict[int, int]] = dataclasses.field(default_factory=dict)
+    lost: int = 0
 
     @property
     def success_rate(self) -> float:
@@ -128,10 +136,15 @@ class TerrainStats:
         lines = [f"runs {self.runs}, completed {self.successes} "
                  f"({100 * self.success_rate:.1f} %), re-plans {self.replans}, runs with a "
                  f"failed re-plan {self.replan_failure_runs}"]
+        if self.lost:
+            lines.append(f"LOST {self.lost} runs (their worker died; run the same command "
+                         "again to run them)")
         if self.failures:
-            lines.append("failures:")
-            lines += [f"  {n:>4}  {reason}" for reason, n in
-                      sorted(self.failures.items(), key=lambda kv: -kv[1])]
+            lines.append("failures (count, kind, at step k: count):")
+            for reason, n in sorted(self.failures.items(), key=lambda kv: -kv[1]):
+                at = self.failure_steps.get(reason, {})
+                where = ", ".join(f"{k}: {m}" for k, m in sorted(at.items()))
+                lines.append(f"  {n:>4}  {reason}" + (f" (at step {where})" if where else ""))
         if self.rms_mean:
             lines.append("tracking error over completed runs (after the first touchdown):")
             lines.append(f"  {'group':<12} {'RMS mean':>9} {'RMS max':>9} {'final mean':>10}")
@@ -150,15 +163,23 @@ class TerrainStats:
 
 
 def _kind(reason: str) -> str:
-    """A failure reason without its run-specific numbers (for counting)."""
+    """A failure reason without its run-specific numbers and message (for counting)."""
+    if reason.startswith("planning failed: "):
+        return ": ".join(reason.split(": ", 2)[:2])
     head = reason.split(" (", 1)[0]
     return head.split(" within ", 1)[0] if head.startswith("no touchdown") else head
 
 
 def terrain_stats(records: list[RunRecord]) -> TerrainStats:
     """Success rate, failure reasons and tracking-error statistics of finished runs."""
+    lost = [r for r in records if r.lost]
+    records = [r for r in records if not r.lost]
     ok = [r for r in records if r.survived]
     fails = Counter(_kind(r.reason) for r in records if not r.survived)
+    steps: dict[str, Counter[int]] = {}
+    for r in records:
+        if not r.survived and r.failure_step is not None:
+            steps.setdefault(_kind(r.reason), Counter())[r.failure_step] += 1
     rms = np.array([r.rms for r in ok if r.rms], dtype=float).reshape(-1, 3)
     fin = np.array([r.final for r in ok if r.final], dtype=float).reshape(-1, 3)
     foot = np.array([r.max_foothold_error for r in ok if math.isfinite(r.max_foothold_error)])
@@ -170,11 +191,13 @@ def terrain_stats(records: list[RunRecord]) -> TerrainStats:
         tuple(map(float, fin.mean(axis=0))) if len(fin) else (),
         float(foot.mean()) if len(foot) else math.nan,
         float(foot.max()) if len(foot) else math.nan,
-        sum(r.replans for r in records), sum(1 for r in records if r.replan_failures))
+        sum(r.replans for r in records), sum(1 for r in records if r.replan_failures),
+        {k: dict(c) for k, c in steps.items()}, len(lost))
 
 
 def terrain_sweep(problem: Problem, config: TerrainConfig = TerrainConfig(), *,
                   store: RunStore | None = None, workers: int | None = None,
+                  cluster: str | None = None,
                   progress: Callable[[int, int, RunRecord], None] | None = None
                   ) -> tuple[TerrainStats, int]:
     """Run (or resume) a terrain sweep.
@@ -184,23 +207,29 @@ def terrain_sweep(problem: Problem, config: TerrainConfig = TerrainConfig(), *,
         config: The sweep.
         store: Finished runs of an earlier, interrupted sweep and where new ones go; default
             in memory only.
-        workers: Processes (default ``os.cpu_count()``).
+        workers: Local processes (default ``os.cpu_count()``).
+        cluster: Address of a Dask scheduler to run on instead (``phasewalk[cluster]``).
         progress: Called after each newly finished run with (runs finished, runs, record).
 
     Returns:
         The statistics over all runs of the sweep, and how many simulations this call ran.
     """
     store = store if store is not None else RunStore(None, {})
-    specs = [RunSpec(f"run{i:04d}", problem_to_dict(random_problem(problem, config, i)),
-                     problem.base_dir, config.replan, config.duration) for i in range(config.runs)]
+    specs = []
+    for i in range(config.runs):
+        p = random_problem(problem, config, i)
+        drawn = {"terrain_height": [s.terrain_height for s in p.steps],
+                 "apex_velocity": [s.apex_velocity for s in p.steps]}
+        specs.append(RunSpec(f"run{i:04d}", problem_to_dict(p), problem.base_dir,
+                             config.replan, config.duration, drawn))
     keys = {s.key for s in specs}
 
     def done(record: RunRecord) -> None:
         if progress is not None:
             progress(sum(1 for k in store.records if k in keys), config.runs, record)
 
-    ran = execute(specs, store, workers=workers, on_done=done)
-    stats = terrain_stats([store.records[s.key] for s in specs])
+    ran = execute(specs, store, workers=workers, cluster=cluster, on_done=done)
+    stats = terrain_stats([store.records.get(s.key) or store.lost[s.key] for s in specs])
     store.summary = stats.to_dict()
     store.save()
     return stats, ran

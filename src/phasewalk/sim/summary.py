@@ -96,7 +96,8 @@ class Summary:
                      f"{lat}")
         lines.append(f"controller tick: median {1e6 * self.tick_median:.1f} µs, max "
                      f"{1e6 * self.tick_max:.1f} µs; real-time factor "
-                     f"{self.real_time_factor:.2f}")
+                     f"{self.real_time_factor:.2f} (simulated s per wall-clock s: "
+                     f"{'faster' if self.real_time_factor > 1 else 'slower'} than real time)")
         return "\n".join(lines)
 
 
