@@ -289,7 +289,10 @@ def _parser() -> argparse.ArgumentParser:
     wp.add_argument("--tol", type=float, help="bisection resolution [m/s] (default 0.01)")
     wp.add_argument("--quick", action="store_true", help="preset: step 3, 2 phases, x, off, "
                     "tol 0.05 (refuses the options it sets)")
-    wp.add_argument("--workers", type=int, default=None, help="processes (default all cores)")
+    wp.add_argument("--workers", type=int, default=None, help="local processes (default all "
+                    "cores)")
+    wp.add_argument("--cluster", metavar="ADDRESS", help="run the jobs on an existing Dask "
+                    "cluster, e.g. tcp://host:8786 (pip install 'phasewalk[cluster]')")
     wp.add_argument("--out", metavar="FILE.json", help="results (default runs/push_map_*.json)")
     wp.set_defaults(func=_sweep)
     wt = ws.add_parser("terrain", help="seeded random terrains and keyframe speeds")
@@ -306,7 +309,10 @@ def _parser() -> argparse.ArgumentParser:
     wt.add_argument("--duration", type=float, default=None, help="simulated time per run [s] "
                     "(default: to the last landing)")
     wt.add_argument("--quick", action="store_true", help="preset: 4 runs (refuses --runs)")
-    wt.add_argument("--workers", type=int, default=None, help="processes (default all cores)")
+    wt.add_argument("--workers", type=int, default=None, help="local processes (default all "
+                    "cores)")
+    wt.add_argument("--cluster", metavar="ADDRESS", help="run the jobs on an existing Dask "
+                    "cluster, e.g. tcp://host:8786 (pip install 'phasewalk[cluster]')")
     wt.add_argument("--out", metavar="FILE.json", help="results (default runs/terrain_*.json)")
     wt.set_defaults(func=_sweep)
     return parser

@@ -24,6 +24,7 @@ from pathlib import Path
 from phasewalk.bundled import bundled_problem
 from phasewalk.exceptions import PhasewalkError
 from phasewalk.problem import Problem, load_problem, problem_to_dict
+from phasewalk.robustness.pool import Pool
 from phasewalk.robustness.push_map import Direction, PushMapConfig, Strategy
 from phasewalk.robustness.runs import RunRecord, RunStore
 
@@ -153,13 +154,13 @@ def sweep(args: argparse.Namespace, progress: Callable[[str], None]) -> tuple[st
         store = RunStore.open(out, {"sweep": "push",
                                     "problem": problem_to_dict(problem.replace(push=None)),
                                     "config": config.to_dict()}, _PUSH_GROWABLE)
-        where = cluster or f"{args.workers or os.cpu_count()} local processes"
-        progress(f"push map of {problem.name}: {len(config.steps) * config.phases} phases x "
-                 f"{2 * len(config.directions)} directions x {len(config.strategies)} "
-                 f"strategies, bisection to {config.tol:g} m/s; {len(store.records)} probes "
-                 f"already in {out}; running on {where}")
-        pmap = push_map(problem, config, store=store, workers=args.workers, cluster=cluster,
-                        progress=_reporter(progress))
+        with Pool(args.workers, cluster) as pool:  # a cluster is reached (or not) here
+            progress(f"push map of {problem.name}: {len(config.steps) * config.phases} phases "
+                     f"x {2 * len(config.directions)} directions x {len(config.strategies)} "
+                     f"strategies, bisection to {config.tol:g} m/s; {len(store.records)} "
+                     f"probes already in {out}; running on {pool.name}")
+            pmap = push_map(problem, config, store=store, pool=pool,
+                            progress=_reporter(progress))
         from phasewalk.planner.keyframes import plan
         from phasewalk.robustness.plots import record_push_map
         from phasewalk.robustness.recoverability import compare, comparison_table
@@ -186,12 +187,13 @@ def sweep(args: argparse.Namespace, progress: Callable[[str], None]) -> tuple[st
     _writable(out, "--out")
     store = RunStore.open(out, {"sweep": "terrain", "problem": problem_to_dict(problem),
                                 "config": config_t.to_dict()}, ("config.runs",))
-    where = cluster or f"{args.workers or os.cpu_count()} local processes"
-    progress(f"terrain sweep of {problem.name}: {config_t.runs} runs, "
-             f"{sum(1 for i in range(config_t.runs) if f'run{i:04d}' in store.records)} "
-             f"already in {out}; running on {where}")
-    stats, ran = terrain_sweep(problem, config_t, store=store, workers=args.workers,
-                               cluster=cluster, progress=_reporter(progress))
+    have = sum(1 for i in range(config_t.runs) if f"run{i:04d}" in store.records)
+    workers = min(args.workers or os.cpu_count() or 1, max(config_t.runs - have, 1))
+    with Pool(workers, cluster) as pool:
+        progress(f"terrain sweep of {problem.name}: {config_t.runs} runs, {have} already in "
+                 f"{out}; running on {pool.name}")
+        stats, ran = terrain_sweep(problem, config_t, store=store, pool=pool,
+                                   progress=_reporter(progress))
     return "\n".join([f"terrain sweep of {problem.name}: heights within ±{args.height:g} m, "
                       f"apex velocities in [{lo:g}, {hi:g}] m/s, re-planning "
                       f"{'on' if args.replan else 'off'}, seed {args.seed}",

@@ -118,6 +118,7 @@ class Pool:
         cluster: Address of an existing Dask scheduler (``tcp://host:8786``); None for the
             local pool.
         retries: Re-runs of a job whose worker died before it is recorded as lost.
+        timeout: How long to wait for the cluster's scheduler and a first worker [s].
 
     Raises:
         PhasewalkError: If the cluster extra is not installed or the scheduler cannot be
@@ -127,11 +128,11 @@ class Pool:
     __slots__ = ("_backend", "retries")
 
     def __init__(self, workers: int | None = None, cluster: str | None = None,
-                 retries: int = 2) -> None:
+                 retries: int = 2, timeout: float = 10.0) -> None:
         if cluster is not None:
             from phasewalk.robustness.cluster import DaskBackend
 
-            self._backend: Backend = DaskBackend(cluster)
+            self._backend: Backend = DaskBackend(cluster, timeout)
         else:
             n = workers or os.cpu_count() or 1
             self._backend = _InProcess() if n <= 1 else LocalBackend(n)
@@ -160,15 +161,16 @@ class Pool:
                   attempt: int) -> None:
         try:
             outer.set_result(inner.result())
-        except CancelledError:
-            outer.cancel()
         except BaseException as e:  # noqa: BLE001 - sorted out by _settle
             self._settle(spec, outer, attempt, e)
 
     def _settle(self, spec: RunSpec, outer: Future[RunRecord], attempt: int,
                 error: BaseException) -> None:
         if not self._backend.died(error):
-            outer.set_exception(error)
+            if isinstance(error, CancelledError):
+                outer.cancel()
+            else:
+                outer.set_exception(error)
         elif attempt < self.retries:
             self._start(spec, outer, attempt + 1)
         else:
@@ -196,7 +198,7 @@ def stream(specs: Iterable[RunSpec], pool: Pool) -> Iterator[RunRecord]:
 
 
 def execute(specs: Iterable[RunSpec], store: RunStore, *, workers: int | None = None,
-            cluster: str | None = None,
+            cluster: str | None = None, pool: Pool | None = None,
             on_done: Callable[[RunRecord], None] | None = None) -> int:
     """Run the jobs not yet in ``store``; each record is stored as soon as it arrives.
 
@@ -205,6 +207,7 @@ def execute(specs: Iterable[RunSpec], store: RunStore, *, workers: int | None = 
         store: Finished records (skipped) and where new ones go (lost jobs apart).
         workers: Local processes (default ``os.cpu_count()``); 1 runs in this process.
         cluster: Address of a Dask scheduler to run the jobs on instead.
+        pool: An open pool to use instead of ``workers`` and ``cluster`` (left open).
         on_done: Called after each newly finished (or lost) record.
 
     Returns:
@@ -213,9 +216,15 @@ def execute(specs: Iterable[RunSpec], store: RunStore, *, workers: int | None = 
     todo = [s for s in specs if s.key not in store.records]
     if not todo:
         return 0
-    with Pool(min(workers or os.cpu_count() or 1, len(todo)), cluster) as pool:
-        for record in stream(todo, pool):
+    own = pool is None
+    run_on = pool if pool is not None else Pool(min(workers or os.cpu_count() or 1, len(todo)),
+                                                cluster)
+    try:
+        for record in stream(todo, run_on):
             store.add(record)
             if on_done is not None:
                 on_done(record)
+    finally:
+        if own:
+            run_on.close()
     return len(todo)

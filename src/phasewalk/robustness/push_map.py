@@ -301,7 +301,7 @@ class _Bisection:
 
 def push_map(problem: Problem, config: PushMapConfig = PushMapConfig(), *,
              store: RunStore | None = None, workers: int | None = None,
-             cluster: str | None = None,
+             cluster: str | None = None, pool: Pool | None = None,
              progress: Callable[[int, int, RunRecord], None] | None = None) -> PushMap:
     """Measure a push map (module docstring).
 
@@ -312,6 +312,8 @@ def push_map(problem: Problem, config: PushMapConfig = PushMapConfig(), *,
             ones are written; default in memory only.
         workers: Local processes (default ``os.cpu_count()``).
         cluster: Address of a Dask scheduler to run on instead (``phasewalk[cluster]``).
+        pool: An open :class:`~phasewalk.robustness.pool.Pool` to run on instead of
+            ``workers`` and ``cluster`` (left open).
         progress: Called after each probe with (probes done, upper bound of probes, record).
 
     Raises:
@@ -345,7 +347,9 @@ def push_map(problem: Problem, config: PushMapConfig = PushMapConfig(), *,
         return RunSpec(c.key(c.probe), data, problem.base_dir, on, durations[c.step])
 
     simulations = 0
-    with Pool(workers or os.cpu_count(), cluster) as pool:
+    own = pool is None
+    run_on = pool if pool is not None else Pool(workers or os.cpu_count(), cluster)
+    try:
         running: dict[Future[RunRecord], _Bisection] = {}
         ready = list(cells)
         while ready or running:
@@ -355,7 +359,7 @@ def push_map(problem: Problem, config: PushMapConfig = PushMapConfig(), *,
                     done += 1
                 if c.probe is not None:
                     simulations += 1
-                    running[pool.submit(spec(c))] = c
+                    running[run_on.submit(spec(c))] = c
             ready = []
             if not running:
                 break
@@ -369,6 +373,9 @@ def push_map(problem: Problem, config: PushMapConfig = PushMapConfig(), *,
                 if progress is not None:
                     progress(done, max(total, done), record)
                 ready.append(c)
+    finally:
+        if own:
+            run_on.close()
     result = PushMap(problem.name, config, tuple(c.cell(config.tol) for c in cells), simulations)
     store.summary = result.to_dict()
     store.save()

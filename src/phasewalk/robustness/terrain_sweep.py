@@ -25,7 +25,7 @@ import numpy as np
 
 from phasewalk.exceptions import PhasewalkError
 from phasewalk.problem import Problem, problem_to_dict
-from phasewalk.robustness.pool import execute
+from phasewalk.robustness.pool import Pool, execute
 from phasewalk.robustness.runs import RunRecord, RunSpec, RunStore
 
 __all__ = ["TerrainConfig", "TerrainStats", "random_problem", "terrain_stats", "terrain_sweep"]
@@ -197,7 +197,7 @@ def terrain_stats(records: list[RunRecord]) -> TerrainStats:
 
 def terrain_sweep(problem: Problem, config: TerrainConfig = TerrainConfig(), *,
                   store: RunStore | None = None, workers: int | None = None,
-                  cluster: str | None = None,
+                  cluster: str | None = None, pool: Pool | None = None,
                   progress: Callable[[int, int, RunRecord], None] | None = None
                   ) -> tuple[TerrainStats, int]:
     """Run (or resume) a terrain sweep.
@@ -209,6 +209,8 @@ def terrain_sweep(problem: Problem, config: TerrainConfig = TerrainConfig(), *,
             in memory only.
         workers: Local processes (default ``os.cpu_count()``).
         cluster: Address of a Dask scheduler to run on instead (``phasewalk[cluster]``).
+        pool: An open :class:`~phasewalk.robustness.pool.Pool` to run on instead of
+            ``workers`` and ``cluster`` (left open).
         progress: Called after each newly finished run with (runs finished, runs, record).
 
     Returns:
@@ -228,7 +230,7 @@ def terrain_sweep(problem: Problem, config: TerrainConfig = TerrainConfig(), *,
         if progress is not None:
             progress(sum(1 for k in store.records if k in keys), config.runs, record)
 
-    ran = execute(specs, store, workers=workers, cluster=cluster, on_done=done)
+    ran = execute(specs, store, workers=workers, cluster=cluster, pool=pool, on_done=done)
     stats = terrain_stats([store.records.get(s.key) or store.lost[s.key] for s in specs])
     store.summary = stats.to_dict()
     store.save()
