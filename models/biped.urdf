@@ -65,11 +65,23 @@
     <child link="left_ankle"/>
     <origin xyz="0 0 -0.35" rpy="0 0 0"/>
   </joint>
+  <!-- the foot: 0.3 kg, a 0.2 x 0.1 x 0.01 m box sole whose bottom face holds the ankle
+       point (so the ankle height above the ground is 0 in stance). Pinocchio merges it into
+       the shank (no ankle joint); phasewalk's MuJoCo engine gives it ankle hinges. -->
   <link name="left_ankle">
+    <inertial>
+      <origin xyz="0 0 0.005" rpy="0 0 0"/>
+      <mass value="0.3"/>
+      <inertia ixx="0.0002525" ixy="0" ixz="0" iyy="0.0010025" iyz="0" izz="0.00125"/>
+    </inertial>
     <visual>
-      <origin xyz="0 0 -0.01" rpy="0 0 0"/>
-      <geometry><box size="0.2 0.1 0.02"/></geometry>
+      <origin xyz="0 0 0.005" rpy="0 0 0"/>
+      <geometry><box size="0.2 0.1 0.01"/></geometry>
     </visual>
+    <collision>
+      <origin xyz="0 0 0.005" rpy="0 0 0"/>
+      <geometry><box size="0.2 0.1 0.01"/></geometry>
+    </collision>
   </link>
 
   <!-- right leg: hip roll (x), hip pitch (y), knee pitch (y); ankle point at the shank end -->
@@ -122,10 +134,22 @@
     <child link="right_ankle"/>
     <origin xyz="0 0 -0.35" rpy="0 0 0"/>
   </joint>
+  <!-- the foot: 0.3 kg, a 0.2 x 0.1 x 0.01 m box sole whose bottom face holds the ankle
+       point (so the ankle height above the ground is 0 in stance). Pinocchio merges it into
+       the shank (no ankle joint); phasewalk's MuJoCo engine gives it ankle hinges. -->
   <link name="right_ankle">
+    <inertial>
+      <origin xyz="0 0 0.005" rpy="0 0 0"/>
+      <mass value="0.3"/>
+      <inertia ixx="0.0002525" ixy="0" ixz="0" iyy="0.0010025" iyz="0" izz="0.00125"/>
+    </inertial>
     <visual>
-      <origin xyz="0 0 -0.01" rpy="0 0 0"/>
-      <geometry><box size="0.2 0.1 0.02"/></geometry>
+      <origin xyz="0 0 0.005" rpy="0 0 0"/>
+      <geometry><box size="0.2 0.1 0.01"/></geometry>
     </visual>
+    <collision>
+      <origin xyz="0 0 0.005" rpy="0 0 0"/>
+      <geometry><box size="0.2 0.1 0.01"/></geometry>
+    </collision>
   </link>
 </robot>

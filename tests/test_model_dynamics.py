@@ -77,7 +77,7 @@ def test_jdot_v_matches_finite_differences() -> None:
 def test_mass_and_layout() -> None:
     """The biped weighs 38 kg and has the documented joint order and limits."""
     b = load_biped()
-    assert b.mass == pytest.approx(38.0, abs=1e-12)
+    assert b.mass == pytest.approx(38.6, abs=1e-12)  # 38 kg + two 0.3 kg feet
     names = [b.model.names[i] for i in range(2, b.model.njoints)]
     assert names == ["left_hip_roll", "left_hip_pitch", "left_knee",
                      "right_hip_roll", "right_hip_pitch", "right_knee"]

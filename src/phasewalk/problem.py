@@ -31,6 +31,9 @@ from phasewalk.exceptions import ProblemError
 __all__ = [
     "Control",
     "ContactModel",
+    "EngineKind",
+    "Ground",
+    "Physics",
     "HipReference",
     "InitialError",
     "Planner",
@@ -58,6 +61,23 @@ class ContactModel(enum.Enum):
     """Assumption 2: the foot stays flat and static; limits are only monitored."""
     ENFORCED = "enforced"
     """Friction, unilateral force and centre-of-pressure limits are QP constraints."""
+
+
+class EngineKind(enum.Enum):
+    """Which physics engine the simulation runs on."""
+
+    PINOCCHIO = "pinocchio"
+    """phasewalk's own: the ideal foot (a rigid point contact, rigid impacts), RK4."""
+    MUJOCO = "mujoco"
+    """MuJoCo: feet with mass on ankle hinges, box soles in soft contact with the terrain."""
+
+
+class Ground(enum.Enum):
+    """What the ground between footholds is (the terrain of the MuJoCo engine and of the
+    sole-clearance constraint)."""
+
+    STEPS = "steps"
+    """Each foothold's height holds to halfway to its neighbours; a vertical riser there."""
 
 
 class HipReference(enum.Enum):
@@ -358,6 +378,10 @@ class Control:
         contact_model: ``assumed`` (Assumption 2, limits monitored) or ``enforced``.
         friction: Coulomb friction coefficient μ of the stance foot [-].
         regularization: Weight of the QP's torque regularization [-].
+        cop_margin: How far inside the sole's edges (sagittal, lateral) the ``enforced`` QP
+            keeps the centre of pressure: it enforces a sole shrunk by twice this [m].
+        yaw_margin: Fraction of the wrench cone's yaw-friction moment the ``enforced`` QP
+            keeps in reserve [-].
     """
 
     kp: float = _f(400.0, unit="1/s^2", gt=0.0, le=1e6)
@@ -365,6 +389,8 @@ class Control:
     contact_model: ContactModel = _f(ContactModel.ASSUMED)
     friction: float = _f(0.8, gt=0.0, le=5.0)
     regularization: float = _f(1e-8, ge=0.0, le=1.0)
+    cop_margin: tuple[float, ...] = _f((0.01, 0.005), unit="m", length=2, ge=0.0, le=0.5)
+    yaw_margin: float = _f(0.1, ge=0.0, lt=1.0)
 
     def __post_init__(self) -> None:
         _validate(self)
@@ -434,6 +460,27 @@ class Simulation:
 
 
 @dataclass(frozen=True, slots=True)
+class Physics:
+    """The physics engine under the control loop and the ground it stands on.
+
+    Attributes:
+        engine: ``pinocchio`` (the ideal foot) or ``mujoco`` (real feet, soft contact).
+        ground: What the ground between footholds is; ``steps``: each foothold's height holds
+            to halfway to the next foothold, with a vertical riser there.
+        contact_time_constant: Time constant of MuJoCo's soft sole contact (``solref``) [s].
+        elliptic_cone: MuJoCo's friction cone: elliptic (true) or pyramidal (false).
+    """
+
+    engine: EngineKind = _f(EngineKind.PINOCCHIO)
+    ground: Ground = _f(Ground.STEPS)
+    contact_time_constant: float = _f(5e-3, unit="s", gt=0.0, le=0.1)
+    elliptic_cone: bool = _f(True)
+
+    def __post_init__(self) -> None:
+        _validate(self)
+
+
+@dataclass(frozen=True, slots=True)
 class Robot:
     """The robot model.
 
@@ -463,6 +510,7 @@ class Problem:
         initial_error: Initial tracking error.
         push: Optional disturbance.
         simulation: Simulator settings.
+        physics: Physics engine and ground.
         robot: Robot model.
         base_dir: Folder that relative paths refer to (the problem file's folder).
     """
@@ -477,6 +525,7 @@ class Problem:
     initial_error: InitialError = _f(InitialError())
     push: Push | None = _f(None)
     simulation: Simulation = _f(Simulation())
+    physics: Physics = _f(Physics())
     robot: Robot = _f(Robot())
     base_dir: str = _f(".")
 

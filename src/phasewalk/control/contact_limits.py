@@ -38,12 +38,14 @@ All of these are linear in (τ_ankle, f): :func:`contact_rows` gives them as row
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from phasewalk.exceptions import ProblemError
 from phasewalk.model.layout import Foot
 
 __all__ = [
@@ -84,18 +86,39 @@ class ContactLimits:
         half_width: W/2, lateral half size of the sole [m].
         friction: Coulomb coefficient μ [-].
         min_normal_force: Smallest normal force the enforced QP allows [N].
+        yaw_reserve: Fraction of the yaw-friction moment μ_p (X + Y) f_z held back [-].
     """
 
     half_length: float
     half_width: float
     friction: float
     min_normal_force: float = 0.0
+    yaw_reserve: float = 0.0
 
     @classmethod
     def from_foot(cls, foot: Foot, friction: float | None = None) -> ContactLimits:
         """Limits of a :class:`~phasewalk.model.layout.Foot`, optionally with another μ."""
         return cls(foot.length / 2, foot.width / 2,
                    foot.friction if friction is None else friction)
+
+    def commanded(self, cop_margin: tuple[float, ...] | np.ndarray = (0.0, 0.0),
+                  yaw_margin: float = 0.0) -> ContactLimits:
+        """The limits a controller enforces: the sole shrunk by ``cop_margin`` on every edge
+        (sagittal, lateral) [m] and ``yaw_margin`` of the yaw-friction moment held back [-].
+
+        Raises:
+            ProblemError: If a margin leaves no sole (``control.cop_margin`` ≥ the half size)
+                or ``yaw_margin`` is outside [0, 1).
+        """
+        mx, my = (float(m) for m in cop_margin)
+        for name, m, half in (("x", mx, self.half_length), ("y", my, self.half_width)):
+            if not 0.0 <= m < half:
+                raise ProblemError(f"control.cop_margin ({name})", m,
+                                   f"must be >= 0 and < the sole's half size {half:g} [m]")
+        if not 0.0 <= yaw_margin < 1.0:
+            raise ProblemError("control.yaw_margin", yaw_margin, "must be >= 0 and < 1")
+        return dataclasses.replace(self, half_length=self.half_length - mx,
+                                   half_width=self.half_width - my, yaw_reserve=yaw_margin)
 
     @property
     def pyramid(self) -> float:
@@ -107,8 +130,9 @@ class ContactLimits:
         mu, lx, ly = self.pyramid, self.half_length, self.half_width
         fx, fy, fz = (float(v) for v in force)
         tx, ty = float(tau_ankle[0]), float(tau_ankle[1])
-        lo = -mu * (lx + ly) * fz + abs(ly * fx - mu * tx) + abs(lx * fy - mu * ty)
-        hi = mu * (lx + ly) * fz - abs(ly * fx + mu * tx) - abs(lx * fy + mu * ty)
+        spin = (1.0 - self.yaw_reserve) * mu * (lx + ly) * fz
+        lo = -spin + abs(ly * fx - mu * tx) + abs(lx * fy - mu * ty)
+        hi = spin - abs(ly * fx + mu * tx) - abs(lx * fy + mu * ty)
         return lo, hi
 
 
@@ -121,6 +145,7 @@ def contact_rows(limits: ContactLimits) -> tuple[np.ndarray, np.ndarray, list[Co
     """
     mu = limits.pyramid
     lx, ly = limits.half_length, limits.half_width
+    spin = (1.0 - limits.yaw_reserve) * mu * (lx + ly)
     rows: list[tuple[list[float], ContactGroup]] = [
         ([0, 0, 0, 1, 0, -mu], ContactGroup.FRICTION),
         ([0, 0, 0, -1, 0, -mu], ContactGroup.FRICTION),
@@ -136,10 +161,10 @@ def contact_rows(limits: ContactLimits) -> tuple[np.ndarray, np.ndarray, list[Co
     for s1 in (1.0, -1.0):
         for s2 in (1.0, -1.0):
             # −τ_z + s1 (Y f_x − μ τ_x) + s2 (X f_y − μ τ_y) − μ (X + Y) f_z ≤ 0
-            rows.append(([-s1 * mu, -s2 * mu, -1.0, s1 * ly, s2 * lx, -mu * (lx + ly)],
+            rows.append(([-s1 * mu, -s2 * mu, -1.0, s1 * ly, s2 * lx, -spin],
                          ContactGroup.YAW))
             # τ_z + s1 (Y f_x + μ τ_x) + s2 (X f_y + μ τ_y) − μ (X + Y) f_z ≤ 0
-            rows.append(([s1 * mu, s2 * mu, 1.0, s1 * ly, s2 * lx, -mu * (lx + ly)],
+            rows.append(([s1 * mu, s2 * mu, 1.0, s1 * ly, s2 * lx, -spin],
                          ContactGroup.YAW))
     matrix = np.array([r for r, _ in rows], dtype=float)
     groups = [g for _, g in rows]

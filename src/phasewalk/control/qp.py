@@ -183,6 +183,7 @@ class TorqueQP:
         self.control = control
         self.stance = stance
         contact = (ContactLimits.from_foot(biped.foot, control.friction)
+                   .commanded(control.cop_margin, control.yaw_margin)
                    if control.contact_model is ContactModel.ENFORCED else None)
         limit = biped.torque_limit if torque_limit is None else np.asarray(torque_limit, float)
         self.data = build_qp_data(biped, stance, limit, contact) if data is None else data

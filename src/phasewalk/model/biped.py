@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import functools
 import importlib.resources
+import xml.etree.ElementTree as ET
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -45,7 +46,7 @@ from phasewalk.model import contact, ik, impact, outputs
 from phasewalk.model.sources import DynamicsSource, SourceKind, make_source
 from phasewalk.problem import Stance
 
-__all__ = ["Biped", "default_urdf", "load_biped"]
+__all__ = ["Biped", "default_urdf", "foot_from_urdf", "load_biped"]
 
 def default_urdf() -> Path:
     """Path of the bundled ``biped.urdf`` (wheel: ``phasewalk/models``; checkout: ``models/``)."""
@@ -234,8 +235,38 @@ class Biped:
                            ["position", "rotation", "jacobian", "jdot_v"], {"cse": True})
 
 
+def foot_from_urdf(path: Path) -> Foot:
+    """The foot the URDF describes in its ``left_ankle`` link.
+
+    The sole is the link's box collision geometry (size x = length, y = width, z = thickness;
+    its bottom face must hold the ankle point, i.e. its origin z = thickness / 2) and the
+    foot mass the link's inertial mass. A link without a box sole gives the default
+    0.2 m × 0.1 m × 0.01 m sole; one without an inertial gives a massless foot.
+
+    Raises:
+        ModelError: If the sole box does not sit with its bottom face on the ankle point.
+    """
+    link = ET.parse(path).getroot().find(f"link[@name='{BipedFrame.LEFT_ANKLE.value}']")
+    default = Foot()
+    if link is None:
+        return default
+    mass_el = link.find("inertial/mass")
+    mass = float(mass_el.get("value", "0")) if mass_el is not None else 0.0
+    box = link.find("collision/geometry/box")
+    if box is None:
+        return Foot(default.length, default.width, default.friction, default.thickness, mass)
+    length, width, thickness = (float(x) for x in box.get("size", "").split())
+    origin = link.find("collision/origin")
+    xyz = [float(x) for x in origin.get("xyz", "0 0 0").split()] if origin is not None else [0, 0, 0]
+    if max(abs(xyz[0]), abs(xyz[1]), abs(xyz[2] - thickness / 2)) > 1e-9:
+        raise ModelError(f"{path}: the sole box of {BipedFrame.LEFT_ANKLE.value!r} has origin "
+                         f"{xyz}; it must be (0, 0, thickness/2 = {thickness / 2:g}) so that "
+                         "its bottom face holds the ankle point")
+    return Foot(length, width, default.friction, thickness, mass)
+
+
 @functools.cache
-def _load(path: Path, kind: SourceKind | None, foot: Foot) -> Biped:
+def _load(path: Path, kind: SourceKind | None, foot: Foot | None) -> Biped:
     if not path.is_file():
         raise ModelError(f"URDF {path} does not exist")
     try:
@@ -244,17 +275,19 @@ def _load(path: Path, kind: SourceKind | None, foot: Foot) -> Biped:
         raise ModelError(f"URDF {path} cannot be parsed: {e}") from None
     _check_layout(model, path)
     dynamics = make_source(model, kind)
-    return Biped(model, path, SourceKind(dynamics.name), foot, dynamics)
+    return Biped(model, path, SourceKind(dynamics.name),
+                 foot if foot is not None else foot_from_urdf(path), dynamics)
 
 
 def load_biped(urdf: Path | None = None, source: SourceKind | None = None,
-               foot: Foot = BIPED_FOOT) -> Biped:
+               foot: Foot | None = None) -> Biped:
     """Load the biped and add its composite floating base.
 
     Args:
         urdf: The URDF; None for the bundled ``models/biped.urdf``.
         source: Symbolic-dynamics source; None prefers ``pinocchio.casadi`` when importable.
-        foot: Foot support polygon and friction.
+        foot: Foot support polygon and friction; None for the URDF's (:func:`foot_from_urdf`).
+            Its mass is the URDF's either way (the foot link's inertia is in the model).
 
     Raises:
         ModelError: If the file is missing or unparsable, lacks a needed joint or frame, or

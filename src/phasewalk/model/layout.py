@@ -57,18 +57,31 @@ class BipedFrame(enum.Enum):
 
 @dataclass(frozen=True, slots=True)
 class Foot:
-    """The light flat foot under each ankle (not a link: Assumption 2 keeps it flat and static).
+    """The flat foot under each ankle: a box sole whose bottom face holds the ankle point.
+
+    In the Pinocchio model the foot is rigid with the shank (its mass is merged into the shank,
+    so the controller knows it); the MuJoCo engine gives it ankle hinges.
 
     Attributes:
         length: Sagittal size of the support polygon, centred under the ankle [m].
         width: Lateral size of the support polygon, centred under the ankle [m].
         friction: Coulomb friction coefficient μ between foot and ground [-].
+        thickness: Sole thickness; the sole spans 0 … thickness above the ankle point [m].
+        mass: Foot mass [kg] (0 for the paper's massless foot).
     """
 
     length: float = 0.2
     width: float = 0.1
     friction: float = 0.8
+    thickness: float = 0.01
+    mass: float = 0.0
+
+    @property
+    def corners(self) -> tuple[tuple[float, float], ...]:
+        """Sole corners (x, y) relative to the ankle, in the foot frame [m] (4)."""
+        hx, hy = self.length / 2, self.width / 2
+        return ((hx, hy), (hx, -hy), (-hx, hy), (-hx, -hy))
 
 
-BIPED_FOOT = Foot()
+BIPED_FOOT = Foot(mass=0.3)
 """The foot of ``models/biped.urdf`` (see ``models/README.md``)."""

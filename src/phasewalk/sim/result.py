@@ -84,6 +84,7 @@ class TickLog:
     bundle: list[int] = field(default_factory=list)
     active: list[np.ndarray] = field(default_factory=list)
     residual: list[float] = field(default_factory=list)
+    command_margins: list[np.ndarray] = field(default_factory=list)
 
     def freeze(self) -> dict[str, np.ndarray]:
         """The lists as arrays (empty lists become empty arrays)."""
@@ -104,7 +105,8 @@ class SimResult:
         dy: Their rates, shape (T, 9).
         p_ref: Nominal outputs p(t), shape (T, 9).
         tau: Commanded inputs (6 hip/knee torques, 3 stance-ankle torques) [N·m], (T, 9).
-        force: Stance contact force [N], shape (T, 3).
+        force: Ground force on the stance foot [N], shape (T, 3) (the constraint force of the
+            ideal foot; the measured contact force under MuJoCo).
         margins: Contact margins (friction, normal force, CoP x, CoP y, yaw), ≥ 0 when the
             foot holds, shape (T, 5).
         solve_time: Controller time per tick (QP data + solve) [s], shape (T,).
@@ -120,6 +122,10 @@ class SimResult:
             closed-form law is feasible) [m/s², rad/s²], shape (T,).
         reset_map: Δ_{f,x}(t, x_f⁻) of Eq. 12 for this run's impacts (for
             ``post_impact_analysis``), or None.
+        command_margins: The five margins of the controller's commanded (τ_ankle, f) on the
+            true sole: < 0 where it asks for a CoP or ankle torque the sole cannot produce,
+            shape (T, 5).
+        engine: Name of the physics engine that ran (``pinocchio`` or ``mujoco``).
     """
 
     t: np.ndarray
@@ -141,6 +147,8 @@ class SimResult:
     wall_time: float
     active: np.ndarray = field(default_factory=lambda: np.zeros((0, 6), dtype=bool))
     residual: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    command_margins: np.ndarray = field(default_factory=lambda: np.zeros((0, 5)))
+    engine: str = "pinocchio"
     reset_map: Callable[[float, np.ndarray], np.ndarray] | None = field(default=None,
                                                                       repr=False)
 

@@ -30,26 +30,18 @@ from phasewalk.control import (
 )
 from phasewalk.exceptions import ControlError, SimulationError, UnreachableError
 from phasewalk.model.biped import Biped, load_biped
-from phasewalk.model.layout import ACTUATED, PITCH, ROLL
+from phasewalk.model.layout import ACTUATED, PITCH, ROLL, BipedFrame
 from phasewalk.planner.keyframes import Plan, StepPlan
-from phasewalk.problem import ContactModel, Problem, Stance
-from phasewalk.sim.dynamics import StanceDynamics
-from phasewalk.sim.events import (
-    FailureLimits,
-    OutputResetMap,
-    apply_impact,
-    locate_touchdown,
-    output_state,
-)
+from phasewalk.problem import ContactModel, EngineKind, Problem, Stance
+from phasewalk.sim.engine import GUARD_ARM, Engine, Landing, PinocchioEngine
+from phasewalk.sim.events import FailureLimits, OutputResetMap, output_state
 from phasewalk.sim.push import apply_push, push_due
 from phasewalk.sim.reference import Retarget, StepReference, Supervisor, TickState
 from phasewalk.sim.result import Event, EventKind, Outcome, SimResult, TickLog
 
-__all__ = ["TorquePolicy", "initial_state", "simulate"]
+__all__ = ["GUARD_ARM", "TorquePolicy", "initial_state", "make_engine", "simulate"]
 
 _LOG = logging.getLogger(__name__)
-GUARD_ARM = 1e-3
-"""Swing-ankle height above the landing terrain that arms the guard after lift-off [m]."""
 _VIOLATION_TEXT = {"friction": "foot slips (friction cone violated)",
                    "normal_force": "negative normal force",
                    "cop_x": "foot tips (centre of pressure outside the sole, x)",
@@ -95,14 +87,13 @@ class _State:
     v: np.ndarray
     index: int
     stance: Stance
-    armed: bool
     steps_taken: int = 0
 
 
 def simulate(problem: Problem, nominal: Any, *, plan: Plan | None = None,
              biped: Biped | None = None, controller: TorquePolicy | None = None,
              supervisor: Supervisor | None = None, duration: float | None = None,
-             limits: FailureLimits | None = None) -> SimResult:
+             limits: FailureLimits | None = None, engine: Engine | None = None) -> SimResult:
     """Simulate the hybrid full-order biped tracking ``nominal``.
 
     Args:
@@ -116,6 +107,7 @@ def simulate(problem: Problem, nominal: Any, *, plan: Plan | None = None,
         supervisor: Per-tick hook (re-planning); default none.
         duration: Simulated time from the plan's start [s]; default until the last landing.
         limits: Failure thresholds; default :class:`FailureLimits`.
+        engine: The physics engine; default :func:`make_engine` of the problem.
 
     Raises:
         SimulationError: If there is no plan or the initial state is unreachable.
@@ -125,8 +117,28 @@ def simulate(problem: Problem, nominal: Any, *, plan: Plan | None = None,
         raise SimulationError("simulate needs a plan (pass plan= or a NominalTrajectory)")
     biped = biped if biped is not None else load_biped(problem.urdf_path())
     policy = controller if controller is not None else Controller(biped, problem.control)
+    engine = engine if engine is not None else make_engine(problem, biped, plan)
     return _Run(problem, plan, StepReference(nominal, plan), biped, policy, supervisor,
-                duration, limits if limits is not None else FailureLimits()).run()
+                duration, limits if limits is not None else FailureLimits(), engine).run()
+
+
+def make_engine(problem: Problem, biped: Biped, plan: Plan) -> Engine:
+    """The engine ``problem.physics.engine`` names, for the terrain of ``plan``'s footholds.
+
+    The MuJoCo terrain is built once from these footholds (a later re-plan moves footholds,
+    not the ground).
+    """
+    if problem.physics.engine is EngineKind.MUJOCO:
+        from phasewalk.sim.mjcf import MjcfOptions
+        from phasewalk.sim.mujoco_engine import MujocoEngine
+
+        footholds = np.array([s.foot for s in plan.steps] + [plan.next_foot], dtype=float)
+        options = MjcfOptions(problem.simulation.sim_step, problem.control.friction,
+                              problem.physics.contact_time_constant,
+                              problem.physics.elliptic_cone)
+        return MujocoEngine(biped, footholds, options)
+    return PinocchioEngine(biped, problem.simulation.sim_step,
+                           problem.simulation.touchdown_tolerance)
 
 
 class _Run:
@@ -134,13 +146,13 @@ class _Run:
 
     def __init__(self, problem: Problem, plan: Plan, reference: StepReference, biped: Biped,
                  policy: TorquePolicy, supervisor: Supervisor | None, duration: float | None,
-                 limits: FailureLimits) -> None:
+                 limits: FailureLimits, engine: Engine) -> None:
         self.problem, self.plan, self.reference, self.biped = problem, plan, reference, biped
         self.policy, self.supervisor, self.limits = policy, supervisor, limits
         self.sim = problem.simulation
         self.enforced = problem.control.contact_model is ContactModel.ENFORCED
         self.contact = ContactLimits.from_foot(biped.foot, problem.control.friction)
-        self.dyn = StanceDynamics(biped)
+        self.engine = engine
         self.t_stop = plan.t_start + duration if duration is not None else np.inf
         self.log = TickLog()
         self.events: list[Event] = []
@@ -155,8 +167,8 @@ class _Run:
         wall = time.perf_counter()
         first = self.plan.steps[0]
         q, v = initial_state(self.biped, self.problem, self.plan, self.reference)
-        self.dyn.set_stance(first.stance, np.asarray(first.foot))
-        st = _State(first.t_start, q, v, 0, first.stance, armed=False)
+        self.engine.reset(first.t_start, q, v, first.stance, np.asarray(first.foot))
+        st = _State(first.t_start, q, v, 0, first.stance)
         outcome = self._loop(st)
         return self._result(outcome, time.perf_counter() - wall)
 
@@ -182,9 +194,11 @@ class _Run:
                 return self._fail(st, f"solver failure: {e.status}")
             solve_time = time.perf_counter() - t0
             tau, tau_ankle = np.array(sol.tau), np.array(sol.tau_ankle)
-            _, force = self.dyn(st.q, st.v, tau, tau_ankle)
-            margins = contact_margins(self.contact, tau_ankle, force)
+            force, moment = self.engine.ground_wrench(tau, tau_ankle)
+            margins = contact_margins(self.contact, moment, force)
+            commanded = contact_margins(self.contact, tau_ankle, np.asarray(sol.force))
             self._record(st, step, sol, p, tau, tau_ankle, force, margins, solve_time)
+            self.log.command_margins.append(commanded)
             reason = self._failure(st, step, margins)
             if reason:
                 return self._fail(st, reason)
@@ -197,50 +211,44 @@ class _Run:
 
     def _integrate(self, st: _State, step: StepPlan, tau: np.ndarray, tau_ankle: np.ndarray,
                    until: float, h: float) -> bool:
-        """RK4 sub-steps to ``until``; True if a touchdown ended the interval early."""
+        """The engine to ``until``; True if a touchdown ended the interval early."""
         terrain = self._landing_foot(st.index)[2]
-        swing = st.stance.other
-        while st.t < until - 1e-12:
-            dt = min(h, until - st.t)
-            q1, v1, _ = self.dyn.rk4(st.q, st.v, tau, tau_ankle, dt)
-            pos, vel = self.dyn.ankle(swing, q1, v1)
-            height = pos[2] - terrain
-            if st.armed and height <= 0.0 and vel[2] < 0.0:
-                s, q1, v1 = locate_touchdown(self.dyn, st.q, st.v, tau, tau_ankle, dt, terrain,
-                                             self.sim.touchdown_tolerance)
-                st.t += s
-                st.q, st.v = q1, v1
-                self._touchdown(st, step)
-                return True
-            st.armed = st.armed or height > GUARD_ARM
-            st.t += dt
-            st.q, st.v = q1, v1
-        return False
+        touched = self.engine.advance(tau, tau_ankle, until, terrain)
+        st.t, st.q, st.v = self.engine.t, self.engine.q, self.engine.v
+        if touched:
+            self._touchdown(st, step)
+        return touched
 
     def _touchdown(self, st: _State, step: StepPlan) -> None:
         landing = st.stance.other
-        v_plus, impulse = apply_impact(self.biped, landing, st.q, st.v)
-        ankle, _ = self.dyn.ankle(landing, st.q, st.v)
-        old_anchor = self.dyn.anchor.copy()
+        old_anchor = np.array(self.engine.anchor, dtype=float)
+        hit = self.engine.land()
         st.steps_taken += 1
+        v_plus, impulse = hit.v_plus, hit.impulse
         self.events.append(Event(st.t, EventKind.TOUCHDOWN,
                                  f"step {step.index}: {landing.value} foot lands "
                                  f"{st.t - step.t_end:+.4f} s from zeta_{step.index}",
                                  step.index, {"time_error": st.t - step.t_end,
-                                              "impulse_z": float(impulse[2])}))
+                                              "impulse_z": float(impulse[2]),
+                                              "touchdown_vz": float(self._ankle_vz(hit, landing)),
+                                              }))
         if st.index + 1 < len(self.plan.steps):
             nxt = self.plan.steps[st.index + 1]
             p, dp, _ = self.reference(step, st.t)
             p2, dp2, _ = self.reference(nxt, st.t)
-            x_minus = output_state(self.biped, st.stance, st.q, st.v, p, dp)
+            x_minus = output_state(self.biped, st.stance, st.q, hit.v_minus, p, dp)
             x_plus = output_state(self.biped, landing, st.q, v_plus, p2, dp2)
             self.impacts.append(ImpactRecord(step.index, st.t, step.t_end, x_minus, x_plus))
             self.reset_data.append((st.t, step, nxt, old_anchor, self.reference))
-        st.v = v_plus
+        st.v = self.engine.v
         st.stance = landing
         st.index += 1
-        st.armed = False
-        self.dyn.set_stance(landing, ankle)
+
+    def _ankle_vz(self, hit: Landing, landing: Stance) -> float:
+        """Vertical velocity of the landing ankle just before the touchdown [m/s]."""
+        _, _, jac, _ = self.biped.frame_kinematics(BipedFrame.ankle(landing))(
+            self.engine.q, hit.v_minus)
+        return float((np.asarray(jac)[2] @ hit.v_minus))
 
     def _landing_foot(self, index: int) -> tuple[float, float, float]:
         steps = self.plan.steps
@@ -267,6 +275,7 @@ class _Run:
             return
         self.push_pending = False
         st.v = apply_push(self.biped, st.stance, st.q, st.v, np.asarray(push.delta_velocity))
+        self.engine.set_velocity(st.v)
         self.events.append(Event(st.t, EventKind.PUSH, f"push {push.delta_velocity} m/s at "
                                  f"x = {com_x:.3f} m", self.plan.steps[st.index].index,
                                  {"dx": push.delta_velocity[0], "dy": push.delta_velocity[1],
@@ -303,6 +312,8 @@ class _Run:
         if bad.size:
             names = [self.biped.model.names[int(j) + 2] for j in bad]
             return f"joint limit exceeded: {', '.join(names)}"
+        if not self.engine.rigid_contact:
+            return self.engine.failure()
         tol = self.limits.contact_tolerance
         if margins[1] < -tol:
             return _VIOLATION_TEXT["normal_force"]
@@ -335,4 +346,5 @@ class _Run:
             solve_time=arr["solve_time"], bundle=arr["bundle"], events=tuple(self.events),
             impacts=tuple(self.impacts), outcome=outcome, wall_time=wall,
             active=shaped("active", 6).astype(bool), residual=arr["residual"],
+            command_margins=shaped("command_margins", 5), engine=self.engine.name,
             reset_map=OutputResetMap(self.biped, self.reset_data))

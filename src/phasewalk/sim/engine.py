@@ -1,0 +1,191 @@
+r"""The physics-engine interface of the simulation loop, and phasewalk's own engine on Pinocchio.
+
+The control loop (:mod:`phasewalk.sim.simulator`) does not know which engine runs under it. An
+engine holds the state (t, q, v) of phasewalk's 12 coordinates and which foot is the stance
+foot, and offers:
+
+- :meth:`Engine.reset` — start from (t, q, v) with a stance foot at its foothold;
+- :meth:`Engine.advance` — integrate under held inputs (τ, τ_ankle) to a time, stopping early at
+  the swing foot's first contact with the ground (a touchdown event);
+- :meth:`Engine.land` — after a touchdown: the impact (if the engine models it as a map) and
+  the stance swap;
+- :meth:`Engine.ground_wrench` — the ground's force on the stance foot and its moment about the
+  stance ankle point, world frame;
+- :meth:`Engine.set_velocity` — an impulsive velocity change (pushes);
+- :meth:`Engine.failure` — engine-specific failures (a real foot tipping or slipping).
+
+A third engine is a new module implementing these, not a new loop.
+
+:class:`PinocchioEngine` is the paper's ideal foot: the stance ankle a rigid point contact held
+by a constraint (:class:`~phasewalk.sim.dynamics.StanceDynamics`, RK4), the touchdown located to
+``touchdown_tolerance`` on the ankle-height guard, and the rigid impact map Δ_f of Eq. 11.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from phasewalk.model.biped import Biped
+from phasewalk.problem import Stance
+from phasewalk.sim.dynamics import StanceDynamics
+from phasewalk.sim.events import apply_impact, locate_touchdown
+
+__all__ = ["GUARD_ARM", "Engine", "Landing", "PinocchioEngine"]
+
+GUARD_ARM = 1e-3
+"""Swing-ankle height above the landing terrain that arms the guard after lift-off [m]."""
+
+
+@dataclass(frozen=True, slots=True)
+class Landing:
+    """What :meth:`Engine.land` reports.
+
+    Attributes:
+        v_minus: Velocity just before the touchdown (12).
+        v_plus: Velocity after the impact (12); equal to ``v_minus`` for an engine whose
+            contact resolves the impact over time.
+        impulse: Ground impulse on the landing foot [N·s] (3) (0 for such an engine).
+        ankle: World position of the landing ankle at the touchdown [m] (3).
+    """
+
+    v_minus: np.ndarray
+    v_plus: np.ndarray
+    impulse: np.ndarray
+    ankle: np.ndarray
+
+
+class Engine(Protocol):
+    """What the simulation loop needs from a physics engine (module docstring)."""
+
+    name: str
+    t: float
+    q: np.ndarray
+    v: np.ndarray
+    stance: Stance
+    rigid_contact: bool
+    """True when the stance contact is an ideal constraint: the loop then checks the ground
+    wrench against the sole's limits itself (a real foot tips or slips by itself instead)."""
+
+    def reset(self, t: float, q: np.ndarray, v: np.ndarray, stance: Stance,
+              anchor: np.ndarray) -> None:
+        """Start at time t [s] from (q, v) with ``stance`` on the ground at ``anchor`` [m]."""
+        ...
+
+    def advance(self, tau: np.ndarray, tau_ankle: np.ndarray, until: float,
+                landing_height: float) -> bool:
+        """Integrate under held (τ [6], τ_ankle [3]) to ``until`` [s]; True if the swing foot
+        touched down first (the state is then at the touchdown)."""
+        ...
+
+    def land(self) -> Landing:
+        """Apply the touchdown: impact and stance swap (the landing foot becomes the stance)."""
+        ...
+
+    def ground_wrench(self, tau: np.ndarray, tau_ankle: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray]:
+        """(force [N], moment about the stance ankle [N·m]) of the ground on the stance foot,
+        world frame, under the inputs about to be applied."""
+        ...
+
+    def set_velocity(self, v: np.ndarray) -> None:
+        """Replace v (an impulsive change, e.g. a push)."""
+        ...
+
+    def ankle(self, side: Stance) -> tuple[np.ndarray, np.ndarray]:
+        """World position [m] and velocity [m/s] of one ankle point."""
+        ...
+
+    def failure(self) -> str:
+        """An engine-specific failure now ('' if none)."""
+        ...
+
+
+class PinocchioEngine:
+    """The ideal-foot engine (module docstring).
+
+    Args:
+        biped: The robot.
+        sim_step: RK4 step [s].
+        touchdown_tolerance: Bound on the located touchdown time error [s].
+    """
+
+    name = "pinocchio"
+    rigid_contact = True
+
+    def __init__(self, biped: Biped, sim_step: float, touchdown_tolerance: float) -> None:
+        self.biped = biped
+        self.dyn = StanceDynamics(biped)
+        self.h = sim_step
+        self.tolerance = touchdown_tolerance
+        self.t = 0.0
+        self.q = np.zeros(12)
+        self.v = np.zeros(12)
+        self.stance = Stance.LEFT
+        self.armed = False
+
+    def reset(self, t: float, q: np.ndarray, v: np.ndarray, stance: Stance,
+              anchor: np.ndarray) -> None:
+        """See :meth:`Engine.reset`."""
+        self.t, self.q, self.v = t, np.array(q, float), np.array(v, float)
+        self.stance = stance
+        self.armed = False
+        self.dyn.set_stance(stance, anchor)
+
+    def advance(self, tau: np.ndarray, tau_ankle: np.ndarray, until: float,
+                landing_height: float) -> bool:
+        """RK4 sub-steps to ``until``; the guard of Section 5.1 located to the tolerance."""
+        swing = self.stance.other
+        while self.t < until - 1e-12:
+            dt = min(self.h, until - self.t)
+            q1, v1, _ = self.dyn.rk4(self.q, self.v, tau, tau_ankle, dt)
+            pos, vel = self.dyn.ankle(swing, q1, v1)
+            height = pos[2] - landing_height
+            if self.armed and height <= 0.0 and vel[2] < 0.0:
+                s, q1, v1 = locate_touchdown(self.dyn, self.q, self.v, tau, tau_ankle, dt,
+                                             landing_height, self.tolerance)
+                self.t += s
+                self.q, self.v = q1, v1
+                return True
+            self.armed = self.armed or height > GUARD_ARM
+            self.t += dt
+            self.q, self.v = q1, v1
+        return False
+
+    def land(self) -> Landing:
+        """The rigid impact Δ_f at the landing ankle, then the stance swap."""
+        landing = self.stance.other
+        v_minus = self.v.copy()
+        v_plus, impulse = apply_impact(self.biped, landing, self.q, self.v)
+        ankle, _ = self.dyn.ankle(landing, self.q, self.v)
+        self.v = np.array(v_plus)
+        self.stance = landing
+        self.armed = False
+        self.dyn.set_stance(landing, ankle)
+        return Landing(v_minus, self.v.copy(), np.asarray(impulse), ankle)
+
+    def ground_wrench(self, tau: np.ndarray, tau_ankle: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray]:
+        """The constraint force of the stance dynamics and τ_ankle itself (the ideal foot
+        passes the ankle torque to the ground unchanged)."""
+        _, force = self.dyn(self.q, self.v, tau, tau_ankle)
+        return force, np.array(tau_ankle, float)
+
+    def set_velocity(self, v: np.ndarray) -> None:
+        """See :meth:`Engine.set_velocity`."""
+        self.v = np.array(v, float)
+
+    def ankle(self, side: Stance) -> tuple[np.ndarray, np.ndarray]:
+        """See :meth:`Engine.ankle`."""
+        return self.dyn.ankle(side, self.q, self.v)
+
+    def failure(self) -> str:
+        """The ideal foot neither tips nor slips: the loop checks its wrench instead."""
+        return ""
+
+    @property
+    def anchor(self) -> np.ndarray:
+        """Where the stance ankle is held [m] (3)."""
+        return self.dyn.anchor
