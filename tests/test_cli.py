@@ -258,10 +258,13 @@ def test_view_without_display_exits_1(tmp_path, monkeypatch, capsys):
     assert "no viewer opened" in err and "--web-viewer" in err
 
 
-def test_minimal_problem_walks_with_default_com_height(tmp_path, capsys):
+def test_minimal_problem_walks_with_default_com_height(tmp_path, monkeypatch, capsys):
     """A problem file with only footholds plans and walks (default CoM height 0.49 m is within
-    the bundled robot's reach); sim shows progress from its start and says which way the
-    real-time factor runs."""
+    the bundled robot's reach); on a terminal sim shows a live status from its start, and the
+    summary says which way the real-time factor runs."""
+    import phasewalk.cli as cli
+
+    monkeypatch.setattr(cli, "_tty", lambda: True)
     path = tmp_path / "minimal.toml"
     path.write_text("[[steps]]\nfoot_x = 0.0\n[[steps]]\nfoot_x = 0.3\n[[steps]]\nfoot_x = 0.6\n")
     assert main(["sim", str(path), "--out", str(tmp_path / "m.rrd")]) == 0
@@ -269,7 +272,24 @@ def test_minimal_problem_walks_with_default_com_height(tmp_path, capsys):
     assert captured.out.startswith("minimal: completed")
     assert re.search(r"real-time factor [\d.]+ \(simulated s per wall-clock s: "
                      r"(faster|slower) than real time\)", captured.out)
-    assert captured.err.splitlines()[0].startswith("sim minimal: planning")
+    states = captured.err.split("\r")
+    assert states[0] == "" and states[1].startswith("sim minimal: planning")
+    assert any(st.startswith("sim minimal: simulating, t =") for st in states)
+    assert captured.err.endswith("\n")
+
+
+def test_sim_error_on_a_terminal_erases_the_status_line(tmp_path, monkeypatch, capsys):
+    """The live status line is erased before an error, so the error reads as one line."""
+    import phasewalk.cli as cli
+
+    monkeypatch.setattr(cli, "_tty", lambda: True)
+    path = tmp_path / "high.toml"
+    path.write_text("".join(f"[[steps]]\nfoot_x = {x}\ncom_height = 0.9\n"
+                            for x in (0.0, 0.3, 0.6)))
+    assert main(["sim", str(path), "--out", str(tmp_path / "h.rrd")]) == 2
+    err = capsys.readouterr().err
+    assert "\r\033[Kphasewalk: error: " in err and err.count("\n") == 1
+    assert not (tmp_path / "h.rrd").exists()
 
 
 @pytest.mark.skipif(shutil.which("make") is None or shutil.which("gcc") is None

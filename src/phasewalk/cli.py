@@ -15,7 +15,7 @@ Commands that can take longer than 2 s print progress on stderr from their start
 from __future__ import annotations
 
 import argparse
-import json
+import math
 import os
 import shutil
 import subprocess
@@ -24,7 +24,6 @@ import tempfile
 import time
 from collections.abc import Sequence
 from pathlib import Path
-
 from typing import TYPE_CHECKING
 
 from phasewalk.atomic import write_text_atomic
@@ -91,6 +90,52 @@ def _push(problem: Problem, nominal: Plan) -> None:
 
 def _say(line: str) -> None:
     print(line, file=sys.stderr, flush=True)
+
+
+class _Status:
+    """One live status line on a terminal's stderr, rewritten in place ("\\r"), erased before
+    an error so that the error stays one line; elsewhere (a log, a pipe) nothing until the work
+    has run ``quiet`` seconds, then one line every ``every`` seconds.
+
+    Args:
+        tty: Whether stderr is a terminal.
+        quiet: Seconds before a non-terminal gets its first line.
+        every: Seconds between lines on a non-terminal.
+    """
+
+    __slots__ = ("_last", "_start", "every", "live", "quiet", "tty")
+
+    def __init__(self, tty: bool, quiet: float = 2.0, every: float = 2.0) -> None:
+        self.tty, self.quiet, self.every = tty, quiet, every
+        self.live = False
+        self._start = time.perf_counter()
+        self._last = -math.inf
+
+    def show(self, text: str) -> None:
+        """Show ``text`` as the current state."""
+        now = time.perf_counter() - self._start
+        if self.tty:
+            print(f"\r{text} ({now:.0f} s)\033[K", end="", file=sys.stderr, flush=True)
+            self.live = True
+        elif now >= self.quiet and now - self._last >= self.every:
+            self._last = now
+            _say(f"{text} ({now:.0f} s)")
+
+    def end(self) -> None:
+        """Keep the last state on screen and move to a new line."""
+        if self.live:
+            print(file=sys.stderr, flush=True)
+            self.live = False
+
+    def erase(self) -> None:
+        """Remove the live line (before an error message)."""
+        if self.live:
+            print("\r\033[K", end="", file=sys.stderr, flush=True)
+            self.live = False
+
+
+def _tty() -> bool:
+    return sys.stderr.isatty()
 
 
 def _bench(args: argparse.Namespace) -> int:
@@ -171,24 +216,16 @@ def _sim(args: argparse.Namespace) -> int:
     problem = load_problem(args.file)
     out = Path(args.out) if args.out else Path("runs") / f"{problem.name}.rrd"
     _writable(out)
-    start = time.perf_counter()
-    tty = sys.stderr.isatty()
-    _say(f"sim {problem.name}: planning, Algorithm 2 for every step, then simulating")
-    last = [-1.0]
+    status = args.status
+    status.show(f"sim {problem.name}: planning, Algorithm 2 for every step")
 
     def progress(t: float, total: float) -> None:
-        now = time.perf_counter() - start
-        if tty:
-            print(f"\rsimulating: t = {t:6.2f} / {total:.2f} s ({now:.0f} s)", end="",
-                  file=sys.stderr, flush=True)
-        elif now - last[0] >= 2.0:  # a log file gets a line every 2 s, not every update
-            last[0] = now
-            _say(f"simulating: t = {t:6.2f} / {total:.2f} s ({now:.0f} s)")
+        status.show(f"sim {problem.name}: simulating, t = {t:6.2f} / {total:.2f} s")
 
     walk = run_walk(problem, replan_on=False if args.no_replan else None, progress=progress)
-    if tty:
-        print(file=sys.stderr)
+    status.show(f"sim {problem.name}: writing the recording {out}")
     path = record_walk(walk, out)
+    status.end()
     print(summarize(walk).table())
     print(f"recording: {path}  (open it with: phasewalk view {path})")
     return 0
@@ -321,9 +358,11 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``phasewalk`` console script; returns the exit status."""
     args = _parser().parse_args(argv)
+    args.status = _Status(_tty())
     try:
         return int(args.func(args))
     except PhasewalkError as e:
+        args.status.erase()
         message = " ".join(str(e).split())
         print(f"phasewalk: error: {message}", file=sys.stderr)
         return 2
