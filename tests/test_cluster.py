@@ -100,7 +100,7 @@ def test_local_pool_reruns_the_jobs_of_a_killed_process():
     base = load_problem(ROOT / "problems" / "uneven_terrain.toml")
     flat = base.replace(steps=tuple(dataclasses.replace(s, terrain_height=0.0)
                                     for s in base.steps))
-    specs = [RunSpec(f"j{i}", problem_to_dict(flat), flat.base_dir, False, 0.3 + 0.1 * i)
+    specs = [RunSpec(f"j{i}", problem_to_dict(flat), flat.base_dir, False, 1.0 + 0.1 * i)
              for i in range(3)]
     with Pool(workers=2) as pool:
         backend = pool._backend
@@ -109,7 +109,7 @@ def test_local_pool_reruns_the_jobs_of_a_killed_process():
         first = futures[0]
         while not (backend._exec and backend._exec._processes):
             threading.Event().wait(0.05)
-        threading.Event().wait(3.0)  # the workers have started importing and simulating
+        threading.Event().wait(2.0)  # the workers are importing phasewalk or simulating
         assert not first.done()
         os.kill(next(iter(backend._exec._processes)), signal.SIGKILL)
         records = [f.result(timeout=300) for f in futures]

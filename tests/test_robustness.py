@@ -153,3 +153,23 @@ def test_qp_failure_is_an_outcome_with_status(pushed):
 def test_sweep_cli_rejects_unknown_strategy(capsys):
     assert main(["sweep", "push", "--problem", PUSH, "--strategies", "off,sideways"]) == 2
     assert "sideways" in capsys.readouterr().err
+
+
+def test_resume_refuses_another_problem_naming_the_setting(tmp_path):
+    """A results file of one problem is not resumed with an edited problem: the message names
+    the first differing key, steps counted from 1."""
+    base = load_problem("problems/uneven_terrain.toml")
+    meta = {"sweep": "terrain", "problem": problem_to_dict(base), "config": {"runs": 1}}
+    path = tmp_path / "t.json"
+    RunStore.open(path, meta).save()
+    steps = list(base.steps)
+    steps[3] = dataclasses.replace(steps[3], apex_velocity=0.41)
+    edited = {**meta, "problem": problem_to_dict(base.replace(steps=tuple(steps)))}
+    with pytest.raises(Exception, match=r"problem\.steps\[k=4\]\.apex_velocity is "
+                                        rf"{base.steps[3].apex_velocity} "
+                                        r"in the file, 0\.41 now"):
+        RunStore.open(path, edited)
+    grown = {**meta, "config": {"runs": 5}}
+    assert RunStore.open(path, grown, ("config.runs",)).meta["config"]["runs"] == 5
+    with pytest.raises(Exception, match=r"config\.runs is 1 in the file, 5 now"):
+        RunStore.open(path, grown)

@@ -210,27 +210,34 @@ def write_json(path: str | os.PathLike[str], data: Any) -> None:
                       "results path")
 
 
+def _short(value: Any, width: int = 60) -> str:
+    """A JSON value as text, cut to ``width`` characters."""
+    text = json.dumps(value)
+    return text if len(text) <= width else text[:width - 3] + "..."
+
+
 def _difference(old: Any, new: Any, where: str = "") -> str | None:
     """The first setting that differs between two JSON values, in words, or None."""
     if isinstance(old, dict) and isinstance(new, dict):
         for key in (*new, *(k for k in old if k not in new)):
             here = f"{where}.{key}" if where else str(key)
             if key not in old:
-                return f"{here} is not in the file (now {json.dumps(new[key])})"
+                return f"{here} is not in the file (now {_short(new[key])})"
             if key not in new:
-                return f"{here} is {json.dumps(old[key])} in the file and not set now"
+                return f"{here} is {_short(old[key])} in the file and not set now"
             d = _difference(old[key], new[key], here)
             if d is not None:
                 return d
         return None
     if isinstance(old, list) and isinstance(new, list) and len(old) == len(new):
         for i, (a, b) in enumerate(zip(old, new, strict=True)):
-            d = _difference(a, b, f"{where}[{i}]")
+            index = f"k={i + 1}" if where.endswith("steps") else str(i)  # steps count from 1
+            d = _difference(a, b, f"{where}[{index}]")
             if d is not None:
                 return d
         return None
     if old != new:
-        return f"{where or 'meta'} is {json.dumps(old)} in the file, {json.dumps(new)} now"
+        return f"{where or 'meta'} is {_short(old)} in the file, {_short(new)} now"
     return None
 
 
