@@ -1,7 +1,10 @@
 """Robustness maps (issue 9): push maps, terrain sweeps, and R against measurement.
 
-- :mod:`~phasewalk.robustness.runs`: one simulation per job in worker processes, results in a
-  resumable JSON file;
+- :mod:`~phasewalk.robustness.runs`: one simulation per job, results in a resumable, strict
+  JSON file;
+- :mod:`~phasewalk.robustness.pool`: where jobs run (local processes, or a Dask cluster via
+  :mod:`~phasewalk.robustness.cluster`, the optional ``phasewalk[cluster]``), jobs of dead
+  workers re-run or recorded lost;
 - :mod:`~phasewalk.robustness.push_map`: the largest survived CoM velocity jump by phase and
   re-planning strategy (bisection);
 - :mod:`~phasewalk.robustness.recoverability`: the analytic bundle R's prediction at the same
@@ -28,6 +31,7 @@ from phasewalk.robustness.recoverability import (
     comparison_table,
     predicted_bound,
 )
+from phasewalk.robustness.pool import Pool
 from phasewalk.robustness.runs import RunRecord, RunSpec, RunStore, run_one
 from phasewalk.robustness.terrain_sweep import (
     TerrainConfig,
@@ -42,6 +46,7 @@ __all__ = [
     "Direction",
     "PushCell",
     "PushMap",
+    "Pool",
     "PushMapConfig",
     "RBound",
     "RunRecord",
