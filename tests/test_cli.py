@@ -314,3 +314,19 @@ def test_codegen_progress_and_labelled_standalone(tmp_path, capsys):
     assert "touchdown swing-ankle velocity [m/s]" in proc.stdout
     assert re.fullmatch(r"status: KKT_certified \(primal \S+ <= 1e-08, stationarity \S+ <= "
                         r"1e-06, complementarity \S+ <= 1e-06\)", lines[-1])
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["sweep", "terrain", "--out", "/proc/x.json"], "--out '/proc/x.json': cannot be written"),
+    (["sweep", "push", "--out", "/proc/x.json"], "--out '/proc/x.json': cannot be written"),
+    (["sweep", "terrain", "--duration", "-1"], "--duration -1: must be > 0"),
+    (["sweep", "push", "--steps", "0"], "--steps '0': give step indices k >= 1"),
+    (["sweep", "terrain", "--problem", "missing.toml"], "problem file = 'missing.toml'"),
+], ids=["terrain-out", "push-out", "duration", "steps", "problem"])
+def test_sweep_bad_paths_and_values_fail_before_running(argv, message, tmp_path, monkeypatch,
+                                                        capsys):
+    """Unwritable results paths and bad values: status 2, one line, before any simulation."""
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err
