@@ -330,3 +330,18 @@ def test_sweep_bad_paths_and_values_fail_before_running(argv, message, tmp_path,
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0], err
+
+
+def test_bench_compare_prints_ratios(tmp_path, capsys):
+    """--compare against the file an earlier --json wrote: one ratio per row, 'new' for none."""
+    first = tmp_path / "a.json"
+    assert main(["bench", "--quick", "--only", "planner", "--json", str(first)]) == 0
+    rows = json.loads(first.read_text())
+    capsys.readouterr()
+    rows[0]["median_s"] *= 2.0  # "then" twice as slow: the ratio now / then is about 1/2
+    (tmp_path / "b.json").write_text(json.dumps(rows[:1]))
+    assert main(["bench", "--quick", "--only", "planner", "--compare",
+                 str(tmp_path / "b.json")]) == 0
+    out = capsys.readouterr().out
+    line = next(ln for ln in out.splitlines() if "planner: Algorithm 1" in ln)
+    assert 0.05 < float(line.split()[0]) < 1.6  # about 0.5; inverted (then / now) it is ~2

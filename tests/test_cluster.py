@@ -207,3 +207,17 @@ def test_cli_sweep_on_the_cluster(cluster, tmp_path, capsys):
     assert sorted(json.loads(out.read_text())["runs"]) == ["run0000", "run0001"]
     assert main(argv) == 0  # resumed: nothing left to run
     assert "0 simulations" in capsys.readouterr().out
+
+
+def test_push_map_cells_of_lost_probes_are_marked_lost():
+    """Probes whose worker keeps dying leave their cells lost (shown as 'lost'), not failed."""
+    pushed = load_problem(ROOT / "problems" / "push_recovery.toml").replace(push=None)
+    config = PushMapConfig(steps=(3,), phases=1, strategies=(Strategy.OFF,),
+                           directions=(Direction.X,), max_speed=0.8, tol=0.4)
+    pool = Pool(workers=1, retries=1)
+    pool._backend = _AlwaysDies()
+    store = RunStore(None, {})
+    pmap = push_map(pushed, config, store=store, pool=pool)
+    assert pmap.lost == len(pmap.cells) == 2 and not store.records and len(store.lost) == 2
+    assert all(c.probes == () and c.limit == 0.0 for c in pmap.cells)
+    assert pmap.table().splitlines()[-1].split()[-2:] == ["lost", "lost"]
