@@ -21,6 +21,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import textwrap
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -161,7 +162,8 @@ def _bench(args: argparse.Namespace) -> int:
     bad = missed(rows)
     if bad:
         print(f"\n{len(bad)} of {sum(1 for _, r in rows if r.target_s is not None)} targets "
-              "missed:\n" + "\n".join(f"  {b}" for b in bad))
+              "missed:\n" + "\n".join(textwrap.fill(b, 100, initial_indent="  ",
+                                                     subsequent_indent="    ") for b in bad))
     return 1 if bad and args.check else 0
 
 

@@ -30,6 +30,7 @@ import numpy as np
 import pinocchio as pin
 
 from phasewalk.bench.core import Row, Timing, time_call
+from phasewalk.bundled import bundled_problem
 from phasewalk.codegen import (
     GeneratedLibrary,
     compile_library,
@@ -47,7 +48,6 @@ from phasewalk.trajectory import algorithm2, generate
 
 __all__ = ["cached_library", "suite"]
 
-_PROBLEMS = Path(__file__).resolve().parents[3] / "problems"
 
 def _cache_root() -> Path:
     base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
@@ -201,7 +201,7 @@ def _algorithm2_rows(problem: Problem, biped: Biped, lib: GeneratedLibrary, roun
                 min(2e-3, t_ip.median / 5.0))]
 
 def _replan_rows(lib: GeneratedLibrary, repeats: int) -> list[Row]:
-    problem = load_problem(_PROBLEMS / "push_recovery.toml")
+    problem = load_problem(bundled_problem("push_recovery.toml"))
     nominal = plan(problem)
     t, state = pushed_state(nominal, problem.push)
     rows = []
@@ -242,7 +242,7 @@ def _sim_rows(problem: Problem, biped: Biped, lib: GeneratedLibrary, runs: int) 
 
 def suite(quick: bool) -> list[Row]:
     """Generated-vs-symbolic rows (``quick``: fewer repeats)."""
-    problem = load_problem(_PROBLEMS / "uneven_terrain.toml")
+    problem = load_problem(bundled_problem("uneven_terrain.toml"))
     biped = load_biped(problem.urdf_path())
     sym = pipeline_functions(problem, biped)
     replans = [replan_solver(h, ReplanStrategy.KEYFRAME, problem.planner.gravity,

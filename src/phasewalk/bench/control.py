@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from pathlib import Path
 
 import numpy as np
 
 from phasewalk.bench.core import Row, Timing, time_call
+from phasewalk.bundled import bundled_problem
 from phasewalk.control import Controller, PinocchioTerms, closed_form_law
 from phasewalk.model import load_biped
 from phasewalk.planner import plan
@@ -25,12 +25,12 @@ from phasewalk.trajectory import generate
 
 __all__ = ["suite"]
 
-_FLAT = Path(__file__).resolve().parents[3] / "problems" / "flat_terrain.toml"
+_FLAT = "flat_terrain.toml"
 
 
 def suite(quick: bool) -> list[Row]:
     """Control-tick and real-time-factor rows (``quick``: fewer repeats, 0.5 s simulated)."""
-    problem = load_problem(_FLAT)
+    problem = load_problem(bundled_problem(_FLAT))
     biped = load_biped(problem.urdf_path())
     nominal = generate(plan(problem), biped, problem.trajectory)
     first = nominal.plan.steps[0]

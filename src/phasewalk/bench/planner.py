@@ -2,18 +2,17 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 from scipy.integrate import solve_ivp
 
 from phasewalk.bench.core import Row, time_call
+from phasewalk.bundled import bundled_problem
 from phasewalk.planner import Plan, plan
 from phasewalk.problem import Problem, load_problem
 
 __all__ = ["suite"]
 
-_PROBLEM = Path(__file__).resolve().parents[3] / "problems" / "uneven_terrain.toml"
+_PROBLEM = "uneven_terrain.toml"
 
 
 def _integrated(problem: Problem, nominal: Plan) -> float:
@@ -44,7 +43,7 @@ def _integrated(problem: Problem, nominal: Plan) -> float:
 def suite(quick: bool) -> list[Row]:
     """Time Algorithm 1 on problems/uneven_terrain.toml (8 footholds) after its Functions are
     built, beside the solve_ivp baseline."""
-    problem = load_problem(_PROBLEM)
+    problem = load_problem(bundled_problem(_PROBLEM))
     nominal = plan(problem)
     repeats = 5 if quick else 30
     ours = time_call(lambda: plan(problem), repeats=repeats)

@@ -8,18 +8,18 @@ Algorithm 1 plan, all measured in the same run; and the 3-step horizon.
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
 
 import casadi as ca
 
 from phasewalk.bench.core import Row, time_call
+from phasewalk.bundled import bundled_problem
 from phasewalk.planner import plan, pushed_state, replan
 from phasewalk.planner.automaton import Automaton, classifier
 from phasewalk.problem import load_problem
 
 __all__ = ["suite"]
 
-_PROBLEM = Path(__file__).resolve().parents[3] / "problems" / "push_recovery.toml"
+_PROBLEM = "push_recovery.toml"
 
 
 def suite(quick: bool) -> list[Row]:
@@ -28,7 +28,7 @@ def suite(quick: bool) -> list[Row]:
     Args:
         quick: Fewer repeats (for CI smoke runs).
     """
-    problem = load_problem(_PROBLEM)
+    problem = load_problem(bundled_problem(_PROBLEM))
     nominal = plan(problem)
     t, state = pushed_state(nominal, problem.push)
     repeats = 5 if quick else 30

@@ -14,21 +14,21 @@ import dataclasses
 import logging
 import statistics
 import time
-from pathlib import Path
 
 from phasewalk.bench.core import Row, Timing
+from phasewalk.bundled import bundled_problem
 from phasewalk.problem import load_problem, problem_to_dict
 from phasewalk.robustness.pool import Pool, stream
 from phasewalk.robustness.runs import RunSpec
 
 __all__ = ["suite"]
 
-_PROBLEM = Path(__file__).resolve().parents[3] / "problems" / "flat_terrain.toml"
+_PROBLEM = "flat_terrain.toml"
 
 
 def _specs(n: int, tag: str) -> list[RunSpec]:
     """n jobs that fail in Algorithm 1 (curves that do not cross): cheap, deterministic."""
-    base = load_problem(_PROBLEM)
+    base = load_problem(bundled_problem(_PROBLEM))
     steps = list(base.steps)
     steps[2] = dataclasses.replace(steps[2], apex_velocity=2.5)
     data = problem_to_dict(base.replace(steps=tuple(steps)))

@@ -10,11 +10,11 @@ from __future__ import annotations
 import dataclasses
 import statistics
 import time
-from pathlib import Path
 
 import numpy as np
 
 from phasewalk.bench.core import Row, Timing
+from phasewalk.bundled import bundled_problem
 from phasewalk.model import load_biped
 from phasewalk.planner import plan
 from phasewalk.problem import load_problem
@@ -22,7 +22,7 @@ from phasewalk.trajectory import algorithm2, generate
 
 __all__ = ["suite"]
 
-_PROBLEM = Path(__file__).resolve().parents[3] / "problems" / "uneven_terrain.toml"
+_PROBLEM = "uneven_terrain.toml"
 _COM_HEIGHT = 0.49
 
 
@@ -36,7 +36,7 @@ def _timing(samples: list[float]) -> Timing:
 def suite(quick: bool) -> list[Row]:
     """Median per-step solve of Algorithm 2 over the uneven plan's steps, warm-started from
     the previous step of the same stance, beside cold starts of the same NLPs."""
-    problem = load_problem(_PROBLEM)
+    problem = load_problem(bundled_problem(_PROBLEM))
     problem = problem.replace(steps=tuple(dataclasses.replace(s, com_height=_COM_HEIGHT)
                                           for s in problem.steps))
     biped = load_biped()
