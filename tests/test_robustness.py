@@ -173,3 +173,53 @@ def test_resume_refuses_another_problem_naming_the_setting(tmp_path):
     assert RunStore.open(path, grown, ("config.runs",)).meta["config"]["runs"] == 5
     with pytest.raises(Exception, match=r"config\.runs is 1 in the file, 5 now"):
         RunStore.open(path, grown)
+
+
+class _Threshold:
+    """A backend standing in for the simulator: a push survives iff its magnitude <= limit."""
+
+    name = "threshold"
+
+    def __init__(self, limit: float) -> None:
+        self.limit, self.keys = limit, []
+
+    def submit(self, spec):
+        from concurrent.futures import Future
+
+        from phasewalk.robustness import RunRecord
+
+        self.keys.append(spec.key)
+        dv = max(abs(v) for v in spec.problem["push"]["delta_velocity"])
+        f = Future()
+        f.set_result(RunRecord(spec.key, dv <= self.limit + 1e-12, "" if dv <= self.limit
+                               else "fell", 1.0, 3))
+        return f
+
+    def died(self, error):
+        return False
+
+    def close(self):
+        pass
+
+
+def test_push_map_grows_reusing_its_probes(pushed, tmp_path):
+    """Bisection finds the stand-in's threshold on the tol grid; a map grown to another
+    direction and phase count runs only the new cells' probes and keeps the old cells."""
+    from phasewalk.robustness import Pool
+
+    path = tmp_path / "grow.json"
+    small = PushMapConfig(steps=(3,), phases=1, strategies=(Strategy.OFF,),
+                          directions=(Direction.X,), max_speed=1.0, tol=0.1)
+    growable = ("config.steps", "config.phases", "config.strategies", "config.directions")
+    pool = Pool(workers=1)
+    pool._backend = first = _Threshold(0.55)
+    before = push_map(pushed, small, store=RunStore.open(path, {"config": small.to_dict()},
+                                                         growable), pool=pool)
+    assert all(c.limit == 0.5 and c.first_failure == 0.6 for c in before.cells)
+    assert before.simulations == len(first.keys) == 2 * 4  # 1.0 x, 0.5 ok, 0.7 x, 0.6 x
+    big = dataclasses.replace(small, directions=(Direction.X, Direction.Y), phases=1)
+    pool._backend = second = _Threshold(0.55)
+    after = push_map(pushed, big, store=RunStore.open(path, {"config": big.to_dict()},
+                                                      growable), pool=pool)
+    assert all("|y" in k for k in second.keys) and after.simulations == len(second.keys) > 0
+    assert [c for c in after.cells if c.direction is Direction.X] == list(before.cells)
