@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import re
 import shutil
 import subprocess
@@ -345,3 +346,22 @@ def test_bench_compare_prints_ratios(tmp_path, capsys):
     out = capsys.readouterr().out
     line = next(ln for ln in out.splitlines() if "planner: Algorithm 1" in ln)
     assert 0.05 < float(line.split()[0]) < 1.6  # about 0.5; inverted (then / now) it is ~2
+
+
+@pytest.mark.parametrize(("script", "status", "message"), [
+    ("#!/bin/sh\nsleep 3\n", 0, "opened"),
+    ("#!/bin/sh\nexit 3\n", 1, "exited at once with status 3; no viewer opened"),
+], ids=["viewer-runs", "viewer-fails"])
+def test_view_reports_whether_the_viewer_opened(script, status, message, tmp_path,
+                                                 monkeypatch, capsys):
+    """With a display, status 0 only when the viewer is still running 2 s after its start."""
+    path = _recording(tmp_path / "r.rrd")
+    fake = tmp_path / "bin" / "rerun"
+    fake.parent.mkdir()
+    fake.write_text(script)
+    fake.chmod(0o755)
+    monkeypatch.setenv("PATH", f"{fake.parent}:{os.environ['PATH']}")
+    monkeypatch.setenv("DISPLAY", ":99")
+    assert main(["view", str(path)]) == status
+    captured = capsys.readouterr()
+    assert message in (captured.out if status == 0 else captured.err)
