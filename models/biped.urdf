@@ -65,22 +65,22 @@
     <child link="left_ankle"/>
     <origin xyz="0 0 -0.35" rpy="0 0 0"/>
   </joint>
-  <!-- the foot: 0.3 kg, a 0.2 x 0.1 x 0.01 m box sole whose bottom face holds the ankle
+  <!-- the foot: 0.3 kg, a 0.2 x 0.12 x 0.01 m box sole whose bottom face holds the ankle
        point (so the ankle height above the ground is 0 in stance). Pinocchio merges it into
        the shank (no ankle joint); phasewalk's MuJoCo engine gives it ankle hinges. -->
   <link name="left_ankle">
     <inertial>
       <origin xyz="0 0 0.005" rpy="0 0 0"/>
       <mass value="0.3"/>
-      <inertia ixx="0.0002525" ixy="0" ixz="0" iyy="0.0010025" iyz="0" izz="0.00125"/>
+      <inertia ixx="0.0003625" ixy="0" ixz="0" iyy="0.0010025" iyz="0" izz="0.00136"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0.005" rpy="0 0 0"/>
-      <geometry><box size="0.2 0.1 0.01"/></geometry>
+      <geometry><box size="0.2 0.12 0.01"/></geometry>
     </visual>
     <collision>
       <origin xyz="0 0 0.005" rpy="0 0 0"/>
-      <geometry><box size="0.2 0.1 0.01"/></geometry>
+      <geometry><box size="0.2 0.12 0.01"/></geometry>
     </collision>
   </link>
 
@@ -134,22 +134,22 @@
     <child link="right_ankle"/>
     <origin xyz="0 0 -0.35" rpy="0 0 0"/>
   </joint>
-  <!-- the foot: 0.3 kg, a 0.2 x 0.1 x 0.01 m box sole whose bottom face holds the ankle
+  <!-- the foot: 0.3 kg, a 0.2 x 0.12 x 0.01 m box sole whose bottom face holds the ankle
        point (so the ankle height above the ground is 0 in stance). Pinocchio merges it into
        the shank (no ankle joint); phasewalk's MuJoCo engine gives it ankle hinges. -->
   <link name="right_ankle">
     <inertial>
       <origin xyz="0 0 0.005" rpy="0 0 0"/>
       <mass value="0.3"/>
-      <inertia ixx="0.0002525" ixy="0" ixz="0" iyy="0.0010025" iyz="0" izz="0.00125"/>
+      <inertia ixx="0.0003625" ixy="0" ixz="0" iyy="0.0010025" iyz="0" izz="0.00136"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0.005" rpy="0 0 0"/>
-      <geometry><box size="0.2 0.1 0.01"/></geometry>
+      <geometry><box size="0.2 0.12 0.01"/></geometry>
     </visual>
     <collision>
       <origin xyz="0 0 0.005" rpy="0 0 0"/>
-      <geometry><box size="0.2 0.1 0.01"/></geometry>
+      <geometry><box size="0.2 0.12 0.01"/></geometry>
     </collision>
   </link>
 </robot>

@@ -160,3 +160,26 @@ def test_flat_walk_completes_under_mujoco(problems_dir: Path) -> None:
     s = summarize(walk)
     assert max(landing.foothold_error for landing in s.landings) < 0.01
     assert s.rms_settled[0] <= 0.02
+
+
+def test_cli_sim_engine_mujoco(tmp_path: Path, problems_dir: Path,
+                               capsys: pytest.CaptureFixture[str]) -> None:
+    """`phasewalk sim --engine mujoco` runs the loop on MuJoCo, records it and says so; the
+    summary reports the commanded wrench against the sole."""
+    from phasewalk.cli import main
+
+    from phasewalk.problem import dump_problem
+
+    pr = load_problem(problems_dir / "flat_terrain.toml")
+    pr = pr.replace(steps=pr.steps[:4], name="short",
+                    control=dataclasses.replace(pr.control,
+                                                contact_model=ContactModel.ENFORCED),
+                    initial_error=InitialError((-0.02, -0.02, -0.02), (-0.05, -0.05, -0.05)))
+    path = tmp_path / "short.toml"
+    dump_problem(pr, path)
+    out = tmp_path / "short.rrd"
+    assert main(["sim", str(path), "--engine", "mujoco", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "engine mujoco" in text and "steps taken 3 / 3" in text
+    assert "commanded CoP/ankle torques outside the sole" in text
+    assert out.is_file() and out.stat().st_size > 0

@@ -92,7 +92,11 @@ def test_uneven_enforced_small_completes(uneven_enforced_small: Walk) -> None:
     """A real foot from small errors completes the uneven walk and ends on its reference."""
     r = uneven_enforced_small.result
     assert r.outcome.completed and len(summarize(uneven_enforced_small).landings) == 7
-    assert np.linalg.norm(r.y[-1, :3]) < 0.01
+    # At the last landing instant. Measured 17.5 mm (bound 1 cm before issue 13): the last step
+    # drops 0.1 m, and the sole-corner clearance keeps the heel above the riser until it has
+    # passed it, so the foot descends late and fast; with the ankle-point clearance alone it
+    # was 1 mm, with the sole constraint but no vertical margin 11 mm (both under Pinocchio).
+    assert np.linalg.norm(r.y[-1, :3]) < 0.02
 
 
 def test_uneven_enforced_small_converges_and_reaches_footholds(

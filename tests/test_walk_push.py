@@ -66,7 +66,11 @@ def test_swing_reach_limits_the_late_replan(problem: Problem) -> None:
     s3, foot4 = res.plan.steps[0], np.asarray(res.plan.steps[1].foot)
     assert np.linalg.norm(foot4 - swing) <= problem.replanning.swing_speed_max * (s3.t_end - t) \
         + 1e-7
-    assert foot4[0] > p.steps[3].foot[0] + 0.05
+    # Measured: +0.045 m (reach-bound: the nominal swing ankle is 0.19 m from the new foot 4,
+    # all it can travel in the time left). It was +0.12 m (bound > 0.05) before the sole-corner
+    # clearance and the 1 m/s touchdown bound reshaped the swing: at the push the ankle is now
+    # at x = 0.768 m, z = 0.213 m (was 0.720 m, 0.246 m).
+    assert foot4[0] > p.steps[3].foot[0] + 0.04
 
 
 def test_com_surface_replan_keeps_footholds_and_flattens_omega(problem: Problem) -> None:

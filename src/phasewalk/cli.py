@@ -11,6 +11,7 @@ Any :class:`~phasewalk.exceptions.PhasewalkError` is printed as one line
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import shutil
@@ -167,6 +168,11 @@ def _sim(args: argparse.Namespace) -> int:
     from phasewalk.sim.walk import run_walk
 
     problem = load_problem(args.file)
+    if args.engine is not None:
+        from phasewalk.problem import EngineKind
+
+        problem = problem.replace(physics=dataclasses.replace(problem.physics,
+                                                              engine=EngineKind(args.engine)))
     out = Path(args.out) if args.out else Path("runs") / f"{problem.name}.rrd"
     _writable(out)
     start = time.perf_counter()
@@ -225,6 +231,8 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("file", help="problem TOML file")
     s.add_argument("--out", metavar="FILE.rrd", help="recording (default runs/<name>.rrd)")
     s.add_argument("--no-replan", action="store_true", help="turn re-planning off")
+    s.add_argument("--engine", choices=("pinocchio", "mujoco"),
+                   help="physics engine (default: the problem's physics.engine)")
     s.set_defaults(func=_sim)
     v = sub.add_parser("view", help="open a recording in the rerun viewer")
     v.add_argument("file", help=".rrd recording")

@@ -350,6 +350,12 @@ class Trajectory:
         hip_reference: ``com_offset`` (hip reference = planned CoM − the robot's CoM offset
             from the hip, so the plan is the whole-body CoM's) or ``com`` (hip = CoM, the
             paper's light-leg approximation).
+        max_touchdown_speed: Largest downward swing-ankle speed at touchdown [m/s] (a real
+            foot lands softly; with ``max_touchdown_slope`` it also bounds the horizontal).
+        sole_clearance: How far above the terrain profile (the ground of
+            ``physics.ground``) the level sole's box stays through the whole swing, its toe
+            and heel corners included [m]; the margin ramps from 0 at lift-off and touchdown
+            to this over the first and last 20 % of the swing.
     """
 
     clearance: float = _f(0.05, unit="m", ge=0.0, le=0.5)
@@ -359,9 +365,15 @@ class Trajectory:
     max_touchdown_slope: float = _f(2.0, gt=0.0)
     upright_fraction: float = _f(1.0 / 3.0, gt=0.0, lt=1.0)
     hip_reference: HipReference = _f(HipReference.COM_OFFSET)
+    max_touchdown_speed: float = _f(1.0, unit="m/s", gt=0.0, le=5.0)
+    sole_clearance: float = _f(0.01, unit="m", ge=0.0, le=0.2)
 
     def __post_init__(self) -> None:
         _validate(self)
+        if self.min_touchdown_speed > self.max_touchdown_speed:
+            raise ProblemError("min_touchdown_speed", self.min_touchdown_speed,
+                               f"must be <= max_touchdown_speed = {self.max_touchdown_speed:g} "
+                               "[m/s]")
         if self.min_touchdown_speed > self.max_swing_velocity:
             raise ProblemError("min_touchdown_speed", self.min_touchdown_speed,
                                f"must be <= max_swing_velocity = {self.max_swing_velocity:g} "
@@ -382,6 +394,9 @@ class Control:
             keeps the centre of pressure: it enforces a sole shrunk by twice this [m].
         yaw_margin: Fraction of the wrench cone's yaw-friction moment the ``enforced`` QP
             keeps in reserve [-].
+        load_transfer_time: Load transfer at touchdown under ``enforced``: the new stance's
+            sole polygon grows from 25 % to its full size over this time after first contact
+            (0: the whole wrench at once) [s].
     """
 
     kp: float = _f(400.0, unit="1/s^2", gt=0.0, le=1e6)
@@ -391,6 +406,7 @@ class Control:
     regularization: float = _f(1e-8, ge=0.0, le=1.0)
     cop_margin: tuple[float, ...] = _f((0.01, 0.005), unit="m", length=2, ge=0.0, le=0.5)
     yaw_margin: float = _f(0.1, ge=0.0, lt=1.0)
+    load_transfer_time: float = _f(0.0, unit="s", ge=0.0, le=0.5)
 
     def __post_init__(self) -> None:
         _validate(self)

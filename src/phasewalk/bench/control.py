@@ -16,12 +16,12 @@ import numpy as np
 
 from phasewalk.bench.core import Row, Timing, time_call
 from phasewalk.control import Controller, PinocchioTerms, closed_form_law
-from phasewalk.model import load_biped
+from phasewalk.model import Biped, load_biped
 from phasewalk.planner import plan
-from phasewalk.problem import ContactModel, load_problem
+from phasewalk.problem import ContactModel, Problem, load_problem
 from phasewalk.sim import simulate
 from phasewalk.sim.reference import StepReference
-from phasewalk.trajectory import generate
+from phasewalk.trajectory import NominalTrajectory, generate
 
 __all__ = ["suite"]
 
@@ -61,4 +61,29 @@ def suite(quick: bool) -> list[Row]:
     rows.append(Row(f"simulator wall time per simulated second (flat walk, {horizon:g} s)",
                     Timing(med, min(samples), max(samples), len(samples)),
                     target="< 0.5 s (RTF > 2)", target_s=0.5))
+    rows.append(_engine_row(problem, biped, nominal, horizon, 1 if quick else 3))
     return rows
+
+
+def _engine_row(problem: Problem, biped: Biped, nominal: NominalTrajectory, horizon: float,
+                repeats: int) -> Row:
+    """The whole loop's wall time per simulated second on MuJoCo beside the Pinocchio engine
+    (flat walk, enforced sole, small initial errors; engine built once per run, inside)."""
+    from phasewalk.problem import EngineKind, InitialError
+
+    small = problem.replace(
+        control=dataclasses.replace(problem.control, contact_model=ContactModel.ENFORCED),
+        initial_error=InitialError((-0.02, -0.02, -0.02), (-0.05, -0.05, -0.05)))
+    timing = {}
+    for engine in EngineKind:
+        pr = small.replace(physics=dataclasses.replace(small.physics, engine=engine))
+        samples = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            res = simulate(pr, nominal, biped=biped, duration=horizon)
+            samples.append((time.perf_counter() - t0) / max(res.t[-1] - res.t[0], 1e-9))
+        timing[engine] = Timing(float(np.median(samples)), min(samples), max(samples),
+                                len(samples))
+    return Row(f"MuJoCo engine: loop wall time per simulated second (flat, enforced, "
+               f"{horizon:g} s)", timing[EngineKind.MUJOCO], "Pinocchio engine, same walk",
+               timing[EngineKind.PINOCCHIO], "< 0.2 s (5x real time)", 0.2)

@@ -2,9 +2,9 @@ r"""Contact limits of the flat stance foot: friction, unilateral force, CoP and 
 
 The stance ankle point lies on the sole plane (the guard measures the ankle height above the
 terrain). The ankle torques τ_ankle act between the ground and the stance shank
-(``model/contact.py``: M v̇ + h = Sᵀτ + J_ωᵀ τ_ankle + J_pᵀ f), and the foot is massless, so
-(f, τ_ankle) is the whole ground wrench on the foot, taken about the ankle point, in the world
-frame. A pressure distribution with centre of pressure c = a + (d_x, d_y, 0) under the ankle a
+(``model/contact.py``: M v̇ + h = Sᵀτ + J_ωᵀ τ_ankle + J_pᵀ f), and the foot's mass is part of
+the shank in the model (its CoM 5 mm above the ankle point), so (f, τ_ankle) is the ground
+wrench on the foot, taken about the ankle point, in the world frame. A pressure distribution with centre of pressure c = a + (d_x, d_y, 0) under the ankle a
 and a free yaw moment τ_n gives, about a,
 
     τ_ankle = (c − a) × f + (0, 0, τ_n) = (d_y f_z,  −d_x f_z,  d_x f_y − d_y f_x + τ_n),
@@ -31,6 +31,11 @@ when
   eight linear rows. They are exactly the yaw moments that friction forces at the four corners
   (each in its pyramid) can produce together with the given (f, τ_x, τ_y); a test checks them
   against a linear program over the corner forces.
+
+The ``enforced`` controller enforces a smaller sole (:meth:`ContactLimits.commanded`: the CoP
+kept ``control.cop_margin`` inside every edge, ``control.yaw_margin`` of the yaw-friction moment
+held back), because a real sole on a compliant ground rocks over its edge when the CoP is put
+exactly on it; the monitored margins are those of the true sole.
 
 All of these are linear in (τ_ankle, f): :func:`contact_rows` gives them as rows
 ``C_c (τ_ankle, f) ≤ 0``; :func:`contact_margins` evaluates the true (monitored) margins.

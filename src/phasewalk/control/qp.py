@@ -21,6 +21,7 @@ from its previous solution.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -43,6 +44,8 @@ from phasewalk.problem import ContactModel, Control, Stance
 __all__ = ["Controller", "QPSolution", "TorqueQP", "build_qp_data", "group_index"]
 
 N_EQ = 15
+LOAD_TRANSFER_START = 0.25
+"""Fraction of the sole polygon the new stance may use at its first contact [-]."""
 ACTIVE_DUAL = 1e-9
 """|z_i| above which an inequality row counts as active [-]."""
 
@@ -174,8 +177,9 @@ class TorqueQP:
             (e.g. its generated twin, ``casadi.external``); None builds the symbolic one.
     """
 
-    __slots__ = ("_buf", "_eval", "_group_of_row", "_groups", "_in", "_initialized", "_n_in", "_out", "qp",
-                 "control", "data", "stance")
+    __slots__ = ("_buf", "_c_mat", "_c_stale", "_contact", "_eval", "_group_of_row", "_groups",
+                 "_in", "_initialized", "_n_in", "_out", "_support", "qp", "control", "data",
+                 "stance")
 
     def __init__(self, biped: Biped, control: Control, stance: Stance,
                  torque_limit: np.ndarray | None = None, eps: float = 1e-10,
@@ -187,6 +191,9 @@ class TorqueQP:
                    if control.contact_model is ContactModel.ENFORCED else None)
         limit = biped.torque_limit if torque_limit is None else np.asarray(torque_limit, float)
         self.data = build_qp_data(biped, stance, limit, contact) if data is None else data
+        self._contact = contact
+        self._support = 1.0
+        self._c_stale = False
         self._groups = _row_groups(contact)
         self._group_of_row = np.array([group_index(g) for g in self._groups], dtype=int)
         self._n_in = len(self._groups)
@@ -199,6 +206,7 @@ class TorqueQP:
                      "At": np.zeros((N_VARS, N_EQ)), "b": np.zeros(N_EQ),
                      "C": c_mat, "l": lower.ravel(), "u": upper.ravel(),
                      "y": np.zeros(9), "dy": np.zeros(9), "target": np.zeros(9), "Jt": np.zeros((12, 9))}
+        self._c_mat = np.array(c_mat, dtype=float)
         self._buf, self._eval = self.data.buffer()
         for i, name in enumerate(self.data.name_in()):
             self._buf.set_arg(i, memoryview(self._in[name]))
@@ -218,6 +226,21 @@ class TorqueQP:
         self.qp.settings.eps_dual_inf = 1e-9
         self.qp.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
         self._initialized = False
+
+    def set_support(self, scale: float) -> None:
+        """Scale the enforced sole polygon (CoP rows and the wrench cone's yaw rows) by
+        ``scale`` ∈ (0, 1] about the ankle: the load transfer of :class:`Controller`.
+
+        No effect under the ``assumed`` model (no contact rows).
+        """
+        if self._contact is None or scale == self._support:
+            return
+        self._support = float(scale)
+        shrunk = dataclasses.replace(self._contact,
+                                     half_length=self._contact.half_length * scale,
+                                     half_width=self._contact.half_width * scale)
+        self._c_mat[6:, 18:24] = contact_rows(shrunk)[0]
+        self._c_stale = True
 
     @property
     def row_groups(self) -> list[ContactGroup]:
@@ -248,11 +271,14 @@ class TorqueQP:
         """
         out = self.evaluate(q, v, p, dp, ddp)
         a_mat = out["At"].T
-        if self._initialized:
+        if self._initialized and self._c_stale:
+            self.qp.update(H=out["H"], g=out["g"], A=a_mat, b=out["b"], C=self._c_mat)
+        elif self._initialized:
             self.qp.update(H=out["H"], g=out["g"], A=a_mat, b=out["b"])
         else:
-            self.qp.init(out["H"], out["g"], a_mat, out["b"], out["C"], out["l"], out["u"])
+            self.qp.init(out["H"], out["g"], a_mat, out["b"], self._c_mat, out["l"], out["u"])
             self._initialized = True
+        self._c_stale = False
         self.qp.solve()
         info = self.qp.results.info
         if info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
@@ -307,3 +333,16 @@ class Controller:
                  dp: np.ndarray, ddp: np.ndarray) -> QPSolution:
         """Solve the torque QP of ``stance`` (raises ControlError on failure)."""
         return self.qp(stance).solve(q, v, p, dp, ddp)
+
+    def load_transfer(self, stance: Stance, since_touchdown: float) -> None:
+        """The load transfer at touchdown (``control.load_transfer_time`` T_lt > 0): for a time
+        τ after the landing foot's first contact, the enforced sole polygon of the new stance is
+        scaled by LOAD_TRANSFER_START + (1 − LOAD_TRANSFER_START) τ / T_lt, so its centre of
+        pressure starts near the ankle and reaches the sole's edges only as the landing foot
+        takes the load, instead of the whole wrench jumping onto the edge of a foot that has
+        just touched. Called by the simulator every tick with τ (inf before the first
+        touchdown)."""
+        t_lt = self.control.load_transfer_time
+        scale = 1.0 if t_lt <= 0.0 or since_touchdown >= t_lt else \
+            LOAD_TRANSFER_START + (1.0 - LOAD_TRANSFER_START) * max(since_touchdown, 0.0) / t_lt
+        self.qp(stance).set_support(scale)

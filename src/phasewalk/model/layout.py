@@ -83,5 +83,5 @@ class Foot:
         return ((hx, hy), (hx, -hy), (-hx, hy), (-hx, -hy))
 
 
-BIPED_FOOT = Foot(mass=0.3)
+BIPED_FOOT = Foot(width=0.12, mass=0.3)
 """The foot of ``models/biped.urdf`` (see ``models/README.md``)."""

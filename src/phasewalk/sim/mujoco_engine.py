@@ -21,8 +21,8 @@ Inputs. Every physics step (``sim_step``) the engine writes generalized forces:
 The axes a_j are taken after ``mj_step1`` of the same step, so the world-frame moment is held
 exactly over the control period, as the Pinocchio engine holds it.
 
-Events. A touchdown is the swing sole's first contact with the terrain after it has left the
-ground and risen ``GUARD_ARM`` above the landing foothold's height; the impact is MuJoCo's own
+Events. A touchdown is the swing sole's first contact with the terrain (found by the collision
+pass at the start of a physics step, so to within one step) after it has left the ground and risen ``GUARD_ARM`` above the landing foothold's height; the impact is MuJoCo's own
 (it resolves over the contact time constant), so :meth:`MujocoEngine.land` only swaps the
 stance. A stance foot tilted more than ``max_foot_tilt`` from level has tipped over its edge,
 one moved more than ``max_foot_slip`` from where it landed has slipped: both end the run.
@@ -107,6 +107,7 @@ class MujocoEngine:
         self.anchor = np.zeros(3)
         self._vel6 = np.zeros(6)
         self._cf = np.zeros(6)
+        self._fresh = True
 
     # -- state ---------------------------------------------------------------------------
     @property
@@ -150,11 +151,13 @@ class MujocoEngine:
         self.stance = stance
         self.armed = False
         self.anchor = np.array(anchor, float)
+        self._fresh = True
 
     def set_velocity(self, v: np.ndarray) -> None:
         """See :meth:`~phasewalk.sim.engine.Engine.set_velocity` (ankle rates unchanged)."""
         self.data.qvel[self.dof_idx] = v
         mujoco.mj_forward(self.model, self.data)
+        self._fresh = True
 
     def ankle(self, side: Stance) -> tuple[np.ndarray, np.ndarray]:
         """World position [m] and velocity [m/s] of one ankle point (the sole's centre)."""
@@ -190,26 +193,32 @@ class MujocoEngine:
 
     def advance(self, tau: np.ndarray, tau_ankle: np.ndarray, until: float,
                 landing_height: float) -> bool:
-        """Physics steps to ``until``; stops after the step in which the swing sole first
-        touches the terrain (armed as in the module docstring)."""
+        """Physics steps to ``until``; stops at the start of the step whose collision pass
+        first finds the swing sole on the terrain (armed as in the module docstring)."""
         m, d = self.model, self.data
         tau = np.asarray(tau, float)
         tau_ankle = np.asarray(tau_ankle, float)
         swing = self.stance.other
-        h = m.opt.timestep
         while d.time < until - 1e-9:
-            mujoco.mj_step1(m, d)
-            self._apply(tau, tau_ankle)
-            mujoco.mj_step2(m, d)
-            mujoco.mj_kinematics(m, d)
-            mujoco.mj_collision(m, d)
+            mujoco.mj_step1(m, d)  # kinematics, collisions and constraints of this state
             touching = self._touching(swing)
             if self.armed and touching:
+                self._fresh = False  # the contact forces of this state are not solved yet
                 return True
             if not touching and d.site_xpos[self.site[swing]][2] - landing_height > GUARD_ARM:
                 self.armed = True
-            if until - d.time < 0.5 * h:
-                break
+            self._apply(tau, tau_ankle)
+            mujoco.mj_step2(m, d)
+            self._fresh = True
+            if self.armed and d.time >= until - 1e-9:
+                # the interval's end state: a contact that began in its last step is this
+                # tick's touchdown (not the next interval's first, which would log a tick of
+                # the old stance at the touchdown instant)
+                mujoco.mj_kinematics(m, d)
+                mujoco.mj_collision(m, d)
+                self._fresh = False
+                if self._touching(swing):
+                    return True
         return False
 
     def land(self) -> Landing:
@@ -226,20 +235,28 @@ class MujocoEngine:
                       ) -> tuple[np.ndarray, np.ndarray]:
         """The measured contact wrench on the stance sole, about its ankle point."""
         m, d = self.model, self.data
+        if not self._fresh:
+            mujoco.mj_forward(m, d)  # solve this state's contact forces under the last inputs
+            self._fresh = True
         g = self.sole[self.stance]
         ankle = d.site_xpos[self.site[self.stance]]
-        force, moment = np.zeros(3), np.zeros(3)
+        forces, arms = [], []
         for i in range(d.ncon):
             c = d.contact[i]
             if c.geom1 != g and c.geom2 != g:
                 continue
             mujoco.mj_contactForce(m, d, i, self._cf)
             f = c.frame.reshape(3, 3).T @ self._cf[:3]
-            if c.geom1 == g:  # the force acts on geom2 along the normal from geom1
-                f = -f
-            force += f
-            moment += np.cross(c.pos - ankle, f)
-        return force, moment
+            # the force acts on geom2 along the normal from geom1
+            forces.append(-f if c.geom1 == g else f)
+            arms.append(c.pos - ankle)
+        if not forces:
+            return np.zeros(3), np.zeros(3)
+        f, a = np.array(forces), np.array(arms)
+        moment = np.array([(a[:, 1] * f[:, 2] - a[:, 2] * f[:, 1]).sum(),
+                           (a[:, 2] * f[:, 0] - a[:, 0] * f[:, 2]).sum(),
+                           (a[:, 0] * f[:, 1] - a[:, 1] * f[:, 0]).sum()])
+        return f.sum(axis=0), moment
 
     def failure(self) -> str:
         """A stance foot tipped over its edge or slipped (module docstring)."""

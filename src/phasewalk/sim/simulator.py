@@ -153,6 +153,7 @@ class _Run:
         self.enforced = problem.control.contact_model is ContactModel.ENFORCED
         self.contact = ContactLimits.from_foot(biped.foot, problem.control.friction)
         self.engine = engine
+        self.last_touchdown = -np.inf
         self.t_stop = plan.t_start + duration if duration is not None else np.inf
         self.log = TickLog()
         self.events: list[Event] = []
@@ -187,6 +188,9 @@ class _Run:
             self._maybe_push(st)
             p, dp, ddp = self.reference(step, st.t)
             t0 = time.perf_counter()
+            transfer = getattr(self.policy, "load_transfer", None)
+            if transfer is not None:
+                transfer(st.stance, st.t - self.last_touchdown)
             try:
                 sol = self.policy(st.stance, st.q, st.v, p, dp, ddp)
             except ControlError as e:
@@ -223,6 +227,7 @@ class _Run:
         landing = st.stance.other
         old_anchor = np.array(self.engine.anchor, dtype=float)
         hit = self.engine.land()
+        self.last_touchdown = st.t
         st.steps_taken += 1
         v_plus, impulse = hit.v_plus, hit.impulse
         self.events.append(Event(st.t, EventKind.TOUCHDOWN,

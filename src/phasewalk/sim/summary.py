@@ -56,6 +56,13 @@ class Summary:
         tick_median: Median controller time per tick [s].
         tick_max: Largest controller time per tick [s].
         real_time_factor: Simulated over wall-clock time [-].
+        engine: Physics engine of the run.
+        sole_outside: Ticks at which the controller's commanded (τ_ankle, f) asks for more
+            than the true sole can produce (a centre of pressure off the sole, yaw beyond the
+            wrench cone, slip or pull), and the number of ticks.
+        sole_excess: Worst excess beyond the sole: CoP x [m], CoP y [m], yaw [N·m] (0 where
+            never outside).
+        torque_saturated: Ticks with a hip or knee torque at its limit (within 0.1 %).
     """
 
     name: str
@@ -74,6 +81,10 @@ class Summary:
     tick_median: float
     tick_max: float
     real_time_factor: float
+    engine: str = "pinocchio"
+    sole_outside: tuple[int, int] = (0, 0)
+    sole_excess: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    torque_saturated: int = 0
 
     def table(self) -> str:
         """A plain-text table for the terminal."""
@@ -91,6 +102,13 @@ class Summary:
             lines.append(f"{name:<6} {a:>10.4g} {b:>14.4g} {c:>10.4g}  [{unit}]")
         lines.append(f"max torque: joints {self.max_joint_torque:.1f} N·m, ankle "
                      f"{self.max_ankle_torque:.1f} N·m")
+        out, n = self.sole_outside
+        ex = self.sole_excess
+        lines.append(f"sole: commanded CoP/ankle torques outside the sole on {out} of {n} ticks "
+                     f"({100.0 * out / max(n, 1):.1f} %); worst excess CoP x "
+                     f"{1e3 * ex[0]:.1f} mm, CoP y {1e3 * ex[1]:.1f} mm, yaw {ex[2]:.2f} N·m")
+        lines.append(f"joint torque saturation: {self.torque_saturated} ticks "
+                     f"({100.0 * self.torque_saturated / max(n, 1):.1f} %); engine {self.engine}")
         lat = "-" if np.isnan(self.replan_latency) else f"{1e3 * self.replan_latency:.2f} ms"
         lines.append(f"re-plans: {self.replans[0]} (failed {self.replans[1]}), largest latency "
                      f"{lat}")
@@ -145,4 +163,18 @@ def summarize(walk: Walk) -> Summary:
         replan_latency=max((e.data.get("latency", np.nan) for e in events), default=np.nan),
         tick_median=float(np.median(r.solve_time)) if len(r.t) else np.nan,
         tick_max=float(np.max(r.solve_time)) if len(r.t) else np.nan,
-        real_time_factor=r.real_time_factor)
+        real_time_factor=r.real_time_factor, engine=r.engine, **_sole_report(walk))
+
+
+def _sole_report(walk: Walk) -> dict[str, object]:
+    """The commanded wrench against the true sole, and joint torque saturation."""
+    r = walk.result
+    n = len(r.t)
+    cm = r.command_margins if len(r.command_margins) == n else np.zeros((n, 5))
+    tol = 1e-6
+    outside = int(np.count_nonzero(np.any(cm < -tol, axis=1))) if n else 0
+    excess = tuple(float(max(0.0, -cm[:, j].min())) if n else 0.0 for j in (2, 3, 4))
+    limit = walk.biped.torque_limit
+    sat = int(np.count_nonzero(np.any(np.abs(r.tau[:, :6]) >= limit * (1 - 1e-3), axis=1))) \
+        if n else 0
+    return {"sole_outside": (outside, n), "sole_excess": excess, "torque_saturated": sat}

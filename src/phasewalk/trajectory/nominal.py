@@ -53,6 +53,7 @@ from phasewalk.planner import Plan, pipm
 from phasewalk.problem import HipReference, Stance, Trajectory
 from phasewalk.trajectory.algorithm2 import (
     REACH_PHASES,
+    SOLE_REACH_MARGIN,
     Algorithm2,
     SolverChoice,
     StepSolution,
@@ -328,7 +329,10 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
                                   hip_samples=[np.ravel(plan.com_at(s.t_start + ph * s.duration)[0])
                                                - offset for ph in REACH_PHASES],
                                   clearance_window=window,
-                                  touchdown_slope=settings.max_touchdown_slope)
+                                  touchdown_slope=settings.max_touchdown_slope,
+                                  **_sole_terrain(biped, settings, s.foot, landing, lift,
+                                                  None if i > start or first_lift is None
+                                                  else first_lift[1]))
         _precheck(biped, s.index, s.stance, sw, landing, s.foot, settings)
         prev = warm.get(s.stance)
         cold = np.r_[0.0, 0.0, -settings.min_touchdown_speed, np.full(3, clear + 0.05)]
@@ -356,6 +360,20 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
         lift, lift_v = np.array(s.foot), rec.post_swing_velocity.copy()
         trunk0, trunk_v = np.zeros(3), rec.post_trunk_rate.copy()
     return records
+
+
+def _sole_terrain(biped: Biped, settings: Trajectory, stance: Sequence[float],
+                  landing: np.ndarray, lift: np.ndarray, partial_lift: float | None
+                  ) -> dict[str, object]:
+    """Algorithm 2's sole-clearance parameters: the patches of the footholds k−1 (the lift-off
+    ankle), k and k+1. A swing re-generated mid-air (``partial_lift`` = its lift-off terrain
+    height) has passed the first riser's place or is above it: that riser is put far behind."""
+    x_lift = float(lift[0]) if partial_lift is None else float(stance[0]) - 10.0
+    z_lift = float(lift[2]) if partial_lift is None else float(partial_lift)
+    return {"terrain_x": (x_lift, float(stance[0]), float(landing[0])),
+            "terrain_z": (z_lift, float(stance[2]), float(landing[2])),
+            "sole_reach": biped.foot.length / 2 + SOLE_REACH_MARGIN,
+            "sole_clearance": settings.sole_clearance}
 
 
 def _precheck(biped: Biped, index: int, stance: Stance, switch: np.ndarray, landing: np.ndarray,
