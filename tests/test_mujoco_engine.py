@@ -183,3 +183,19 @@ def test_cli_sim_engine_mujoco(tmp_path: Path, problems_dir: Path,
     assert "engine mujoco" in text and "steps taken 3 / 3" in text
     assert "commanded CoP/ankle torques outside the sole" in text
     assert out.is_file() and out.stat().st_size > 0
+
+
+def test_push_walk_replans_and_completes_under_mujoco(problems_dir: Path) -> None:
+    """`push_recovery` (enforced, small errors, +0.2 m/s at x = 0.7 m) under MuJoCo re-plans
+    once by keyframe, as under Pinocchio, and walks every step on the moved foothold (whose
+    ground, and so the sole clearance of the regenerated swing, stays where it was)."""
+    from phasewalk.sim.summary import summarize
+    from phasewalk.sim.walk import run_walk
+
+    pr = load_problem(problems_dir / "push_recovery.toml")
+    pr = pr.replace(physics=dataclasses.replace(pr.physics, engine=EngineKind.MUJOCO))
+    walk = run_walk(pr)
+    assert len(walk.replans) == 1 and walk.result.outcome.completed
+    s = summarize(walk)
+    assert max(landing.foothold_error for landing in s.landings) < 0.01
+    assert s.rms_settled[0] <= 0.02

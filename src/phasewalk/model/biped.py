@@ -36,7 +36,6 @@ import pinocchio as pin
 from phasewalk.exceptions import ModelError
 from phasewalk.model.layout import (
     ACTUATED,
-    BIPED_FOOT,
     LEG_JOINTS,
     LEG_START,
     BipedFrame,

@@ -1,14 +1,16 @@
-r"""The hybrid full-order simulation loop: controller, RK4, touchdowns, impacts, pushes, failures.
+r"""The hybrid full-order simulation loop: controller, engine, touchdowns, impacts, pushes, failures.
 
 Each control tick (period ``control_period``, zero-order hold) the supervisor hook runs, a due
 push is applied, the controller computes (τ, τ_ankle) for the current step's reference, the
-tick is logged, failures are checked, and the stance-constrained dynamics are integrated by
-RK4 sub-steps of ``sim_step`` to the next tick. When a sub-step crosses the guard, the
-touchdown instant T_k is located to ``touchdown_tolerance`` (:func:`events.locate_touchdown`),
-the impact map is applied, the stance foot swaps (held where it landed), the reference moves to
-step k+1 and a new control tick starts at T_k (then the tick grid resumes). The run ends after
-the last planned touchdown, at ``duration``, or at the first failure; a failed run still returns
-everything up to it.
+tick is logged, failures are checked, and the physics engine (:mod:`phasewalk.sim.engine`:
+``physics.engine``, the Pinocchio engine's RK4 on the stance-constrained dynamics or MuJoCo)
+integrates to the next tick. When the swing foot touches down first (the Pinocchio engine
+locates the guard's crossing to ``touchdown_tolerance``; MuJoCo reports the sole's first
+contact), the engine applies its impact (Δ_f, or MuJoCo's own contact), the stance foot swaps,
+the reference moves to step k+1 and a new control tick starts at T_k (then the tick grid
+resumes). The run ends after the last planned touchdown, at ``duration``, or at the first
+failure; a failed run still returns everything up to it. The loop knows nothing of the engine
+but its interface.
 """
 
 from __future__ import annotations

@@ -155,6 +155,9 @@ class NominalTrajectory:
             (p_H + δ, ṗ_H).
         outputs: Function ``outputs``: input ``t`` [s]; outputs ``p`` (9), ``dp`` (9),
             ``ddp`` (9): p(t), ṗ(t), p̈(t) in the order of Eq. 20 for the step containing t.
+        ground: Sagittal position and height (x, z) of the footholds whose patches make the
+            ground (``physics.ground``) [m] (N×2): those of the plan first generated; a re-plan
+            moves footholds, not the ground.
     """
 
     plan: Plan
@@ -162,6 +165,7 @@ class NominalTrajectory:
     settings: Trajectory
     com_offset: np.ndarray
     outputs: ca.Function = field(repr=False)
+    ground: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)), repr=False)
 
     @property
     def landing_instants(self) -> tuple[float, ...]:
@@ -303,8 +307,8 @@ def partial_clearance(lift_off_time: float, t_start: float, t_end: float, lift_t
 def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, start: int,
          lift: np.ndarray, lift_v: np.ndarray, trunk0: np.ndarray, trunk_v: np.ndarray,
          touchdown: Touchdown,
-         solver: SolverChoice, first_lift: tuple[float, float] | None = None
-         ) -> list[StepRecord]:
+         solver: SolverChoice, first_lift: tuple[float, float] | None = None,
+         ground: np.ndarray | None = None) -> list[StepRecord]:
     """Algorithm 2 from plan step ``start`` on; ``first_lift`` = (ζ_{k−1} [s], lift-off
     terrain height [m]) when the first step starts mid-swing (see :func:`partial_clearance`)."""
     records: list[StepRecord] = []
@@ -332,7 +336,8 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
                                   touchdown_slope=settings.max_touchdown_slope,
                                   **_sole_terrain(biped, settings, s.foot, landing, lift,
                                                   None if i > start or first_lift is None
-                                                  else first_lift[1]))
+                                                  else first_lift[1],
+                                                  _ground(plan) if ground is None else ground))
         _precheck(biped, s.index, s.stance, sw, landing, s.foot, settings)
         prev = warm.get(s.stance)
         cold = np.r_[0.0, 0.0, -settings.min_touchdown_speed, np.full(3, clear + 0.05)]
@@ -362,16 +367,29 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
     return records
 
 
+def _ground(plan: Plan) -> np.ndarray:
+    """(x, z) of a plan's footholds and its final landing [m] (N×2)."""
+    feet = [s.foot for s in plan.steps] + [plan.next_foot]
+    return np.array([(f[0], f[2]) for f in feet], dtype=float)
+
+
 def _sole_terrain(biped: Biped, settings: Trajectory, stance: Sequence[float],
-                  landing: np.ndarray, lift: np.ndarray, partial_lift: float | None
-                  ) -> dict[str, object]:
-    """Algorithm 2's sole-clearance parameters: the patches of the footholds k−1 (the lift-off
-    ankle), k and k+1. A swing re-generated mid-air (``partial_lift`` = its lift-off terrain
-    height) has passed the first riser's place or is above it: that riser is put far behind."""
-    x_lift = float(lift[0]) if partial_lift is None else float(stance[0]) - 10.0
-    z_lift = float(lift[2]) if partial_lift is None else float(partial_lift)
-    return {"terrain_x": (x_lift, float(stance[0]), float(landing[0])),
-            "terrain_z": (z_lift, float(stance[2]), float(landing[2])),
+                  landing: np.ndarray, lift: np.ndarray, partial_lift: float | None,
+                  ground: np.ndarray) -> dict[str, object]:
+    """Algorithm 2's sole-clearance parameters: the ground patches of the footholds k−1 (the
+    lift-off ankle), k and k+1 — the ground footholds nearest to them, so a foothold moved by a
+    re-plan keeps the risers where the ground has them. A swing re-generated mid-air
+    (``partial_lift`` = its lift-off terrain height) has passed the first riser's place or is
+    above it: that riser is put far behind."""
+    def patch(x: float) -> tuple[float, float]:
+        i = int(np.argmin(np.abs(ground[:, 0] - x)))
+        return float(ground[i, 0]), float(ground[i, 1])
+
+    xs, zs = patch(float(stance[0]))
+    xl, zl = patch(float(landing[0]))
+    x_lift, z_lift = patch(float(lift[0])) if partial_lift is None else \
+        (xs - 10.0, float(partial_lift))
+    return {"terrain_x": (x_lift, xs, xl), "terrain_z": (z_lift, zs, zl),
             "sole_reach": biped.foot.length / 2 + SOLE_REACH_MARGIN,
             "sole_clearance": settings.sole_clearance}
 
@@ -439,7 +457,7 @@ def generate(plan: Plan, biped: Biped, settings: Trajectory, *,
     records = _run(plan, biped, settings, offset, 0, initial_swing_foot(plan), zero, zero,
                    zero, touchdown, solver)
     return NominalTrajectory(plan, tuple(records), settings, offset,
-                             _outputs_function(records))
+                             _outputs_function(records), _ground(plan))
 
 
 def regenerate(nominal: NominalTrajectory, new_plan: Plan, biped: Biped, *,
@@ -488,8 +506,9 @@ def regenerate(nominal: NominalTrajectory, new_plan: Plan, biped: Biped, *,
     lift_off = ((kept[-1].t_end, float(kept[-1].stance_ankle[2])) if kept
                 else (nominal.steps[0].t_start, 0.0))
     offset = nominal.com_offset
+    ground = nominal.ground if len(nominal.ground) else _ground(nominal.plan)
     records = kept + _run(new_plan, biped, settings, offset, 0, p[6:9], dp[6:9], p[3:6],
-                          dp[3:6], touchdown, solver, first_lift=lift_off)
+                          dp[3:6], touchdown, solver, first_lift=lift_off, ground=ground)
     return NominalTrajectory(new_plan, tuple(records), settings, offset,
-                             _outputs_function(records))
+                             _outputs_function(records), ground)
 
