@@ -22,7 +22,8 @@ The axes a_j are taken after ``mj_step1`` of the same step, so the world-frame m
 exactly over the control period, as the Pinocchio engine holds it.
 
 Events. A touchdown is the swing sole's first contact with the terrain (found by the collision
-pass at the start of a physics step, so to within one step) after it has left the ground and risen ``GUARD_ARM`` above the landing foothold's height; the impact is MuJoCo's own
+pass at the start of a physics step, so to within one step) after it has left the ground and risen ``GUARD_ARM`` above both the ground it lifted off and the landing foothold's
+height (a lift-off foot that scuffs its own patch is not landing); the impact is MuJoCo's own
 (it resolves over the contact time constant), so :meth:`MujocoEngine.land` only swaps the
 stance. A stance foot tilted more than ``max_foot_tilt`` from level has tipped over its edge,
 one moved more than ``max_foot_slip`` from where it landed has slipped: both end the run.
@@ -105,6 +106,7 @@ class MujocoEngine:
         self.stance = Stance.LEFT
         self.armed = False
         self.anchor = np.zeros(3)
+        self.lift_height = 0.0
         self._vel6 = np.zeros(6)
         self._cf = np.zeros(6)
         self._fresh = True
@@ -151,6 +153,7 @@ class MujocoEngine:
         self.stance = stance
         self.armed = False
         self.anchor = np.array(anchor, float)
+        self.lift_height = float(d.site_xpos[self.site[stance.other]][2])
         self._fresh = True
 
     def set_velocity(self, v: np.ndarray) -> None:
@@ -205,7 +208,8 @@ class MujocoEngine:
             if self.armed and touching:
                 self._fresh = False  # the contact forces of this state are not solved yet
                 return True
-            if not touching and d.site_xpos[self.site[swing]][2] - landing_height > GUARD_ARM:
+            clear = d.site_xpos[self.site[swing]][2] - max(landing_height, self.lift_height)
+            if not touching and clear > GUARD_ARM:
                 self.armed = True
             self._apply(tau, tau_ankle)
             mujoco.mj_step2(m, d)
@@ -226,6 +230,7 @@ class MujocoEngine:
         v = self.v
         landing = self.stance.other
         ankle, _ = self.ankle(landing)
+        self.lift_height = float(self.ankle(self.stance)[0][2])  # the new swing foot
         self.stance = landing
         self.armed = False
         self.anchor = ankle.copy()

@@ -17,24 +17,20 @@ after t_p):
          v_td,x² + v_td,y² ≤ σ² v_td,z²                  (landing slope, σ = max_touchdown_slope)
          S(s_a, s_b) P_z ≥ max terrain + clearance     (clearance on the window [s_a, s_b])
          d_min² ≤ ‖p_Sw(s_j) − hip joint(s_j)‖² ≤ d_max²  (swing leg reach at ``REACH_PHASES``)
-         z_Sw(s_j) ≥ D(x_Sw(s_j)) + c w(s_j)            (sole clearance at ``SOLE_PHASES``)
+         z_Sw(s_j) ≥ h_j                                  (sole clearance at ``SOLE_PHASES``)
          v_td,z ≥ −max_touchdown_speed                   (a soft landing a real foot takes)
 
 Sole clearance. The sole is level with its bottom face at the ankle point, so its box clears
-the ground if the ankle is above the highest terrain under [x − R, x + R], R = L/2 + 5 mm (L the
-sole length, ``SOLE_REACH_MARGIN``), by the margin c = ``sole_clearance``. The ground of the swing from foothold k−1 over the
-stance foothold k to k+1 is three level patches with risers halfway between footholds
-(``physics.ground = "steps"``), so that dilated profile is
-
-    D(x) = z_{k−1} + Σ_r [Δ_r⁺ H(x + R − m_r + 3ε) + Δ_r⁻ H(x − R − m_r − 3ε)],
-
-m_r the riser positions, Δ_r their height changes (split into rises ⁺ and drops ⁻), and
-H(u) = (1 + tanh(u/ε))/2 a smooth step (ε = ``SOLE_STEP_WIDTH``; the shifts by 3ε make each
-requirement fully on, to 0.25 %, before the sole's corner reaches a rise and keep it until
-its heel has passed a drop). The margin c w(s) ramps from 0 at lift-off and touchdown to c
-over the first and last ``SOLE_RAMP`` of the swing. It is checked at 19 phases (the swing
-curve is a degree-6 polynomial: between samples it cannot dip by more than a fraction of a
-millimetre at the speeds bounded here). The walking direction is +x.
+the ground if the ankle is above the highest terrain under [x − R, x + R], R = L/2 + 30 mm (L the
+sole length, ``SOLE_REACH_MARGIN``), by the margin c w(s) (c = ``sole_clearance``, w ramping
+from 0 at lift-off and touchdown to 1 over the first and last ``SOLE_RAMP`` of the swing). The
+NLP takes those required heights h_j at the 24 phases ``SOLE_PHASES`` (every 0.04) as the
+parameter ``sole_heights``, so its rows z_Sw(s_j) ≥ h_j are linear; the caller
+(:mod:`phasewalk.trajectory.nominal`) computes h_j from the exact step ground at the swing's
+x(s_j), which depends on v_td,x only, and re-solves until the h_j of the solution's own x are
+the ones it was solved with. The 30 mm dilation covers the ankle's travel between two samples
+(measured: 19 phases and 5 mm let a heel clip a 0.1 m drop's edge by 10 mm between samples;
+49 phases made the rows so nearly dependent that the generated SQP stalled).
 
 Constraints (iii)-(v) hold by construction of the curves. ε ‖D P_z‖² (second differences of
 the swing heights, ε = ``SHAPE_WEIGHT``) only fixes the otherwise free shape; the residual
@@ -82,7 +78,7 @@ from phasewalk.trajectory.curves import (
 )
 
 __all__ = ["KNEE_MARGIN", "LIFT_OFF_TOLERANCE", "PARAMETERS", "REACH_PHASES", "SHAPE_WEIGHT",
-           "SOLE_PHASES", "SOLE_RAMP", "SOLE_REACH_MARGIN", "SOLE_STEP_WIDTH", "sole_profile",
+           "SOLE_PHASES", "SOLE_RAMP", "SOLE_REACH_MARGIN",
            "Algorithm2", "SolverChoice", "StepSolution", "Touchdown", "algorithm2",
            "default_options"]
 
@@ -99,23 +95,19 @@ REACH_PHASES = (0.2, 0.35, 0.5, 0.65, 0.8)
 """Phases s at which the swing ankle is kept within the swing leg's reach."""
 KNEE_MARGIN = 0.1
 """Margin from the knee limits (straight, fully bent) for the reach constraint [rad]."""
-SOLE_PHASES = tuple(float(s) for s in np.linspace(0.05, 0.95, 19))
+SOLE_PHASES = tuple(float(s) for s in np.linspace(0.04, 0.96, 24))
 """Phases s at which the sole's box is kept clear of the terrain profile."""
 SOLE_RAMP = 0.2
 """Fraction of the swing at each end over which the sole's clearance margin ramps up [-]."""
-SOLE_STEP_WIDTH = 0.002
-"""ε of the smooth step H of the dilated terrain profile [m]."""
-SOLE_REACH_MARGIN = 0.005
+SOLE_REACH_MARGIN = 0.03
 """How far beyond the sole's toe and heel the terrain profile is dilated [m]."""
-_NO_TERRAIN = {"terrain_x": (-1e3, 0.0, 1e3), "terrain_z": (-1e3, -1e3, -1e3),
-               "sole_reach": 0.0, "sole_clearance": 0.0}
+_NO_TERRAIN = {"sole_heights": np.full(len(SOLE_PHASES), -1e3)}
 
 PARAMETERS: tuple[tuple[str, int], ...] = (
     ("com_position", 3), ("com_velocity", 3), ("next_com_velocity", 3), ("stance_ankle", 3),
     ("landing", 3), ("lift_off", 3), ("lift_off_velocity", 3), ("duration", 1),
     ("clear_height", 1), ("hip_samples", 3 * len(REACH_PHASES)), ("clearance_window", 2),
-    ("touchdown_slope", 1), ("terrain_x", 3), ("terrain_z", 3), ("sole_reach", 1),
-    ("sole_clearance", 1),
+    ("touchdown_slope", 1), ("sole_heights", len(SOLE_PHASES)),
 )
 """Names and sizes of the NLP parameter vector p, in order: the hip's pre-impact position
 p_CoM,k(ζ_k⁻) − δ [m] (δ = ``NominalTrajectory.com_offset``), ṗ_CoM,k(ζ_k⁻) [m/s],
@@ -123,9 +115,8 @@ p_CoM,k(ζ_k⁻) − δ [m] (δ = ``NominalTrajectory.com_offset``), ṗ_CoM,k(�
 lift-off ankle [m], ṽ_Sw,k−1 [m/s], T [s], max terrain height + clearance [m], the
 nominal hip p_CoM,k − δ at the phases ``REACH_PHASES`` [m] (3 each), the clearance window
 (s_a, s_b) in phase [-] (default ``CLEARANCE_WINDOW``), the landing slope bound σ [-]
-(``Trajectory.max_touchdown_slope``), the sagittal positions and heights of the footholds
-k−1, k, k+1 whose patches make the ground of the swing [m] (3 each), R = half the sole length
-plus ``SOLE_REACH_MARGIN`` [m] and the sole clearance c [m] (default: no terrain, no sole)."""
+(``Trajectory.max_touchdown_slope``), the heights h_j the ankle must keep at ``SOLE_PHASES``
+for the sole to clear the ground [m] (default −1000: no ground)."""
 
 _N_X = 6
 _STATIONARITY_TOL = 1e-8  # [∇f units] KKT certificate of a replacement solver's output
@@ -341,39 +332,10 @@ def _reach(biped: Biped, side: Stance, ctrl: ca.SX, hips: ca.SX) -> ca.SX:
     return ca.vertcat(*rows)
 
 
-def sole_profile(x: Any, terrain_x: Any, terrain_z: Any, reach: Any) -> Any:
-    """D(x) of the module docstring: the terrain height the level sole must clear with its
-    ankle at x [m] (numbers or casadi expressions).
-
-    Args:
-        x: Sagittal ankle position [m].
-        terrain_x: Sagittal positions of the footholds k−1, k, k+1 [m] (3).
-        terrain_z: Their heights [m] (3).
-        reach: R = half the sole length plus the clearance [m].
-    """
-    def step(u: Any) -> Any:
-        return 0.5 * (1.0 + ca.tanh(u / SOLE_STEP_WIDTH))
-
-    shift = 3.0 * SOLE_STEP_WIDTH
-    out = terrain_z[0]
-    for r in range(2):
-        m = 0.5 * (terrain_x[r] + terrain_x[r + 1])
-        delta = terrain_z[r + 1] - terrain_z[r]
-        out = out + ca.fmax(delta, 0.0) * step(x + reach - m + shift) \
-            + ca.fmin(delta, 0.0) * step(x - reach - m - shift)
-    return out
-
-
 def _sole_rows(ctrl: ca.SX, named: dict[str, ca.SX]) -> ca.SX:
-    """z_Sw(s_j) − D(x_Sw(s_j)) − c w(s_j) at ``SOLE_PHASES`` (module docstring) [m]."""
-    rows = []
-    for s in SOLE_PHASES:
-        point = bezier(ctrl, s)
-        ramp = min(1.0, s / SOLE_RAMP, (1.0 - s) / SOLE_RAMP)
-        rows.append(point[2] - sole_profile(point[0], named["terrain_x"], named["terrain_z"],
-                                            named["sole_reach"])
-                    - ramp * named["sole_clearance"])
-    return ca.vertcat(*rows)
+    """z_Sw(s_j) − h_j at ``SOLE_PHASES`` (module docstring) [m]."""
+    heights = named["sole_heights"]
+    return ca.vertcat(*[bezier(ctrl, s)[2] - heights[j] for j, s in enumerate(SOLE_PHASES)])
 
 
 def _impact(biped: Biped, landing: Stance, q: ca.SX, v_minus: ca.SX) -> tuple[ca.SX, ca.SX]:

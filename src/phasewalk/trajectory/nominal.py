@@ -53,7 +53,7 @@ from phasewalk.planner import Plan, pipm
 from phasewalk.problem import HipReference, Stance, Trajectory
 from phasewalk.trajectory.algorithm2 import (
     REACH_PHASES,
-    SOLE_REACH_MARGIN,
+    SOLE_PHASES,
     Algorithm2,
     SolverChoice,
     StepSolution,
@@ -61,6 +61,7 @@ from phasewalk.trajectory.algorithm2 import (
     algorithm2,
 )
 from phasewalk.trajectory.bezier import bezier_derivatives
+from phasewalk.trajectory.sole import SoleGround, sole_heights_fixed_point
 from phasewalk.trajectory.curves import (
     CLEARANCE_WINDOW,
     swing_control_points,
@@ -333,24 +334,41 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
                                   hip_samples=[np.ravel(plan.com_at(s.t_start + ph * s.duration)[0])
                                                - offset for ph in REACH_PHASES],
                                   clearance_window=window,
-                                  touchdown_slope=settings.max_touchdown_slope,
-                                  **_sole_terrain(biped, settings, s.foot, landing, lift,
-                                                  None if i > start or first_lift is None
-                                                  else first_lift[1],
-                                                  _ground(plan) if ground is None else ground))
+                                  touchdown_slope=settings.max_touchdown_slope)
         _precheck(biped, s.index, s.stance, sw, landing, s.foot, settings)
         prev = warm.get(s.stance)
         cold = np.r_[0.0, 0.0, -settings.min_touchdown_speed, np.full(3, clear + 0.05)]
-        try:  # warm start from the last step of the same stance ...
-            sol, raw = a2.solve(p, settings, cold if prev is None else prev["x"],
-                                touchdown=touchdown, step=s.index,
-                                lam_x0=None if prev is None else prev["lam_x"],
-                                lam_g0=None if prev is None else prev["lam_g"])
-        except TrajectoryError:
-            if prev is None:
-                raise
-            # ... whose active set may not be this step's (an SQP can stall on it): cold
-            sol, raw = a2.solve(p, settings, cold, touchdown=touchdown, step=s.index)
+        solved: dict[str, object] = {}
+
+        def solve(heights: np.ndarray | None, a2: Algorithm2 = a2, p: np.ndarray = p,
+                  prev: dict[str, np.ndarray] | None = prev, cold: np.ndarray = cold,
+                  index: int = s.index) -> np.ndarray:
+            if heights is not None:
+                p[-len(SOLE_PHASES):] = heights
+            start_x = solved["raw"]["x"] if "raw" in solved else None  # type: ignore[index]
+            last = solved.get("raw", prev)
+            try:  # warm start from the last solve or the last step of the same stance ...
+                sol, raw = a2.solve(p, settings, cold if last is None else
+                                    (start_x if start_x is not None else last["x"]),
+                                    touchdown=touchdown, step=index,
+                                    lam_x0=None if last is None else last["lam_x"],
+                                    lam_g0=None if last is None else last["lam_g"])
+            except TrajectoryError:
+                if last is None:
+                    raise
+                # ... whose active set may not be this step's (an SQP can stall on it): cold
+                sol, raw = a2.solve(p, settings, cold, touchdown=touchdown, step=index)
+            solved["sol"], solved["raw"] = sol, raw
+            return sol.touchdown_velocity
+
+        sole = SoleGround.of(_ground(plan) if ground is None else ground, biped.foot.length,
+                             settings.sole_clearance, lift, lift_v, landing, s.duration)
+        if sole is None:
+            solve(None)
+        else:  # the swing without the sole rows first: a start an SQP can continue from
+            guess = solve(np.full(len(SOLE_PHASES), -1e3))
+            sole_heights_fixed_point(sole, solve, guess)
+        sol, raw = solved["sol"], solved["raw"]  # type: ignore[assignment]
         warm[s.stance] = raw
         swing, trunk, tp = _step_curves(s.t_start, s.t_end, settings.upright_fraction, lift,
                                         lift_v, trunk0, trunk_v, landing, sol)
@@ -371,27 +389,6 @@ def _ground(plan: Plan) -> np.ndarray:
     """(x, z) of a plan's footholds and its final landing [m] (N×2)."""
     feet = [s.foot for s in plan.steps] + [plan.next_foot]
     return np.array([(f[0], f[2]) for f in feet], dtype=float)
-
-
-def _sole_terrain(biped: Biped, settings: Trajectory, stance: Sequence[float],
-                  landing: np.ndarray, lift: np.ndarray, partial_lift: float | None,
-                  ground: np.ndarray) -> dict[str, object]:
-    """Algorithm 2's sole-clearance parameters: the ground patches of the footholds k−1 (the
-    lift-off ankle), k and k+1 — the ground footholds nearest to them, so a foothold moved by a
-    re-plan keeps the risers where the ground has them. A swing re-generated mid-air
-    (``partial_lift`` = its lift-off terrain height) has passed the first riser's place or is
-    above it: that riser is put far behind."""
-    def patch(x: float) -> tuple[float, float]:
-        i = int(np.argmin(np.abs(ground[:, 0] - x)))
-        return float(ground[i, 0]), float(ground[i, 1])
-
-    xs, zs = patch(float(stance[0]))
-    xl, zl = patch(float(landing[0]))
-    x_lift, z_lift = patch(float(lift[0])) if partial_lift is None else \
-        (xs - 10.0, float(partial_lift))
-    return {"terrain_x": (x_lift, xs, xl), "terrain_z": (z_lift, zs, zl),
-            "sole_reach": biped.foot.length / 2 + SOLE_REACH_MARGIN,
-            "sole_clearance": settings.sole_clearance}
 
 
 def _precheck(biped: Biped, index: int, stance: Stance, switch: np.ndarray, landing: np.ndarray,
