@@ -160,3 +160,20 @@ def test_controls_default_margins() -> None:
     c = Control()
     assert c.cop_margin == (0.01, 0.005) and c.yaw_margin == pytest.approx(0.1)
     assert Stance.LEFT.other is Stance.RIGHT
+
+
+def test_sole_ground_is_off_on_level_ground_and_exact_on_steps() -> None:
+    """Level ground needs no sole rows; on a 0.1 m rise the required height is the upper
+    patch's once the dilated toe reaches the riser, and the lower patch's before."""
+    from phasewalk.trajectory.algorithm2 import SOLE_REACH_MARGIN
+    from phasewalk.trajectory.sole import SoleGround
+
+    flat = np.array([[0.0, 0.0], [0.3, 0.0], [0.6, 0.0]])
+    assert SoleGround.of(flat, 0.2, 0.01, [0, 0, 0], [0, 0, 0], [0.6, 0, 0], 0.5) is None
+    step = np.array([[0.0, 0.0], [0.3, 0.1], [0.6, 0.1]])
+    sole = SoleGround.of(step, 0.2, 0.0, [0, 0, 0], [0, 0, 0], [0.6, 0, 0.1], 0.5)
+    assert sole is not None
+    x = sole.ankle_x(np.array([0.0, 0.0, -0.5]))
+    h = sole.heights(np.array([0.0, 0.0, -0.5]))
+    toe = x + 0.1 + SOLE_REACH_MARGIN
+    assert np.all(h[toe > 0.15] == 0.1) and np.all(h[toe <= 0.15] == 0.0)

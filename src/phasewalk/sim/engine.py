@@ -65,6 +65,8 @@ class Engine(Protocol):
     q: np.ndarray
     v: np.ndarray
     stance: Stance
+    anchor: np.ndarray
+    """Where the stance ankle was put down (world) [m] (3)."""
     rigid_contact: bool
     """True when the stance contact is an ideal constraint: the loop then checks the ground
     wrench against the sole's limits itself (a real foot tips or slips by itself instead)."""
