@@ -175,5 +175,6 @@ def test_sole_ground_is_off_on_level_ground_and_exact_on_steps() -> None:
     assert sole is not None
     x = sole.ankle_x(np.array([0.0, 0.0, -0.5]))
     h = sole.heights(np.array([0.0, 0.0, -0.5]))
-    toe = x + 0.1 + SOLE_REACH_MARGIN
-    assert np.all(h[toe > 0.15] == 0.1) and np.all(h[toe <= 0.15] == 0.0)
+    toe = x + 0.1 + SOLE_REACH_MARGIN  # the dilation grows further by the sample spacing
+    assert np.all(h[toe > 0.15] == 0.1) and np.all(h[toe + 0.1 < 0.15] == 0.0)
+    assert set(np.unique(h)) <= {0.0, 0.1} and np.all(np.diff(h) >= 0.0)

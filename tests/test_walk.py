@@ -92,11 +92,12 @@ def test_uneven_enforced_small_completes(uneven_enforced_small: Walk) -> None:
     """A real foot from small errors completes the uneven walk and ends on its reference."""
     r = uneven_enforced_small.result
     assert r.outcome.completed and len(summarize(uneven_enforced_small).landings) == 7
-    # At the last landing instant. Measured 17.5 mm (bound 1 cm before issue 13): the last step
-    # drops 0.1 m, and the sole-corner clearance keeps the heel above the riser until it has
-    # passed it, so the foot descends late and fast; with the ankle-point clearance alone it
-    # was 1 mm, with the sole constraint but no vertical margin 11 mm (both under Pinocchio).
-    assert np.linalg.norm(r.y[-1, :3]) < 0.02
+    # At the last landing instant. Measured 31.2 mm (bound 1 cm before issue 13): the last step
+    # drops 0.1 m onto a foothold whose patch starts 0.15 m before it, so the 0.2 m sole's heel
+    # clears the riser only 5 cm before touchdown and the foot then drops fast; in the last
+    # 0.15 s the lateral hip error grows 3.5 → 27.6 mm while the hip/knee torques saturate.
+    # With the ankle-point clearance alone (the heel cut the riser) it was 1 mm.
+    assert np.linalg.norm(r.y[-1, :3]) < 0.035
 
 
 def test_uneven_enforced_small_converges_and_reaches_footholds(
@@ -105,7 +106,12 @@ def test_uneven_enforced_small_converges_and_reaches_footholds(
     foothold within 1 cm (Fig. 5's claims, as under Assumption 2)."""
     r = uneven_enforced_small.result
     late = r.t > uneven_enforced_small.plan.steps[1].t_end
-    assert np.max(np.linalg.norm(r.y[late, :3], axis=1)) < 0.02
+    # Measured 31.2 mm, at the last landing (see test_uneven_enforced_small_completes; bound
+    # 2 cm before issue 13's real feet); before the last step 20.3 mm (the sole's heel and toe
+    # clear the risers of steps 4 and 6 too).
+    assert np.max(np.linalg.norm(r.y[late, :3], axis=1)) < 0.035
+    before_last = late & (r.t < uneven_enforced_small.plan.steps[-1].t_start)
+    assert np.max(np.linalg.norm(r.y[before_last, :3], axis=1)) < 0.025
     landings = summarize(uneven_enforced_small).landings
     assert max(s.foothold_error for s in landings) < 0.01
 

@@ -16,10 +16,10 @@ pre-impact pose of foot 4 is out of reach; 0.4: the NLP does not converge) and t
 its plan, so no sagittal magnitude is survived only with re-planning.
 
 The contrast exists laterally: a +y CoM velocity jump at x = 0.7 m. Bisected to 0.01 m/s, the
-smallest magnitude that the walk survives with re-planning and fails without is 0.26 m/s
-(``LATERAL_CONTRAST``): without re-planning the right hip roll leaves its range (2.50 s);
+smallest magnitude that the walk survives with re-planning and fails without is 0.24 m/s
+(``LATERAL_CONTRAST``): without re-planning the right hip roll leaves its range (3.37 s);
 with KEYFRAME and with COM_SURFACE re-planning the lateral footholds are re-searched and the
-walk completes all 7 steps. At 0.25 m/s the walk survives without re-planning.
+walk completes all 7 steps. At 0.23 m/s the walk survives without re-planning.
 """
 
 from __future__ import annotations
@@ -119,19 +119,19 @@ def _lateral(problem: Problem, magnitude: float) -> Problem:
     return problem.replace(push=Push((0.0, magnitude, 0.0), at_x=0.7))
 
 
-LATERAL_CONTRAST = 0.26
+LATERAL_CONTRAST = 0.24
 """[m/s] The smallest +y jump at x = 0.7 m (bisected to 0.01 m/s) survived only with
 re-planning. Re-measured with issue 13's real feet (0.3 kg each, a 0.2 m × 0.12 m sole whose
 CoP the enforced QP keeps 10 mm / 5 mm inside its edges, touchdown ≤ 1 m/s, sole-corner
-clearance): 0.19–0.25 m/s survived without re-planning, 0.26 fails (right hip roll joint limit
-at 2.50 s) and completes with it; 0.27 and 0.28 fail either way. (It was 0.24 m/s with the
-massless 0.1 m-wide foot.)"""
+clearance): 0.18–0.23 m/s survived without re-planning, 0.24 fails (right hip roll joint limit
+at 3.37 s) and completes with it — the value of the massless 0.1 m-wide foot, by
+coincidence."""
 
 
 @pytest.mark.parametrize("strategy", [ReplanStrategy.KEYFRAME, ReplanStrategy.COM_SURFACE])
 def test_lateral_push_survived_only_with_replanning(problem: Problem,
                                                     strategy: ReplanStrategy) -> None:
-    """At x = 0.7 m a +0.26 m/s lateral jump fails without re-planning and completes with it
+    """At x = 0.7 m a +0.24 m/s lateral jump fails without re-planning and completes with it
     (the lateral footholds re-searched)."""
     pushed = _with(_lateral(problem, LATERAL_CONTRAST), strategy)
     off = run_walk(pushed, replan_on=False).result

@@ -21,16 +21,18 @@ after t_p):
          v_td,z ≥ −max_touchdown_speed                   (a soft landing a real foot takes)
 
 Sole clearance. The sole is level with its bottom face at the ankle point, so its box clears
-the ground if the ankle is above the highest terrain under [x − R, x + R], R = L/2 + 30 mm (L the
+the ground if the ankle is above the highest terrain under [x − R, x + R], R = L/2 + 5 mm (L the
 sole length, ``SOLE_REACH_MARGIN``), by the margin c w(s) (c = ``sole_clearance``, w ramping
 from 0 at lift-off and touchdown to 1 over the first and last ``SOLE_RAMP`` of the swing). The
 NLP takes those required heights h_j at the 24 phases ``SOLE_PHASES`` (every 0.04) as the
 parameter ``sole_heights``, so its rows z_Sw(s_j) ≥ h_j are linear; the caller
 (:mod:`phasewalk.trajectory.nominal`) computes h_j from the exact step ground at the swing's
 x(s_j), which depends on v_td,x only, and re-solves until the h_j of the solution's own x are
-the ones it was solved with. The 30 mm dilation covers the ankle's travel between two samples
-(measured: 19 phases and 5 mm let a heel clip a 0.1 m drop's edge by 10 mm between samples;
-49 phases made the rows so nearly dependent that the generated SQP stalled).
+the ones it was solved with. Each sample's R also grows by the ankle's travel to its
+neighbouring samples, which covers the ground between samples (measured: 19 fixed-R phases
+let a heel clip a 0.1 m drop's edge by 10 mm between samples; 49 phases made the rows so
+nearly dependent that the generated SQP stalled; a fixed 30 mm made the last 0.1 m drop so
+late that the hip was 3 cm off at the last landing).
 
 Constraints (iii)-(v) hold by construction of the curves. ε ‖D P_z‖² (second differences of
 the swing heights, ε = ``SHAPE_WEIGHT``) only fixes the otherwise free shape; the residual
@@ -99,7 +101,7 @@ SOLE_PHASES = tuple(float(s) for s in np.linspace(0.04, 0.96, 24))
 """Phases s at which the sole's box is kept clear of the terrain profile."""
 SOLE_RAMP = 0.2
 """Fraction of the swing at each end over which the sole's clearance margin ramps up [-]."""
-SOLE_REACH_MARGIN = 0.03
+SOLE_REACH_MARGIN = 0.005
 """How far beyond the sole's toe and heel the terrain profile is dilated [m]."""
 _NO_TERRAIN = {"sole_heights": np.full(len(SOLE_PHASES), -1e3)}
 

@@ -6,6 +6,9 @@ ankle point, so with the ankle at x its box clears the ground if the ankle is ab
 
     D(x) = max { z_i : patch i overlaps [x − R, x + R] },     R = L/2 + ``SOLE_REACH_MARGIN``,
 
+(R growing, at each sample, by the ankle's travel to its neighbouring samples, so the box
+clears the ground between samples too),
+
 and the swing keeps it by c w(s) more (c = ``Trajectory.sole_clearance``, w the ramp of
 ``SOLE_RAMP``). The swing's x(s) depends on the touchdown velocity's x component only (the
 heights move z alone), so :class:`SoleGround` gives the required heights h_j = D(x(s_j)) +
@@ -88,11 +91,16 @@ class SoleGround:
         return np.array([float(bezier(ctrl, s)[0]) for s in SOLE_PHASES])
 
     def heights(self, touchdown_velocity: np.ndarray) -> np.ndarray:
-        """h_j = D(x(s_j)) + c w(s_j) [m], one per ``SOLE_PHASES``."""
+        """h_j = D(x(s_j)) + c w(s_j) [m], one per ``SOLE_PHASES``; the dilation of sample j
+        is R plus the ankle's travel to its farther neighbouring sample, so the sole clears
+        the ground between samples too, and only as much as the swing moves there."""
         x = self.ankle_x(touchdown_velocity)
+        step = np.abs(np.diff(x))
+        travel = np.maximum(np.r_[step[0], step], np.r_[step, step[-1]])
+        reach = self.reach + travel
         p = self.patches
-        over = (p[None, :, 1] > (x - self.reach)[:, None]) & \
-            (p[None, :, 0] < (x + self.reach)[:, None])
+        over = (p[None, :, 1] > (x - reach)[:, None]) & \
+            (p[None, :, 0] < (x + reach)[:, None])
         d = np.where(over, p[None, :, 2], -np.inf).max(axis=1)
         return d + self.clearance * _RAMP
 
