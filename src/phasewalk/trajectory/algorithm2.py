@@ -266,6 +266,23 @@ class Algorithm2:
             args["lam_x0"] = lam_x0
         if lam_g0 is not None:
             args["lam_g0"] = lam_g0
+        out, success, status = self._run(args, step)
+        if not success:
+            # An SQP can stall ("search direction too small") on a hard swing (a foot that must
+            # clear a riser just ahead of its toe): restarting from where it stopped, without
+            # its multipliers, measured to reach IPOPT's optimum (to 7e-11 m/s).
+            restart = {k: v for k, v in args.items() if k not in ("x0", "lam_x0", "lam_g0")}
+            out, success, status = self._run({**restart, "x0": np.array(out["x"]).ravel()},
+                                             step)
+        if not success:
+            raise TrajectoryError(self.solver_name, status, _diagnose(step, out, b))
+        x = np.array(out["x"]).ravel()
+        sol = self._solution(x, p, status, int(self.solver.stats().get("iter_count", -1)))
+        raw = {k: np.array(out[k]).ravel() for k in ("x", "lam_x", "lam_g")}
+        return sol, raw
+
+    def _run(self, args: dict[str, Any], step: int) -> tuple[dict[str, Any], bool, str]:
+        """One call of the solver: its output, whether it succeeded and its status."""
         try:
             out = self.solver(**args)
         except RuntimeError as e:  # e.g. a generated twin whose evaluation fails
@@ -280,12 +297,7 @@ class Algorithm2:
         else:
             success, status = bool(stats.get("success", False)), \
                 str(stats.get("return_status", "unknown"))
-        if not success:
-            raise TrajectoryError(self.solver_name, status, _diagnose(step, out, b))
-        x = np.array(out["x"]).ravel()
-        sol = self._solution(x, p, status, int(stats.get("iter_count", -1)))
-        raw = {k: np.array(out[k]).ravel() for k in ("x", "lam_x", "lam_g")}
-        return sol, raw
+        return out, success, status
 
     def _solution(self, x: np.ndarray, p: np.ndarray, status: str, iters: int) -> StepSolution:
         res, post, imp, q, vm, vp = (np.array(o).ravel() for o in self.evaluate(x, p))
