@@ -48,9 +48,11 @@ def test_out_of_reach_height_is_an_unreachable_error(biped) -> None:
 
 def test_walk_com_follows_the_plan(biped, uneven_problem) -> None:
     """Along the nominal uneven walk (IK of the hip references p_CoM − δ) the whole-body CoM
-    follows the plan's CoM to < 2 cm RMS and < 4 cm at worst per axis (measured 1.3/0.7/1.8 cm
-    RMS, 2.7/1.1/3.4 cm worst: the swing leg's motion), where the hip alone is
-    δ ≈ (4.5, 0, −10.5) cm away: the constant offset carries the mass distribution."""
+    follows the plan's CoM to < 3 cm RMS and < 6 cm at worst per axis, where the hip alone is
+    δ ≈ (4.5, 0, −10.5) cm away: the constant offset carries the mass distribution. Measured
+    1.6/0.7/2.5 cm RMS, 3.1/1.2/5.5 cm worst: the swing leg's motion, larger since issue 13's
+    sole-corner clearance lifts the 0.2 m sole over the risers early in the swing (before it:
+    1.3/0.7/1.8 cm RMS, 2.7/1.1/3.4 cm worst, bounds 2 and 4 cm)."""
     nom = generate(plan(uneven_problem), biped, uneven_problem.trajectory)
     com = biped.center_of_mass()
     dev = []
@@ -60,6 +62,6 @@ def test_walk_com_follows_the_plan(biped, uneven_problem) -> None:
         q, _ = biped.solve_inverse_kinematics(rec.stance, p, dp, rec.stance_ankle)
         dev.append(np.array(com(q)).ravel() - np.array(nom.plan.com_at(t)[0]).ravel())
     dev = np.array(dev)
-    assert np.all(np.sqrt(np.mean(dev**2, axis=0)) < 0.02)
-    assert np.all(np.abs(dev).max(axis=0) < 0.04)
+    assert np.all(np.sqrt(np.mean(dev**2, axis=0)) < 0.03)
+    assert np.all(np.abs(dev).max(axis=0) < 0.06)
     assert np.linalg.norm(nom.com_offset) > 0.1
