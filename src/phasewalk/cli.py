@@ -15,6 +15,7 @@ Commands that can take longer than 2 s print progress on stderr from their start
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import os
 import shutil
@@ -216,6 +217,11 @@ def _sim(args: argparse.Namespace) -> int:
     from phasewalk.sim.walk import run_walk
 
     problem = load_problem(args.file)
+    if args.engine is not None:
+        from phasewalk.problem import EngineKind
+
+        problem = problem.replace(physics=dataclasses.replace(problem.physics,
+                                                              engine=EngineKind(args.engine)))
     out = Path(args.out) if args.out else Path("runs") / f"{problem.name}.rrd"
     _writable(out)
     status = args.status
@@ -293,6 +299,8 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("file", help="problem TOML file")
     s.add_argument("--out", metavar="FILE.rrd", help="recording (default runs/<name>.rrd)")
     s.add_argument("--no-replan", action="store_true", help="turn re-planning off")
+    s.add_argument("--engine", choices=("pinocchio", "mujoco"),
+                   help="physics engine (default: the problem's physics.engine)")
     s.set_defaults(func=_sim)
     v = sub.add_parser("view", help="open a recording in the rerun viewer (exit status 1 when "
                        "no viewer could be opened, with how to open it elsewhere)")

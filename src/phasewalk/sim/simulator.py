@@ -1,14 +1,16 @@
-r"""The hybrid full-order simulation loop: controller, RK4, touchdowns, impacts, pushes, failures.
+r"""The hybrid full-order simulation loop: controller, engine, touchdowns, impacts, pushes, failures.
 
 Each control tick (period ``control_period``, zero-order hold) the supervisor hook runs, a due
 push is applied, the controller computes (τ, τ_ankle) for the current step's reference, the
-tick is logged, failures are checked, and the stance-constrained dynamics are integrated by
-RK4 sub-steps of ``sim_step`` to the next tick. When a sub-step crosses the guard, the
-touchdown instant T_k is located to ``touchdown_tolerance`` (:func:`events.locate_touchdown`),
-the impact map is applied, the stance foot swaps (held where it landed), the reference moves to
-step k+1 and a new control tick starts at T_k (then the tick grid resumes). The run ends after
-the last planned touchdown, at ``duration``, or at the first failure; a failed run still returns
-everything up to it.
+tick is logged, failures are checked, and the physics engine (:mod:`phasewalk.sim.engine`:
+``physics.engine``, the Pinocchio engine's RK4 on the stance-constrained dynamics or MuJoCo)
+integrates to the next tick. When the swing foot touches down first (the Pinocchio engine
+locates the guard's crossing to ``touchdown_tolerance``; MuJoCo reports the sole's first
+contact), the engine applies its impact (Δ_f, or MuJoCo's own contact), the stance foot swaps,
+the reference moves to step k+1 and a new control tick starts at T_k (then the tick grid
+resumes). The run ends after the last planned touchdown, at ``duration``, or at the first
+failure; a failed run still returns everything up to it. The loop knows nothing of the engine
+but its interface.
 """
 
 from __future__ import annotations
@@ -153,6 +155,7 @@ class _Run:
         self.enforced = problem.control.contact_model is ContactModel.ENFORCED
         self.contact = ContactLimits.from_foot(biped.foot, problem.control.friction)
         self.engine = engine
+        self.last_touchdown = -np.inf
         self.t_stop = plan.t_start + duration if duration is not None else np.inf
         self.log = TickLog()
         self.events: list[Event] = []
@@ -187,6 +190,9 @@ class _Run:
             self._maybe_push(st)
             p, dp, ddp = self.reference(step, st.t)
             t0 = time.perf_counter()
+            transfer = getattr(self.policy, "load_transfer", None)
+            if transfer is not None:
+                transfer(st.stance, st.t - self.last_touchdown)
             try:
                 sol = self.policy(st.stance, st.q, st.v, p, dp, ddp)
             except ControlError as e:
@@ -223,6 +229,7 @@ class _Run:
         landing = st.stance.other
         old_anchor = np.array(self.engine.anchor, dtype=float)
         hit = self.engine.land()
+        self.last_touchdown = st.t
         st.steps_taken += 1
         v_plus, impulse = hit.v_plus, hit.impulse
         self.events.append(Event(st.t, EventKind.TOUCHDOWN,
