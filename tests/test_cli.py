@@ -162,7 +162,8 @@ def test_terrain_sweep_json_is_strict_and_grows(tmp_path, monkeypatch, capsys):
 
 
 def test_planning_failure_details_are_stored(tmp_path):
-    """A run whose plan cannot be built is a record with the error's class, message and step."""
+    """A run whose plan cannot be built is a record with the error's kind, its whole message
+    (as the same run raises it directly) and the step it names."""
     from phasewalk.problem import load_problem, problem_to_dict
     from phasewalk.robustness.runs import RunSpec, run_one
 
@@ -174,9 +175,16 @@ def test_planning_failure_details_are_stored(tmp_path):
     bad = base.replace(steps=tuple(steps))
     rec = run_one(RunSpec("x", problem_to_dict(bad), bad.base_dir, False, 0.2,
                           {"terrain_height": [s.terrain_height for s in bad.steps]}))
-    assert not rec.survived and rec.reason.startswith("planning failed: UnreachableError: step")
-    assert rec.failure_step is not None and f"step {rec.failure_step}" in rec.reason
-    assert "ankle target" in rec.reason and rec.inputs["terrain_height"][3] == 0.3
+    from phasewalk.exceptions import PhasewalkError
+    from phasewalk.sim.walk import run_walk
+
+    with pytest.raises(PhasewalkError) as raised:  # the same run, directly
+        run_walk(bad, replan_on=False, duration=0.2)
+    message = " ".join(str(raised.value).split())
+    assert not rec.survived and rec.reason.startswith("planning failed: ")
+    assert rec.reason.endswith(message) and len(message) > 40
+    assert rec.failure_step is not None and f"step {rec.failure_step}" in message
+    assert rec.inputs["terrain_height"][3] == 0.3
 
 
 def test_bench_checks_arguments_before_running(tmp_path, capsys):
