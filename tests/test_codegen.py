@@ -22,7 +22,7 @@ from phasewalk.codegen import (
 from phasewalk.control import Controller
 from phasewalk.exceptions import TrajectoryError
 from phasewalk.model import load_biped
-from phasewalk.planner import plan, pushed_state, replan
+from phasewalk.planner import plan, pushed_state, solve_replan
 from phasewalk.planner.keyframes import keyframe_map, lateral_placement
 from phasewalk.planner.pipm import orbital_energy, pipm_flow, travel_time
 from phasewalk.problem import Stance, load_problem
@@ -214,9 +214,9 @@ def test_generated_replan_matches_ipopt_after_push(uneven_build):
     nominal = plan(problem)
     t, state = pushed_state(nominal, problem.push)
     r = problem.replanning
-    ip = replan(nominal, problem.planner, r, t, state, warm_start=False)
-    sq = replan(nominal, problem.planner, r, t, state, solver="sqpmethod", warm_start=False)
-    gn = replan(nominal, problem.planner, r, t, state, solver=gen.replan, warm_start=False)
+    ip = solve_replan(nominal, problem.planner, r, t, state)
+    sq = solve_replan(nominal, problem.planner, r, t, state, solver="sqpmethod")
+    gn = solve_replan(nominal, problem.planner, r, t, state, solver=gen.replan)
     assert gn.status.startswith("KKT_certified"), gn.status
     assert gn.cost == pytest.approx(ip.cost, abs=1e-6)
     assert gn.cost == pytest.approx(sq.cost, abs=1e-10)

@@ -15,7 +15,8 @@ from phasewalk.planner import (
     orbital_energy,
     plan,
     pushed_state,
-    replan,
+    ReplanSolver,
+    solve_replan,
 )
 from phasewalk.problem import Problem, Replanning, ReplanStrategy, load_problem
 
@@ -53,7 +54,7 @@ def _rejoins(result, nominal: Plan, horizon: int) -> None:
 def test_replan_through_pushed_state_and_rejoins(case, strategy: ReplanStrategy) -> None:
     """Each strategy's plan passes through the pushed state (1e-8) and rejoins the keyframes."""
     problem, nominal, t, state = case
-    result = replan(nominal, problem.planner, _settings(strategy), t, state)
+    result = solve_replan(nominal, problem.planner, _settings(strategy), t, state)
     assert isinstance(result.plan, Plan) and result.status == "Solve_Succeeded"
     p, v, _ = result.plan.com_at(t)
     assert np.allclose(p[:2], state[:2], atol=1e-8) and np.allclose(v[:2], state[3:5],
@@ -69,7 +70,7 @@ def test_replan_through_pushed_state_and_rejoins(case, strategy: ReplanStrategy)
 def test_keyframe_replan_moves_next_foot_forward(case) -> None:
     """Fig. 7a: the keyframe re-plan places foot 4 further forward, lateral feet re-searched."""
     problem, nominal, t, state = case
-    result = replan(nominal, problem.planner, _settings(ReplanStrategy.KEYFRAME), t, state)
+    result = solve_replan(nominal, problem.planner, _settings(ReplanStrategy.KEYFRAME), t, state)
     new, old = result.plan.steps[1], nominal.steps[3]
     assert new.foot[0] > old.foot[0] + 0.01
     assert abs(new.foot[1] - old.foot[1]) > 1e-4
@@ -86,7 +87,7 @@ def test_longer_horizon_never_costs_more(case, strategy: ReplanStrategy) -> None
     problem, nominal, t, state = case
     costs = []
     for h in (1, 2, 3):
-        result = replan(nominal, problem.planner, _settings(strategy, h), t, state)
+        result = solve_replan(nominal, problem.planner, _settings(strategy, h), t, state)
         _rejoins(result, nominal, h)
         costs.append(result.cost)
     assert costs[1] <= costs[0] + 1e-9 and costs[2] <= costs[1] + 1e-9
@@ -96,8 +97,9 @@ def test_warm_start_gives_same_solution(case) -> None:
     """A warm-started solve reproduces the cold solve's cost (1e-9) in fewer iterations."""
     problem, nominal, t, state = case
     settings = _settings(ReplanStrategy.KEYFRAME)
-    cold = replan(nominal, problem.planner, settings, t, state, warm_start=False)
-    warm = replan(nominal, problem.planner, settings, t, state)
+    solver = ReplanSolver(1, ReplanStrategy.KEYFRAME, problem.planner.gravity)
+    cold = solver.solve(nominal, problem.planner, settings, t, state, warm_start=False)
+    warm = solver.solve(nominal, problem.planner, settings, t, state)
     assert warm.cost == pytest.approx(cold.cost, abs=1e-9)
     assert warm.iterations <= cold.iterations
 
@@ -106,9 +108,8 @@ def test_sqpmethod_agrees_with_ipopt(case) -> None:
     """The same NLP solved by sqpmethod/qrqp reaches IPOPT's cost (1e-6)."""
     problem, nominal, t, state = case
     settings = _settings(ReplanStrategy.KEYFRAME)
-    ip = replan(nominal, problem.planner, settings, t, state)
-    sqp = replan(nominal, problem.planner, settings, t, state, solver="sqpmethod",
-                 warm_start=False)
+    ip = solve_replan(nominal, problem.planner, settings, t, state)
+    sqp = solve_replan(nominal, problem.planner, settings, t, state, solver="sqpmethod")
     assert sqp.cost == pytest.approx(ip.cost, abs=1e-6)
 
 
@@ -116,11 +117,13 @@ def test_infeasible_bounds_raise_replan_error(case) -> None:
     """Step lengths ≥ 0.35 m around a 0.6 m gap exclude every re-plan: ReplanError + status."""
     problem, nominal, t, state = case
     settings = _settings(ReplanStrategy.KEYFRAME, step_length_min=0.35)
+    solver = ReplanSolver(1, ReplanStrategy.KEYFRAME, problem.planner.gravity)
+    solver.solve(nominal, problem.planner, _settings(ReplanStrategy.KEYFRAME), t, state)
     with pytest.raises(ReplanError, match="ipopt failed with status") as info:
-        replan(nominal, problem.planner, settings, t, state)
+        solver.solve(nominal, problem.planner, settings, t, state)
     assert info.value.solver == "ipopt" and info.value.status != "Solve_Succeeded"
-    # The next, feasible re-plan still succeeds (no poisoned warm start).
-    ok = replan(nominal, problem.planner, _settings(ReplanStrategy.KEYFRAME), t, state)
+    # The next, feasible re-plan of the same solver still succeeds (no poisoned warm start).
+    ok = solver.solve(nominal, problem.planner, _settings(ReplanStrategy.KEYFRAME), t, state)
     assert ok.status == "Solve_Succeeded"
 
 
@@ -130,16 +133,16 @@ def test_inconsistent_settings_raise_problem_error(case) -> None:
     with pytest.raises(ProblemError, match="omega_min"):
         Replanning(omega_min=5.0, omega_max=3.0)
     with pytest.raises(PhasewalkError, match="replanning.strategy"):
-        replan(nominal, problem.planner, _settings(ReplanStrategy.NONE), t, state)
+        solve_replan(nominal, problem.planner, _settings(ReplanStrategy.NONE), t, state)
     with pytest.raises(ProblemError, match=r"replanning.horizon = 5: must be <= 4"):
-        replan(nominal, problem.planner, _settings(ReplanStrategy.KEYFRAME, 5), t, state)
+        solve_replan(nominal, problem.planner, _settings(ReplanStrategy.KEYFRAME, 5), t, state)
 
 
 def test_replan_from_nominal_state_is_nominal(case) -> None:
     """From the unpushed state the re-plan keeps the original keyframes (cost < 1e-12)."""
     problem, nominal, t, _ = case
     p, v, _ = nominal.com_at(t)
-    result = replan(nominal, problem.planner, _settings(ReplanStrategy.KEYFRAME), t, np.r_[p, v])
+    result = solve_replan(nominal, problem.planner, _settings(ReplanStrategy.KEYFRAME), t, np.r_[p, v])
     assert result.cost < 1e-12
     for a, b in zip(result.plan.steps, nominal.steps[2:], strict=True):
         assert a.t_end == pytest.approx(b.t_end, abs=1e-8)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from phasewalk.model import Biped, load_biped
-from phasewalk.planner import Plan, plan, pushed_state, replan
+from phasewalk.planner import Plan, plan, pushed_state, solve_replan
 from phasewalk.problem import Problem, ReplanStrategy, load_problem
 from phasewalk.trajectory import (
     CLEARANCE_WINDOW,
@@ -43,7 +43,7 @@ def _regenerate_at(push, t: float, jump: float):
     problem, biped, p, nom = push
     pos, vel, _ = p.com_at(t)
     state = np.r_[pos, np.asarray(vel) + np.array([jump, 0.0, 0.0])]
-    res = replan(p, problem.planner, problem.replanning, t, state, step=3,
+    res = solve_replan(p, problem.planner, problem.replanning, t, state, step=3,
                  swing_foot=nom.at(t)[0][6:9])
     return nom, regenerate(nom, res.plan, biped, from_step=3)
 

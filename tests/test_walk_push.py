@@ -29,7 +29,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from phasewalk.planner import plan, pushed_state, replan
+from phasewalk.planner import plan, pushed_state, solve_replan
 from phasewalk.problem import Problem, Push, ReplanStrategy, load_problem
 from phasewalk.sim.result import EventKind
 from phasewalk.sim.walk import run_walk
@@ -55,7 +55,7 @@ def _replan_at_push(problem: Problem, strategy: ReplanStrategy):
     t, state = pushed_state(p, problem.push)
     swing = nom.at(t)[0][6:9]
     r = dataclasses.replace(problem.replanning, strategy=strategy)
-    res = replan(p, problem.planner, r, t, state, step=3, swing_foot=swing, warm_start=False)
+    res = solve_replan(p, problem.planner, r, t, state, step=3, swing_foot=swing)
     return p, t, swing, res
 
 

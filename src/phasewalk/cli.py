@@ -64,7 +64,7 @@ def _plan(args: argparse.Namespace) -> int:
 
 def _push(problem: Problem, nominal: Plan) -> None:
     """The pushed state's bundle and, when re-planning is on, the re-planned keyframes."""
-    from phasewalk.planner import Automaton, pushed_state, replan
+    from phasewalk.planner import Automaton, pushed_state, solve_replan
     from phasewalk.problem import ReplanStrategy
 
     t, state = pushed_state(nominal, problem.push)
@@ -79,7 +79,7 @@ def _push(problem: Problem, nominal: Plan) -> None:
     if r.strategy is ReplanStrategy.NONE:
         print("re-planning is off (replanning.strategy = none)")
         return
-    result = replan(nominal, problem.planner, r, t, state, step=c.step)
+    result = solve_replan(nominal, problem.planner, r, t, state, step=c.step)
     print(f"re-plan ({r.strategy.value}, H = {r.horizon}): cost {result.cost:.4g}, "
           f"{result.status}, {result.iterations} iterations, {1e3 * result.solve_time:.2f} ms")
     _rows(result.plan)

@@ -39,7 +39,7 @@ from phasewalk.codegen import (
 from phasewalk.control import Controller, PinocchioTerms, closed_form_law, gain_vector
 from phasewalk.control.qp import TorqueQP
 from phasewalk.model import Biped, BipedFrame, load_biped
-from phasewalk.planner import plan, pushed_state, replan, replan_solver
+from phasewalk.planner import ReplanSolver, plan, pushed_state, replan_solver
 from phasewalk.problem import Problem, ReplanStrategy, Stance, load_problem
 from phasewalk.sim import simulate
 from phasewalk.sim.reference import StepReference
@@ -209,12 +209,15 @@ def _replan_rows(lib: GeneratedLibrary, repeats: int) -> list[Row]:
         settings = dataclasses.replace(problem.replanning, horizon=h)
         gen = lib.load(f"replan_h{h}_{settings.strategy.value}")
 
-        def call(solver: str | ca.Function, s: object = settings) -> object:
-            return replan(nominal, problem.planner, s, t, state, solver=solver)
+        solvers = {name: ReplanSolver(h, settings.strategy, problem.planner.gravity, s)
+                   for name, s in (("gen", gen), ("ipopt", "ipopt"))}
 
-        call(gen)
+        def call(name: str, s: object = settings) -> object:
+            return solvers[name].solve(nominal, problem.planner, s, t, state)
+
+        call("gen")
         call("ipopt")
-        t_gen = time_call(lambda g=gen: call(g), repeats=repeats)
+        t_gen = time_call(lambda: call("gen"), repeats=repeats)
         t_ip = time_call(lambda: call("ipopt"), repeats=repeats)
         rows.append(Row(f"re-plan after push, H = {h} keyframe (warm start + Plan): generated",
                         t_gen, "IPOPT, same NLP", t_ip, target[0], target[1]))

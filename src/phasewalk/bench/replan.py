@@ -13,7 +13,7 @@ from pathlib import Path
 import casadi as ca
 
 from phasewalk.bench.core import Row, time_call
-from phasewalk.planner import plan, pushed_state, replan
+from phasewalk.planner import ReplanSolver, plan, pushed_state
 from phasewalk.planner.automaton import Automaton, classifier
 from phasewalk.problem import load_problem
 

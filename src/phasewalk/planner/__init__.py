@@ -37,13 +37,13 @@ from phasewalk.planner.pipm import (
     travel_time,
 )
 from phasewalk.planner.replan import (
-    ReplanNLP,
     ReplanResult,
+    ReplanSolver,
     ReplanWeights,
     pushed_state,
-    replan,
-    replan_solver,
+    solve_replan,
 )
+from phasewalk.planner.replan_nlp import ReplanNLP, pack_parameters, replan_parameters, replan_solver
 
 __all__ = [
     "Automaton",
@@ -60,9 +60,12 @@ __all__ = [
     "ReplanNLP",
     "ReplanResult",
     "ReplanWeights",
+    "ReplanSolver",
+    "pack_parameters",
     "pushed_state",
-    "replan",
+    "replan_parameters",
     "replan_solver",
+    "solve_replan",
     "Keyframes",
     "Plan",
     "StepPlan",
