@@ -151,3 +151,102 @@ def test_variant_sets_strategy_and_horizon(problem: Problem) -> None:
     assert v.replanning.strategy is ReplanStrategy.COM_SURFACE and v.replanning.horizon == 2
     off = variant_problem(problem, Variant("off", strategy=ReplanStrategy.NONE))
     assert not off.simulation.replan and off.replanning == problem.replanning
+
+
+def _latency(problem: Problem, latency: float) -> Problem:
+    return problem.replace(replanning=dataclasses.replace(problem.replanning,
+                                                          strategy=ReplanStrategy.KEYFRAME,
+                                                          latency=latency))
+
+
+@pytest.fixture(scope="module")
+def unplanned(problem: Problem):
+    """The pushed walk without re-planning."""
+    return run_walk(problem, replan_on=False)
+
+
+def test_replan_arriving_after_the_landing_is_dropped(problem: Problem, unplanned) -> None:
+    """With a latency (100 ms) longer than the 75 ms left to the landing of foot 4, the
+    re-plan would move a foot that is already down: it is dropped with an event, and the walk
+    goes on with the plan in effect — tick for tick the walk without re-planning."""
+    walk = run_walk(_latency(problem, 0.1), replan_on=True)
+    dropped = walk.result.events_of(EventKind.REPLAN_FAILED)
+    assert not walk.result.events_of(EventKind.REPLAN) and len(dropped) == 1
+    data = dropped[0].data
+    assert "dropped" in dropped[0].text and data["planned_time_left"] < 0.1
+    assert data["landed"] - data["detected"] < 0.1
+    assert len(walk.replans) == 1 and not walk.replans[0].applied
+    # The re-plan had moved foot 4 (so dropping it is what kept the foot where it landed).
+    assert walk.replans[0].plan.steps[1].foot[0] > plan(problem).steps[3].foot[0] + 0.05
+    off = unplanned.result
+    assert walk.result.outcome.completed and off.outcome.completed
+    assert len(walk.result.t) == len(off.t)
+    # Equal to round-off (ProxSuite's solves are reproducible to ~1e-15, not bit for bit).
+    np.testing.assert_allclose(walk.result.q, off.q, atol=1e-9)
+    np.testing.assert_allclose(walk.result.p_ref, off.p_ref, atol=1e-9)
+
+
+def test_references_change_only_after_the_latency(problem: Problem, unplanned) -> None:
+    """With a 20 ms latency the references in effect run until detection + 20 ms (equal to
+    the walk without re-planning), then the re-plan's take over (the swing reference moves
+    towards the new foot 4) and the walk completes."""
+    latency = 0.02
+    walk = run_walk(_latency(problem, latency), replan_on=True)
+    (event,) = walk.result.events_of(EventKind.REPLAN)
+    rec = walk.replans[0]
+    assert rec.applied and rec.latency == latency
+    assert event.time == pytest.approx(rec.time + latency, abs=1.01e-3)  # the next tick
+    off, on = unplanned.result, walk.result
+    before = on.t < event.time
+    np.testing.assert_allclose(on.p_ref[before], off.p_ref[: before.sum()], atol=1e-9)
+    i = int(np.searchsorted(on.t, event.time))
+    assert np.abs(on.p_ref[i + 20, 6] - off.p_ref[i + 20, 6]) > 1e-3
+    assert on.outcome.completed
+
+
+def test_second_detection_after_an_early_landing_replans_step_k(problem: Problem) -> None:
+    """Issue 13, item 6: after a first re-plan and an early touchdown of foot 4 (10 ms before
+    the planned ζ_3), a second disturbance in step 4 re-plans step 4 from its own reference
+    (it used to fail: 'step 4 has stance right in the new plan but left in the nominal').
+    States are the Pinocchio model's, from the analytic IK of the tracked references."""
+    from phasewalk.model import load_biped
+    from phasewalk.sim.reference import Retarget, TickState
+    from phasewalk.sim.walk import Replanner
+
+    pr = _latency(problem, 0.0)
+    biped = load_biped(pr.urdf_path())
+    p = plan(pr)
+    sup = Replanner(pr, biped, p, generate(p, biped, pr.trajectory))
+    h = pr.simulation.control_period
+
+    def tick(t: float, step: int, stance, jump: float) -> Retarget | None:
+        rp, rdp, _ = sup.nominal.step_reference(step, t)
+        foot = next(s.foot for s in sup.plan.steps if s.index == step)
+        q, v = biped.solve_inverse_kinematics(stance, rp, rdp, np.asarray(foot))
+        v = v.copy()
+        v[0] += jump
+        return sup(TickState(t, q, v, step, stance))
+
+    s3 = p.steps[2]
+    t_push = s3.t_start + 0.5 * s3.duration
+    for i in range(3):
+        assert tick(t_push + (i - 2) * h, 3, s3.stance, 0.0) is None
+    first = tick(t_push + h, 3, s3.stance, 0.3)
+    assert isinstance(first, Retarget) and sup.plan.steps[0].index == 3
+    zeta3 = sup.plan.steps[0].t_end
+    t_land = zeta3 - 0.01  # an early (soft) landing: step 4 while t < ζ_3
+    stance4 = s3.stance.other
+    for i in range(3):
+        assert tick(t_land + i * h, 4, stance4, 0.0) is None
+    t2 = t_land + 3 * h
+    assert t2 < zeta3
+    old_ref = sup.nominal.step_reference(4, t2)
+    second = tick(t2, 4, stance4, 0.15)
+    assert not sup.events, [e.text for e in sup.events]
+    assert isinstance(second, Retarget) and len(sup.replans) == 2
+    new = second.plan.steps[0]
+    assert new.index == 4 and new.stance is stance4 and new.t_start == pytest.approx(t2)
+    # C¹ trunk and swing references at the re-planning time, from step 4's own curves.
+    p_new, dp_new, _ = second.reference(new, t2)
+    np.testing.assert_allclose(p_new[3:9], old_ref[0][3:9], atol=1e-9)
+    np.testing.assert_allclose(dp_new[3:9], old_ref[1][3:9], atol=1e-9)

@@ -36,6 +36,7 @@ __all__ = [
     "Planner",
     "Problem",
     "Push",
+    "LatencyModel",
     "ReplanStrategy",
     "Replanning",
     "Robot",
@@ -96,6 +97,15 @@ class ReplanStrategy(enum.Enum):
     """Shift the contact switching instant (the next foot placement only)."""
     COMBINED = "combined"
     """Keyframes and CoM surfaces together."""
+
+
+class LatencyModel(enum.Enum):
+    """When a re-plan's references take effect in the simulated loop."""
+
+    FIXED = "fixed"
+    """``replanning.latency`` after the detection (0: at once, the computer of the paper)."""
+    MEASURED = "measured"
+    """After the wall time the re-plan took on this machine (detection → references)."""
 
 
 def _f(default: Any = dataclasses.MISSING, *, unit: str = "", doc: str = "", gt: float | None = None,
@@ -291,6 +301,13 @@ class Replanning:
             that the swing foot can still reach the foothold in the time left, at this
             speed or at the speed the nominal swing needs if that is more (``planner.replan``
             swing reach) [m/s].
+        latency: Time from a disturbance's detection to the re-plan's references taking
+            effect in the simulated loop under ``latency_model = "fixed"``; until then the
+            references in effect run [s]. The default 10 ms covers the measured detection →
+            references time of the current and next step (README, ``phasewalk bench``) with
+            margin; 0 applies a re-plan at the instant of detection.
+        latency_model: ``fixed`` (``latency``) or ``measured`` (the wall time each re-plan
+            took in the run).
     """
 
     strategy: ReplanStrategy = _f(ReplanStrategy.KEYFRAME, doc="re-planning strategy")
@@ -305,6 +322,8 @@ class Replanning:
     apex_velocity_max: float = _f(1.5, unit="m/s", gt=0.0)
     detection_threshold: float = _f(0.05, unit="m/s", gt=0.0, le=10.0)
     swing_speed_max: float = _f(3.0, unit="m/s", gt=0.0, le=20.0)
+    latency: float = _f(0.01, unit="s", ge=0.0, le=1.0, doc="detection → references [s]")
+    latency_model: LatencyModel = _f(LatencyModel.FIXED, doc="fixed or measured latency")
 
     def __post_init__(self) -> None:
         _validate(self)

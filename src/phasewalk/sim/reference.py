@@ -26,10 +26,11 @@ import numpy as np
 
 from phasewalk.planner.keyframes import Plan, StepPlan
 from phasewalk.problem import Stance
+from phasewalk.trajectory import WINDOW_EDGE, NominalTrajectory, step_outputs
 
 __all__ = ["EDGE", "Retarget", "StepReference", "Supervisor", "TickState", "outputs_function"]
 
-EDGE = 1e-9
+EDGE = WINDOW_EDGE
 """How far inside ζ_k a step's window ends [s] (the Function switches steps at ζ_k)."""
 
 
@@ -45,42 +46,75 @@ def outputs_function(reference: Any) -> ca.Function:
 class StepReference:
     """Per-step nominal outputs with the linear extension of the module docstring.
 
+    A :class:`~phasewalk.trajectory.NominalTrajectory` is evaluated step by step through the
+    one prebuilt :func:`~phasewalk.trajectory.step_outputs` Function and each record's
+    parameters θ_k (no Function is built for a new reference: a re-plan is new numbers); any
+    other reference through its own Function. Passing a StepReference shares its evaluator.
+
     Args:
-        reference: See :func:`outputs_function`.
+        reference: See :func:`outputs_function`, a NominalTrajectory, or a StepReference.
         plan: The plan whose steps give the windows.
     """
 
-    __slots__ = ("_buf", "_eval", "_out", "_t", "com_offset", "plan")
+    __slots__ = ("_buf", "_eval", "_out", "_t", "_th", "_theta", "com_offset", "plan")
 
     def __init__(self, reference: Any, plan: Plan) -> None:
-        fn = outputs_function(reference)
-        t = ca.MX.sym("t")
-        outs = fn(t)
-        dense = ca.Function("reference", [t], [ca.densify(ca.reshape(o, 9, 1))
-                                               for o in outs[:3]], ["t"], ["p", "dp", "ddp"])
         self.plan = plan
+        if isinstance(reference, StepReference):
+            self._buf, self._eval, self._out = reference._buf, reference._eval, reference._out
+            self._t, self._th, self._theta = reference._t, reference._th, reference._theta
+            self.com_offset = reference.com_offset
+            return
         # δ of the hip references p_CoM − δ (NominalTrajectory.com_offset; zero for others)
         self.com_offset = np.asarray(getattr(reference, "com_offset", np.zeros(3)), float)
         self._t = np.zeros(1)
         self._out = (np.zeros(9), np.zeros(9), np.zeros(9))
-        self._buf, self._eval = dense.buffer()
+        if isinstance(reference, NominalTrajectory):
+            fn = step_outputs()
+            self._theta: dict[int, np.ndarray] | None = {r.index: r.reference
+                                                         for r in reference.steps}
+            self._th = np.zeros(fn.size1_in(1))
+        else:
+            f = outputs_function(reference)
+            t = ca.MX.sym("t")
+            outs = f(t)
+            fn = ca.Function("reference", [t], [ca.densify(ca.reshape(o, 9, 1))
+                                                for o in outs[:3]], ["t"], ["p", "dp", "ddp"])
+            self._theta, self._th = None, np.zeros(0)
+        self._buf, self._eval = fn.buffer()
         self._buf.set_arg(0, memoryview(self._t))
+        if self._theta is not None:
+            self._buf.set_arg(1, memoryview(self._th))
         for i, arr in enumerate(self._out):
             self._buf.set_res(i, memoryview(arr))
 
-    def raw(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The Function's own (p, ṗ, p̈) at t (copies)."""
+    def raw(self, t: float, index: int | None = None
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The reference's own (p, ṗ, p̈) at t (copies): step ``index``'s curves (default:
+        the plan's step at t) for a NominalTrajectory, else its Function at t.
+
+        Raises:
+            KeyError: If step ``index`` has no record.
+        """
+        if self._theta is not None:
+            k = self.plan.step_at(t).index if index is None else index
+            self._th[:] = self._theta[k]
         self._t[0] = t
         self._eval()
         return self._out[0].copy(), self._out[1].copy(), self._out[2].copy()
+
+    def has_step(self, index: int) -> bool:
+        """Whether step ``index`` has references (a partially regenerated trajectory's later
+        steps do not, until they are completed)."""
+        return self._theta is None or index in self._theta
 
     def __call__(self, step: StepPlan, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(p, ṗ, p̈) of ``step`` at t, extended linearly outside [t_start, t_end)."""
         lo, hi = step.t_start, step.t_end - EDGE
         if lo <= t <= hi:
-            return self.raw(t)
+            return self.raw(t, step.index)
         edge = hi if t > hi else lo
-        p, dp, _ = self.raw(edge)
+        p, dp, _ = self.raw(edge, step.index)
         return p + dp * (t - edge), dp, np.zeros(9)
 
 

@@ -24,10 +24,23 @@ Section 7.3 is defined — and not from the raw measurement: the tracking error 
 the push (large laterally under the ``enforced`` contact model, where the sole's centre of
 pressure saturates) remains the controller's to remove, and is not written into new footholds.
 The new plan passes through that state,
-Algorithm 2 regenerates the affected steps from the current nominal outputs (so p stays C¹ and
-the commanded torque changes only by what the new reference requires), and the simulator
-switches to the new references at once. The latency from detection to new references is
-measured per event. A failed re-plan keeps the previous plan and is recorded as an event.
+Algorithm 2 regenerates the affected steps from the current nominal outputs of step k (so p
+stays C¹ and the commanded torque changes only by what the new reference requires).
+
+Latency. A re-plan is computed in two parts, each timed on the wall clock: first the NLP,
+the plan and Algorithm 2 for the re-planned step and the next (what the robot needs before
+its second landing), then Algorithm 2 for the rest of the horizon. Nothing is built inside a
+tick: the NLP, the Algorithm 2 solvers, the controller's QPs and the one reference Function
+(:func:`~phasewalk.trajectory.step_outputs`) exist before the loop starts; a new reference is
+new numbers. The references take effect in simulated time ``replanning.latency`` after the
+detection (``latency_model = "fixed"``, an assumed computer: the whole horizon at once) or after
+the measured wall time of the first part (``"measured"``), the rest of the horizon when its
+own wall time has passed too (at the latest when the walk enters a step it covers). Until then the references in effect run. A re-plan whose step k
+has already ended (its foot landed) when it would take effect is dropped: it would move a
+foot that is down; the walk goes on with the plan in effect (a REPLAN_FAILED event says so,
+with the numbers). Every re-plan (:class:`ReplanRecord`) keeps its detection time, the
+latency used and both wall times. A failed re-plan keeps the previous plan and is recorded as
+an event.
 
 Where in the step the push lands decides what a re-plan can do: the current swing-ankle
 position (nominal, like the CoM start) goes to the NLP, whose swing-reach constraint limits
@@ -46,25 +59,47 @@ from __future__ import annotations
 import dataclasses
 import logging
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
+import casadi as ca
 import numpy as np
 
+from phasewalk.control import Controller
 from phasewalk.exceptions import PhasewalkError
 from phasewalk.model.biped import Biped, load_biped
-from phasewalk.planner.automaton import Automaton, Region
+from phasewalk.planner.automaton import Automaton, Classification, Region
 from phasewalk.planner.keyframes import Plan, plan
-from phasewalk.planner.replan import replan, replan_solver
-from phasewalk.problem import Problem, ReplanStrategy
-from phasewalk.sim.reference import Retarget, TickState
+from phasewalk.planner.replan import ReplanSolver
+from phasewalk.problem import LatencyModel, Problem, ReplanStrategy, Stance
+from phasewalk.sim.reference import Retarget, StepReference, TickState
 from phasewalk.sim.result import Event, EventKind, SimResult
 from phasewalk.sim.simulator import simulate
-from phasewalk.trajectory import NominalTrajectory, generate, regenerate
+from phasewalk.trajectory import NominalTrajectory, algorithm2, complete, generate, regenerate
 
-__all__ = ["ReplanRecord", "Replanner", "Walk", "run_walk"]
+__all__ = ["FIRST_STEPS", "ReplanRecord", "Replanner", "Solvers", "Walk", "prepared_controller",
+           "run_walk"]
 
 _LOG = logging.getLogger(__name__)
+FIRST_STEPS = 2
+"""Steps regenerated before a re-plan's first references are ready: the re-planned one and
+the next."""
+
+
+@dataclass(frozen=True, slots=True)
+class Solvers:
+    """Replacement solvers of the loop (e.g. generated twins, ``phasewalk.codegen.Pipeline``).
+
+    Attributes:
+        replan: The re-planning NLP's solver Function for the problem's H and strategy, or a
+            plugin name.
+        algorithm2: Algorithm 2's solver Function per stance, or a plugin name.
+        qp_data: The controller's QP data per stance, or None for the symbolic Functions.
+    """
+
+    replan: str | ca.Function = "ipopt"
+    algorithm2: str | Mapping[Stance, ca.Function] = "ipopt"
+    qp_data: Mapping[Stance, ca.Function] | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -72,18 +107,43 @@ class ReplanRecord:
     """One re-planning event.
 
     Attributes:
-        time: When the disturbance was found outside R [s].
+        time: When the disturbance was detected outside R [s].
         step: Step index k at that time.
-        latency: Wall time from detection to new references (NLP + Algorithm 2) [s].
+        latency: Simulated time from detection to the first references taking effect (the
+            latency used) [s].
+        wall_first: Wall time from detection to the references of the re-planned step and the
+            next (NLP, plan, Algorithm 2 for both) [s].
+        wall_rest: Wall time of Algorithm 2 for the rest of the horizon [s].
         cost: Optimal cost of the re-planning NLP.
         plan: The new plan.
+        applied: Whether it took effect (False: step k ended before its latency passed).
+        rest_time: When the rest of the horizon's references took effect [s] (NaN if never).
     """
 
     time: float
     step: int
     latency: float
+    wall_first: float
+    wall_rest: float
     cost: float
     plan: Plan
+    applied: bool = True
+    rest_time: float = float("nan")
+
+
+@dataclass(slots=True)
+class _Pending:
+    """A computed re-plan waiting for its latency to pass."""
+
+    record: ReplanRecord
+    first: Retarget
+    full: Retarget
+    first_nominal: NominalTrajectory
+    full_nominal: NominalTrajectory
+    automaton: Automaton
+    ready_first: float
+    ready_full: float
+    delivered: bool = False
 
 
 @dataclass(slots=True)
@@ -91,11 +151,12 @@ class Replanner:
     """The run-time supervisor of Fig. 2 (module docstring): classify, detect, re-plan.
 
     Args:
-        problem: Robustness and re-planning settings.
+        problem: Robustness, re-planning and latency settings.
         biped: The robot.
         plan: The plan in effect.
         nominal: Its nominal outputs.
         enabled: Whether to re-plan (classification is recorded either way).
+        solvers: The re-planning NLP's and Algorithm 2's solvers (default IPOPT).
     """
 
     problem: Problem
@@ -103,11 +164,16 @@ class Replanner:
     plan: Plan
     nominal: NominalTrajectory
     enabled: bool = True
+    solvers: Solvers = field(default_factory=Solvers)
     automaton: Automaton = field(init=False)
     times: list[float] = field(default_factory=list)
     regions: list[int] = field(default_factory=list)
     events: list[Event] = field(default_factory=list)
     replans: list[ReplanRecord] = field(default_factory=list)
+    tick_times: list[float] = field(default_factory=list)
+    _solver: ReplanSolver | None = None
+    _compute: float = 0.0
+    _pending: _Pending | None = None
     _prev_v: np.ndarray | None = None
     _prev_dv: np.ndarray | None = None
     _prev_step: int = -1
@@ -117,48 +183,126 @@ class Replanner:
     def __post_init__(self) -> None:
         self.automaton = Automaton.from_plan(self.plan, self.problem.robustness)
         r = self.problem.replanning
-        if self.enabled:  # build the NLP now, so the latency measures solving only
-            replan_solver(r.horizon, r.strategy, self.problem.planner.gravity, "ipopt")
+        if self.enabled:  # everything a re-plan solves with exists before the loop starts
+            self._solver = ReplanSolver(r.horizon, r.strategy, self.problem.planner.gravity,
+                                        self.solvers.replan)
+            for stance in Stance:
+                algorithm2(self.biped, stance, self.solvers.algorithm2)
 
     def __call__(self, state: TickState) -> Retarget | None:
-        """Classify the measured CoM state; re-plan after a disturbance that left R."""
+        """Classify the measured CoM state; re-plan after a disturbance that left R; hand
+        over a computed re-plan once its latency has passed. The wall time of the call, less
+        a re-plan's own computation, is appended to ``tick_times``."""
+        t0 = time.perf_counter()
+        self._compute = 0.0
+        reply = self._tick(state, t0)
+        self.tick_times.append(max(time.perf_counter() - t0 - self._compute, 0.0))
+        return reply
+
+    def _tick(self, state: TickState, t0: float) -> Retarget | None:
         q, v = state.q, state.v
         c = self.automaton.classify(state.t, self.nominal.com_state(q, v))
         self.times.append(state.t)
         self.regions.append(c.region.value)
         self._detect(state, v[0:3])
+        if self._pending is not None:
+            return self._deliver(state)
         if not (self.enabled and self._jump is not None and c.region is Region.OUTSIDE
                 and not c.finished):
             return None
-        t0 = time.perf_counter()
-        p_nom, v_nom, _ = self.plan.com_at(state.t)
-        start = np.r_[p_nom, np.asarray(v_nom) + self._jump]
+        tc = time.perf_counter()
+        self._pending = self._replan(state, c, t0)
+        self._compute = time.perf_counter() - tc
+        return self._deliver(state) if self._pending is not None else None
+
+    def _replan(self, state: TickState, c: Classification, t0: float) -> _Pending | None:
+        """Compute a re-plan now (timed); it takes effect when :meth:`_deliver` says so."""
+        assert self._solver is not None
+        k, r = state.step, self.problem.replanning
+        # The reference the simulator tracks in step k (extended outside its window after an
+        # early or late landing): the nominal CoM there, plus the detected jump.
+        p_ref, dp_ref, _ = self.nominal.step_reference(k, state.t)
+        start = np.r_[p_ref[0:3] + self.nominal.com_offset, dp_ref[0:3] + self._jump]
         self._jump = None
-        swing_foot = self.nominal.at(state.t)[0][6:9]
+        a2 = self.solvers.algorithm2
         try:
-            result = replan(self.plan, self.problem.planner, self.problem.replanning, state.t,
-                            start, step=state.step, swing_foot=swing_foot)
-            nominal = regenerate(self.nominal, result.plan, self.biped, from_step=state.step)
+            result = self._solver.solve(self.plan, self.problem.planner, r, state.t, start,
+                                        step=k, swing_foot=p_ref[6:9])
+            first = regenerate(self.nominal, result.plan, self.biped, from_step=k,
+                               solver=a2, steps=FIRST_STEPS)
+            first_ref = StepReference(first, result.plan)
+            wall_first = time.perf_counter() - t0
+            t1 = time.perf_counter()
+            full = complete(first, self.biped, solver=a2, previous=self.nominal)
+            full_ref = StepReference(full, result.plan)
+            wall_rest = time.perf_counter() - t1
         except PhasewalkError as e:
             self.events.append(Event(state.t, EventKind.REPLAN_FAILED,
-                                     f"re-plan failed, keeping the previous plan: {e}",
-                                     state.step))
+                                     f"re-plan failed, keeping the previous plan: {e}", k))
             _LOG.info("re-plan at t = %.4f s failed: %s", state.t, e)
             return None
-        latency = time.perf_counter() - t0
-        # The new reference changes the commanded acceleration at once, and the controller may
-        # saturate while it takes it up: the detector rests until the next touchdown, so that
-        # neither is taken for a new disturbance.
-        self._prev_v = self._prev_dv = None
-        self._resting = True
-        self.plan, self.nominal = result.plan, nominal
-        self.automaton = Automaton.from_plan(result.plan, self.problem.robustness)
-        self.replans.append(ReplanRecord(state.t, state.step, latency, result.cost,
-                                         result.plan))
-        text = (f"{result.strategy.value} re-plan (H = {result.horizon}) at step {state.step}: "
-                f"σ = {c.sigma:.4g} m²/s², ρ = {c.rho:.4g}; latency {1e3 * latency:.2f} ms")
-        return Retarget(result.plan, nominal, text, {"latency": latency, "cost": result.cost,
-                                                     "sigma": c.sigma, "rho": c.rho})
+        if r.latency_model is LatencyModel.FIXED:  # an assumed computer: all of it at once
+            latency = ready = r.latency
+        else:  # this machine: the first steps, then the rest after its own wall time
+            latency, ready = wall_first, wall_first + wall_rest
+        ready_full = state.t + ready
+        record = ReplanRecord(state.t, k, latency, wall_first, wall_rest, result.cost,
+                              result.plan)
+        text = (f"{result.strategy.value} re-plan (H = {result.horizon}) of step {k} detected "
+                f"at t = {state.t:.4f} s: σ = {c.sigma:.4g} m²/s², ρ = {c.rho:.4g}; latency "
+                f"{1e3 * latency:.2f} ms ({r.latency_model.value}); wall time "
+                f"{1e3 * wall_first:.2f} ms to steps {k}-{k + FIRST_STEPS - 1}, "
+                f"{1e3 * wall_rest:.2f} ms for the rest")
+        data = {"latency": latency, "wall_first": wall_first, "wall_rest": wall_rest,
+                "detected": state.t, "cost": result.cost, "sigma": c.sigma, "rho": c.rho}
+        return _Pending(record, Retarget(result.plan, first_ref, text, data),
+                        Retarget(result.plan, full_ref, text, data), first, full,
+                        Automaton.from_plan(result.plan, self.problem.robustness),
+                        state.t + latency, ready_full)
+
+    def _deliver(self, state: TickState) -> Retarget | None:
+        """The pending re-plan's references once their time has come (module docstring)."""
+        pend = self._pending
+        assert pend is not None
+        rec = pend.record
+        if not pend.delivered:
+            if state.step != rec.step:  # step k ended before the re-plan took effect
+                self._pending = None
+                self.replans.append(dataclasses.replace(rec, applied=False))
+                left = self.plan.step_at(rec.time).t_end - rec.time
+                self.events.append(Event(
+                    state.t, EventKind.REPLAN_FAILED,
+                    f"re-plan of step {rec.step} dropped: its foot landed "
+                    f"{1e3 * (state.t - rec.time):.1f} ms after the detection at t = "
+                    f"{rec.time:.4f} s (planned: {1e3 * left:.1f} ms), before the latency of "
+                    f"{1e3 * rec.latency:.2f} ms passed; the plan in effect continues", rec.step,
+                    {"latency": rec.latency, "detected": rec.time, "landed": state.t,
+                     "planned_time_left": left}))
+                return None
+            if state.t < pend.ready_first - 1e-12:
+                return None
+            pend.delivered = True
+            # The new reference changes the commanded acceleration at once, and the controller
+            # may saturate while it takes it up: the detector rests until the next touchdown,
+            # so that neither is taken for a new disturbance.
+            self._prev_v = self._prev_dv = None
+            self._resting = True
+            self.plan = rec.plan
+            self.automaton = pend.automaton
+            self.replans.append(rec)
+            if state.t < pend.ready_full - 1e-12:
+                self.nominal = pend.first_nominal
+                return pend.first
+            self._pending = None
+            self.nominal = pend.full_nominal
+            self.replans[-1] = dataclasses.replace(rec, rest_time=state.t)
+            return pend.full
+        if state.t < pend.ready_full - 1e-12 and pend.first.reference.has_step(state.step):
+            return None
+        self._pending = None
+        self.nominal = pend.full_nominal
+        self.replans[-1] = dataclasses.replace(rec, rest_time=state.t)
+        return dataclasses.replace(pend.full, data={**(pend.full.data or {}), "completion": 1.0})
 
     def _detect(self, state: TickState, v_hip: np.ndarray) -> None:
         """The impulsive-disturbance detector (module docstring); keeps the estimated jump."""
@@ -192,8 +336,12 @@ class Walk:
         nominal: Its nominal outputs (Algorithm 2).
         result: The simulated run, with the supervisor's events merged and the bundle region
             of every tick in ``result.bundle``.
-        replans: The re-planning events, in order.
+        replans: The re-planning events, in order (dropped ones with ``applied`` False).
         replanning: Whether re-planning was on.
+        latency_model: The latency model used (``problem.replanning.latency_model``).
+        latency: Its fixed latency [s] (``problem.replanning.latency``; ignored when measured).
+        supervisor_time: Wall time of the supervisor per tick (classification, detection,
+            hand-over; a re-plan's own computation is its ``wall_first``/``wall_rest``) [s].
     """
 
     problem: Problem
@@ -203,11 +351,15 @@ class Walk:
     result: SimResult
     replans: tuple[ReplanRecord, ...]
     replanning: bool
+    latency_model: LatencyModel = LatencyModel.FIXED
+    latency: float = 0.0
+    supervisor_time: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
 
 
 def run_walk(problem: Problem, *, replan_on: bool | None = None, biped: Biped | None = None,
              duration: float | None = None,
-             progress: Callable[[float, float], None] | None = None) -> Walk:
+             progress: Callable[[float, float], None] | None = None,
+             solvers: Solvers | None = None) -> Walk:
     """Plan, generate and simulate a problem with re-planning in the loop.
 
     Args:
@@ -217,24 +369,52 @@ def run_walk(problem: Problem, *, replan_on: bool | None = None, biped: Biped | 
         biped: The robot; default the problem's.
         duration: Simulated time [s]; default until the last landing.
         progress: Called now and then with (simulated time, planned duration) [s].
+        solvers: Replacement solvers (e.g. generated twins); default IPOPT and the symbolic
+            QP data.
 
     Raises:
         PhasewalkError: If planning or trajectory generation fails (bad problem), or the initial
             state is unreachable.
     """
     biped = biped if biped is not None else load_biped(problem.urdf_path())
+    solvers = solvers if solvers is not None else Solvers()
     nominal_plan = plan(problem)
-    nominal = generate(nominal_plan, biped, problem.trajectory)
+    nominal = generate(nominal_plan, biped, problem.trajectory, solver=solvers.algorithm2)
     on = (problem.simulation.replan and problem.replanning.strategy is not ReplanStrategy.NONE
           if replan_on is None else replan_on)
-    sup = Replanner(problem, biped, nominal_plan, nominal, enabled=on)
+    sup = Replanner(problem, biped, nominal_plan, nominal, enabled=on, solvers=solvers)
+    controller = prepared_controller(biped, problem, nominal, solvers.qp_data)
     watched = sup if progress is None else _Progress(sup, progress, nominal_plan.t_end)
     result = simulate(problem, nominal, plan=nominal_plan, biped=biped, supervisor=watched,
-                      duration=duration)
+                      duration=duration, controller=controller)
     bundle = _align(result.t, np.asarray(sup.times), np.asarray(sup.regions))
-    events = tuple(sorted((*result.events, *sup.events), key=lambda e: e.time))
+    # A re-plan's second hand-over (the rest of its horizon) is not a new re-plan: its time is
+    # the record's rest_time.
+    kept = [e for e in result.events
+            if not (e.kind is EventKind.REPLAN and e.data.get("completion", 0.0) == 1.0)]
+    events = tuple(sorted((*kept, *sup.events), key=lambda e: e.time))
     result = dataclasses.replace(result, bundle=bundle, events=events)
-    return Walk(problem, biped, nominal_plan, nominal, result, tuple(sup.replans), on)
+    r = problem.replanning
+    return Walk(problem, biped, nominal_plan, nominal, result, tuple(sup.replans), on,
+                r.latency_model, r.latency, np.asarray(sup.tick_times))
+
+
+def prepared_controller(biped: Biped, problem: Problem, nominal: NominalTrajectory,
+                        qp_data: Mapping[Stance, ca.Function] | None = None) -> Controller:
+    """The tracking controller with both stances' QPs built and initialized (one solve each
+    at a pre-impact state of the nominal), so that no tick of the loop builds one.
+
+    Raises:
+        ControlError: If such a solve fails.
+    """
+    controller = Controller(biped, problem.control, qp_data=qp_data)
+    reference = StepReference(nominal, nominal.plan)
+    for stance in Stance:
+        rec = next((r for r in nominal.steps if r.stance is stance), nominal.steps[0])
+        step = next(s for s in nominal.plan.steps if s.index == rec.index)
+        p, dp, ddp = reference(step, rec.t_end - 1e-3)
+        controller.qp(stance).solve(rec.q, rec.v_minus, p, dp, ddp)
+    return controller
 
 
 def _align(t: np.ndarray, times: np.ndarray, regions: np.ndarray) -> np.ndarray:

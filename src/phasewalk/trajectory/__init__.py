@@ -22,18 +22,24 @@ from phasewalk.trajectory.curves import (
     trunk_control_points,
 )
 from phasewalk.trajectory.nominal import (
+    STEP_REFERENCE,
+    WINDOW_EDGE,
     NominalTrajectory,
     StepRecord,
+    complete,
     generate,
     hip_offset,
     initial_swing_foot,
     regenerate,
+    step_outputs,
 )
 
 __all__ = [
     "CLEARANCE_WINDOW",
     "LIFT_OFF_TOLERANCE",
     "PARAMETERS",
+    "STEP_REFERENCE",
+    "WINDOW_EDGE",
     "SWING_DEGREE",
     "TRUNK_DEGREE",
     "Algorithm2",
@@ -45,11 +51,13 @@ __all__ = [
     "bernstein",
     "bezier",
     "bezier_derivatives",
+    "complete",
     "default_options",
     "generate",
     "hip_offset",
     "initial_swing_foot",
     "regenerate",
+    "step_outputs",
     "subdivision_matrix",
     "swing_control_points",
     "trunk_control_points",

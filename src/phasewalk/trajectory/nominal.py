@@ -34,9 +34,11 @@ are extended (polynomials, so p, ṗ, p̈ stay consistent).
 
 from __future__ import annotations
 
+import functools
 import logging
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import cast
 
 import casadi as ca
 import numpy as np
@@ -47,9 +49,11 @@ from phasewalk.exceptions import (
     TrajectoryError,
     UnreachableError,
 )
-from phasewalk.model import Biped
+from phasewalk.model import Biped, BipedFrame
+from phasewalk.model.ik import leg_geometry
+from phasewalk.model.layout import leg_slice
 from phasewalk.model.posture import com_offset as model_com_offset
-from phasewalk.planner import Plan, pipm
+from phasewalk.planner import Plan, StepPlan, pipm
 from phasewalk.problem import HipReference, Stance, Trajectory
 from phasewalk.trajectory.algorithm2 import (
     REACH_PHASES,
@@ -66,11 +70,73 @@ from phasewalk.trajectory.curves import (
     trunk_control_points,
 )
 
-__all__ = ["NominalTrajectory", "StepRecord", "generate", "hip_offset", "initial_swing_foot",
-           "partial_clearance", "regenerate"]
+__all__ = ["STEP_REFERENCE", "WINDOW_EDGE", "NominalTrajectory", "StepRecord", "complete",
+           "generate", "hip_offset", "initial_swing_foot", "partial_clearance", "regenerate",
+           "step_outputs"]
 
 _LOG = logging.getLogger(__name__)
 _REACH_SAMPLES = 11
+_LIMIT_TOL = 1e-9  # as model.ik.solve_inverse_kinematics
+_SINGULAR = 1e-6
+
+WINDOW_EDGE = 1e-9
+"""How far inside ζ_k a step's window ends [s] (the outputs switch steps at ζ_k)."""
+
+STEP_REFERENCE: tuple[tuple[str, int], ...] = (
+    ("t_start", 1), ("t_end", 1), ("t_upright", 1), ("com_start", 4), ("omega", 1),
+    ("foot", 3), ("surface", 3), ("com_offset", 3), ("swing_control", 21),
+    ("trunk_control", 18))
+"""Names and sizes of a step's reference parameters θ_k (:attr:`StepRecord.reference`):
+ζ_{k−1}, ζ_k, t_p [s]; the CoM's (x, y, ẋ, ẏ) at ζ_{k−1} [m, m/s]; ω_k [1/s]; p_foot,k [m];
+the surface (a, b, c); δ [m]; the swing and trunk Bézier control points (column-major)."""
+
+
+@functools.cache
+def step_outputs() -> ca.Function:
+    r"""p, ṗ, p̈ of Eq. 20 for one step from its parameters θ_k (:data:`STEP_REFERENCE`).
+
+    The hip is the torque-free PIPM flow of the step (Eq. 4) from its start state less δ,
+    the trunk its Bézier curve until t_p and upright after, the swing ankle its Bézier curve;
+    outside [ζ_{k−1}, ζ_k] the same closed forms continue. One Function for every step of
+    every trajectory: a new reference is new numbers, never a new Function.
+
+    Returns:
+        Function ``step_outputs``: inputs ``t`` [s], ``theta``; outputs ``p``, ``dp``,
+        ``ddp`` (9 each).
+    """
+    t = ca.SX.sym("t")
+    theta = ca.SX.sym("theta", sum(n for _, n in STEP_REFERENCE))
+    th, i = {}, 0
+    for name, size in STEP_REFERENCE:
+        th[name] = theta[i:i + size]
+        i += size
+    t0, t1, tp, w = th["t_start"], th["t_end"], th["t_upright"], th["omega"]
+    tau = t - t0
+    ch, sh = ca.cosh(w * tau), ca.sinh(w * tau)
+    pos, vel, acc = [], [], []
+    for j in (0, 1):
+        d0, v0 = th["com_start"][j] - th["foot"][j], th["com_start"][2 + j]
+        d = d0 * ch + v0 / w * sh
+        pos.append(th["foot"][j] + d)
+        vel.append(d0 * w * sh + v0 * ch)
+        acc.append(w**2 * d)
+    a, b, c = th["surface"][0], th["surface"][1], th["surface"][2]
+    hip = [ca.vertcat(pos[0], pos[1], a * pos[0] + b * pos[1] + c) - th["com_offset"],
+           ca.vertcat(vel[0], vel[1], a * vel[0] + b * vel[1]),
+           ca.vertcat(acc[0], acc[1], a * acc[0] + b * acc[1])]
+    dur = t1 - t0
+    sw = bezier_derivatives(ca.reshape(th["swing_control"], 3, 7), tau / dur, dur)
+    tr = bezier_derivatives(ca.reshape(th["trunk_control"], 3, 6), tau / (tp - t0), tp - t0)
+    upright = t < tp
+    tr = [ca.if_else(upright, x, ca.DM.zeros(3)) for x in tr]
+    out = [ca.vertcat(hip[j], tr[j], sw[j]) for j in range(3)]
+    return ca.Function("step_outputs", [t, theta], out, ["t", "theta"], ["p", "dp", "ddp"])
+
+
+@functools.cache
+def _step_samples(n: int) -> ca.Function:
+    """``step_outputs`` at n times of one step: (t (1×n), θ) → p, dp, ddp (9×n)."""
+    return step_outputs().map(f"step_samples_{n}", "serial", n, [1], [])
 
 
 @dataclass(frozen=True, slots=True)
@@ -100,7 +166,7 @@ class StepRecord:
         com_offset: δ: the hip reference is p_CoM − δ [m] (3).
         parameters: The NLP parameter vector p of the step (see ``PARAMETERS``), e.g. to
             solve the same step with another ``nlpsol`` plugin.
-        com: The plan's ``com`` Function this step's hip part comes from.
+        plan_step: The plan's step this record's hip part comes from (its CoM flow).
     """
 
     index: int
@@ -124,7 +190,19 @@ class StepRecord:
     status: str
     com_offset: np.ndarray
     parameters: np.ndarray = field(repr=False)
-    com: ca.Function = field(repr=False)
+    plan_step: StepPlan = field(repr=False)
+
+    @property
+    def reference(self) -> np.ndarray:
+        """θ_k: the step's reference parameters (:data:`STEP_REFERENCE`, for
+        :func:`step_outputs`)."""
+        st = self.plan_step
+        x = st.start_state
+        return np.concatenate([[self.t_start, self.t_end, self.t_upright],
+                               [x[0], x[1], x[3], x[4], st.omega], st.foot, st.surface,
+                               self.com_offset,
+                               np.asarray(self.swing_control, float).ravel(order="F"),
+                               np.asarray(self.trunk_control, float).ravel(order="F")])
 
     @property
     def post_swing_velocity(self) -> np.ndarray:
@@ -152,15 +230,58 @@ class NominalTrajectory:
         settings: The trajectory-generator settings used.
         com_offset: δ [m] (3): the hip references are p_CoM(t) − δ, the measured CoM state is
             (p_H + δ, ṗ_H).
-        outputs: Function ``outputs``: input ``t`` [s]; outputs ``p`` (9), ``dp`` (9),
-            ``ddp`` (9): p(t), ṗ(t), p̈(t) in the order of Eq. 20 for the step containing t.
+
+    A trajectory regenerated for its first steps only (:func:`regenerate` with ``steps``)
+    has no records for the plan's later steps yet (:attr:`complete` is False) until
+    :func:`complete` adds them.
     """
 
     plan: Plan
     steps: tuple[StepRecord, ...]
     settings: Trajectory
     com_offset: np.ndarray
-    outputs: ca.Function = field(repr=False)
+    _lazy: dict[str, ca.Function] = field(default_factory=dict, init=False, repr=False,
+                                          compare=False)
+
+    @property
+    def outputs(self) -> ca.Function:
+        """Function ``outputs``: input ``t`` [s]; outputs ``p`` (9), ``dp`` (9), ``ddp`` (9):
+        p(t), ṗ(t), p̈(t) in the order of Eq. 20 for the step containing t (built on first
+        use; the simulator evaluates :func:`step_outputs` per step instead)."""
+        if "outputs" not in self._lazy:
+            self._lazy["outputs"] = _outputs_function(self.steps)
+        return self._lazy["outputs"]
+
+    @property
+    def complete(self) -> bool:
+        """Whether every step of the plan has its record."""
+        return self.steps[-1].index == self.plan.steps[-1].index
+
+    def record(self, index: int) -> StepRecord:
+        """The record of step k = ``index``.
+
+        Raises:
+            TrajectoryError: If there is none (e.g. not regenerated yet).
+        """
+        for rec in reversed(self.steps):
+            if rec.index == index:
+                return rec
+        raise TrajectoryError("nominal", "no_record",
+                              f"step {index} has no record (steps {self.steps[0].index}.."
+                              f"{self.steps[-1].index})")
+
+    def step_reference(self, index: int, t: float
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """p, ṗ, p̈ of step k = ``index`` at t, extended linearly outside its window
+        [ζ_{k−1}, ζ_k) (p̈ = 0: what the simulator tracks around early or late landings)."""
+        rec = self.record(index)
+        lo, hi = rec.t_start, rec.t_end - WINDOW_EDGE
+        th = rec.reference
+        if lo <= t <= hi:
+            return tuple(np.asarray(o).ravel() for o in step_outputs()(t, th))  # type: ignore[return-value]
+        edge = hi if t > hi else lo
+        p, dp, _ = (np.asarray(o).ravel() for o in step_outputs()(edge, th))
+        return p + dp * (t - edge), dp, np.zeros(9)
 
     @property
     def landing_instants(self) -> tuple[float, ...]:
@@ -177,8 +298,8 @@ class NominalTrajectory:
         return self.step_at(t).stance
 
     def at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Numeric p(t), ṗ(t), p̈(t) (9 each)."""
-        p, dp, ddp = self.outputs(t)
+        """Numeric p(t), ṗ(t), p̈(t) (9 each) of the record holding t (as ``outputs``)."""
+        p, dp, ddp = step_outputs()(t, self.step_at(t).reference)
         return np.array(p).ravel(), np.array(dp).ravel(), np.array(ddp).ravel()
 
     def com_state(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -224,50 +345,72 @@ def _step_curves(s_start: float, s_end: float, lam: float, lift: np.ndarray,
     return swing, trunk, s_start + lam * dur
 
 
+def _reach_samples(biped: Biped, stance: Stance) -> ca.Function:
+    """IK of ``_REACH_SAMPLES`` output samples of one stance in one call: (P, Ṗ (9×n), stance
+    ankle) → rows q (12), v (12), then per leg (stance, swing) the IK's reach (|d|, ρ, cos κ)
+    and the 3×3 leg Jacobian of the ankle (column-major); built once per robot (on it)."""
+    def build() -> ca.Function:
+        p, dp, st = ca.SX.sym("p", 9), ca.SX.sym("dp", 9), ca.SX.sym("stance_ankle", 3)
+        q, v = biped.inverse_kinematics(stance)(p, dp, st)
+        rows = [q, v]
+        for side, ankle in ((stance, st), (stance.other, p[6:9])):
+            _, reach = biped.leg_inverse_kinematics(side)(p[0:3], p[3:6], ankle)
+            jac = biped.frame_kinematics(BipedFrame.ankle(side))(q, v)[2][:3, leg_slice(side)]
+            rows += [reach, ca.reshape(jac, 9, 1)]
+        one = ca.Function(f"reach_sample_{stance.value}", [p, dp, st], [ca.vertcat(*rows)])
+        return one.map(f"reach_samples_{stance.value}", "serial", _REACH_SAMPLES, [2], [])
+
+    return cast(ca.Function, biped.cached(f"reach_samples_{stance.value}_{_REACH_SAMPLES}",
+                                          build))
+
+
 def _check_reach(biped: Biped, rec: StepRecord) -> None:
-    """Numeric IK along the step: every sampled configuration must be reachable."""
-    for t in np.linspace(rec.t_start, rec.t_end, _REACH_SAMPLES):
-        p, dp, _ = _record_outputs(rec, float(t), numeric=True)
+    """IK along the step (``_REACH_SAMPLES`` samples): every sampled configuration must be
+    reachable, within the joint limits and not singular — the checks of
+    ``Biped.solve_inverse_kinematics``, on all samples in one evaluation; a failing sample is
+    re-checked by it for its message."""
+    ts = np.linspace(rec.t_start, rec.t_end, _REACH_SAMPLES)
+    p, dp, _ = (np.asarray(o) for o in _step_samples(_REACH_SAMPLES)(ts[None, :],
+                                                                     rec.reference))
+    out = np.asarray(_reach_samples(biped, rec.stance)(p, dp, rec.stance_ankle))
+    q = out[0:12]
+    ok = np.all(np.isfinite(out), axis=0)
+    ok &= np.all((q[6:] >= biped.joint_lower[:, None] - _LIMIT_TOL)
+                 & (q[6:] <= biped.joint_upper[:, None] + _LIMIT_TOL), axis=0)
+    for side, row in ((rec.stance, 24), (rec.stance.other, 36)):
+        g = leg_geometry(biped, side)
+        ok &= (out[row] <= g.thigh + g.shank + 1e-12) & (out[row + 1] >= 1e-9)
+        jac = out[row + 3:row + 12].T.reshape(-1, 3, 3)
+        with np.errstate(invalid="ignore"):
+            ok &= np.nan_to_num(np.linalg.svd(np.nan_to_num(jac), compute_uv=False)[:, -1]) \
+                >= _SINGULAR
+    for i in np.flatnonzero(~ok):
+        t = float(ts[i])
         try:
-            biped.solve_inverse_kinematics(rec.stance, p, dp, rec.stance_ankle)
+            biped.solve_inverse_kinematics(rec.stance, p[:, i], dp[:, i], rec.stance_ankle)
         except UnreachableError as e:
             raise UnreachableError(f"step {rec.index} at t = {t:.4f} s (ζ_{rec.index - 1} = "
                                    f"{rec.t_start:.4f}, ζ_{rec.index} = {rec.t_end:.4f} s): "
                                    f"{e}") from None
 
 
-def _record_outputs(rec: StepRecord, t: ca.SX | float, numeric: bool = False
-                    ) -> tuple[ca.SX, ca.SX, ca.SX]:
-    """p, ṗ, p̈ of one step's curves at t (symbolic, or numeric arrays)."""
-    dur = rec.t_end - rec.t_start
-    if numeric:  # numpy all the way: the reach check samples every step of every (re)plan
-        t = float(t)
-        sw = bezier_derivatives(np.asarray(rec.swing_control), (t - rec.t_start) / dur, dur)
-        tp = rec.t_upright - rec.t_start
-        tr = (bezier_derivatives(np.asarray(rec.trunk_control), (t - rec.t_start) / tp, tp)
-              if t < rec.t_upright else (np.zeros(3),) * 3)
-        com = [np.asarray(c, dtype=float).ravel() for c in rec.com(t)]
-        com[0] = com[0] - rec.com_offset
-        return tuple(np.concatenate([com[i], np.ravel(tr[i]), np.ravel(sw[i])])  # type: ignore[return-value]
-                     for i in range(3))
-    sw = bezier_derivatives(ca.DM(rec.swing_control), (t - rec.t_start) / dur, dur)
-    tp = rec.t_upright - rec.t_start
-    tr = bezier_derivatives(ca.DM(rec.trunk_control), (t - rec.t_start) / tp, tp)
-    upright = t < rec.t_upright
-    tr = [ca.if_else(upright, x, ca.DM.zeros(3)) for x in tr]
-    com = list(rec.com(t))
-    com[0] = com[0] - ca.DM(rec.com_offset)
-    out = [ca.vertcat(com[i], tr[i], sw[i]) for i in range(3)]
-    return out[0], out[1], out[2]
-
-
 def _outputs_function(records: Sequence[StepRecord]) -> ca.Function:
     t = ca.SX.sym("t")
-    out = list(_record_outputs(records[-1], t))
+    out = list(step_outputs()(t, ca.DM(records[-1].reference)))
     for rec in reversed(records[:-1]):
-        mine = _record_outputs(rec, t)
+        mine = step_outputs()(t, ca.DM(rec.reference))
         out = [ca.if_else(t < rec.t_end, mine[i], out[i]) for i in range(3)]
     return ca.Function("outputs", [t], out, ["t"], ["p", "dp", "ddp"])
+
+
+def _com_samples(step: StepPlan, ts: Sequence[float]) -> np.ndarray:
+    """p_CoM at times of one step: its torque-free PIPM flow (Eq. 4) in numpy [m] (n×3)."""
+    x = step.start_state
+    w, tau = step.omega, np.asarray(ts, float) - step.t_start
+    ch, sh = np.cosh(w * tau), np.sinh(w * tau)
+    xy = [step.foot[j] + (x[j] - step.foot[j]) * ch + x[3 + j] / w * sh for j in (0, 1)]
+    a, b, c = step.surface
+    return np.stack([xy[0], xy[1], a * xy[0] + b * xy[1] + c], axis=1)
 
 
 def partial_clearance(lift_off_time: float, t_start: float, t_end: float, lift_terrain: float,
@@ -302,13 +445,17 @@ def partial_clearance(lift_off_time: float, t_start: float, t_end: float, lift_t
 def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, start: int,
          lift: np.ndarray, lift_v: np.ndarray, trunk0: np.ndarray, trunk_v: np.ndarray,
          touchdown: Touchdown,
-         solver: SolverChoice, first_lift: tuple[float, float] | None = None
+         solver: SolverChoice, first_lift: tuple[float, float] | None = None,
+         stop: int | None = None, guesses: dict[int, np.ndarray] | None = None
          ) -> list[StepRecord]:
-    """Algorithm 2 from plan step ``start`` on; ``first_lift`` = (ζ_{k−1} [s], lift-off
-    terrain height [m]) when the first step starts mid-swing (see :func:`partial_clearance`)."""
+    """Algorithm 2 for plan steps ``start`` ≤ i < ``stop`` (None: to the end); ``first_lift``
+    = (ζ_{k−1} [s], lift-off terrain height [m]) when the first step starts mid-swing (see
+    :func:`partial_clearance`); ``guesses``: start points x0 by step index (a re-plan's old
+    solutions), else the last step of the same stance's solution, else the naive touchdown."""
     records: list[StepRecord] = []
     warm: dict[Stance, dict[str, np.ndarray]] = {}
-    for i in range(start, len(plan.steps)):
+    end = len(plan.steps) if stop is None else min(stop, len(plan.steps))
+    for i in range(start, end):
         s = plan.steps[i]
         landing = _landing_foot(plan, i)
         sw = np.array(s.switch_state)
@@ -325,13 +472,16 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
         p = Algorithm2.parameters(com_position=sw[:3], com_velocity=sw[3:], next_com_velocity=target,
                                   stance_ankle=s.foot, landing=landing, lift_off=lift,
                                   lift_off_velocity=lift_v, duration=s.duration, clear_height=clear,
-                                  hip_samples=[np.ravel(plan.com_at(s.t_start + ph * s.duration)[0])
-                                               - offset for ph in REACH_PHASES],
+                                  hip_samples=_com_samples(s, [s.t_start + ph * s.duration
+                                                               for ph in REACH_PHASES]) - offset,
                                   clearance_window=window,
                                   touchdown_slope=settings.max_touchdown_slope)
         _precheck(biped, s.index, s.stance, sw, landing, s.foot, settings)
         prev = warm.get(s.stance)
         cold = np.r_[0.0, 0.0, -settings.min_touchdown_speed, np.full(3, clear + 0.05)]
+        guess = None if guesses is None else guesses.get(s.index)
+        if guess is not None:  # the old solution of the same step (a re-plan changes little)
+            prev = {"x": guess, "lam_x": None, "lam_g": None}
         try:  # warm start from the last step of the same stance ...
             sol, raw = a2.solve(p, settings, cold if prev is None else prev["x"],
                                 touchdown=touchdown, step=s.index,
@@ -348,7 +498,7 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
         rec = StepRecord(s.index, s.stance, s.t_start, s.t_end, tp, np.array(s.foot), landing,
                          swing, trunk, sol.touchdown_velocity, target, sol.post_velocity,
                          sol.residual, sol.impulse, sol.q, sol.v_minus, sol.v_plus, touchdown,
-                         sol.status, offset, p, plan.com)
+                         sol.status, offset, p, s)
         _check_reach(biped, rec)
         _LOG.debug("step %d: residual %.3g m/s (%s, %d iterations)", s.index, sol.residual,
                    sol.status, sol.iterations)
@@ -420,19 +570,21 @@ def generate(plan: Plan, biped: Biped, settings: Trajectory, *,
                                "must be 3 finite numbers [m]")
     records = _run(plan, biped, settings, offset, 0, initial_swing_foot(plan), zero, zero,
                    zero, touchdown, solver)
-    return NominalTrajectory(plan, tuple(records), settings, offset,
-                             _outputs_function(records))
+    return NominalTrajectory(plan, tuple(records), settings, offset)
 
 
 def regenerate(nominal: NominalTrajectory, new_plan: Plan, biped: Biped, *,
                from_step: int | None = None, settings: Trajectory | None = None,
-               touchdown: Touchdown = Touchdown.OPTIMAL, solver: SolverChoice = "ipopt"
-               ) -> NominalTrajectory:
+               touchdown: Touchdown = Touchdown.OPTIMAL, solver: SolverChoice = "ipopt",
+               steps: int | None = None) -> NominalTrajectory:
     """Re-plan: keep the records before ``from_step``, regenerate the new plan's steps.
 
     The new plan's first step starts at its t_start (ζ_{k−1}, or a re-planning time inside
-    step k); its swing and trunk curves start from the old nominal's p(t_start), ṗ(t_start),
-    so p stays C¹ across the re-plan. The result describes the walk from the re-planning time
+    step k); its swing and trunk curves start from what the old nominal's step k gives at
+    t_start (:meth:`NominalTrajectory.step_reference`: the step's curves, extended linearly
+    outside its window, as the simulator tracks them — so after an early touchdown, while t is
+    still before the planned ζ_{k−1}, step k's own reference, not step k−1's), so p stays C¹
+    across the re-plan. The result describes the walk from the re-planning time
     on: on [ζ_{k−1}, t_start) its ``outputs`` extend the new step k backwards rather than
     repeating the old curve (the simulator keeps the references in effect at each impact for
     the reset map). It keeps the nominal's ``com_offset``. Its swing clearance follows the
@@ -448,10 +600,13 @@ def regenerate(nominal: NominalTrajectory, new_plan: Plan, biped: Biped, *,
         settings: Settings; None keeps the nominal's.
         touchdown: As :func:`generate`.
         solver: As :func:`generate`.
+        steps: Regenerate only the new plan's first ``steps`` steps (e.g. 2: the re-planned
+            step and the next, what the robot needs before its second landing); the rest
+            follows with :func:`complete`. None: all.
 
     Raises:
-        PhasewalkError: If ``from_step`` is not the new plan's first step or its stance
-            differs from the old step k's.
+        PhasewalkError: If ``from_step`` is not the new plan's first step, the nominal has no
+            step k, or its stance differs from the new plan's.
         UnreachableError, TrajectoryError: As :func:`generate`.
     """
     settings = nominal.settings if settings is None else settings
@@ -462,16 +617,44 @@ def regenerate(nominal: NominalTrajectory, new_plan: Plan, biped: Biped, *,
                              f"{first.index}")
     kept = [r for r in nominal.steps if r.index < k]
     t0 = first.t_start
-    old = nominal.step_at(t0)
+    old = nominal.record(k)
     if old.stance is not first.stance:
         raise PhasewalkError(f"regenerate: step {k} has stance {first.stance.value} in the new "
-                             f"plan but {old.stance.value} in the nominal at t = {t0:.4f} s")
-    p, dp, _ = nominal.at(t0)
+                             f"plan but {old.stance.value} in the nominal")
+    p, dp, _ = nominal.step_reference(k, t0)
     lift_off = ((kept[-1].t_end, float(kept[-1].stance_ankle[2])) if kept
                 else (nominal.steps[0].t_start, 0.0))
     offset = nominal.com_offset
     records = kept + _run(new_plan, biped, settings, offset, 0, p[6:9], dp[6:9], p[3:6],
-                          dp[3:6], touchdown, solver, first_lift=lift_off)
-    return NominalTrajectory(new_plan, tuple(records), settings, offset,
-                             _outputs_function(records))
+                          dp[3:6], touchdown, solver, first_lift=lift_off, stop=steps,
+                          guesses=_guesses(nominal))
+    return NominalTrajectory(new_plan, tuple(records), settings, offset)
 
+
+def _guesses(nominal: NominalTrajectory) -> dict[int, np.ndarray]:
+    """Algorithm 2's solutions x = (touchdown velocity, free swing heights) of a trajectory's
+    steps, by index: the start points of its re-generation."""
+    return {r.index: np.r_[r.touchdown_velocity, np.asarray(r.swing_control)[2, 2:5]]
+            for r in nominal.steps}
+
+
+def complete(nominal: NominalTrajectory, biped: Biped, *, touchdown: Touchdown = Touchdown.OPTIMAL,
+             solver: SolverChoice = "ipopt", previous: NominalTrajectory | None = None
+             ) -> NominalTrajectory:
+    """The plan's remaining steps after a partial :func:`regenerate` (Algorithm 2 from the
+    last record's post-impact velocities on); a complete trajectory is returned as is.
+    ``previous``: the trajectory before the re-plan, whose solutions start the solves.
+
+    Raises:
+        UnreachableError, TrajectoryError: As :func:`generate`.
+    """
+    if nominal.complete:
+        return nominal
+    plan, last = nominal.plan, nominal.steps[-1]
+    i = next(j for j, s in enumerate(plan.steps) if s.index == last.index) + 1
+    rest = _run(plan, biped, nominal.settings, nominal.com_offset, i,
+                np.array(plan.steps[i - 1].foot), last.post_swing_velocity.copy(), np.zeros(3),
+                last.post_trunk_rate.copy(), touchdown, solver,
+                guesses=None if previous is None else _guesses(previous))
+    return NominalTrajectory(plan, nominal.steps + tuple(rest), nominal.settings,
+                             nominal.com_offset)
