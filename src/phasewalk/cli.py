@@ -93,12 +93,13 @@ def _bench(args: argparse.Namespace) -> int:
     from phasewalk.bench import run
 
     rows = run(quick=args.quick)
-    cols = ("suite", "figure", "median", "IQR", "baseline", "baseline median", "speed-up",
-            "target", "met")
+    cols = ("suite", "figure", "median", "IQR", "p99", "max", "baseline", "baseline median",
+            "speed-up", "target", "met")
     table = []
     for name, r in rows:
         base = r.baseline_timing.median if r.baseline_timing else None
         table.append((name, r.figure, _ms(r.timing.median), _ms(r.timing.spread),
+                      _ms(r.timing.p99), _ms(r.timing.max),
                       r.baseline or "-", _ms(base),
                       "-" if r.speedup is None else f"{r.speedup:.2f}x", r.target or "-",
                       {None: "-", True: "yes", False: "NO"}[r.met]))
@@ -110,6 +111,7 @@ def _bench(args: argparse.Namespace) -> int:
     if args.json:
         data = [{"suite": name, "figure": r.figure, "median_s": r.timing.median,
                  "q1_s": r.timing.q1, "q3_s": r.timing.q3, "repeats": r.timing.repeats,
+                 "p99_s": r.timing.p99, "max_s": r.timing.max,
                  "baseline": r.baseline,
                  "baseline_median_s": r.baseline_timing.median if r.baseline_timing else None,
                  "speedup": r.speedup, "target": r.target, "target_s": r.target_s,

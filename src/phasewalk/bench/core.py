@@ -7,6 +7,7 @@ figure measured beside its baseline in the same run.
 from __future__ import annotations
 
 import gc
+import math
 import statistics
 import time
 from collections.abc import Callable
@@ -24,12 +25,24 @@ class Timing:
         q1: First quartile [s].
         q3: Third quartile [s].
         repeats: Number of timed repeats.
+        p99: 99th percentile [s] (None where not measured).
+        max: Largest sample [s] (None where not measured).
     """
 
     median: float
     q1: float
     q3: float
     repeats: int
+    p99: float | None = None
+    max: float | None = None
+
+    @classmethod
+    def of(cls, samples: list[float]) -> Timing:
+        """Median, quartiles, p99 and max of samples [s]."""
+        xs = sorted(float(v) for v in samples)
+        q = statistics.quantiles(xs, n=4) if len(xs) >= 2 else [xs[0]] * 3
+        p99 = xs[min(len(xs) - 1, int(math.ceil(0.99 * len(xs))) - 1)]
+        return cls(statistics.median(xs), q[0], q[2], len(xs), p99, xs[-1])
 
     @property
     def spread(self) -> float:
@@ -80,6 +93,8 @@ class Row:
         baseline_timing: The baseline's timing, or None.
         target: The target in words, e.g. ``"< 50 ms"`` (empty when there is none).
         target_s: The target as a bound on the median [s], or None.
+        target_p99_s: A bound on the 99th percentile as well [s], or None.
+        target_max_s: A bound on the largest sample as well [s], or None.
         unit: How the figure is shown: ``"time"`` or ``"ratio"`` (real-time factor).
     """
 
@@ -89,11 +104,19 @@ class Row:
     baseline_timing: Timing | None = None
     target: str = ""
     target_s: float | None = None
+    target_p99_s: float | None = None
+    target_max_s: float | None = None
 
     @property
     def met(self) -> bool | None:
         """Whether the median meets the target (None without a target)."""
-        return None if self.target_s is None else self.timing.median <= self.target_s
+        if self.target_s is None:
+            return None
+        p99 = self.timing.p99 if self.timing.p99 is not None else math.inf
+        top = self.timing.max if self.timing.max is not None else math.inf
+        return (self.timing.median <= self.target_s
+                and (self.target_p99_s is None or p99 <= self.target_p99_s)
+                and (self.target_max_s is None or top <= self.target_max_s))
 
     @property
     def speedup(self) -> float | None:

@@ -1,55 +1,181 @@
-"""Benchmark of re-planning after the Section 7.3 push (problems/push_recovery.toml).
+"""Benchmark of re-planning after a push (problems/push_recovery.toml), and the loop's ticks.
 
-The one-step keyframe re-plan (IPOPT, warm-started from the previous solve of the same NLP,
-plus building the new Plan) beside a cold solve of the same NLP and beside the nominal
-Algorithm 1 plan, all measured in the same run; and the 3-step horizon.
+Rows, each measured beside its baseline in the same run:
+
+* the automaton's classification (every control tick);
+* the H = 1 and H = 3 keyframe NLPs (:class:`~phasewalk.planner.ReplanSolver`, warm and cold,
+  plus building the Plan) beside Algorithm 1;
+* detection → references, on the path the run-time supervisor takes
+  (:meth:`phasewalk.sim.walk.Replanner`: the NLP from a cold start, the plan, Algorithm 2 for the
+  re-planned step and the next, their ``StepReference``), over a set of pushes of step 3
+  (+x 0.15–0.3 m/s at 30–90 % of the step), with the generated solvers beside IPOPT; and the
+  rest of the horizon (:func:`~phasewalk.trajectory.complete`) after it;
+* the control tick in the loop: the controller's and the supervisor's time per tick over the
+  Section 7.3 walk with its re-plan, generated QP data, as wall time and as the thread's CPU
+  time (the machine's other processes preempt a wall-clock tick; CPU time does not count that).
+
+The generated solvers are compiled once into the user's cache (``bench.codegen.cached_library``).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import time
+from collections.abc import Callable
 from pathlib import Path
 
 import casadi as ca
+import numpy as np
 
-from phasewalk.bench.core import Row, time_call
+from phasewalk.bench.core import Row, Timing, time_call
+from phasewalk.control import QPSolution
+from phasewalk.model import Biped, load_biped
 from phasewalk.planner import ReplanSolver, plan, pushed_state
 from phasewalk.planner.automaton import Automaton, classifier
-from phasewalk.problem import load_problem
+from phasewalk.problem import Problem, Push, ReplanStrategy, Stance, load_problem
+from phasewalk.sim import simulate
+from phasewalk.sim.reference import StepReference
+from phasewalk.sim.walk import FIRST_STEPS, Replanner, Solvers, prepared_controller
+from phasewalk.trajectory import NominalTrajectory, complete, generate, regenerate
 
 __all__ = ["suite"]
 
 _PROBLEM = Path(__file__).resolve().parents[3] / "problems" / "push_recovery.toml"
+_PUSHES = [(mag, phase) for mag in (0.15, 0.2, 0.25, 0.3) for phase in (0.3, 0.5, 0.7, 0.9)]
+
+
+def _generated(problem: Problem, biped: Biped) -> Solvers | None:
+    """The loop's generated twins (None without a C compiler)."""
+    from phasewalk.bench.codegen import cached_library
+    from phasewalk.codegen import CodegenError, c_compiler, pipeline_functions
+
+    if c_compiler() is None:
+        return None
+    sym = pipeline_functions(problem, biped)
+    try:
+        lib = cached_library([*sym.algorithm2.values(), sym.replan, *sym.qp_data.values()],
+                             "phasewalk_replan")
+    except CodegenError:
+        return None
+    return Solvers(lib.load(sym.replan.name()),
+                   {s: lib.load(f.name()) for s, f in sym.algorithm2.items()},
+                   {s: lib.load(f.name()) for s, f in sym.qp_data.items()})
+
+
+def _events(problem: Problem, nominal: NominalTrajectory) -> list[tuple[float, np.ndarray]]:
+    """(t, nominal CoM + jump) of the push set in step 3."""
+    out = []
+    s3 = next(s for s in nominal.plan.steps if s.index == 3)
+    for mag, phase in _PUSHES:
+        t = s3.t_start + phase * s3.duration
+        p, dp, _ = nominal.step_reference(3, t)
+        out.append((t, np.r_[p[0:3] + nominal.com_offset, dp[0:3] + [mag, 0.0, 0.0]]))
+    return out
+
+
+def _replan_samples(problem: Problem, biped: Biped, nominal: NominalTrajectory,
+                    solvers: Solvers, rounds: int) -> tuple[list[float], list[float]]:
+    """Wall times [s] of detection → first references and of the rest of the horizon."""
+    r = problem.replanning
+    first_t, rest_t = [], []
+    for _ in range(rounds):
+        for t, start in _events(problem, nominal):
+            swing = nominal.step_reference(3, t)[0][6:9]
+            t0 = time.perf_counter()
+            try:  # the Replanner's path (sim/walk.py, Replanner._replan)
+                solver = ReplanSolver(r.horizon, r.strategy, problem.planner.gravity,
+                                      solvers.replan)
+                res = solver.solve(nominal.plan, problem.planner, r, t, start, step=3,
+                                   swing_foot=swing)
+                first = regenerate(nominal, res.plan, biped, from_step=3,
+                                   solver=solvers.algorithm2, steps=FIRST_STEPS)
+                StepReference(first, res.plan)
+                t1 = time.perf_counter()
+                full = complete(first, biped, solver=solvers.algorithm2, previous=nominal)
+                StepReference(full, res.plan)
+                t2 = time.perf_counter()
+            except Exception:  # noqa: BLE001 - an infeasible re-plan is not a latency sample
+                continue
+            first_t.append(t1 - t0)
+            rest_t.append(t2 - t1)
+    return first_t, rest_t
+
+
+class _TimedPolicy:
+    """The controller, timed per tick in wall and thread CPU time."""
+
+    def __init__(self, inner: Callable[..., QPSolution]) -> None:
+        self.inner, self.wall, self.cpu = inner, [], []
+
+    def __call__(self, *args: np.ndarray) -> QPSolution:
+        w0, c0 = time.perf_counter(), time.thread_time()
+        out = self.inner(*args)
+        self.cpu.append(time.thread_time() - c0)
+        self.wall.append(time.perf_counter() - w0)
+        return out
+
+
+def _loop_rows(problem: Problem, biped: Biped, solvers: Solvers) -> list[Row]:
+    """The control tick in the loop: the Section 7.3 walk (one re-plan) with ``solvers``."""
+    p = plan(problem)
+    nominal = generate(p, biped, problem.trajectory, solver=solvers.algorithm2)
+    sup = Replanner(problem, biped, p, nominal, solvers=solvers)
+    policy = _TimedPolicy(prepared_controller(biped, problem, nominal, solvers.qp_data))
+    cpu_sup: list[float] = []
+
+    def supervisor(state: object) -> object:
+        c0 = time.thread_time()
+        out = sup(state)  # type: ignore[arg-type]
+        if sup.compute_time == 0.0:  # a tick that computed a re-plan is the re-plan's time
+            cpu_sup.append(time.thread_time() - c0)
+        return out
+
+    res = simulate(problem, nominal, plan=p, biped=biped, supervisor=supervisor,
+                   controller=policy)
+    what = f"{len(res.t)} ticks, {'completed' if res.outcome.completed else 'FAILED'}, " \
+           f"{len(sup.replans)} re-plan"
+    wall, cpu = Timing.of(policy.wall), Timing.of(policy.cpu)
+    target = dict(target="p99 and max <= 200 us", target_s=200e-6, target_p99_s=200e-6,
+                  target_max_s=200e-6)
+    return [
+        Row(f"control tick in the loop, wall time (push walk: {what})", wall,
+            "same ticks, thread CPU time", cpu, **target),
+        Row("control tick in the loop, thread CPU time", cpu, "", None, **target),
+        Row("supervisor per tick in the loop (classification, detection, hand-over), wall",
+            Timing.of(sup.tick_times), "same, thread CPU time", Timing.of(cpu_sup), **target),
+    ]
 
 
 def suite(quick: bool) -> list[Row]:
-    """Time the H = 1 and H = 3 keyframe re-plans after the push, beside cold and Algorithm 1.
+    """Time the re-planning NLPs, detection → references and the loop's ticks.
 
     Args:
         quick: Fewer repeats (for CI smoke runs).
     """
     problem = load_problem(_PROBLEM)
-    nominal = plan(problem)
-    t, state = pushed_state(nominal, problem.push)
+    biped = load_biped(problem.urdf_path())
+    nominal_plan = plan(problem)
+    t, state = pushed_state(nominal_plan, problem.push)
     repeats = 5 if quick else 30
     one = problem.replanning
     three = dataclasses.replace(one, horizon=3)
-    replan(nominal, problem.planner, one, t, state)  # builds the NLP once
-    replan(nominal, problem.planner, three, t, state)
-    warm = time_call(lambda: replan(nominal, problem.planner, one, t, state), repeats=repeats)
-    cold = time_call(lambda: replan(nominal, problem.planner, one, t, state, warm_start=False),
+    g = problem.planner.gravity
+    s1, s3 = ReplanSolver(1, one.strategy, g), ReplanSolver(3, one.strategy, g)
+    warm = time_call(lambda: s1.solve(nominal_plan, problem.planner, one, t, state),
                      repeats=repeats)
+    cold = time_call(lambda: s1.solve(nominal_plan, problem.planner, one, t, state,
+                                      warm_start=False), repeats=repeats)
     nominal_t = time_call(lambda: plan(problem), repeats=repeats)
-    warm3 = time_call(lambda: replan(nominal, problem.planner, three, t, state),
+    warm3 = time_call(lambda: s3.solve(nominal_plan, problem.planner, three, t, state),
                       repeats=repeats)
-    auto = Automaton.from_plan(nominal, problem.robustness)
+    auto = Automaton.from_plan(nominal_plan, problem.robustness)
     fn, table = classifier(len(auto.domains)), auto.table
     rb = problem.robustness
-    u_max = rb.tau_max / (nominal.mass * nominal.gravity)
+    u_max = rb.tau_max / (nominal_plan.mass * nominal_plan.gravity)
     classify = time_call(lambda: auto.classify(t, state), repeats=repeats, number=200)
     direct = time_call(lambda: fn(t, ca.DM(state), table, rb.epsilon, u_max, rb.recovery_phase),
                        repeats=repeats, number=200)
-    return [
+    rows = [
         Row("automaton classification of a CoM state (every control tick)", classify,
             "classifier Function called with DM inputs", direct, "< 50 µs", 5e-5),
         Row("re-plan after push, H = 1 keyframe (IPOPT warm start + Plan)", warm,
@@ -59,3 +185,29 @@ def suite(quick: bool) -> list[Row]:
         Row("re-plan after push, H = 3 keyframe (IPOPT warm start + Plan)", warm3,
             "H = 1 re-plan", warm),
     ]
+    ipopt = Solvers()
+    nominal = generate(nominal_plan, biped, problem.trajectory)
+    rounds = 1 if quick else 6
+    ip_first, ip_rest = _replan_samples(problem, biped, nominal, ipopt, rounds)
+    gen = _generated(problem, biped)
+    n = len(_PUSHES)
+    if gen is not None:
+        g_first, g_rest = _replan_samples(problem, biped, nominal, gen, rounds)
+        g_all = [a + b for a, b in zip(g_first, g_rest, strict=True)]
+        rows += [
+            Row(f"detection -> references of the re-planned step and the next, generated "
+                f"sqpmethod (NLP + plan + Algorithm 2 x {FIRST_STEPS}; {n} pushes of step 3)",
+                Timing.of(g_first), "IPOPT, same path", Timing.of(ip_first),
+                "median <= 2 ms, p99 <= 5 ms", 2e-3, 5e-3),
+            Row("detection -> references of the whole horizon (5 steps), generated",
+                Timing.of(g_all), "IPOPT, same path",
+                Timing.of([a + b for a, b in zip(ip_first, ip_rest, strict=True)]),
+                "<= 10 ms", 10e-3),
+            Row("rest of the horizon after the first two steps (complete), generated",
+                Timing.of(g_rest), "IPOPT", Timing.of(ip_rest)),
+        ]
+        rows += _loop_rows(problem, biped, gen)
+    rows.append(Row(f"detection -> references of the re-planned step and the next, IPOPT "
+                    f"({n} pushes of step 3)", Timing.of(ip_first), "", None, "<= 10 ms",
+                    10e-3))
+    return rows

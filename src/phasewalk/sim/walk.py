@@ -172,7 +172,7 @@ class Replanner:
     replans: list[ReplanRecord] = field(default_factory=list)
     tick_times: list[float] = field(default_factory=list)
     _solver: ReplanSolver | None = None
-    _compute: float = 0.0
+    compute_time: float = 0.0
     _pending: _Pending | None = None
     _prev_v: np.ndarray | None = None
     _prev_dv: np.ndarray | None = None
@@ -194,9 +194,9 @@ class Replanner:
         over a computed re-plan once its latency has passed. The wall time of the call, less
         a re-plan's own computation, is appended to ``tick_times``."""
         t0 = time.perf_counter()
-        self._compute = 0.0
+        self.compute_time = 0.0
         reply = self._tick(state, t0)
-        self.tick_times.append(max(time.perf_counter() - t0 - self._compute, 0.0))
+        self.tick_times.append(max(time.perf_counter() - t0 - self.compute_time, 0.0))
         return reply
 
     def _tick(self, state: TickState, t0: float) -> Retarget | None:
@@ -212,7 +212,7 @@ class Replanner:
             return None
         tc = time.perf_counter()
         self._pending = self._replan(state, c, t0)
-        self._compute = time.perf_counter() - tc
+        self.compute_time = time.perf_counter() - tc
         return self._deliver(state) if self._pending is not None else None
 
     def _replan(self, state: TickState, c: Classification, t0: float) -> _Pending | None:

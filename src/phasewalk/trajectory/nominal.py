@@ -339,16 +339,25 @@ def _step_curves(s_start: float, s_end: float, lam: float, lift: np.ndarray,
                  lift_v: np.ndarray, trunk0: np.ndarray, trunk_v: np.ndarray, landing: np.ndarray,
                  sol: StepSolution) -> tuple[np.ndarray, np.ndarray, float]:
     dur = s_end - s_start
-    swing = np.array(swing_control_points(lift, lift_v, landing, sol.touchdown_velocity,
-                                          sol.heights, dur))
-    trunk = np.array(trunk_control_points(trunk0, trunk_v, lam * dur))
-    return swing, trunk, s_start + lam * dur
+    swing, trunk = _curve_points()(lift, lift_v, landing, sol.touchdown_velocity, sol.heights,
+                                   dur, trunk0, trunk_v, lam * dur)
+    return np.array(swing), np.array(trunk), s_start + lam * dur
 
 
-def _reach_samples(biped: Biped, stance: Stance) -> ca.Function:
-    """IK of ``_REACH_SAMPLES`` output samples of one stance in one call: (P, Ṗ (9×n), stance
-    ankle) → rows q (12), v (12), then per leg (stance, swing) the IK's reach (|d|, ρ, cos κ)
-    and the 3×3 leg Jacobian of the ankle (column-major); built once per robot (on it)."""
+@functools.cache
+def _curve_points() -> ca.Function:
+    """The swing and trunk control points of a step as one Function (one call per step)."""
+    a = [ca.SX.sym(n, 3) for n in ("lift", "lift_v", "landing", "v_td", "heights")]
+    dur, t0, tv, tp = ca.SX.sym("T"), ca.SX.sym("trunk0", 3), ca.SX.sym("trunk_v", 3), \
+        ca.SX.sym("Tp")
+    return ca.Function("curve_points", [*a, dur, t0, tv, tp],
+                       [swing_control_points(*a, dur), trunk_control_points(t0, tv, tp)])
+
+
+def _ik_check(biped: Biped, stance: Stance, n: int) -> ca.Function:
+    """IK of n output samples of one stance in one call: (P, Ṗ (9×n), stance ankle) → rows
+    q (12), v (12), then per leg (stance, swing) the IK's reach (|d|, ρ, cos κ) and the 3×3
+    leg Jacobian of the ankle (column-major); built once per robot and n (kept on it)."""
     def build() -> ca.Function:
         p, dp, st = ca.SX.sym("p", 9), ca.SX.sym("dp", 9), ca.SX.sym("stance_ankle", 3)
         q, v = biped.inverse_kinematics(stance)(p, dp, st)
@@ -357,11 +366,28 @@ def _reach_samples(biped: Biped, stance: Stance) -> ca.Function:
             _, reach = biped.leg_inverse_kinematics(side)(p[0:3], p[3:6], ankle)
             jac = biped.frame_kinematics(BipedFrame.ankle(side))(q, v)[2][:3, leg_slice(side)]
             rows += [reach, ca.reshape(jac, 9, 1)]
-        one = ca.Function(f"reach_sample_{stance.value}", [p, dp, st], [ca.vertcat(*rows)])
-        return one.map(f"reach_samples_{stance.value}", "serial", _REACH_SAMPLES, [2], [])
+        one = ca.Function(f"ik_check_{stance.value}", [p, dp, st], [ca.vertcat(*rows)])
+        return one if n == 1 else one.map(f"ik_check_{stance.value}_{n}", "serial", n, [2], [])
 
-    return cast(ca.Function, biped.cached(f"reach_samples_{stance.value}_{_REACH_SAMPLES}",
-                                          build))
+    return cast(ca.Function, biped.cached(f"ik_check_{stance.value}_{n}", build))
+
+
+def _unreachable(biped: Biped, stance: Stance, p: np.ndarray, dp: np.ndarray,
+                 ankle: np.ndarray) -> list[int]:
+    """Columns of (P, Ṗ) that fail a check of ``Biped.solve_inverse_kinematics`` (reach,
+    hip roll defined, joint limits, not singular), all samples in one evaluation."""
+    out = np.asarray(_ik_check(biped, stance, p.shape[1])(p, dp, ankle)).reshape(48, -1)
+    q = out[0:12]
+    ok = np.all(np.isfinite(out), axis=0)
+    ok &= np.all((q[6:] >= biped.joint_lower[:, None] - _LIMIT_TOL)
+                 & (q[6:] <= biped.joint_upper[:, None] + _LIMIT_TOL), axis=0)
+    for side, row in ((stance, 24), (stance.other, 36)):
+        g = leg_geometry(biped, side)
+        ok &= (out[row] <= g.thigh + g.shank + 1e-12) & (out[row + 1] >= 1e-9)
+        jac = np.where(np.isfinite(out[row + 3:row + 12]), out[row + 3:row + 12], 0.0)
+        ok &= np.linalg.svd(jac.T.reshape(-1, 3, 3).transpose(0, 2, 1),
+                            compute_uv=False)[:, -1] >= _SINGULAR
+    return [int(i) for i in np.flatnonzero(~ok)]
 
 
 def _check_reach(biped: Biped, rec: StepRecord) -> None:
@@ -372,19 +398,7 @@ def _check_reach(biped: Biped, rec: StepRecord) -> None:
     ts = np.linspace(rec.t_start, rec.t_end, _REACH_SAMPLES)
     p, dp, _ = (np.asarray(o) for o in _step_samples(_REACH_SAMPLES)(ts[None, :],
                                                                      rec.reference))
-    out = np.asarray(_reach_samples(biped, rec.stance)(p, dp, rec.stance_ankle))
-    q = out[0:12]
-    ok = np.all(np.isfinite(out), axis=0)
-    ok &= np.all((q[6:] >= biped.joint_lower[:, None] - _LIMIT_TOL)
-                 & (q[6:] <= biped.joint_upper[:, None] + _LIMIT_TOL), axis=0)
-    for side, row in ((rec.stance, 24), (rec.stance.other, 36)):
-        g = leg_geometry(biped, side)
-        ok &= (out[row] <= g.thigh + g.shank + 1e-12) & (out[row + 1] >= 1e-9)
-        jac = out[row + 3:row + 12].T.reshape(-1, 3, 3)
-        with np.errstate(invalid="ignore"):
-            ok &= np.nan_to_num(np.linalg.svd(np.nan_to_num(jac), compute_uv=False)[:, -1]) \
-                >= _SINGULAR
-    for i in np.flatnonzero(~ok):
+    for i in _unreachable(biped, rec.stance, p, dp, rec.stance_ankle):
         t = float(ts[i])
         try:
             biped.solve_inverse_kinematics(rec.stance, p[:, i], dp[:, i], rec.stance_ankle)
@@ -513,8 +527,11 @@ def _precheck(biped: Biped, index: int, stance: Stance, switch: np.ndarray, land
     """The pre-impact pose must be reachable before the NLP sees it (else IK gives NaN)."""
     p = np.r_[switch[:3], np.zeros(3), landing]
     dp = np.r_[switch[3:6], np.zeros(3), 0.0, 0.0, -settings.min_touchdown_speed]
+    ankle = np.asarray(foot, dtype=float)
+    if not _unreachable(biped, stance, p[:, None], dp[:, None], ankle):
+        return
     try:
-        biped.solve_inverse_kinematics(stance, p, dp, np.asarray(foot, dtype=float))
+        biped.solve_inverse_kinematics(stance, p, dp, ankle)
     except UnreachableError as e:
         raise UnreachableError(f"step {index}: pre-impact pose at ζ_{index} (hip "
                                f"{np.round(switch[:3], 4).tolist()} m, stance foot "

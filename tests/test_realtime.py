@@ -1,0 +1,86 @@
+"""The real-time re-planning path: one prebuilt reference Function, the vectorized reach check,
+partial regeneration and its completion (trajectory/nominal.py, sim/reference.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from phasewalk.exceptions import UnreachableError
+from phasewalk.model import load_biped
+from phasewalk.planner import plan, pushed_state, solve_replan
+from phasewalk.problem import Problem, load_problem
+from phasewalk.sim.reference import StepReference
+from phasewalk.trajectory import complete, generate, regenerate
+from phasewalk.trajectory.nominal import _unreachable
+
+
+@pytest.fixture(scope="module")
+def case(problems_dir):
+    """The push problem, its robot, plan and nominal trajectory."""
+    problem: Problem = load_problem(problems_dir / "push_recovery.toml")
+    biped = load_biped(problem.urdf_path())
+    p = plan(problem)
+    return problem, biped, p, generate(p, biped, problem.trajectory)
+
+
+def test_vectorized_reach_check_agrees_with_the_checked_ik(case) -> None:
+    """On 60 perturbed output samples (about half of them out of reach or out of the joint
+    limits) the one-call check fails exactly the samples that Biped.solve_inverse_kinematics
+    rejects."""
+    _, biped, _, nom = case
+    rec = nom.steps[2]
+    rng = np.random.default_rng(3)
+    t = np.linspace(rec.t_start, rec.t_end, 60)
+    base = np.array([nom.step_reference(rec.index, float(ti)) for ti in t])  # (60, 3, 9)
+    p = base[:, 0, :].T + rng.normal(0.0, 0.08, (9, 60)) * np.r_[1, 1, 1, 2, 2, 2, 1, 1, 1][:, None]
+    dp = base[:, 1, :].T
+    fails = set(_unreachable(biped, rec.stance, p, dp, rec.stance_ankle))
+    expected = set()
+    for i in range(60):
+        try:
+            biped.solve_inverse_kinematics(rec.stance, p[:, i], dp[:, i], rec.stance_ankle)
+        except UnreachableError:
+            expected.add(i)
+    assert 10 < len(expected) < 50
+    assert fails == expected
+
+
+def test_step_reference_matches_the_outputs_function(case) -> None:
+    """The per-step evaluation through the one step_outputs Function equals the trajectory's
+    own outputs Function inside each window (1e-12), and extends linearly outside it."""
+    _, _, p, nom = case
+    ref = StepReference(nom, p)
+    for s in p.steps:
+        for t in np.linspace(s.t_start, s.t_end - 1e-6, 7):
+            got = ref(s, float(t))
+            want = [np.asarray(o).ravel() for o in nom.outputs(float(t))]
+            for a, b in zip(got, want, strict=True):
+                np.testing.assert_allclose(a, b, atol=1e-12)
+    s = p.steps[3]
+    late = s.t_end + 0.02
+    p_late, dp_late, ddp_late = ref(s, late)
+    p_edge, dp_edge, _ = ref(s, s.t_end - 1e-9)
+    np.testing.assert_allclose(p_late, p_edge + dp_edge * (late - s.t_end + 1e-9), atol=1e-12)
+    assert not ddp_late.any()
+
+
+def test_partial_regeneration_completes_to_the_full_one(case) -> None:
+    """Regenerating the first two steps and completing the rest gives the records of a full
+    regeneration (touchdown velocities 1e-7 m/s, curves 1e-7 m); the partial trajectory has
+    references for steps 3 and 4 only."""
+    problem, biped, p, nom = case
+    t, state = pushed_state(p, problem.push)
+    res = solve_replan(p, problem.planner, problem.replanning, t, state, step=3,
+                       swing_foot=nom.at(t)[0][6:9])
+    full = regenerate(nom, res.plan, biped, from_step=3)
+    part = regenerate(nom, res.plan, biped, from_step=3, steps=2)
+    assert not part.complete and [r.index for r in part.steps][-3:] == [2, 3, 4]
+    ref = StepReference(part, res.plan)
+    assert ref.has_step(4) and not ref.has_step(5)
+    done = complete(part, biped, previous=nom)
+    assert done.complete and len(done.steps) == len(full.steps)
+    for a, b in zip(done.steps, full.steps, strict=True):
+        assert a.index == b.index
+        np.testing.assert_allclose(a.touchdown_velocity, b.touchdown_velocity, atol=1e-7)
+        np.testing.assert_allclose(a.swing_control, b.swing_control, atol=1e-7)
