@@ -30,7 +30,7 @@ import numpy as np
 import pytest
 
 from phasewalk.planner import plan, pushed_state, solve_replan
-from phasewalk.problem import Problem, Push, ReplanStrategy, load_problem
+from phasewalk.problem import Adoption, Problem, Push, ReplanStrategy, load_problem
 from phasewalk.sim.result import EventKind
 from phasewalk.sim.walk import run_walk
 from phasewalk.trajectory import generate
@@ -90,8 +90,10 @@ def test_com_surface_replanning_over_two_steps_completes_after_the_push(
         problem: Problem, horizon: int) -> None:
     """COM_SURFACE over a 2- or 3-step horizon re-designs the surfaces of steps 4 and 5 (and 6),
     keeps every sagittal foothold, and the enforced walk completes after the +0.2 m/s push."""
+    # adoption "always": this is the re-plan's own test (with "predicted" the H = 3 re-plan
+    # is declined, and the walk completes on the plan in effect)
     r = dataclasses.replace(problem.replanning, strategy=ReplanStrategy.COM_SURFACE,
-                            horizon=horizon)
+                            horizon=horizon, adoption=Adoption.ALWAYS)
     walk = run_walk(problem.replace(replanning=r), replan_on=True)
     assert walk.result.outcome.completed and len(walk.replans) == 1
     new = walk.replans[0].plan.steps

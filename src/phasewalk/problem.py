@@ -36,7 +36,9 @@ __all__ = [
     "Planner",
     "Problem",
     "Push",
+    "Adoption",
     "LatencyModel",
+    "ReplanStart",
     "ReplanStrategy",
     "Replanning",
     "Robot",
@@ -106,6 +108,26 @@ class LatencyModel(enum.Enum):
     """``replanning.latency`` after the detection (0: at once, the computer of the paper)."""
     MEASURED = "measured"
     """After the wall time the re-plan took on this machine (detection → references)."""
+
+
+class Adoption(enum.Enum):
+    """Which computed re-plans the run-time supervisor adopts."""
+
+    ALWAYS = "always"
+    """Every successful re-plan (the paper's supervisor)."""
+    PREDICTED = "predicted"
+    """Only a re-plan predicted to do better on the full-order robot than the plan in effect
+    (``sim.prospects``: joint, centre-of-pressure margins from the measured state)."""
+
+
+class ReplanStart(enum.Enum):
+    """The CoM state a re-plan starts from."""
+
+    NOMINAL_JUMP = "nominal_jump"
+    """The plan's CoM at the detection plus the detected velocity jump (Section 7.3's pushed
+    state; the tracking error before the push stays the controller's)."""
+    MEASURED = "measured"
+    """The measured CoM state (p_H + δ, ṗ_H)."""
 
 
 def _f(default: Any = dataclasses.MISSING, *, unit: str = "", doc: str = "", gt: float | None = None,
@@ -308,6 +330,9 @@ class Replanning:
             margin; 0 applies a re-plan at the instant of detection.
         latency_model: ``fixed`` (``latency``) or ``measured`` (the wall time each re-plan
             took in the run).
+        adoption: ``predicted`` (adopt a re-plan only when its predicted prospects on the
+            full-order robot beat the plan in effect's) or ``always``.
+        start: The CoM state a re-plan starts from: ``nominal_jump`` or ``measured``.
     """
 
     strategy: ReplanStrategy = _f(ReplanStrategy.KEYFRAME, doc="re-planning strategy")
@@ -324,6 +349,8 @@ class Replanning:
     swing_speed_max: float = _f(3.0, unit="m/s", gt=0.0, le=20.0)
     latency: float = _f(0.01, unit="s", ge=0.0, le=1.0, doc="detection → references [s]")
     latency_model: LatencyModel = _f(LatencyModel.FIXED, doc="fixed or measured latency")
+    adoption: Adoption = _f(Adoption.PREDICTED, doc="which re-plans are adopted")
+    start: ReplanStart = _f(ReplanStart.NOMINAL_JUMP, doc="the re-plan's start state")
 
     def __post_init__(self) -> None:
         _validate(self)

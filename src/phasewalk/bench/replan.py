@@ -74,14 +74,15 @@ def _events(problem: Problem, nominal: NominalTrajectory) -> list[tuple[float, n
 
 
 def _replan_samples(problem: Problem, biped: Biped, nominal: NominalTrajectory,
-                    solvers: Solvers, rounds: int) -> tuple[list[float], list[float]]:
-    """Wall times [s] of detection → first references and of the rest of the horizon."""
+                    solvers: Solvers, rounds: int) -> dict[str, list[float]]:
+    """Wall and thread CPU times [s] of detection → first references (``first``,
+    ``first_cpu``) and of the rest of the horizon (``rest``, ``rest_cpu``)."""
     r = problem.replanning
-    first_t, rest_t = [], []
+    out: dict[str, list[float]] = {k: [] for k in ("first", "rest", "first_cpu", "rest_cpu")}
     for _ in range(rounds):
         for t, start in _events(problem, nominal):
             swing = nominal.step_reference(3, t)[0][6:9]
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.thread_time()
             try:  # the Replanner's path (sim/walk.py, Replanner._replan)
                 solver = ReplanSolver(r.horizon, r.strategy, problem.planner.gravity,
                                       solvers.replan)
@@ -90,15 +91,16 @@ def _replan_samples(problem: Problem, biped: Biped, nominal: NominalTrajectory,
                 first = regenerate(nominal, res.plan, biped, from_step=3,
                                    solver=solvers.algorithm2, steps=FIRST_STEPS)
                 StepReference(first, res.plan)
-                t1 = time.perf_counter()
+                t1, c1 = time.perf_counter(), time.thread_time()
                 full = complete(first, biped, solver=solvers.algorithm2, previous=nominal)
                 StepReference(full, res.plan)
-                t2 = time.perf_counter()
+                t2, c2 = time.perf_counter(), time.thread_time()
             except Exception:  # noqa: BLE001 - an infeasible re-plan is not a latency sample
                 continue
-            first_t.append(t1 - t0)
-            rest_t.append(t2 - t1)
-    return first_t, rest_t
+            for key, v in (("first", t1 - t0), ("rest", t2 - t1), ("first_cpu", c1 - c0),
+                           ("rest_cpu", c2 - c1)):
+                out[key].append(v)
+    return out
 
 
 class _TimedPolicy:
@@ -188,26 +190,34 @@ def suite(quick: bool) -> list[Row]:
     ipopt = Solvers()
     nominal = generate(nominal_plan, biped, problem.trajectory)
     rounds = 1 if quick else 6
-    ip_first, ip_rest = _replan_samples(problem, biped, nominal, ipopt, rounds)
+    ip = _replan_samples(problem, biped, nominal, ipopt, rounds)
     gen = _generated(problem, biped)
     n = len(_PUSHES)
+    both = "median <= 2 ms, p99 <= 5 ms"
+
+    def total(d: dict[str, list[float]], cpu: str = "") -> Timing:
+        return Timing.of([a + b for a, b in zip(d["first" + cpu], d["rest" + cpu],
+                                                 strict=True)])
+
     if gen is not None:
-        g_first, g_rest = _replan_samples(problem, biped, nominal, gen, rounds)
-        g_all = [a + b for a, b in zip(g_first, g_rest, strict=True)]
+        g = _replan_samples(problem, biped, nominal, gen, rounds)
+        first = (f"detection -> references of the re-planned step and the next, generated "
+                 f"sqpmethod (NLP + plan + Algorithm 2 x {FIRST_STEPS}; {n} pushes of step 3)")
         rows += [
-            Row(f"detection -> references of the re-planned step and the next, generated "
-                f"sqpmethod (NLP + plan + Algorithm 2 x {FIRST_STEPS}; {n} pushes of step 3)",
-                Timing.of(g_first), "IPOPT, same path", Timing.of(ip_first),
-                "median <= 2 ms, p99 <= 5 ms", 2e-3, 5e-3),
-            Row("detection -> references of the whole horizon (5 steps), generated",
-                Timing.of(g_all), "IPOPT, same path",
-                Timing.of([a + b for a, b in zip(ip_first, ip_rest, strict=True)]),
-                "<= 10 ms", 10e-3),
-            Row("rest of the horizon after the first two steps (complete), generated",
-                Timing.of(g_rest), "IPOPT", Timing.of(ip_rest)),
+            Row(first + ", wall", Timing.of(g["first"]), "IPOPT, same path, wall",
+                Timing.of(ip["first"]), both, 2e-3, 5e-3),
+            Row(first + ", thread CPU", Timing.of(g["first_cpu"]), "IPOPT, thread CPU",
+                Timing.of(ip["first_cpu"]), both, 2e-3, 5e-3),
+            Row("detection -> references of the whole horizon (5 steps), generated, wall",
+                total(g), "IPOPT, wall", total(ip), "<= 10 ms", 10e-3),
+            Row("detection -> references of the whole horizon (5 steps), generated, thread CPU",
+                total(g, "_cpu"), "IPOPT, thread CPU", total(ip, "_cpu"), "<= 10 ms", 10e-3),
+            Row("rest of the horizon after the first two steps (complete), generated, wall",
+                Timing.of(g["rest"]), "IPOPT, wall", Timing.of(ip["rest"])),
         ]
         rows += _loop_rows(problem, biped, gen)
-    rows.append(Row(f"detection -> references of the re-planned step and the next, IPOPT "
-                    f"({n} pushes of step 3)", Timing.of(ip_first), "", None, "<= 10 ms",
-                    10e-3))
+    ip_first = f"detection -> references of the re-planned step and the next, IPOPT ({n} pushes)"
+    rows += [Row(ip_first + ", wall", Timing.of(ip["first"]), "", None, "<= 10 ms", 10e-3),
+             Row(ip_first + ", thread CPU", Timing.of(ip["first_cpu"]), "", None, "<= 10 ms",
+                 10e-3)]
     return rows

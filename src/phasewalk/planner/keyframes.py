@@ -196,9 +196,8 @@ class Plan:
         y_line: Lateral walking line [m].
         gravity: g [m/s²].
         mass: m [kg].
-        com: Function ``com``: input ``t`` [s]; outputs ``p`` [m], ``v`` [m/s], ``a`` [m/s²]:
-            p_CoM(t), ṗ_CoM(t), p̈_CoM(t). At t = ζ_k it gives step k+1's (post-switch)
-            values; outside [t_start, t_end] it extends the first and last steps' flows.
+
+    ``com`` (a Function) is built on first use: a re-plan's Plan is numbers only.
     """
 
     steps: tuple[StepPlan, ...]
@@ -211,7 +210,17 @@ class Plan:
     y_line: float
     gravity: float
     mass: float
-    com: ca.Function = field(compare=False, repr=False)
+    _lazy: dict[str, ca.Function] = field(default_factory=dict, init=False, compare=False,
+                                          repr=False)
+
+    @property
+    def com(self) -> ca.Function:
+        """Function ``com``: input ``t`` [s]; outputs ``p`` [m], ``v`` [m/s], ``a`` [m/s²]:
+        p_CoM(t), ṗ_CoM(t), p̈_CoM(t). At t = ζ_k it gives step k+1's (post-switch) values;
+        outside [t_start, t_end] it extends the first and last steps' flows."""
+        if "com" not in self._lazy:
+            self._lazy["com"] = _com_function(self)
+        return self._lazy["com"]
 
     @property
     def t_start(self) -> float:
@@ -239,9 +248,18 @@ class Plan:
         return self.steps[min(i, len(self.steps) - 1)]
 
     def com_at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Numeric p_CoM(t), ṗ_CoM(t), p̈_CoM(t) [m, m/s, m/s²]."""
-        p, v, a = self.com(t)
-        return (np.asarray(p).ravel(), np.asarray(v).ravel(), np.asarray(a).ravel())
+        """Numeric p_CoM(t), ṗ_CoM(t), p̈_CoM(t) [m, m/s, m/s²] (as ``com``, in numpy: the
+        torque-free flow of Eq. 4 of the step holding t)."""
+        s = self.step_at(t)
+        x, w, tau = s.start_state, s.omega, float(t) - s.t_start
+        ch, sh = np.cosh(w * tau), np.sinh(w * tau)
+        d = [(x[j] - s.foot[j]) * ch + x[3 + j] / w * sh for j in (0, 1)]
+        v = [(x[j] - s.foot[j]) * w * sh + x[3 + j] * ch for j in (0, 1)]
+        a, b, c = s.surface
+        px, py = s.foot[0] + d[0], s.foot[1] + d[1]
+        return (np.array([px, py, a * px + b * py + c]),
+                np.array([v[0], v[1], a * v[0] + b * v[1]]),
+                w**2 * np.array([d[0], d[1], a * d[0] + b * d[1]]))
 
 
 def plan(problem: Problem) -> Plan:
@@ -347,9 +365,8 @@ def _solve(pl: Planner, kf: Keyframes, *, x0: float, y0: float, xd0: float | Non
     if x0 >= xf[1]:
         raise PlanningError(f"step {first_index}: CoM x = {x0:.4g} m is not behind the next "
                             f"foot x = {xf[1]:.4g} m")
-    phi = keyframe_map().map(n)
+    phi = _keyframe_map_n(n)
     travel, lateral = pipm.travel_time(), lateral_placement()
-    flow = pipm.pipm_flow(pl.mass, g)
     xs, ys = np.array(xf[:-1] + xf[1:]) / 2, np.full(n, line)
     surf = _surfaces(kf, xs, ys, first_index)
     w = np.array([pipm.omega_from_surface(surf[k], (xf[k], yf[k], zf[k]), g, first_index + k)
@@ -409,16 +426,14 @@ def _solve(pl: Planner, kf: Keyframes, *, x0: float, y0: float, xd0: float | Non
             raise PlanningError(f"step {first_index + k}: lateral foot y = {yf[k]:.4g} m is on "
                                 f"the wrong side of the walking line y = {line:.4g} m for a "
                                 f"{stances[k].value} stance")
-    zeros = ca.DM.zeros(3)
     feet = [(float(xf[k]), float(yf[k]), float(zf[k])) for k in range(m)]
     a0, b0, c0 = surf[0]
     state = np.array([x0, y0, a0 * x0 + b0 * y0 + c0, xdot0, ydot0, a0 * xdot0 + b0 * ydot0])
-    t_sym = ca.SX.sym("t")
-    records, exprs, t_k = [], [], t0
+    records, t_k = [], t0
     for k in range(n):
-        args = (ca.DM(state), T[k], w[k], ca.DM(feet[k]), ca.DM(surf[k]), zeros)
-        _, v_end, _ = (np.asarray(o).ravel() for o in flow(*args))
-        exprs.append(flow(ca.DM(state), t_sym - t_k, *args[2:]))
+        # the lateral velocity at the switch: the flow's (Eq. 4, torque-free)
+        ch, sh = np.cosh(w[k] * T[k]), np.sinh(w[k] * T[k])
+        v_end = (0.0, (state[1] - feet[k][1]) * w[k] * sh + state[4] * ch)
         # The switch state is Φ's exact (x_s, ẋ_s) with the synchronized lateral position, not
         # the propagated flow (equal to round-off), so that round-off does not grow by e^{ωT}
         # from step to step along the unstable flow.
@@ -432,11 +447,25 @@ def _solve(pl: Planner, kf: Keyframes, *, x0: float, y0: float, xd0: float | Non
         t_k += float(T[k])
         a, b, c = surf[k + 1]
         state = np.array([xk, yk, a * xk + b * yk + c, xdk, ydk, a * xdk + b * ydk])
-    com = [ca.vertcat(*[e[i] for e in exprs[-1:]]) for i in range(3)]
-    for k in range(n - 2, -1, -1):
-        cond = t_sym < records[k].t_end
-        com = [ca.if_else(cond, exprs[k][i], com[i]) for i in range(3)]
-    fn = ca.Function("com", [t_sym], com, ["t"], ["p", "v", "a"])
     return Plan(tuple(records), feet[-1], stances[-1], tuple(float(c) for c in surf[-1]),
                 float(w[-1]), float(v[-1]), dataclasses.replace(kf, apex_velocity=tuple(
-                    float(c) for c in v)), line, g, pl.mass, fn)
+                    float(c) for c in v)), line, g, pl.mass)
+
+
+@functools.cache
+def _keyframe_map_n(n: int) -> ca.Function:
+    """Φ mapped over n consecutive keyframe pairs (built once per n)."""
+    return keyframe_map().map(n)
+
+
+def _com_function(plan: Plan) -> ca.Function:
+    """The ``com`` Function of a plan: each step's PIPM flow (Eq. 4) in its window."""
+    flow = pipm.pipm_flow(plan.mass, plan.gravity)
+    t_sym = ca.SX.sym("t")
+    exprs = [flow(ca.DM(s.start_state), t_sym - s.t_start, s.omega, ca.DM(s.foot),
+                  ca.DM(s.surface), ca.DM.zeros(3)) for s in plan.steps]
+    com = list(exprs[-1])
+    for k in range(len(plan.steps) - 2, -1, -1):
+        cond = t_sym < plan.steps[k].t_end
+        com = [ca.if_else(cond, exprs[k][i], com[i]) for i in range(3)]
+    return ca.Function("com", [t_sym], com, ["t"], ["p", "v", "a"])

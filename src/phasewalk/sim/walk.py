@@ -71,7 +71,8 @@ from phasewalk.model.biped import Biped, load_biped
 from phasewalk.planner.automaton import Automaton, Classification, Region
 from phasewalk.planner.keyframes import Plan, plan
 from phasewalk.planner.replan import ReplanSolver
-from phasewalk.problem import LatencyModel, Problem, ReplanStrategy, Stance
+from phasewalk.problem import Adoption, LatencyModel, Problem, ReplanStart, ReplanStrategy, Stance
+from phasewalk.sim.prospects import Prospect, predict
 from phasewalk.sim.reference import Retarget, StepReference, TickState
 from phasewalk.sim.result import Event, EventKind, SimResult
 from phasewalk.sim.simulator import simulate
@@ -81,6 +82,7 @@ __all__ = ["FIRST_STEPS", "ReplanRecord", "Replanner", "Solvers", "Walk", "prepa
            "run_walk"]
 
 _LOG = logging.getLogger(__name__)
+_DEMAND_TOL = 1e-6
 FIRST_STEPS = 2
 """Steps regenerated before a re-plan's first references are ready: the re-planned one and
 the next."""
@@ -173,6 +175,7 @@ class Replanner:
     tick_times: list[float] = field(default_factory=list)
     _solver: ReplanSolver | None = None
     compute_time: float = 0.0
+    last_prospects: tuple[Prospect, Prospect] | None = None
     _pending: _Pending | None = None
     _prev_v: np.ndarray | None = None
     _prev_dv: np.ndarray | None = None
@@ -222,15 +225,25 @@ class Replanner:
         # The reference the simulator tracks in step k (extended outside its window after an
         # early or late landing): the nominal CoM there, plus the detected jump.
         p_ref, dp_ref, _ = self.nominal.step_reference(k, state.t)
-        start = np.r_[p_ref[0:3] + self.nominal.com_offset, dp_ref[0:3] + self._jump]
+        if r.start is ReplanStart.MEASURED:
+            start = self.nominal.com_state(state.q, state.v)
+        else:
+            start = np.r_[p_ref[0:3] + self.nominal.com_offset, dp_ref[0:3] + self._jump]
         self._jump = None
         a2 = self.solvers.algorithm2
         try:
             result = self._solver.solve(self.plan, self.problem.planner, r, state.t, start,
                                         step=k, swing_foot=p_ref[6:9])
+            # what the robot needs before its second landing, and what the adoption check
+            # looks at (the steps the re-plan changes and the next)
+            n_first = max(FIRST_STEPS, result.horizon + 3 if r.adoption is Adoption.PREDICTED
+                          else 0)
             first = regenerate(self.nominal, result.plan, self.biped, from_step=k,
-                               solver=a2, steps=FIRST_STEPS)
+                               solver=a2, steps=n_first)
             first_ref = StepReference(first, result.plan)
+            if r.adoption is Adoption.PREDICTED and not self._adopt(state, result.plan,
+                                                                     first_ref, result.horizon):
+                return None
             wall_first = time.perf_counter() - t0
             t1 = time.perf_counter()
             full = complete(first, self.biped, solver=a2, previous=self.nominal)
@@ -251,7 +264,7 @@ class Replanner:
         text = (f"{result.strategy.value} re-plan (H = {result.horizon}) of step {k} detected "
                 f"at t = {state.t:.4f} s: σ = {c.sigma:.4g} m²/s², ρ = {c.rho:.4g}; latency "
                 f"{1e3 * latency:.2f} ms ({r.latency_model.value}); wall time "
-                f"{1e3 * wall_first:.2f} ms to steps {k}-{k + FIRST_STEPS - 1}, "
+                f"{1e3 * wall_first:.2f} ms to steps {k}-{first.steps[-1].index}, "
                 f"{1e3 * wall_rest:.2f} ms for the rest")
         data = {"latency": latency, "wall_first": wall_first, "wall_rest": wall_rest,
                 "detected": state.t, "cost": result.cost, "sigma": c.sigma, "rho": c.rho}
@@ -259,6 +272,37 @@ class Replanner:
                         Retarget(result.plan, full_ref, text, data), first, full,
                         Automaton.from_plan(result.plan, self.problem.robustness),
                         state.t + latency, ready_full)
+
+    def _adopt(self, state: TickState, new_plan: Plan, new_ref: StepReference,
+               horizon: int) -> bool:
+        """Whether to adopt a re-plan (``replanning.adoption = "predicted"``): both plans'
+        prospects from the measured state (:mod:`phasewalk.sim.prospects`) over the steps it
+        changes and the next two (where it rejoins the plan, and where a disturbance the feet
+        did not catch shows). Declined when its references demand more hip/knee torque beyond
+        the robot's limits than the plan in effect's, or when the CoM, flowing
+        over its feet, leaves the legs' reach sooner (or as soon, with smaller margins).
+        A declined re-plan is an event with both predictions."""
+        args = (state.step, state.t, state.q, state.v, horizon + 2, self.nominal.com_offset)
+        ctl, old_ref = self.problem.control, StepReference(self.nominal, self.plan)
+        keep = predict(self.biped, ctl, self.plan, old_ref, *args)
+        new = predict(self.biped, ctl, new_plan, new_ref, *args)
+        keep_d = predict(self.biped, ctl, self.plan, old_ref, *args, rollout=False)
+        new_d = predict(self.biped, ctl, new_plan, new_ref, *args, rollout=False)
+        self.last_prospects = (keep, new)
+        over = [f"torque margin {new_d.torque_margin:.3g} N·m"] \
+            if new_d.torque_margin < min(0.0, keep_d.torque_margin) - _DEMAND_TOL else []
+        if not over and new.better_than(keep):
+            return True
+        why = (f"its references demand {', '.join(over)} (the plan in effect's: torque "
+               f"{keep_d.torque_margin:.3g} N·m, friction {keep_d.friction_margin:.3g} N)"
+               if over else f"predicted {new.text()} against {keep.text()} for the plan in "
+               "effect")
+        self.events.append(Event(state.t, EventKind.REPLAN_FAILED,
+                                 f"re-plan of step {state.step} declined: {why}", state.step,
+                                 {"declined": 1.0, "score_new": new.score,
+                                  "score_keep": keep.score, "reach_new": new.reach,
+                                  "reach_keep": keep.reach}))
+        return False
 
     def _deliver(self, state: TickState) -> Retarget | None:
         """The pending re-plan's references once their time has come (module docstring)."""

@@ -1,0 +1,235 @@
+r"""Predicted prospects of a plan on the full-order robot, from the measured state.
+
+Whether to adopt a re-plan (issue 21) is decided by predicting, for the plan in effect and for
+the re-plan alike, what tracking its references from the measured state (q, v) at time t asks
+of the robot over the steps the re-plan changes (k .. k+H):
+
+* the CoM: the measured CoM state flows by the PIPM (Eq. 4, torque-free) about the plan's
+  feet, switching at its landing instants (the sole's centre of pressure can shift the flow a
+  little; the footholds decide where it goes): a plan whose feet do not catch the disturbed
+  state shows it as a hip that runs away from them. The hip outputs follow it (p_CoM − δ);
+* the trunk and swing outputs: their error y = r(q) − p(t), ẏ = J_r v − ṗ(t) at t decays under
+  the linearizing law, ÿ = −K_P y − K_D ẏ (Section 5.2), over step k; the later steps start on
+  their references;
+* the predicted outputs p + y (and rates, accelerations) are mapped to the robot: the analytic
+  IK gives (q, v) — reach, hip roll, joint limits —, the stance-constrained dynamics give the
+  accelerations (J_r v̇ + J̇_r v = p̈ + ÿ, J_p v̇ = −J̇_p v) and the inputs and contact wrench
+  they need, M v̇ + h = Sᵀ τ + J_ωᵀ τ_ankle + J_pᵀ f;
+* the margins: the smallest distance of a joint to its limit [rad], the smallest centre of
+  pressure margin of the sole (L/2 − |CoP_x|, W/2 − |CoP_y|) [m], the friction margin
+  μ f_z − ‖f_xy‖ [N] and the hip/knee torque margin [N·m].
+
+:attr:`Prospect.score` folds them into one number (each margin over its scale; the smallest):
+the plan whose references ask the least of the robot's limits where it matters most. All
+samples of a plan are one call of one prebuilt Function per stance (kept on the robot), so a
+prediction costs a few calls.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import cast
+
+import casadi as ca
+import numpy as np
+
+from phasewalk.control import gain_vector
+from phasewalk.model import Biped
+from phasewalk.model.layout import ACTUATED
+from phasewalk.planner.keyframes import Plan, StepPlan
+from phasewalk.problem import Control, Stance
+
+__all__ = ["COP_SCALE", "FRICTION_SCALE", "JOINT_SCALE", "TORQUE_SCALE", "Prospect",
+           "predict"]
+
+JOINT_SCALE = 0.1
+"""Joint-limit margin that counts as one unit of score [rad]."""
+COP_SCALE = 0.02
+"""Centre-of-pressure margin that counts as one unit of score [m]."""
+FRICTION_SCALE = 50.0
+"""Friction margin that counts as one unit of score [N]."""
+TORQUE_SCALE = 20.0
+"""Hip/knee torque margin that counts as one unit of score [N·m]."""
+_FIRST = 14  # samples over the current step (dense early: the error decays in ~0.15 s)
+_LATER = 6  # samples per later step
+
+
+@dataclass(frozen=True, slots=True)
+class Prospect:
+    """Predicted margins of tracking a plan from the measured state (module docstring).
+
+    Attributes:
+        joint_margin: Smallest distance of a hip/knee joint to its limit [rad] (−inf when a
+            predicted pose is out of reach).
+        cop_margin: Smallest centre-of-pressure margin of the sole [m].
+        friction_margin: Smallest μ f_z − ‖f_xy‖ [N].
+        torque_margin: Smallest τ_max − |τ| of the hip/knee joints [N·m].
+        until: End of the predicted window [s].
+        reach: How long the predicted motion stays within the legs' reach from t [s] (inf
+            when it does over the whole window; the margins then cover that part only).
+    """
+
+    joint_margin: float
+    cop_margin: float
+    friction_margin: float
+    torque_margin: float
+    until: float
+    reach: float = np.inf
+
+    def better_than(self, other: Prospect) -> bool:
+        """Longer within reach, or as long and a higher :attr:`score`."""
+        if self.reach != other.reach:
+            return self.reach > other.reach
+        return self.score > other.score
+
+    @property
+    def score(self) -> float:
+        """The smallest margin over its scale (``JOINT_SCALE``, ``COP_SCALE``,
+        ``FRICTION_SCALE``, ``TORQUE_SCALE``) [-]; −inf if a pose is out of reach."""
+        return float(min(self.joint_margin / JOINT_SCALE, self.cop_margin / COP_SCALE,
+                         self.friction_margin / FRICTION_SCALE,
+                         self.torque_margin / TORQUE_SCALE))
+
+    def text(self) -> str:
+        """One line with the numbers."""
+        reach = "" if not np.isfinite(self.reach) else f"out of reach after {self.reach:.3f} s, "
+        return (f"{reach}score {self.score:.3g} (joints {self.joint_margin:.3g} rad, CoP "
+                f"{1e3 * self.cop_margin:.1f} mm, friction {self.friction_margin:.3g} N, "
+                f"torque {self.torque_margin:.3g} N·m)")
+
+
+def _wrench_function(biped: Biped, stance: Stance, n: int) -> ca.Function:
+    """(P, Ṗ, P̈ (9×n), stance ankle) → rows q (12), v (12), τ (6), τ_ankle (3), f (3):
+    analytic IK, output accelerations, inverse dynamics; built once per robot (on it)."""
+    def build() -> ca.Function:
+        p, dp, ddp = (ca.SX.sym(x, 9) for x in ("p", "dp", "ddp"))
+        st = ca.SX.sym("stance_ankle", 3)
+        q, v = biped.inverse_kinematics(stance)(p, dp, st)
+        _, jr, jdr = biped.output_map(stance)(q, v)
+        jp, jdp, jw = biped.stance_constraint(stance)(q, v)
+        vdot = ca.solve(ca.vertcat(jr, jp), ca.vertcat(ddp - jdr, -jdp))
+        rhs = biped.mass_matrix()(q) @ vdot + biped.nonlinear_effects()(q, v)
+        sel = np.zeros((12, 6))
+        sel[ACTUATED, :] = np.eye(6)
+        u = ca.solve(ca.horzcat(ca.DM(sel), jw.T, jp.T), rhs)
+        one = ca.Function(f"prospect_{stance.value}", [p, dp, ddp, st], [ca.vertcat(q, v, u)])
+        return one.map(f"prospect_{stance.value}_{n}", "serial", n, [3], [])
+
+    return cast(ca.Function, biped.cached(f"prospect_{stance.value}_{n}", build))
+
+
+def _error(control: Control, y0: np.ndarray, dy0: np.ndarray, tau: np.ndarray
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """y, ẏ, ÿ (9×n) of ÿ = −K_P y − K_D ẏ from (y0, ẏ0) after times tau (n)."""
+    kp, kd = gain_vector(control.kp), gain_vector(control.kd)
+    y, dy = np.empty((9, len(tau))), np.empty((9, len(tau)))
+    for i in range(9):
+        a = np.array([[0.0, 1.0], [-kp[i], -kd[i]]])
+        w, vec = np.linalg.eig(a)
+        c = np.linalg.solve(vec, [y0[i], dy0[i]])
+        states = (vec[:, :, None] * (c[:, None] * np.exp(np.outer(w, tau)))[None]).sum(axis=1)
+        y[i], dy[i] = states.real
+    return y, dy, -kp[:, None] * y - kd[:, None] * dy
+
+
+Reference = Callable[[StepPlan, float], tuple[np.ndarray, np.ndarray, np.ndarray]]
+"""(step, t) → (p, ṗ, p̈), e.g. a ``sim.reference.StepReference``."""
+
+
+def _rollout(plan: Plan, step: int, t: float, com: np.ndarray, ts: np.ndarray,
+             index: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The PIPM flow of the measured CoM state (x, y, ẋ, ẏ at t) over the plan's steps from
+    ``step``, evaluated at times ts of step ``index`` (p, ṗ, p̈ as 3×n)."""
+    x = np.array([com[0], com[1], com[3], com[4]], float)
+    t0 = t
+    for s in plan.steps:
+        if s.index < step:
+            continue
+        w, f = s.omega, s.foot
+        if s.index == index:
+            tau = ts - t0
+            ch, sh = np.cosh(w * tau), np.sinh(w * tau)
+            pos = [f[j] + (x[j] - f[j]) * ch + x[2 + j] / w * sh for j in (0, 1)]
+            vel = [(x[j] - f[j]) * w * sh + x[2 + j] * ch for j in (0, 1)]
+            acc = [w**2 * (pos[j] - f[j]) for j in (0, 1)]
+            a, b, c = s.surface
+            return (np.array([pos[0], pos[1], a * pos[0] + b * pos[1] + c]),
+                    np.array([vel[0], vel[1], a * vel[0] + b * vel[1]]),
+                    np.array([acc[0], acc[1], a * acc[0] + b * acc[1]]))
+        tau = s.t_end - t0
+        ch, sh = np.cosh(w * tau), np.sinh(w * tau)
+        x = np.array([f[0] + (x[0] - f[0]) * ch + x[2] / w * sh,
+                      f[1] + (x[1] - f[1]) * ch + x[3] / w * sh,
+                      (x[0] - f[0]) * w * sh + x[2] * ch, (x[1] - f[1]) * w * sh + x[3] * ch])
+        t0 = s.t_end
+    raise KeyError(index)
+
+
+def predict(biped: Biped, control: Control, plan: Plan, reference: Reference, step: int,
+            t: float, q: np.ndarray, v: np.ndarray, horizon: int,
+            com_offset: np.ndarray | None = None, rollout: bool = True) -> Prospect:
+    """The prospects of tracking ``plan``'s references from (q, v) at t over steps
+    ``step`` .. ``step + horizon`` (module docstring).
+
+    Args:
+        biped: The robot.
+        control: Gains and friction.
+        plan: The plan (its steps give windows, stances and feet).
+        reference: A ``sim.reference.StepReference`` of the plan's references.
+        step: Current step k.
+        t: Time of the measured state [s].
+        q: Measured configuration (12).
+        v: Measured velocity (12).
+        horizon: Steps after k to include.
+        com_offset: δ of the hip references (None: zero); the measured CoM is
+            (q[0:3] + δ, v[0:3]).
+        rollout: The hip from the PIPM roll-out of the measured CoM (where the feet take
+            it); False: like the other outputs, its error decaying onto the reference (what
+            the references demand of the robot).
+    """
+    steps = [s for s in plan.steps if step <= s.index <= step + horizon]
+    cur = steps[0]
+    ref = reference
+    p0, dp0, _ = ref(cur, t)
+    r, jr, _ = biped.output_map(cur.stance)(q, v)
+    y0 = np.asarray(r).ravel() - p0
+    dy0 = np.asarray(jr @ ca.DM(v)).ravel() - dp0
+    delta = np.zeros(3) if com_offset is None else np.asarray(com_offset, float)
+    com = np.r_[np.asarray(q[0:3], float) + delta, np.asarray(v[0:3], float)]
+    joint, cop, fric, torque = np.inf, np.inf, np.inf, np.inf
+    lim = biped.foot
+    for s in steps:
+        n = _FIRST if s is cur else _LATER
+        lo = t if s is cur else s.t_start
+        ts = lo + (s.t_end - lo) * np.linspace(0.0, 1.0, n) ** (2.0 if s is cur else 1.0)
+        ts[-1] -= 1e-6
+        pr = np.array([ref(s, float(x)) for x in ts])  # (n, 3, 9)
+        p, dp, ddp = (pr[:, i, :].T for i in range(3))
+        if s is cur:
+            ey, edy, eddy = _error(control, y0, dy0, ts - t)
+            p, dp, ddp = p + ey, dp + edy, ddp + eddy
+        if rollout:
+            hp, hdp, hddp = _rollout(plan, step, t, com, ts, s.index)
+            p[0:3], dp[0:3], ddp[0:3] = hp - delta[:, None], hdp, hddp
+        out = np.asarray(_wrench_function(biped, s.stance, n)(p, dp, ddp, np.asarray(s.foot)))
+        bad = ~np.all(np.isfinite(out), axis=0)
+        if bad.any():
+            first_bad = int(np.argmax(bad))
+            if first_bad == 0:
+                return Prospect(joint, cop, fric, torque, s.t_end, float(ts[0] - t))
+            out, ts = out[:, :first_bad], ts[:first_bad]
+        qq, tau, ta, f = out[6:12], out[24:30], out[30:33], out[33:36]
+        joint = min(joint, float(np.min(np.minimum(qq - biped.joint_lower[:, None],
+                                                   biped.joint_upper[:, None] - qq))))
+        fz = f[2]
+        if np.any(fz <= 0.0):
+            cop = min(cop, -lim.length / 2)
+        else:
+            cop = min(cop, float(np.min(np.minimum(lim.length / 2 - np.abs(ta[1]) / fz,
+                                                   lim.width / 2 - np.abs(ta[0]) / fz))))
+        fric = min(fric, float(np.min(control.friction * fz - np.hypot(f[0], f[1]))))
+        torque = min(torque, float(np.min(biped.torque_limit[:, None] - np.abs(tau))))
+        if bad.any():
+            return Prospect(joint, cop, fric, torque, s.t_end, float(ts[-1] - t))
+    return Prospect(joint, cop, fric, torque, steps[-1].t_end)
