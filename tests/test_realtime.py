@@ -12,7 +12,7 @@ from phasewalk.planner import plan, pushed_state, solve_replan
 from phasewalk.problem import Problem, load_problem
 from phasewalk.sim.reference import StepReference
 from phasewalk.trajectory import complete, generate, regenerate
-from phasewalk.trajectory.nominal import _unreachable
+from phasewalk.trajectory.step_outputs import unreachable_samples as _unreachable
 
 
 @pytest.fixture(scope="module")

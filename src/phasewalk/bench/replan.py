@@ -32,7 +32,7 @@ from phasewalk.control import QPSolution
 from phasewalk.model import Biped, load_biped
 from phasewalk.planner import ReplanSolver, plan, pushed_state
 from phasewalk.planner.automaton import Automaton, classifier
-from phasewalk.problem import Problem, Push, ReplanStrategy, Stance, load_problem
+from phasewalk.problem import Problem, load_problem
 from phasewalk.sim import simulate
 from phasewalk.sim.reference import StepReference
 from phasewalk.sim.walk import FIRST_STEPS, Replanner, Solvers, prepared_controller

@@ -26,13 +26,12 @@ from phasewalk.trajectory.nominal import (
     WINDOW_EDGE,
     NominalTrajectory,
     StepRecord,
-    complete,
     generate,
     hip_offset,
     initial_swing_foot,
-    regenerate,
     step_outputs,
 )
+from phasewalk.trajectory.regenerate import complete, regenerate
 
 __all__ = [
     "CLEARANCE_WINDOW",

@@ -34,24 +34,19 @@ are extended (polynomials, so p, ṗ, p̈ stay consistent).
 
 from __future__ import annotations
 
-import functools
 import logging
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import cast
 
 import casadi as ca
 import numpy as np
 
 from phasewalk.exceptions import (
-    PhasewalkError,
     ProblemError,
     TrajectoryError,
     UnreachableError,
 )
-from phasewalk.model import Biped, BipedFrame
-from phasewalk.model.ik import leg_geometry
-from phasewalk.model.layout import leg_slice
+from phasewalk.model import Biped
 from phasewalk.model.posture import com_offset as model_com_offset
 from phasewalk.planner import Plan, StepPlan, pipm
 from phasewalk.problem import HipReference, Stance, Trajectory
@@ -63,81 +58,22 @@ from phasewalk.trajectory.algorithm2 import (
     Touchdown,
     algorithm2,
 )
-from phasewalk.trajectory.bezier import bezier_derivatives
-from phasewalk.trajectory.curves import (
-    CLEARANCE_WINDOW,
-    swing_control_points,
-    trunk_control_points,
+from phasewalk.trajectory.curves import CLEARANCE_WINDOW
+from phasewalk.trajectory.step_outputs import (
+    STEP_REFERENCE,
+    WINDOW_EDGE,
+    com_samples,
+    curve_points,
+    step_outputs,
+    step_samples,
+    unreachable_samples,
 )
 
-__all__ = ["STEP_REFERENCE", "WINDOW_EDGE", "NominalTrajectory", "StepRecord", "complete",
-           "generate", "hip_offset", "initial_swing_foot", "partial_clearance", "regenerate",
-           "step_outputs"]
+__all__ = ["STEP_REFERENCE", "WINDOW_EDGE", "NominalTrajectory", "StepRecord", "generate",
+           "hip_offset", "initial_swing_foot", "partial_clearance", "step_outputs"]
 
 _LOG = logging.getLogger(__name__)
 _REACH_SAMPLES = 11
-_LIMIT_TOL = 1e-9  # as model.ik.solve_inverse_kinematics
-_SINGULAR = 1e-6
-
-WINDOW_EDGE = 1e-9
-"""How far inside ζ_k a step's window ends [s] (the outputs switch steps at ζ_k)."""
-
-STEP_REFERENCE: tuple[tuple[str, int], ...] = (
-    ("t_start", 1), ("t_end", 1), ("t_upright", 1), ("com_start", 4), ("omega", 1),
-    ("foot", 3), ("surface", 3), ("com_offset", 3), ("swing_control", 21),
-    ("trunk_control", 18))
-"""Names and sizes of a step's reference parameters θ_k (:attr:`StepRecord.reference`):
-ζ_{k−1}, ζ_k, t_p [s]; the CoM's (x, y, ẋ, ẏ) at ζ_{k−1} [m, m/s]; ω_k [1/s]; p_foot,k [m];
-the surface (a, b, c); δ [m]; the swing and trunk Bézier control points (column-major)."""
-
-
-@functools.cache
-def step_outputs() -> ca.Function:
-    r"""p, ṗ, p̈ of Eq. 20 for one step from its parameters θ_k (:data:`STEP_REFERENCE`).
-
-    The hip is the torque-free PIPM flow of the step (Eq. 4) from its start state less δ,
-    the trunk its Bézier curve until t_p and upright after, the swing ankle its Bézier curve;
-    outside [ζ_{k−1}, ζ_k] the same closed forms continue. One Function for every step of
-    every trajectory: a new reference is new numbers, never a new Function.
-
-    Returns:
-        Function ``step_outputs``: inputs ``t`` [s], ``theta``; outputs ``p``, ``dp``,
-        ``ddp`` (9 each).
-    """
-    t = ca.SX.sym("t")
-    theta = ca.SX.sym("theta", sum(n for _, n in STEP_REFERENCE))
-    th, i = {}, 0
-    for name, size in STEP_REFERENCE:
-        th[name] = theta[i:i + size]
-        i += size
-    t0, t1, tp, w = th["t_start"], th["t_end"], th["t_upright"], th["omega"]
-    tau = t - t0
-    ch, sh = ca.cosh(w * tau), ca.sinh(w * tau)
-    pos, vel, acc = [], [], []
-    for j in (0, 1):
-        d0, v0 = th["com_start"][j] - th["foot"][j], th["com_start"][2 + j]
-        d = d0 * ch + v0 / w * sh
-        pos.append(th["foot"][j] + d)
-        vel.append(d0 * w * sh + v0 * ch)
-        acc.append(w**2 * d)
-    a, b, c = th["surface"][0], th["surface"][1], th["surface"][2]
-    hip = [ca.vertcat(pos[0], pos[1], a * pos[0] + b * pos[1] + c) - th["com_offset"],
-           ca.vertcat(vel[0], vel[1], a * vel[0] + b * vel[1]),
-           ca.vertcat(acc[0], acc[1], a * acc[0] + b * acc[1])]
-    dur = t1 - t0
-    sw = bezier_derivatives(ca.reshape(th["swing_control"], 3, 7), tau / dur, dur)
-    tr = bezier_derivatives(ca.reshape(th["trunk_control"], 3, 6), tau / (tp - t0), tp - t0)
-    upright = t < tp
-    tr = [ca.if_else(upright, x, ca.DM.zeros(3)) for x in tr]
-    out = [ca.vertcat(hip[j], tr[j], sw[j]) for j in range(3)]
-    return ca.Function("step_outputs", [t, theta], out, ["t", "theta"], ["p", "dp", "ddp"])
-
-
-@functools.cache
-def _step_samples(n: int) -> ca.Function:
-    """``step_outputs`` at n times of one step: (t (1×n), θ) → p, dp, ddp (9×n)."""
-    return step_outputs().map(f"step_samples_{n}", "serial", n, [1], [])
-
 
 @dataclass(frozen=True, slots=True)
 class StepRecord:
@@ -339,55 +275,9 @@ def _step_curves(s_start: float, s_end: float, lam: float, lift: np.ndarray,
                  lift_v: np.ndarray, trunk0: np.ndarray, trunk_v: np.ndarray, landing: np.ndarray,
                  sol: StepSolution) -> tuple[np.ndarray, np.ndarray, float]:
     dur = s_end - s_start
-    swing, trunk = _curve_points()(lift, lift_v, landing, sol.touchdown_velocity, sol.heights,
+    swing, trunk = curve_points()(lift, lift_v, landing, sol.touchdown_velocity, sol.heights,
                                    dur, trunk0, trunk_v, lam * dur)
     return np.array(swing), np.array(trunk), s_start + lam * dur
-
-
-@functools.cache
-def _curve_points() -> ca.Function:
-    """The swing and trunk control points of a step as one Function (one call per step)."""
-    a = [ca.SX.sym(n, 3) for n in ("lift", "lift_v", "landing", "v_td", "heights")]
-    dur, t0, tv, tp = ca.SX.sym("T"), ca.SX.sym("trunk0", 3), ca.SX.sym("trunk_v", 3), \
-        ca.SX.sym("Tp")
-    return ca.Function("curve_points", [*a, dur, t0, tv, tp],
-                       [swing_control_points(*a, dur), trunk_control_points(t0, tv, tp)])
-
-
-def _ik_check(biped: Biped, stance: Stance, n: int) -> ca.Function:
-    """IK of n output samples of one stance in one call: (P, Ṗ (9×n), stance ankle) → rows
-    q (12), v (12), then per leg (stance, swing) the IK's reach (|d|, ρ, cos κ) and the 3×3
-    leg Jacobian of the ankle (column-major); built once per robot and n (kept on it)."""
-    def build() -> ca.Function:
-        p, dp, st = ca.SX.sym("p", 9), ca.SX.sym("dp", 9), ca.SX.sym("stance_ankle", 3)
-        q, v = biped.inverse_kinematics(stance)(p, dp, st)
-        rows = [q, v]
-        for side, ankle in ((stance, st), (stance.other, p[6:9])):
-            _, reach = biped.leg_inverse_kinematics(side)(p[0:3], p[3:6], ankle)
-            jac = biped.frame_kinematics(BipedFrame.ankle(side))(q, v)[2][:3, leg_slice(side)]
-            rows += [reach, ca.reshape(jac, 9, 1)]
-        one = ca.Function(f"ik_check_{stance.value}", [p, dp, st], [ca.vertcat(*rows)])
-        return one if n == 1 else one.map(f"ik_check_{stance.value}_{n}", "serial", n, [2], [])
-
-    return cast(ca.Function, biped.cached(f"ik_check_{stance.value}_{n}", build))
-
-
-def _unreachable(biped: Biped, stance: Stance, p: np.ndarray, dp: np.ndarray,
-                 ankle: np.ndarray) -> list[int]:
-    """Columns of (P, Ṗ) that fail a check of ``Biped.solve_inverse_kinematics`` (reach,
-    hip roll defined, joint limits, not singular), all samples in one evaluation."""
-    out = np.asarray(_ik_check(biped, stance, p.shape[1])(p, dp, ankle)).reshape(48, -1)
-    q = out[0:12]
-    ok = np.all(np.isfinite(out), axis=0)
-    ok &= np.all((q[6:] >= biped.joint_lower[:, None] - _LIMIT_TOL)
-                 & (q[6:] <= biped.joint_upper[:, None] + _LIMIT_TOL), axis=0)
-    for side, row in ((stance, 24), (stance.other, 36)):
-        g = leg_geometry(biped, side)
-        ok &= (out[row] <= g.thigh + g.shank + 1e-12) & (out[row + 1] >= 1e-9)
-        jac = np.where(np.isfinite(out[row + 3:row + 12]), out[row + 3:row + 12], 0.0)
-        ok &= np.linalg.svd(jac.T.reshape(-1, 3, 3).transpose(0, 2, 1),
-                            compute_uv=False)[:, -1] >= _SINGULAR
-    return [int(i) for i in np.flatnonzero(~ok)]
 
 
 def _check_reach(biped: Biped, rec: StepRecord) -> None:
@@ -396,9 +286,9 @@ def _check_reach(biped: Biped, rec: StepRecord) -> None:
     ``Biped.solve_inverse_kinematics``, on all samples in one evaluation; a failing sample is
     re-checked by it for its message."""
     ts = np.linspace(rec.t_start, rec.t_end, _REACH_SAMPLES)
-    p, dp, _ = (np.asarray(o) for o in _step_samples(_REACH_SAMPLES)(ts[None, :],
+    p, dp, _ = (np.asarray(o) for o in step_samples(_REACH_SAMPLES)(ts[None, :],
                                                                      rec.reference))
-    for i in _unreachable(biped, rec.stance, p, dp, rec.stance_ankle):
+    for i in unreachable_samples(biped, rec.stance, p, dp, rec.stance_ankle):
         t = float(ts[i])
         try:
             biped.solve_inverse_kinematics(rec.stance, p[:, i], dp[:, i], rec.stance_ankle)
@@ -415,16 +305,6 @@ def _outputs_function(records: Sequence[StepRecord]) -> ca.Function:
         mine = step_outputs()(t, ca.DM(rec.reference))
         out = [ca.if_else(t < rec.t_end, mine[i], out[i]) for i in range(3)]
     return ca.Function("outputs", [t], out, ["t"], ["p", "dp", "ddp"])
-
-
-def _com_samples(step: StepPlan, ts: Sequence[float]) -> np.ndarray:
-    """p_CoM at times of one step: its torque-free PIPM flow (Eq. 4) in numpy [m] (n×3)."""
-    x = step.start_state
-    w, tau = step.omega, np.asarray(ts, float) - step.t_start
-    ch, sh = np.cosh(w * tau), np.sinh(w * tau)
-    xy = [step.foot[j] + (x[j] - step.foot[j]) * ch + x[3 + j] / w * sh for j in (0, 1)]
-    a, b, c = step.surface
-    return np.stack([xy[0], xy[1], a * xy[0] + b * xy[1] + c], axis=1)
 
 
 def partial_clearance(lift_off_time: float, t_start: float, t_end: float, lift_terrain: float,
@@ -486,7 +366,7 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
         p = Algorithm2.parameters(com_position=sw[:3], com_velocity=sw[3:], next_com_velocity=target,
                                   stance_ankle=s.foot, landing=landing, lift_off=lift,
                                   lift_off_velocity=lift_v, duration=s.duration, clear_height=clear,
-                                  hip_samples=_com_samples(s, [s.t_start + ph * s.duration
+                                  hip_samples=com_samples(s, [s.t_start + ph * s.duration
                                                                for ph in REACH_PHASES]) - offset,
                                   clearance_window=window,
                                   touchdown_slope=settings.max_touchdown_slope)
@@ -528,7 +408,7 @@ def _precheck(biped: Biped, index: int, stance: Stance, switch: np.ndarray, land
     p = np.r_[switch[:3], np.zeros(3), landing]
     dp = np.r_[switch[3:6], np.zeros(3), 0.0, 0.0, -settings.min_touchdown_speed]
     ankle = np.asarray(foot, dtype=float)
-    if not _unreachable(biped, stance, p[:, None], dp[:, None], ankle):
+    if not unreachable_samples(biped, stance, p[:, None], dp[:, None], ankle):
         return
     try:
         biped.solve_inverse_kinematics(stance, p, dp, ankle)
@@ -588,90 +468,3 @@ def generate(plan: Plan, biped: Biped, settings: Trajectory, *,
     records = _run(plan, biped, settings, offset, 0, initial_swing_foot(plan), zero, zero,
                    zero, touchdown, solver)
     return NominalTrajectory(plan, tuple(records), settings, offset)
-
-
-def regenerate(nominal: NominalTrajectory, new_plan: Plan, biped: Biped, *,
-               from_step: int | None = None, settings: Trajectory | None = None,
-               touchdown: Touchdown = Touchdown.OPTIMAL, solver: SolverChoice = "ipopt",
-               steps: int | None = None) -> NominalTrajectory:
-    """Re-plan: keep the records before ``from_step``, regenerate the new plan's steps.
-
-    The new plan's first step starts at its t_start (ζ_{k−1}, or a re-planning time inside
-    step k); its swing and trunk curves start from what the old nominal's step k gives at
-    t_start (:meth:`NominalTrajectory.step_reference`: the step's curves, extended linearly
-    outside its window, as the simulator tracks them — so after an early touchdown, while t is
-    still before the planned ζ_{k−1}, step k's own reference, not step k−1's), so p stays C¹
-    across the re-plan. The result describes the walk from the re-planning time
-    on: on [ζ_{k−1}, t_start) its ``outputs`` extend the new step k backwards rather than
-    repeating the old curve (the simulator keeps the references in effect at each impact for
-    the reset map). It keeps the nominal's ``com_offset``. Its swing clearance follows the
-    mid-step rule of the module docstring, with ζ_{k−1} and the lift-off foothold of the kept
-    step k−1 (for k = 1: the nominal's first t_start and terrain height 0 of
-    ``initial_swing_foot``).
-
-    Args:
-        nominal: The current nominal trajectory.
-        new_plan: The re-planned CoM plan (``plan_from_state``), starting with step k.
-        biped: The robot.
-        from_step: k; None for the new plan's first step index.
-        settings: Settings; None keeps the nominal's.
-        touchdown: As :func:`generate`.
-        solver: As :func:`generate`.
-        steps: Regenerate only the new plan's first ``steps`` steps (e.g. 2: the re-planned
-            step and the next, what the robot needs before its second landing); the rest
-            follows with :func:`complete`. None: all.
-
-    Raises:
-        PhasewalkError: If ``from_step`` is not the new plan's first step, the nominal has no
-            step k, or its stance differs from the new plan's.
-        UnreachableError, TrajectoryError: As :func:`generate`.
-    """
-    settings = nominal.settings if settings is None else settings
-    first = new_plan.steps[0]
-    k = first.index if from_step is None else from_step
-    if k != first.index:
-        raise PhasewalkError(f"regenerate: from_step = {k} but the new plan starts with step "
-                             f"{first.index}")
-    kept = [r for r in nominal.steps if r.index < k]
-    t0 = first.t_start
-    old = nominal.record(k)
-    if old.stance is not first.stance:
-        raise PhasewalkError(f"regenerate: step {k} has stance {first.stance.value} in the new "
-                             f"plan but {old.stance.value} in the nominal")
-    p, dp, _ = nominal.step_reference(k, t0)
-    lift_off = ((kept[-1].t_end, float(kept[-1].stance_ankle[2])) if kept
-                else (nominal.steps[0].t_start, 0.0))
-    offset = nominal.com_offset
-    records = kept + _run(new_plan, biped, settings, offset, 0, p[6:9], dp[6:9], p[3:6],
-                          dp[3:6], touchdown, solver, first_lift=lift_off, stop=steps,
-                          guesses=_guesses(nominal))
-    return NominalTrajectory(new_plan, tuple(records), settings, offset)
-
-
-def _guesses(nominal: NominalTrajectory) -> dict[int, np.ndarray]:
-    """Algorithm 2's solutions x = (touchdown velocity, free swing heights) of a trajectory's
-    steps, by index: the start points of its re-generation."""
-    return {r.index: np.r_[r.touchdown_velocity, np.asarray(r.swing_control)[2, 2:5]]
-            for r in nominal.steps}
-
-
-def complete(nominal: NominalTrajectory, biped: Biped, *, touchdown: Touchdown = Touchdown.OPTIMAL,
-             solver: SolverChoice = "ipopt", previous: NominalTrajectory | None = None
-             ) -> NominalTrajectory:
-    """The plan's remaining steps after a partial :func:`regenerate` (Algorithm 2 from the
-    last record's post-impact velocities on); a complete trajectory is returned as is.
-    ``previous``: the trajectory before the re-plan, whose solutions start the solves.
-
-    Raises:
-        UnreachableError, TrajectoryError: As :func:`generate`.
-    """
-    if nominal.complete:
-        return nominal
-    plan, last = nominal.plan, nominal.steps[-1]
-    i = next(j for j, s in enumerate(plan.steps) if s.index == last.index) + 1
-    rest = _run(plan, biped, nominal.settings, nominal.com_offset, i,
-                np.array(plan.steps[i - 1].foot), last.post_swing_velocity.copy(), np.zeros(3),
-                last.post_trunk_rate.copy(), touchdown, solver,
-                guesses=None if previous is None else _guesses(previous))
-    return NominalTrajectory(plan, nominal.steps + tuple(rest), nominal.settings,
-                             nominal.com_offset)

@@ -1,0 +1,373 @@
+r"""The run-time re-planning supervisor of Fig. 2: classify, detect, re-plan, adopt, hand over.
+
+At every control tick the :class:`Replanner` supervisor classifies the measured CoM state —
+the hip position and velocity, as in the paper, shifted by the robot's CoM offset δ that the hip references were
+built with (``NominalTrajectory.com_state``) — with the hybrid automaton H_PSP against B(ε)
+and R of the current step, and records the region.
+
+When it re-plans. The paper sends measured states to the planner "when a disturbance is
+detected". Tracking transients (the Section 7 initial errors, the velocity jumps of every
+impact, which Algorithm 2 only minimizes) are the controller's business: the plan is not
+re-designed for them. An impulsive disturbance is detected as a jump of the hip velocity between
+control ticks that the previous ticks do not explain: with Δv_i = v_H(t_i) − v_H(t_{i−1}),
+
+    ‖Δv_i − Δv_{i−1}‖ > detection_threshold
+
+within one step (a push of 0.2 m/s gives 0.2 m/s; smooth tracking at K_P = 400, K_D = 40
+gives a few mm/s). The tick of a detected jump does not become the trend the next tick is
+compared with (a velocity step would otherwise be read as +J and then as −J). After a
+detection, a state outside R triggers the problem's re-planning
+strategy (:func:`~phasewalk.planner.replan`). The re-plan starts from the nominal CoM state at
+that instant plus the detected velocity jump — the disturbance, as the pushed state of
+Section 7.3 is defined — and not from the raw measurement: the tracking error present before
+the push (large laterally under the ``enforced`` contact model, where the sole's centre of
+pressure saturates) remains the controller's to remove, and is not written into new footholds.
+The new plan passes through that state,
+Algorithm 2 regenerates the affected steps from the current nominal outputs of step k (so p
+stays C¹ and the commanded torque changes only by what the new reference requires).
+
+Latency. A re-plan is computed in two parts, each timed on the wall clock: first the NLP,
+the plan and Algorithm 2 for the re-planned step and the next (what the robot needs before
+its second landing), then Algorithm 2 for the rest of the horizon. Nothing is built inside a
+tick: the NLP, the Algorithm 2 solvers, the controller's QPs and the one reference Function
+(:func:`~phasewalk.trajectory.step_outputs`) exist before the loop starts; a new reference is
+new numbers. The references take effect in simulated time ``replanning.latency`` after the
+detection (``latency_model = "fixed"``, an assumed computer: the whole horizon at once) or after
+the measured wall time of the first part (``"measured"``), the rest of the horizon when its
+own wall time has passed too (at the latest when the walk enters a step it covers). Until
+then the references in effect run. A re-plan whose step k
+has already ended (its foot landed) when it would take effect is dropped: it would move a
+foot that is down; the walk goes on with the plan in effect (a REPLAN_FAILED event says so,
+with the numbers). Every re-plan (:class:`ReplanRecord`) keeps its detection time, the
+latency used and both wall times. A failed re-plan keeps the previous plan and is recorded as
+an event.
+
+Adoption (``replanning.adoption``). With ``"predicted"`` (the default) a computed re-plan is
+adopted only when it is predicted to do better on the full-order robot than the plan in effect
+(:mod:`phasewalk.sim.prospects`, from the measured state, over the steps it changes and the
+next two); a declined re-plan is an event with both predictions. ``"always"`` adopts every
+re-plan (the paper's supervisor). The re-plan starts from the nominal CoM plus the detected
+jump, or from the measured CoM state (``replanning.start = "measured"``).
+
+Where in the step the push lands decides what a re-plan can do: the current swing-ankle
+position (nominal, like the CoM start) goes to the NLP, whose swing-reach constraint limits
+the move of foot k+1 and the advance of the landing by the swing time left
+(``replanning.swing_speed_max``, or the speed the nominal swing needs if that is more). Early
+in a step the strategy re-designs foot k+1 and the switch; late in a swing foot k+1 and the
+landing stay (nearly) put and the quantities of step k+1 absorb the push (its apex velocity,
+and its surface for COM_SURFACE), or, if they cannot within their bounds, the re-plan is
+infeasible and the walk keeps its plan. The Section 7.3 push at x = 0.7 m lands 86 % through
+step 3, 75 ms before the landing, with the swing ankle 0.21 m from its foothold: the late
+case.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from phasewalk.exceptions import PhasewalkError
+from phasewalk.model.biped import Biped
+from phasewalk.planner.automaton import Automaton, Classification, Region
+from phasewalk.planner.keyframes import Plan
+from phasewalk.planner.replan import ReplanSolver
+from phasewalk.problem import Adoption, LatencyModel, Problem, ReplanStart, Stance
+from phasewalk.sim.prospects import Prospect, predict
+from phasewalk.sim.reference import Retarget, StepReference, TickState
+from phasewalk.sim.result import Event, EventKind
+from phasewalk.trajectory import NominalTrajectory, algorithm2, complete, regenerate
+
+__all__ = ["FIRST_STEPS", "ReplanRecord", "Replanner", "Solvers"]
+
+_LOG = logging.getLogger(__name__)
+_DEMAND_TOL = 1e-6
+FIRST_STEPS = 2
+"""Steps regenerated before a re-plan's first references are ready: the re-planned one and
+the next."""
+
+
+@dataclass(frozen=True, slots=True)
+class Solvers:
+    """Replacement solvers of the loop (e.g. generated twins, ``phasewalk.codegen.Pipeline``).
+
+    Attributes:
+        replan: The re-planning NLP's solver Function for the problem's H and strategy, or a
+            plugin name.
+        algorithm2: Algorithm 2's solver Function per stance, or a plugin name.
+        qp_data: The controller's QP data per stance, or None for the symbolic Functions.
+    """
+
+    replan: str | ca.Function = "ipopt"
+    algorithm2: str | Mapping[Stance, ca.Function] = "ipopt"
+    qp_data: Mapping[Stance, ca.Function] | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class ReplanRecord:
+    """One re-planning event.
+
+    Attributes:
+        time: When the disturbance was detected outside R [s].
+        step: Step index k at that time.
+        latency: Simulated time from detection to the first references taking effect (the
+            latency used) [s].
+        wall_first: Wall time from detection to the references of the re-planned step and the
+            next (NLP, plan, Algorithm 2 for both) [s].
+        wall_rest: Wall time of Algorithm 2 for the rest of the horizon [s].
+        cost: Optimal cost of the re-planning NLP.
+        plan: The new plan.
+        applied: Whether it took effect (False: step k ended before its latency passed).
+        rest_time: When the rest of the horizon's references took effect [s] (NaN if never).
+    """
+
+    time: float
+    step: int
+    latency: float
+    wall_first: float
+    wall_rest: float
+    cost: float
+    plan: Plan
+    applied: bool = True
+    rest_time: float = float("nan")
+
+
+@dataclass(slots=True)
+class _Pending:
+    """A computed re-plan waiting for its latency to pass."""
+
+    record: ReplanRecord
+    first: Retarget
+    full: Retarget
+    first_nominal: NominalTrajectory
+    full_nominal: NominalTrajectory
+    automaton: Automaton
+    ready_first: float
+    ready_full: float
+    delivered: bool = False
+
+
+@dataclass(slots=True)
+class Replanner:
+    """The run-time supervisor of Fig. 2 (module docstring): classify, detect, re-plan.
+
+    Args:
+        problem: Robustness, re-planning and latency settings.
+        biped: The robot.
+        plan: The plan in effect.
+        nominal: Its nominal outputs.
+        enabled: Whether to re-plan (classification is recorded either way).
+        solvers: The re-planning NLP's and Algorithm 2's solvers (default IPOPT).
+    """
+
+    problem: Problem
+    biped: Biped
+    plan: Plan
+    nominal: NominalTrajectory
+    enabled: bool = True
+    solvers: Solvers = field(default_factory=Solvers)
+    automaton: Automaton = field(init=False)
+    times: list[float] = field(default_factory=list)
+    regions: list[int] = field(default_factory=list)
+    events: list[Event] = field(default_factory=list)
+    replans: list[ReplanRecord] = field(default_factory=list)
+    tick_times: list[float] = field(default_factory=list)
+    _solver: ReplanSolver | None = None
+    compute_time: float = 0.0
+    last_prospects: tuple[Prospect, Prospect] | None = None
+    _pending: _Pending | None = None
+    _prev_v: np.ndarray | None = None
+    _prev_dv: np.ndarray | None = None
+    _prev_step: int = -1
+    _jump: np.ndarray | None = None
+    _resting: bool = False
+
+    def __post_init__(self) -> None:
+        self.automaton = Automaton.from_plan(self.plan, self.problem.robustness)
+        r = self.problem.replanning
+        if self.enabled:  # everything a re-plan solves with exists before the loop starts
+            self._solver = ReplanSolver(r.horizon, r.strategy, self.problem.planner.gravity,
+                                        self.solvers.replan)
+            for stance in Stance:
+                algorithm2(self.biped, stance, self.solvers.algorithm2)
+
+    def __call__(self, state: TickState) -> Retarget | None:
+        """Classify the measured CoM state; re-plan after a disturbance that left R; hand
+        over a computed re-plan once its latency has passed. The wall time of the call, less
+        a re-plan's own computation, is appended to ``tick_times``."""
+        t0 = time.perf_counter()
+        self.compute_time = 0.0
+        reply = self._tick(state, t0)
+        self.tick_times.append(max(time.perf_counter() - t0 - self.compute_time, 0.0))
+        return reply
+
+    def _tick(self, state: TickState, t0: float) -> Retarget | None:
+        q, v = state.q, state.v
+        c = self.automaton.classify(state.t, self.nominal.com_state(q, v))
+        self.times.append(state.t)
+        self.regions.append(c.region.value)
+        self._detect(state, v[0:3])
+        if self._pending is not None:
+            return self._deliver(state)
+        if not (self.enabled and self._jump is not None and c.region is Region.OUTSIDE
+                and not c.finished):
+            return None
+        tc = time.perf_counter()
+        self._pending = self._replan(state, c, t0)
+        self.compute_time = time.perf_counter() - tc
+        return self._deliver(state) if self._pending is not None else None
+
+    def _replan(self, state: TickState, c: Classification, t0: float) -> _Pending | None:
+        """Compute a re-plan now (timed); it takes effect when :meth:`_deliver` says so."""
+        assert self._solver is not None
+        k, r = state.step, self.problem.replanning
+        # The reference the simulator tracks in step k (extended outside its window after an
+        # early or late landing): the nominal CoM there, plus the detected jump.
+        p_ref, dp_ref, _ = self.nominal.step_reference(k, state.t)
+        if r.start is ReplanStart.MEASURED:
+            start = self.nominal.com_state(state.q, state.v)
+        else:
+            start = np.r_[p_ref[0:3] + self.nominal.com_offset, dp_ref[0:3] + self._jump]
+        self._jump = None
+        a2 = self.solvers.algorithm2
+        try:
+            result = self._solver.solve(self.plan, self.problem.planner, r, state.t, start,
+                                        step=k, swing_foot=p_ref[6:9])
+            # what the robot needs before its second landing, and what the adoption check
+            # looks at (the steps the re-plan changes and the next)
+            n_first = max(FIRST_STEPS, result.horizon + 3 if r.adoption is Adoption.PREDICTED
+                          else 0)
+            first = regenerate(self.nominal, result.plan, self.biped, from_step=k,
+                               solver=a2, steps=n_first)
+            first_ref = StepReference(first, result.plan)
+            if r.adoption is Adoption.PREDICTED and not self._adopt(state, result.plan,
+                                                                     first_ref, result.horizon):
+                return None
+            wall_first = time.perf_counter() - t0
+            t1 = time.perf_counter()
+            full = complete(first, self.biped, solver=a2, previous=self.nominal)
+            full_ref = StepReference(full, result.plan)
+            wall_rest = time.perf_counter() - t1
+        except PhasewalkError as e:
+            self.events.append(Event(state.t, EventKind.REPLAN_FAILED,
+                                     f"re-plan failed, keeping the previous plan: {e}", k))
+            _LOG.info("re-plan at t = %.4f s failed: %s", state.t, e)
+            return None
+        if r.latency_model is LatencyModel.FIXED:  # an assumed computer: all of it at once
+            latency = ready = r.latency
+        else:  # this machine: the first steps, then the rest after its own wall time
+            latency, ready = wall_first, wall_first + wall_rest
+        ready_full = state.t + ready
+        record = ReplanRecord(state.t, k, latency, wall_first, wall_rest, result.cost,
+                              result.plan)
+        text = (f"{result.strategy.value} re-plan (H = {result.horizon}) of step {k} detected "
+                f"at t = {state.t:.4f} s: σ = {c.sigma:.4g} m²/s², ρ = {c.rho:.4g}; latency "
+                f"{1e3 * latency:.2f} ms ({r.latency_model.value}); wall time "
+                f"{1e3 * wall_first:.2f} ms to steps {k}-{first.steps[-1].index}, "
+                f"{1e3 * wall_rest:.2f} ms for the rest")
+        data = {"latency": latency, "wall_first": wall_first, "wall_rest": wall_rest,
+                "detected": state.t, "cost": result.cost, "sigma": c.sigma, "rho": c.rho}
+        return _Pending(record, Retarget(result.plan, first_ref, text, data),
+                        Retarget(result.plan, full_ref, text, data), first, full,
+                        Automaton.from_plan(result.plan, self.problem.robustness),
+                        state.t + latency, ready_full)
+
+    def _adopt(self, state: TickState, new_plan: Plan, new_ref: StepReference,
+               horizon: int) -> bool:
+        """Whether to adopt a re-plan (``replanning.adoption = "predicted"``): both plans'
+        prospects from the measured state (:mod:`phasewalk.sim.prospects`) over the steps it
+        changes and the next two (where it rejoins the plan, and where a disturbance the feet
+        did not catch shows). Declined when its references demand more hip/knee torque beyond
+        the robot's limits than the plan in effect's, or when the CoM, flowing
+        over its feet, leaves the legs' reach sooner (or as soon, with smaller margins).
+        A declined re-plan is an event with both predictions."""
+        args = (state.step, state.t, state.q, state.v, horizon + 2, self.nominal.com_offset)
+        ctl, old_ref = self.problem.control, StepReference(self.nominal, self.plan)
+        keep = predict(self.biped, ctl, self.plan, old_ref, *args)
+        new = predict(self.biped, ctl, new_plan, new_ref, *args)
+        keep_d = predict(self.biped, ctl, self.plan, old_ref, *args, rollout=False)
+        new_d = predict(self.biped, ctl, new_plan, new_ref, *args, rollout=False)
+        self.last_prospects = (keep, new)
+        over = [f"torque margin {new_d.torque_margin:.3g} N·m"] \
+            if new_d.torque_margin < min(0.0, keep_d.torque_margin) - _DEMAND_TOL else []
+        if not over and new.better_than(keep):
+            return True
+        why = (f"its references demand {', '.join(over)} (the plan in effect's: torque "
+               f"{keep_d.torque_margin:.3g} N·m, friction {keep_d.friction_margin:.3g} N)"
+               if over else f"predicted {new.text()} against {keep.text()} for the plan in "
+               "effect")
+        self.events.append(Event(state.t, EventKind.REPLAN_FAILED,
+                                 f"re-plan of step {state.step} declined: {why}", state.step,
+                                 {"declined": 1.0, "score_new": new.score,
+                                  "score_keep": keep.score, "reach_new": new.reach,
+                                  "reach_keep": keep.reach}))
+        return False
+
+    def _deliver(self, state: TickState) -> Retarget | None:
+        """The pending re-plan's references once their time has come (module docstring)."""
+        pend = self._pending
+        assert pend is not None
+        rec = pend.record
+        if not pend.delivered:
+            if state.step != rec.step:  # step k ended before the re-plan took effect
+                self._pending = None
+                self.replans.append(dataclasses.replace(rec, applied=False))
+                left = self.plan.step_at(rec.time).t_end - rec.time
+                self.events.append(Event(
+                    state.t, EventKind.REPLAN_FAILED,
+                    f"re-plan of step {rec.step} dropped: its foot landed "
+                    f"{1e3 * (state.t - rec.time):.1f} ms after the detection at t = "
+                    f"{rec.time:.4f} s (planned: {1e3 * left:.1f} ms), before the latency of "
+                    f"{1e3 * rec.latency:.2f} ms passed; the plan in effect continues", rec.step,
+                    {"latency": rec.latency, "detected": rec.time, "landed": state.t,
+                     "planned_time_left": left}))
+                return None
+            if state.t < pend.ready_first - 1e-12:
+                return None
+            pend.delivered = True
+            # The new reference changes the commanded acceleration at once, and the controller
+            # may saturate while it takes it up: the detector rests until the next touchdown,
+            # so that neither is taken for a new disturbance.
+            self._prev_v = self._prev_dv = None
+            self._resting = True
+            self.plan = rec.plan
+            self.automaton = pend.automaton
+            self.replans.append(rec)
+            if state.t < pend.ready_full - 1e-12:
+                self.nominal = pend.first_nominal
+                return pend.first
+            self._pending = None
+            self.nominal = pend.full_nominal
+            self.replans[-1] = dataclasses.replace(rec, rest_time=state.t)
+            return pend.full
+        if state.t < pend.ready_full - 1e-12 and pend.first.reference.has_step(state.step):
+            return None
+        self._pending = None
+        self.nominal = pend.full_nominal
+        self.replans[-1] = dataclasses.replace(rec, rest_time=state.t)
+        return dataclasses.replace(pend.full, data={**(pend.full.data or {}), "completion": 1.0})
+
+    def _detect(self, state: TickState, v_hip: np.ndarray) -> None:
+        """The impulsive-disturbance detector (module docstring); keeps the estimated jump."""
+        if state.step != self._prev_step:
+            self._prev_v, self._prev_dv, self._prev_step = None, None, state.step
+            self._jump, self._resting = None, False
+        if self._resting:
+            return
+        if self._prev_v is not None:
+            dv = v_hip - self._prev_v
+            if self._prev_dv is not None:
+                jump = dv - self._prev_dv
+                if np.linalg.norm(jump) > self.problem.replanning.detection_threshold:
+                    self._jump = jump if self._jump is None else self._jump + jump
+                    # The jump is not part of the smooth trend: the next tick's change is
+                    # compared with the trend before it, else a step in velocity would read
+                    # as +J and then as a spurious −J one tick later.
+                    dv = self._prev_dv
+            self._prev_dv = dv
+        self._prev_v = v_hip.copy()

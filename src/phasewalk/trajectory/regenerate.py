@@ -1,0 +1,107 @@
+"""Re-planning in the middle layer: regenerate a trajectory from a step on, in parts.
+
+:func:`regenerate` keeps the records before step k and runs Algorithm 2 for the new plan's
+steps (all, or only the first few: what the robot needs before its next landings);
+:func:`complete` adds the rest. Both start each solve from the previous trajectory's solution
+of the same step (a re-plan changes little), which is where that warm start lives.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from phasewalk.exceptions import PhasewalkError
+from phasewalk.model import Biped
+from phasewalk.planner import Plan
+from phasewalk.problem import Trajectory
+from phasewalk.trajectory.algorithm2 import SolverChoice, Touchdown
+from phasewalk.trajectory.nominal import NominalTrajectory, _run
+
+__all__ = ["complete", "regenerate"]
+
+
+def regenerate(nominal: NominalTrajectory, new_plan: Plan, biped: Biped, *,
+               from_step: int | None = None, settings: Trajectory | None = None,
+               touchdown: Touchdown = Touchdown.OPTIMAL, solver: SolverChoice = "ipopt",
+               steps: int | None = None) -> NominalTrajectory:
+    """Re-plan: keep the records before ``from_step``, regenerate the new plan's steps.
+
+    The new plan's first step starts at its t_start (ζ_{k−1}, or a re-planning time inside
+    step k); its swing and trunk curves start from what the old nominal's step k gives at
+    t_start (:meth:`NominalTrajectory.step_reference`: the step's curves, extended linearly
+    outside its window, as the simulator tracks them — so after an early touchdown, while t is
+    still before the planned ζ_{k−1}, step k's own reference, not step k−1's), so p stays C¹
+    across the re-plan. The result describes the walk from the re-planning time
+    on: on [ζ_{k−1}, t_start) its ``outputs`` extend the new step k backwards rather than
+    repeating the old curve (the simulator keeps the references in effect at each impact for
+    the reset map). It keeps the nominal's ``com_offset``. Its swing clearance follows the
+    mid-step rule of the module docstring, with ζ_{k−1} and the lift-off foothold of the kept
+    step k−1 (for k = 1: the nominal's first t_start and terrain height 0 of
+    ``initial_swing_foot``).
+
+    Args:
+        nominal: The current nominal trajectory.
+        new_plan: The re-planned CoM plan (``plan_from_state``), starting with step k.
+        biped: The robot.
+        from_step: k; None for the new plan's first step index.
+        settings: Settings; None keeps the nominal's.
+        touchdown: As :func:`generate`.
+        solver: As :func:`generate`.
+        steps: Regenerate only the new plan's first ``steps`` steps (e.g. 2: the re-planned
+            step and the next, what the robot needs before its second landing); the rest
+            follows with :func:`complete`. None: all.
+
+    Raises:
+        PhasewalkError: If ``from_step`` is not the new plan's first step, the nominal has no
+            step k, or its stance differs from the new plan's.
+        UnreachableError, TrajectoryError: As :func:`generate`.
+    """
+    settings = nominal.settings if settings is None else settings
+    first = new_plan.steps[0]
+    k = first.index if from_step is None else from_step
+    if k != first.index:
+        raise PhasewalkError(f"regenerate: from_step = {k} but the new plan starts with step "
+                             f"{first.index}")
+    kept = [r for r in nominal.steps if r.index < k]
+    t0 = first.t_start
+    old = nominal.record(k)
+    if old.stance is not first.stance:
+        raise PhasewalkError(f"regenerate: step {k} has stance {first.stance.value} in the new "
+                             f"plan but {old.stance.value} in the nominal")
+    p, dp, _ = nominal.step_reference(k, t0)
+    lift_off = ((kept[-1].t_end, float(kept[-1].stance_ankle[2])) if kept
+                else (nominal.steps[0].t_start, 0.0))
+    offset = nominal.com_offset
+    records = kept + _run(new_plan, biped, settings, offset, 0, p[6:9], dp[6:9], p[3:6],
+                          dp[3:6], touchdown, solver, first_lift=lift_off, stop=steps,
+                          guesses=_guesses(nominal))
+    return NominalTrajectory(new_plan, tuple(records), settings, offset)
+
+
+def _guesses(nominal: NominalTrajectory) -> dict[int, np.ndarray]:
+    """Algorithm 2's solutions x = (touchdown velocity, free swing heights) of a trajectory's
+    steps, by index: the start points of its re-generation."""
+    return {r.index: np.r_[r.touchdown_velocity, np.asarray(r.swing_control)[2, 2:5]]
+            for r in nominal.steps}
+
+
+def complete(nominal: NominalTrajectory, biped: Biped, *, touchdown: Touchdown = Touchdown.OPTIMAL,
+             solver: SolverChoice = "ipopt", previous: NominalTrajectory | None = None
+             ) -> NominalTrajectory:
+    """The plan's remaining steps after a partial :func:`regenerate` (Algorithm 2 from the
+    last record's post-impact velocities on); a complete trajectory is returned as is.
+    ``previous``: the trajectory before the re-plan, whose solutions start the solves.
+
+    Raises:
+        UnreachableError, TrajectoryError: As :func:`generate`.
+    """
+    if nominal.complete:
+        return nominal
+    plan, last = nominal.plan, nominal.steps[-1]
+    i = next(j for j, s in enumerate(plan.steps) if s.index == last.index) + 1
+    rest = _run(plan, biped, nominal.settings, nominal.com_offset, i,
+                np.array(plan.steps[i - 1].foot), last.post_swing_velocity.copy(), np.zeros(3),
+                last.post_trunk_rate.copy(), touchdown, solver,
+                guesses=None if previous is None else _guesses(previous))
+    return NominalTrajectory(plan, nominal.steps + tuple(rest), nominal.settings,
+                             nominal.com_offset)
