@@ -51,11 +51,22 @@ class Summary:
         final: ‖y‖ per output group at the last tick.
         max_joint_torque: Largest |τ| of the hip and knee joints [N·m].
         max_ankle_torque: Largest |τ_ankle| component [N·m].
-        replans: Number of re-plans, and of failed re-plans.
-        replan_latency: Largest re-planning latency [s] (NaN without re-plans).
+        replans: Number of re-plans that took effect, and of failed ones (failed, declined
+            or dropped).
+        replan_latency: Largest latency used (detection → references in effect, simulated)
+            [s] (NaN without re-plans).
         tick_median: Median controller time per tick [s].
         tick_max: Largest controller time per tick [s].
         real_time_factor: Simulated over wall-clock time [-].
+        latency_model: ``fixed`` or ``measured`` (``replanning.latency_model``).
+        latency: The fixed latency [s] (``replanning.latency``).
+        replan_events: Per re-plan: (detection time [s], step, latency used [s], wall time
+            to the first references [s], wall time of the rest [s], applied).
+        tick_p99: 99th percentile of the controller time per tick [s].
+        supervisor_p50: Median supervisor time per tick (re-plan computation excluded) [s].
+        supervisor_p99: Its 99th percentile [s].
+        supervisor_max: Its largest [s].
+        replans_declined: Re-plans declined by the adoption check.
     """
 
     name: str
@@ -74,6 +85,14 @@ class Summary:
     tick_median: float
     tick_max: float
     real_time_factor: float
+    latency_model: str = "fixed"
+    latency: float = 0.0
+    replan_events: tuple[tuple[float, int, float, float, float, bool], ...] = ()
+    tick_p99: float = float("nan")
+    supervisor_p50: float = float("nan")
+    supervisor_p99: float = float("nan")
+    supervisor_max: float = float("nan")
+    replans_declined: int = 0
 
     def table(self) -> str:
         """A plain-text table for the terminal."""
@@ -92,11 +111,19 @@ class Summary:
         lines.append(f"max torque: joints {self.max_joint_torque:.1f} N·m, ankle "
                      f"{self.max_ankle_torque:.1f} N·m")
         lat = "-" if np.isnan(self.replan_latency) else f"{1e3 * self.replan_latency:.2f} ms"
-        lines.append(f"re-plans: {self.replans[0]} (failed {self.replans[1]}), largest latency "
-                     f"{lat}")
-        lines.append(f"controller tick: median {1e6 * self.tick_median:.1f} µs, max "
-                     f"{1e6 * self.tick_max:.1f} µs; real-time factor "
-                     f"{self.real_time_factor:.2f}")
+        model = (f"fixed {1e3 * self.latency:.1f} ms" if self.latency_model == "fixed"
+                 else "measured wall time")
+        lines.append(f"re-plans: {self.replans[0]} (failed {self.replans[1]}, of which declined "
+                     f"{self.replans_declined}), latency model {model}, largest latency {lat}")
+        for t, k, used, w1, w2, applied in self.replan_events:
+            lines.append(f"  detected {t:.4f} s in step {k}: latency {1e3 * used:.2f} ms, wall "
+                         f"{1e3 * w1:.2f} ms to the first references + {1e3 * w2:.2f} ms for "
+                         f"the rest{'' if applied else ' (dropped: the step ended first)'}")
+        lines.append(f"controller tick: median {1e6 * self.tick_median:.1f} µs, p99 "
+                     f"{1e6 * self.tick_p99:.1f} µs, max {1e6 * self.tick_max:.1f} µs; "
+                     f"supervisor: median {1e6 * self.supervisor_p50:.1f} µs, p99 "
+                     f"{1e6 * self.supervisor_p99:.1f} µs, max {1e6 * self.supervisor_max:.1f} µs; "
+                     f"real-time factor {self.real_time_factor:.2f}")
         return "\n".join(lines)
 
 
@@ -132,6 +159,12 @@ def summarize(walk: Walk) -> Summary:
     t1 = landings[0].time if landings else np.inf
     settled = n[r.t > t1] if np.any(r.t > t1) else n[-1:]
     failed = len(r.events_of(EventKind.REPLAN_FAILED))
+    declined = sum(1 for e in r.events_of(EventKind.REPLAN_FAILED)
+                   if e.data.get("declined", 0.0) == 1.0)
+    sup = np.asarray(walk.supervisor_time, float)
+
+    def pct(x: np.ndarray, q: float) -> float:
+        return float(np.percentile(x, q)) if len(x) else float("nan")
     return Summary(
         name=walk.problem.name, completed=r.outcome.completed, reason=r.outcome.reason,
         end_time=float(r.outcome.time), steps_planned=len(walk.plan.steps),
@@ -145,4 +178,10 @@ def summarize(walk: Walk) -> Summary:
         replan_latency=max((e.data.get("latency", np.nan) for e in events), default=np.nan),
         tick_median=float(np.median(r.solve_time)) if len(r.t) else np.nan,
         tick_max=float(np.max(r.solve_time)) if len(r.t) else np.nan,
-        real_time_factor=r.real_time_factor)
+        real_time_factor=r.real_time_factor,
+        latency_model=walk.latency_model.value, latency=walk.latency,
+        replan_events=tuple((float(x.time), x.step, x.latency, x.wall_first, x.wall_rest,
+                             x.applied) for x in walk.replans),
+        tick_p99=pct(np.asarray(r.solve_time), 99.0), supervisor_p50=pct(sup, 50.0),
+        supervisor_p99=pct(sup, 99.0), supervisor_max=float(sup.max()) if len(sup) else np.nan,
+        replans_declined=declined)
