@@ -68,6 +68,7 @@ class Prospect:
         until: End of the predicted window [s].
         reach: How long the predicted motion stays within the legs' reach from t [s] (inf
             when it does over the whole window; the margins then cover that part only).
+        torque_ratio: Largest |τ_i| / τ_max,i of the hip/knee joints [-].
     """
 
     joint_margin: float
@@ -76,6 +77,7 @@ class Prospect:
     torque_margin: float
     until: float
     reach: float = np.inf
+    torque_ratio: float = 0.0
 
     def better_than(self, other: Prospect) -> bool:
         """Longer within reach, or as long and a higher :attr:`score`."""
@@ -168,7 +170,8 @@ def _rollout(plan: Plan, step: int, t: float, com: np.ndarray, ts: np.ndarray,
 
 def predict(biped: Biped, control: Control, plan: Plan, reference: Reference, step: int,
             t: float, q: np.ndarray, v: np.ndarray, horizon: int,
-            com_offset: np.ndarray | None = None, rollout: bool = True) -> Prospect:
+            com_offset: np.ndarray | None = None, rollout: bool = True,
+            error: bool = True) -> Prospect:
     """The prospects of tracking ``plan``'s references from (q, v) at t over steps
     ``step`` .. ``step + horizon`` (module docstring).
 
@@ -187,6 +190,7 @@ def predict(biped: Biped, control: Control, plan: Plan, reference: Reference, st
         rollout: The hip from the PIPM roll-out of the measured CoM (where the feet take
             it); False: like the other outputs, its error decaying onto the reference (what
             the references demand of the robot).
+        error: Include the decaying tracking error of step k (False: the references alone).
     """
     steps = [s for s in plan.steps if step <= s.index <= step + horizon]
     cur = steps[0]
@@ -197,7 +201,7 @@ def predict(biped: Biped, control: Control, plan: Plan, reference: Reference, st
     dy0 = np.asarray(jr @ ca.DM(v)).ravel() - dp0
     delta = np.zeros(3) if com_offset is None else np.asarray(com_offset, float)
     com = np.r_[np.asarray(q[0:3], float) + delta, np.asarray(v[0:3], float)]
-    joint, cop, fric, torque = np.inf, np.inf, np.inf, np.inf
+    joint, cop, fric, torque, ratio = np.inf, np.inf, np.inf, np.inf, 0.0
     lim = biped.foot
     for s in steps:
         n = _FIRST if s is cur else _LATER
@@ -206,7 +210,7 @@ def predict(biped: Biped, control: Control, plan: Plan, reference: Reference, st
         ts[-1] -= 1e-6
         pr = np.array([ref(s, float(x)) for x in ts])  # (n, 3, 9)
         p, dp, ddp = (pr[:, i, :].T for i in range(3))
-        if s is cur:
+        if s is cur and error:
             ey, edy, eddy = _error(control, y0, dy0, ts - t)
             p, dp, ddp = p + ey, dp + edy, ddp + eddy
         if rollout:
@@ -217,7 +221,7 @@ def predict(biped: Biped, control: Control, plan: Plan, reference: Reference, st
         if bad.any():
             first_bad = int(np.argmax(bad))
             if first_bad == 0:
-                return Prospect(joint, cop, fric, torque, s.t_end, float(ts[0] - t))
+                return Prospect(joint, cop, fric, torque, s.t_end, float(ts[0] - t), ratio)
             out, ts = out[:, :first_bad], ts[:first_bad]
         qq, tau, ta, f = out[6:12], out[24:30], out[30:33], out[33:36]
         joint = min(joint, float(np.min(np.minimum(qq - biped.joint_lower[:, None],
@@ -230,6 +234,7 @@ def predict(biped: Biped, control: Control, plan: Plan, reference: Reference, st
                                                    lim.width / 2 - np.abs(ta[0]) / fz))))
         fric = min(fric, float(np.min(control.friction * fz - np.hypot(f[0], f[1]))))
         torque = min(torque, float(np.min(biped.torque_limit[:, None] - np.abs(tau))))
+        ratio = max(ratio, float(np.max(np.abs(tau) / biped.torque_limit[:, None])))
         if bad.any():
-            return Prospect(joint, cop, fric, torque, s.t_end, float(ts[-1] - t))
-    return Prospect(joint, cop, fric, torque, steps[-1].t_end)
+            return Prospect(joint, cop, fric, torque, s.t_end, float(ts[-1] - t), ratio)
+    return Prospect(joint, cop, fric, torque, steps[-1].t_end, np.inf, ratio)

@@ -83,10 +83,13 @@ from phasewalk.sim.reference import Retarget, StepReference, TickState
 from phasewalk.sim.result import Event, EventKind
 from phasewalk.trajectory import NominalTrajectory, algorithm2, complete, regenerate
 
-__all__ = ["FIRST_STEPS", "ReplanRecord", "Replanner", "Solvers"]
+__all__ = ["FIRST_STEPS", "TORQUE_VETO", "ReplanRecord", "Replanner", "Solvers"]
 
 _LOG = logging.getLogger(__name__)
-_DEMAND_TOL = 1e-6
+TORQUE_VETO = 5.0
+"""A re-plan whose references alone demand more than this many times a hip/knee joint's
+torque limit (and more than the plan in effect's) is declined; measured: 8.6 on a re-plan whose
+walk then failed, 2.8–4 on re-plans whose walks completed (README)."""
 FIRST_STEPS = 2
 """Steps regenerated before a re-plan's first references are ready: the re-planned one and
 the next."""
@@ -282,25 +285,24 @@ class Replanner:
         """Whether to adopt a re-plan (``replanning.adoption = "predicted"``): both plans'
         prospects from the measured state (:mod:`phasewalk.sim.prospects`) over the steps it
         changes and the next two (where it rejoins the plan, and where a disturbance the feet
-        did not catch shows). Declined when its references demand more hip/knee torque beyond
-        the robot's limits than the plan in effect's, or when the CoM, flowing
+        did not catch shows). Declined when its references alone demand more than
+        ``TORQUE_VETO`` times a hip/knee torque limit (and more than the plan in effect's), or
+        when the CoM, flowing
         over its feet, leaves the legs' reach sooner (or as soon, with smaller margins).
         A declined re-plan is an event with both predictions."""
         args = (state.step, state.t, state.q, state.v, horizon + 2, self.nominal.com_offset)
         ctl, old_ref = self.problem.control, StepReference(self.nominal, self.plan)
         keep = predict(self.biped, ctl, self.plan, old_ref, *args)
         new = predict(self.biped, ctl, new_plan, new_ref, *args)
-        keep_d = predict(self.biped, ctl, self.plan, old_ref, *args, rollout=False)
-        new_d = predict(self.biped, ctl, new_plan, new_ref, *args, rollout=False)
+        keep_d = predict(self.biped, ctl, self.plan, old_ref, *args, rollout=False, error=False)
+        new_d = predict(self.biped, ctl, new_plan, new_ref, *args, rollout=False, error=False)
         self.last_prospects = (keep, new)
-        over = [f"torque margin {new_d.torque_margin:.3g} N·m"] \
-            if new_d.torque_margin < min(0.0, keep_d.torque_margin) - _DEMAND_TOL else []
-        if not over and new.better_than(keep):
+        veto = new_d.torque_ratio > max(TORQUE_VETO, keep_d.torque_ratio)
+        if not veto and new.better_than(keep):
             return True
-        why = (f"its references demand {', '.join(over)} (the plan in effect's: torque "
-               f"{keep_d.torque_margin:.3g} N·m, friction {keep_d.friction_margin:.3g} N)"
-               if over else f"predicted {new.text()} against {keep.text()} for the plan in "
-               "effect")
+        why = (f"its references demand {new_d.torque_ratio:.1f} times a joint's torque limit "
+               f"(the plan in effect's {keep_d.torque_ratio:.2f})" if veto else
+               f"predicted {new.text()} against {keep.text()} for the plan in effect")
         self.events.append(Event(state.t, EventKind.REPLAN_FAILED,
                                  f"re-plan of step {state.step} declined: {why}", state.step,
                                  {"declined": 1.0, "score_new": new.score,
