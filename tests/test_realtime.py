@@ -84,3 +84,37 @@ def test_partial_regeneration_completes_to_the_full_one(case) -> None:
         assert a.index == b.index
         np.testing.assert_allclose(a.touchdown_velocity, b.touchdown_velocity, atol=1e-7)
         np.testing.assert_allclose(a.swing_control, b.swing_control, atol=1e-7)
+
+
+def test_measured_latency_is_the_wall_time_and_the_keys_parse(case, tmp_path) -> None:
+    """``latency_model = "measured"`` (from TOML) applies the re-plan after the wall time the
+    first references took; ``latency`` outside [0, 1] s is refused naming the field."""
+    import dataclasses
+
+    from phasewalk.exceptions import ProblemError
+    from phasewalk.problem import LatencyModel, Replanning
+    from phasewalk.sim.result import EventKind
+    from phasewalk.sim.walk import run_walk
+
+    problem, biped, _, _ = case
+    from pathlib import Path
+
+    text = (Path(problem.base_dir) / "push_recovery.toml").read_text(encoding="utf-8")
+    path = tmp_path / "measured.toml"
+    path.write_text(text.replace("[replanning]\n", "[replanning]\nlatency_model = \"measured\"\n"
+                                 "adoption = \"always\"\n"), encoding="utf-8")
+    measured = load_problem(path)
+    assert measured.replanning.latency_model is LatencyModel.MEASURED
+    with pytest.raises(ProblemError, match="latency"):
+        Replanning(latency=1.5)
+    walk = run_walk(measured, biped=biped, duration=1.8)
+    (rec,) = walk.replans
+    assert rec.latency == rec.wall_first > 0.0
+    ready = rec.time + rec.wall_first
+    if rec.applied:  # took effect once this machine's wall time had passed
+        (event,) = walk.result.events_of(EventKind.REPLAN)
+        assert ready - 1e-12 <= event.time <= ready + measured.simulation.control_period
+    else:  # the foot landed first (a loaded machine): dropped at the landing
+        (event,) = walk.result.events_of(EventKind.REPLAN_FAILED)
+        assert "dropped" in event.text and event.time < ready
+    assert dataclasses.replace(measured.replanning, latency=0.0).latency == 0.0

@@ -34,6 +34,7 @@ from phasewalk.planner import ReplanSolver, plan, pushed_state
 from phasewalk.planner.automaton import Automaton, classifier
 from phasewalk.problem import Problem, load_problem
 from phasewalk.sim import simulate
+from phasewalk.sim.prospects import predict
 from phasewalk.sim.reference import StepReference
 from phasewalk.sim.walk import FIRST_STEPS, Replanner, Solvers, prepared_controller
 from phasewalk.trajectory import NominalTrajectory, complete, generate, regenerate
@@ -74,14 +75,24 @@ def _events(problem: Problem, nominal: NominalTrajectory) -> list[tuple[float, n
 
 
 def _replan_samples(problem: Problem, biped: Biped, nominal: NominalTrajectory,
-                    solvers: Solvers, rounds: int) -> dict[str, list[float]]:
+                    solvers: Solvers, rounds: int, adoption: bool = False
+                    ) -> dict[str, list[float]]:
     """Wall and thread CPU times [s] of detection → first references (``first``,
-    ``first_cpu``) and of the rest of the horizon (``rest``, ``rest_cpu``)."""
+    ``first_cpu``) and of the rest of the horizon (``rest``, ``rest_cpu``). With
+    ``adoption`` the first part is the supervisor's with the adoption check (H + 3 steps
+    regenerated, four predictions from the measured state)."""
     r = problem.replanning
+    old_ref = StepReference(nominal, nominal.plan)
+    s3 = next(s for s in nominal.plan.steps if s.index == 3)
+    n_first = r.horizon + 3 if adoption else FIRST_STEPS
     out: dict[str, list[float]] = {k: [] for k in ("first", "rest", "first_cpu", "rest_cpu")}
     for _ in range(rounds):
         for t, start in _events(problem, nominal):
-            swing = nominal.step_reference(3, t)[0][6:9]
+            p_ref, dp_ref, _ = nominal.step_reference(3, t)
+            swing = p_ref[6:9]
+            q, v = biped.solve_inverse_kinematics(s3.stance, p_ref, dp_ref, np.asarray(s3.foot))
+            v = v.copy()
+            v[0:3] += start[3:6] - dp_ref[0:3]
             t0, c0 = time.perf_counter(), time.thread_time()
             try:  # the Replanner's path (sim/walk.py, Replanner._replan)
                 solver = ReplanSolver(r.horizon, r.strategy, problem.planner.gravity,
@@ -89,8 +100,14 @@ def _replan_samples(problem: Problem, biped: Biped, nominal: NominalTrajectory,
                 res = solver.solve(nominal.plan, problem.planner, r, t, start, step=3,
                                    swing_foot=swing)
                 first = regenerate(nominal, res.plan, biped, from_step=3,
-                                   solver=solvers.algorithm2, steps=FIRST_STEPS)
-                StepReference(first, res.plan)
+                                   solver=solvers.algorithm2, steps=n_first)
+                new_ref = StepReference(first, res.plan)
+                if adoption:  # as Replanner._adopt
+                    args = (3, t, q, v, r.horizon + 2, nominal.com_offset)
+                    for pl, ref in ((nominal.plan, old_ref), (res.plan, new_ref)):
+                        predict(biped, problem.control, pl, ref, *args)
+                        predict(biped, problem.control, pl, ref, *args, rollout=False,
+                                error=False)
                 t1, c1 = time.perf_counter(), time.thread_time()
                 full = complete(first, biped, solver=solvers.algorithm2, previous=nominal)
                 StepReference(full, res.plan)
@@ -162,6 +179,7 @@ def suite(quick: bool) -> list[Row]:
     one = problem.replanning
     three = dataclasses.replace(one, horizon=3)
     g = problem.planner.gravity
+    r = problem.replanning
     s1, s3 = ReplanSolver(1, one.strategy, g), ReplanSolver(3, one.strategy, g)
     warm = time_call(lambda: s1.solve(nominal_plan, problem.planner, one, t, state),
                      repeats=repeats)
@@ -215,6 +233,11 @@ def suite(quick: bool) -> list[Row]:
             Row("rest of the horizon after the first two steps (complete), generated, wall",
                 Timing.of(g["rest"]), "IPOPT, wall", Timing.of(ip["rest"])),
         ]
+        ga = _replan_samples(problem, biped, nominal, gen, rounds, adoption=True)
+        rows += [Row(f"detection -> first references with the adoption check (Replanner's "
+                     f"default path: NLP + plan + Algorithm 2 x {r.horizon + 3} + 4 "
+                     "predictions), generated, thread CPU", Timing.of(ga["first_cpu"]),
+                     "without the check (2 steps)", Timing.of(g["first_cpu"]))]
         rows += _loop_rows(problem, biped, gen)
     ip_first = f"detection -> references of the re-planned step and the next, IPOPT ({n} pushes)"
     rows += [Row(ip_first + ", wall", Timing.of(ip["first"]), "", None, "<= 10 ms", 10e-3),
