@@ -68,24 +68,27 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default="runs/random_pushes.json")
+    ap.add_argument("--variants", default=",".join(VARIANTS), help="of off,predicted,always")
     args = ap.parse_args()
-    jobs = [(p, v) for p in pushes(args.n, args.seed) for v in VARIANTS]
+    variants = [v for v in args.variants.split(",") if v]
+    jobs = [(p, v) for p in pushes(args.n, args.seed) for v in variants]
     with ProcessPoolExecutor(args.workers) as ex:
         rows = list(ex.map(walk, jobs))
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(rows, indent=1), encoding="utf-8")
     print(f"{args.n} pushes (seed {args.seed}), 0.2-0.6 m/s, any direction, steps 2-6")
-    for v in VARIANTS:
+    for v in variants:
         done = [r for r in rows if r["variant"] == v]
         ok = sum(r["completed"] for r in done)
         print(f"{v:>10}: {ok}/{len(done)} survive ({100 * ok / len(done):.0f} %)")
     by = {(r["time"], r["variant"]): r["completed"] for r in rows}
-    worse = [r for r in rows if r["variant"] == "predicted" and by[(r["time"], "off")]
-             and not r["completed"]]
-    better = [r for r in rows if r["variant"] == "predicted" and not by[(r["time"], "off")]
-              and r["completed"]]
-    print(f"predicted vs off: {len(better)} survived only with re-planning, {len(worse)} only "
-          "without")
+    for v in (x for x in variants if x != "off" and "off" in variants):
+        worse = [r for r in rows if r["variant"] == v and by[(r["time"], "off")]
+                 and not r["completed"]]
+        better = [r for r in rows if r["variant"] == v and not by[(r["time"], "off")]
+                  and r["completed"]]
+        print(f"{v} vs off: {len(better)} survived only with re-planning, {len(worse)} only "
+              "without")
     return 0
 
 

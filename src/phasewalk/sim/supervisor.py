@@ -78,7 +78,7 @@ from phasewalk.planner.automaton import Automaton, Classification, Region
 from phasewalk.planner.keyframes import Plan
 from phasewalk.planner.replan import ReplanSolver
 from phasewalk.problem import Adoption, LatencyModel, Problem, ReplanStart, Stance
-from phasewalk.sim.prospects import Prospect, predict
+from phasewalk.sim.prospects import JOINT_SCALE, Prospect, predict
 from phasewalk.sim.reference import Retarget, StepReference, TickState
 from phasewalk.sim.result import Event, EventKind
 from phasewalk.trajectory import NominalTrajectory, algorithm2, complete, regenerate
@@ -286,8 +286,9 @@ class Replanner:
         prospects from the measured state (:mod:`phasewalk.sim.prospects`) over the steps it
         changes and the next two (where it rejoins the plan, and where a disturbance the feet
         did not catch shows). Declined when its references alone demand more than
-        ``TORQUE_VETO`` times a hip/knee torque limit (and more than the plan in effect's), or
-        when the CoM, flowing
+        ``TORQUE_VETO`` times a hip/knee torque limit (and more than the plan in effect's),
+        when it takes a joint closer than ``JOINT_SCALE`` (0.1 rad) to its limit while the plan
+        in effect does not come as close, or when the CoM, flowing
         over its feet, leaves the legs' reach sooner (or as soon, with smaller margins).
         A declined re-plan is an event with both predictions."""
         args = (state.step, state.t, state.q, state.v, horizon + 2, self.nominal.com_offset)
@@ -298,11 +299,17 @@ class Replanner:
         new_d = predict(self.biped, ctl, new_plan, new_ref, *args, rollout=False, error=False)
         self.last_prospects = (keep, new)
         veto = new_d.torque_ratio > max(TORQUE_VETO, keep_d.torque_ratio)
-        if not veto and new.better_than(keep):
+        close = new.joint_margin < min(keep.joint_margin, JOINT_SCALE)
+        if not veto and not close and new.better_than(keep):
             return True
-        why = (f"its references demand {new_d.torque_ratio:.1f} times a joint's torque limit "
-               f"(the plan in effect's {keep_d.torque_ratio:.2f})" if veto else
-               f"predicted {new.text()} against {keep.text()} for the plan in effect")
+        if veto:
+            why = (f"its references demand {new_d.torque_ratio:.1f} times a joint's torque "
+                   f"limit (the plan in effect's {keep_d.torque_ratio:.2f})")
+        elif close:
+            why = (f"it takes a joint within {new.joint_margin:.3f} rad of its limit (the plan "
+                   f"in effect: {keep.joint_margin:.3f} rad)")
+        else:
+            why = f"predicted {new.text()} against {keep.text()} for the plan in effect"
         self.events.append(Event(state.t, EventKind.REPLAN_FAILED,
                                  f"re-plan of step {state.step} declined: {why}", state.step,
                                  {"declined": 1.0, "score_new": new.score,
