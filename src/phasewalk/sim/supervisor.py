@@ -1,8 +1,9 @@
 r"""The run-time re-planning supervisor of Fig. 2: classify, detect, re-plan, adopt, hand over.
 
 At every control tick the :class:`Replanner` supervisor classifies the measured CoM state —
-the hip position and velocity, as in the paper, shifted by the robot's CoM offset δ that the hip references were
-built with (``NominalTrajectory.com_state``) — with the hybrid automaton H_PSP against B(ε)
+the hip position and velocity, as in the paper, shifted by the robot's CoM offset δ that the
+hip references were built with (``NominalTrajectory.com_state``) — with the hybrid automaton
+H_PSP against B(ε)
 and R of the current step, and records the region.
 
 When it re-plans. The paper sends measured states to the planner "when a disturbance is
