@@ -120,6 +120,20 @@ def ik_check(biped: Biped, stance: Stance, n: int) -> ca.Function:
     return cast(ca.Function, biped.cached(f"ik_check_{stance.value}_{n}", build))
 
 
+def _smallest_singular_value(jac: np.ndarray) -> np.ndarray:
+    """σ_min of 3×3 matrices given column-major as the 9 rows of ``jac`` (9×n). Where
+    |det J| / ‖J‖_F² (a lower bound of σ_min) already clears ``_SINGULAR`` that bound is
+    returned; the SVD is computed only for the others."""
+    a, b, c, d, e, f, g, h, i = jac
+    det = a * (e * i - h * f) - d * (b * i - h * c) + g * (b * f - e * c)
+    bound = np.abs(det) / np.maximum(np.sum(jac**2, axis=0), 1e-300)
+    low = bound < _SINGULAR
+    if low.any():
+        mats = jac[:, low].T.reshape(-1, 3, 3)
+        bound[low] = np.linalg.svd(mats, compute_uv=False)[:, -1]
+    return bound
+
+
 def unreachable_samples(biped: Biped, stance: Stance, p: np.ndarray, dp: np.ndarray,
                  ankle: np.ndarray) -> list[int]:
     """Columns of (P, Ṗ) that fail a check of ``Biped.solve_inverse_kinematics`` (reach,
@@ -133,8 +147,7 @@ def unreachable_samples(biped: Biped, stance: Stance, p: np.ndarray, dp: np.ndar
         g = leg_geometry(biped, side)
         ok &= (out[row] <= g.thigh + g.shank + 1e-12) & (out[row + 1] >= 1e-9)
         jac = np.where(np.isfinite(out[row + 3:row + 12]), out[row + 3:row + 12], 0.0)
-        ok &= np.linalg.svd(jac.T.reshape(-1, 3, 3).transpose(0, 2, 1),
-                            compute_uv=False)[:, -1] >= _SINGULAR
+        ok &= _smallest_singular_value(jac) >= _SINGULAR
     return [int(i) for i in np.flatnonzero(~ok)]
 
 
