@@ -118,3 +118,70 @@ def test_measured_latency_is_the_wall_time_and_the_keys_parse(case, tmp_path) ->
         (event,) = walk.result.events_of(EventKind.REPLAN_FAILED)
         assert "dropped" in event.text and event.time < ready
     assert dataclasses.replace(measured.replanning, latency=0.0).latency == 0.0
+
+
+def test_prospects_inverse_dynamics_match_the_torque_qp(case) -> None:
+    """On the references (zero tracking error) the prediction's hip/knee torques, ankle torque
+    and ground force equal the torque QP's (assumed contact: no contact rows; λ = 1e-8) to
+    1e-4 N·m / N."""
+    import dataclasses
+
+    from phasewalk.control import Controller
+    from phasewalk.problem import ContactModel
+    from phasewalk.sim.prospects import _wrench_function
+
+    problem, biped, _, nom = case
+    control = dataclasses.replace(problem.control, contact_model=ContactModel.ASSUMED)
+    qp = Controller(biped, control)
+    for rec in nom.steps[1:4]:
+        t = rec.t_start + 0.4 * (rec.t_end - rec.t_start)
+        p, dp, ddp = nom.step_reference(rec.index, t)
+        q, v = biped.solve_inverse_kinematics(rec.stance, p, dp, rec.stance_ankle)
+        sol = qp(rec.stance, q, v, p, dp, ddp)
+        out = np.asarray(_wrench_function(biped, rec.stance, 1)(p, dp, ddp, rec.stance_ankle))
+        np.testing.assert_allclose(out[0:12, 0], q, atol=1e-9)
+        np.testing.assert_allclose(out[24:30, 0], sol.tau, atol=1e-4)
+        np.testing.assert_allclose(out[30:33, 0], sol.tau_ankle, atol=1e-4)
+        np.testing.assert_allclose(out[33:36, 0], sol.force, atol=1e-4)
+
+
+def _push_ticks(problem, biped, strategy, adoption):
+    """A supervisor fed Pinocchio-IK states of step 3's reference, +0.2 m/s at x ≈ 0.7 m."""
+    import dataclasses
+
+    from phasewalk.sim.reference import TickState
+    from phasewalk.sim.walk import Replanner
+
+    r = dataclasses.replace(problem.replanning, strategy=strategy, adoption=adoption,
+                            latency=0.0)
+    pr = problem.replace(replanning=r)
+    p = plan(pr)
+    sup = Replanner(pr, biped, p, generate(p, biped, pr.trajectory))
+    t_push, _ = pushed_state(p, problem.push)
+    s3 = p.steps[2]
+    reply = None
+    for i in range(4):
+        t = t_push + (i - 3) * pr.simulation.control_period
+        rp, rdp, _ = sup.nominal.step_reference(3, t)
+        q, v = biped.solve_inverse_kinematics(s3.stance, rp, rdp, np.asarray(s3.foot))
+        v = v.copy()
+        v[0] += 0.2 if i == 3 else 0.0
+        reply = sup(TickState(t, q, v, 3, s3.stance))
+    return sup, reply
+
+
+def test_a_declined_replan_is_an_event_and_hands_nothing_over(case) -> None:
+    """The Section 7.3 CoM-surface re-plan (H = 1) from the Pinocchio-IK state brings a joint
+    within 0.1 rad of its limit (predicted 0.08 rad; the walk with it falls at the left knee):
+    declined, with both predictions in the event; with adoption "always" it is handed over."""
+    from phasewalk.problem import Adoption, ReplanStrategy
+
+    problem, biped, _, _ = case
+    sup, reply = _push_ticks(problem, biped, ReplanStrategy.COM_SURFACE, Adoption.PREDICTED)
+    assert reply is None and not sup.replans
+    (event,) = sup.events
+    assert "declined" in event.text and event.data["declined"] == 1.0
+    keep, new = sup.last_prospects
+    assert new.joint_margin < 0.1 <= keep.joint_margin
+    sup, reply = _push_ticks(problem, biped, ReplanStrategy.COM_SURFACE, Adoption.ALWAYS)
+    assert reply is not None and len(sup.replans) == 1 and not sup.events
