@@ -185,3 +185,16 @@ def test_a_declined_replan_is_an_event_and_hands_nothing_over(case) -> None:
     assert new.joint_margin < 0.1 <= keep.joint_margin
     sup, reply = _push_ticks(problem, biped, ReplanStrategy.COM_SURFACE, Adoption.ALWAYS)
     assert reply is not None and len(sup.replans) == 1 and not sup.events
+
+
+def test_auto_strategy_chooses_by_predicted_prospects(case) -> None:
+    """With strategy "auto" the supervisor solves keyframe (H = 1) and CoM surface (H = 1, 2)
+    re-plans of the Section 7.3 push and hands over the best one that passes the checks:
+    not the CoM-surface H = 1 one, which brings a joint within 0.1 rad of its limit."""
+    from phasewalk.problem import Adoption, ReplanStrategy
+
+    problem, biped, _, _ = case
+    sup, reply = _push_ticks(problem, biped, ReplanStrategy.AUTO, Adoption.ALWAYS)
+    assert reply is not None and len(sup.replans) == 1
+    assert "chosen:" in reply.text and "com_surface (H = 1): it takes a joint" in reply.text
+    assert sup.last_prospects[1].better_than(sup.last_prospects[0])

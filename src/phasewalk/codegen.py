@@ -351,7 +351,8 @@ def pipeline_functions(problem: Problem, biped: Biped | None = None,
 
     robot = load_biped(problem.urdf_path()) if biped is None else biped
     r = problem.replanning
-    strategy = ReplanStrategy.KEYFRAME if r.strategy is ReplanStrategy.NONE else r.strategy
+    strategy = (ReplanStrategy.KEYFRAME
+                if r.strategy in (ReplanStrategy.NONE, ReplanStrategy.AUTO) else r.strategy)
     h = r.horizon if replan_horizon is None else replan_horizon
     contact = (ContactLimits.from_foot(robot.foot, problem.control.friction)
                if problem.control.contact_model is ContactModel.ENFORCED else None)

@@ -119,6 +119,11 @@ class ReplanStrategy(enum.Enum):
     """Shift the contact switching instant (the next foot placement only)."""
     COMBINED = "combined"
     """Keyframes and CoM surfaces together."""
+    AUTO = "auto"
+    """The run-time supervisor chooses, at each disturbance, among keyframe (H = 1) and CoM
+    surface (H = 1, 2) re-plans the one with the best predicted prospects on the full-order
+    robot (``sim.supervisor.AUTO_CANDIDATES``), and adopts it only if predicted better than
+    the plan in effect (whatever ``adoption`` says)."""
 
 
 class LatencyModel(enum.Enum):

@@ -43,7 +43,12 @@ from phasewalk.planner.replan import (
     pushed_state,
     solve_replan,
 )
-from phasewalk.planner.replan_nlp import ReplanNLP, pack_parameters, replan_parameters, replan_solver
+from phasewalk.planner.replan_nlp import (
+    ReplanNLP,
+    pack_parameters,
+    replan_parameters,
+    replan_solver,
+)
 
 __all__ = [
     "Automaton",

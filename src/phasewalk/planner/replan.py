@@ -2,10 +2,10 @@ r"""Re-planning after a disturbance (Section 4.2): solving the H-step NLP and bu
 
 The NLP itself (variables, constraints, cost, its parameters by name) is
 :mod:`phasewalk.planner.replan_nlp`. :class:`ReplanSolver` owns one built NLP (H, strategy,
-solver) and its warm start: built once before a control loop starts, each :meth:`~ReplanSolver.solve`
-starts from its own last solution. It also takes a solver Function of the NLP's signature (e.g.
-the generated twin of the ``sqpmethod`` solver); that output, which carries no statistics, is
-accepted by the KKT certificate :attr:`~phasewalk.planner.replan_nlp.ReplanNLP.certificate`.
+solver) and its warm start: built once before a control loop starts, each
+:meth:`~ReplanSolver.solve` starts from its own last solution. It also takes a solver
+Function of the NLP's signature (e.g. the generated twin of the ``sqpmethod`` solver); that
+output, which carries no statistics, is accepted by the KKT certificate :attr:`~phasewalk.planner.replan_nlp.ReplanNLP.certificate`.
 :func:`solve_replan` is one cold re-plan.
 """
 
@@ -112,6 +112,10 @@ class ReplanSolver:
         if strategy is ReplanStrategy.NONE:
             raise ProblemError("replanning.strategy", strategy.value,
                                "is 'none': re-planning is off")
+        if strategy is ReplanStrategy.AUTO:
+            raise ProblemError("replanning.strategy", strategy.value,
+                               "is chosen by the run-time supervisor; give one of keyframe, "
+                               "com_surface, switching_instant, combined")
         self.horizon, self.strategy = horizon, strategy
         self.replacement = isinstance(solver, ca.Function)
         self.built = replan_solver(horizon, strategy, gravity,

@@ -77,16 +77,26 @@ from phasewalk.exceptions import PhasewalkError
 from phasewalk.model.biped import Biped
 from phasewalk.planner.automaton import Automaton, Classification, Region
 from phasewalk.planner.keyframes import Plan
-from phasewalk.planner.replan import ReplanSolver
-from phasewalk.problem import Adoption, LatencyModel, Problem, ReplanStart, Stance
+from phasewalk.planner.replan import ReplanResult, ReplanSolver
+from phasewalk.problem import (
+    Adoption,
+    LatencyModel,
+    Problem,
+    ReplanStart,
+    ReplanStrategy,
+    Stance,
+)
 from phasewalk.sim.prospects import JOINT_SCALE, Prospect, predict
 from phasewalk.sim.reference import Retarget, StepReference, TickState
 from phasewalk.sim.result import Event, EventKind
 from phasewalk.trajectory import NominalTrajectory, algorithm2, complete, regenerate
 
-__all__ = ["FIRST_STEPS", "TORQUE_VETO", "ReplanRecord", "Replanner", "Solvers"]
+__all__ = ["AUTO_CANDIDATES", "FIRST_STEPS", "TORQUE_VETO", "ReplanRecord", "Replanner", "Solvers"]
 
 _LOG = logging.getLogger(__name__)
+AUTO_CANDIDATES = ((ReplanStrategy.KEYFRAME, 1), (ReplanStrategy.COM_SURFACE, 1),
+                   (ReplanStrategy.COM_SURFACE, 2))
+"""(strategy, H) the supervisor chooses among under ``replanning.strategy = "auto"``."""
 TORQUE_VETO = 5.0
 """A re-plan whose references alone demand more than this many times a hip/knee joint's
 torque limit (and more than the plan in effect's) is declined; measured: 8.6 on a re-plan whose
@@ -181,9 +191,10 @@ class Replanner:
     events: list[Event] = field(default_factory=list)
     replans: list[ReplanRecord] = field(default_factory=list)
     tick_times: list[float] = field(default_factory=list)
-    _solver: ReplanSolver | None = None
+    _solvers: dict[tuple[ReplanStrategy, int], ReplanSolver] = field(default_factory=dict)
     compute_time: float = 0.0
     last_prospects: tuple[Prospect, Prospect] | None = None
+    last_choice: str = ""
     _pending: _Pending | None = None
     _prev_v: np.ndarray | None = None
     _prev_dv: np.ndarray | None = None
@@ -195,8 +206,12 @@ class Replanner:
         self.automaton = Automaton.from_plan(self.plan, self.problem.robustness)
         r = self.problem.replanning
         if self.enabled:  # everything a re-plan solves with exists before the loop starts
-            self._solver = ReplanSolver(r.horizon, r.strategy, self.problem.planner.gravity,
-                                        self.solvers.replan)
+            g = self.problem.planner.gravity
+            if r.strategy is ReplanStrategy.AUTO:
+                self._solvers = {(st, h): ReplanSolver(h, st, g) for st, h in AUTO_CANDIDATES}
+            else:
+                self._solvers = {(r.strategy, r.horizon): ReplanSolver(
+                    r.horizon, r.strategy, g, self.solvers.replan)}
             for stance in Stance:
                 algorithm2(self.biped, stance, self.solvers.algorithm2)
 
@@ -228,7 +243,6 @@ class Replanner:
 
     def _replan(self, state: TickState, c: Classification, t0: float) -> _Pending | None:
         """Compute a re-plan now (timed); it takes effect when :meth:`_deliver` says so."""
-        assert self._solver is not None
         k, r = state.step, self.problem.replanning
         # The reference the simulator tracks in step k (extended outside its window after an
         # early or late landing): the nominal CoM there, plus the detected jump.
@@ -239,29 +253,48 @@ class Replanner:
             start = np.r_[p_ref[0:3] + self.nominal.com_offset, dp_ref[0:3] + self._jump]
         self._jump = None
         a2 = self.solvers.algorithm2
-        try:
-            result = self._solver.solve(self.plan, self.problem.planner, r, state.t, start,
-                                        step=k, swing_foot=p_ref[6:9])
-            # what the robot needs before its second landing, and what the adoption check
-            # looks at (the steps the re-plan changes and the next)
-            n_first = max(FIRST_STEPS, result.horizon + 3 if r.adoption is Adoption.PREDICTED
-                          else 0)
-            first = regenerate(self.nominal, result.plan, self.biped, from_step=k,
-                               solver=a2, steps=n_first)
-            first_ref = StepReference(first, result.plan)
-            if r.adoption is Adoption.PREDICTED and not self._adopt(state, result.plan,
-                                                                     first_ref, result.horizon):
+        auto = r.strategy is ReplanStrategy.AUTO
+        judged = auto or r.adoption is Adoption.PREDICTED
+        # what the robot needs before its second landing, and what the adoption check looks
+        # at (the steps a re-plan changes and the next two)
+        h_max = max(h for _, h in self._solvers)
+        n_first = max(FIRST_STEPS, h_max + 3 if judged else 0)
+        found: list[tuple[ReplanResult, NominalTrajectory, StepReference]] = []
+        errors = []
+        for (strategy, h), solver in self._solvers.items():
+            settings = dataclasses.replace(r, strategy=strategy, horizon=h)
+            try:
+                result = solver.solve(self.plan, self.problem.planner, settings, state.t,
+                                      start, step=k, swing_foot=p_ref[6:9])
+                first = regenerate(self.nominal, result.plan, self.biped, from_step=k,
+                                   solver=a2, steps=n_first)
+            except PhasewalkError as e:
+                errors.append(f"{strategy.value} (H = {h}): {e}" if auto else str(e))
+                continue
+            found.append((result, first, StepReference(first, result.plan)))
+        if not found:
+            self.events.append(Event(state.t, EventKind.REPLAN_FAILED,
+                                     "re-plan failed, keeping the previous plan: "
+                                     + "; ".join(errors), k))
+            _LOG.info("re-plan at t = %.4f s failed: %s", state.t, errors)
+            return None
+        if judged:
+            chosen = self._adopt(state, found, h_max)
+            if chosen is None:
                 return None
-            wall_first = time.perf_counter() - t0
-            t1 = time.perf_counter()
+            result, first, first_ref = found[chosen]
+        else:
+            result, first, first_ref = found[0]
+        wall_first = time.perf_counter() - t0
+        t1 = time.perf_counter()
+        try:
             full = complete(first, self.biped, solver=a2, previous=self.nominal)
-            full_ref = StepReference(full, result.plan)
-            wall_rest = time.perf_counter() - t1
         except PhasewalkError as e:
             self.events.append(Event(state.t, EventKind.REPLAN_FAILED,
                                      f"re-plan failed, keeping the previous plan: {e}", k))
-            _LOG.info("re-plan at t = %.4f s failed: %s", state.t, e)
             return None
+        full_ref = StepReference(full, result.plan)
+        wall_rest = time.perf_counter() - t1
         if r.latency_model is LatencyModel.FIXED:  # an assumed computer: all of it at once
             latency = ready = r.latency
         else:  # this machine: the first steps, then the rest after its own wall time
@@ -274,6 +307,8 @@ class Replanner:
                 f"{1e3 * latency:.2f} ms ({r.latency_model.value}); wall time "
                 f"{1e3 * wall_first:.2f} ms to steps {k}-{first.steps[-1].index}, "
                 f"{1e3 * wall_rest:.2f} ms for the rest")
+        if auto and self.last_choice:
+            text += f"; chosen: {self.last_choice}"
         data = {"latency": latency, "wall_first": wall_first, "wall_rest": wall_rest,
                 "detected": state.t, "cost": result.cost, "sigma": c.sigma, "rho": c.rho}
         return _Pending(record, Retarget(result.plan, first_ref, text, data),
@@ -281,42 +316,54 @@ class Replanner:
                         Automaton.from_plan(result.plan, self.problem.robustness),
                         state.t + latency, ready_full)
 
-    def _adopt(self, state: TickState, new_plan: Plan, new_ref: StepReference,
-               horizon: int) -> bool:
-        """Whether to adopt a re-plan (``replanning.adoption = "predicted"``): both plans'
-        prospects from the measured state (:mod:`phasewalk.sim.prospects`) over the steps it
-        changes and the next two (where it rejoins the plan, and where a disturbance the feet
-        did not catch shows). Declined when its references alone demand more than
-        ``TORQUE_VETO`` times a hip/knee torque limit (and more than the plan in effect's),
-        when it takes a joint closer than ``JOINT_SCALE`` (0.1 rad) to its limit while the plan
-        in effect does not come as close, or when the CoM, flowing
-        over its feet, leaves the legs' reach sooner (or as soon, with smaller margins).
-        A declined re-plan is an event with both predictions."""
+    def _adopt(self, state: TickState,
+               found: list[tuple[ReplanResult, NominalTrajectory, StepReference]],
+               horizon: int) -> int | None:
+        """The re-plan to adopt (its index in ``found``), or None (``replanning.adoption =
+        "predicted"``, and ``strategy = "auto"``): each plan's prospects from the measured
+        state (:mod:`phasewalk.sim.prospects`) over the steps the re-plans change and the next
+        two (where they rejoin the plan, and where a disturbance the feet did not catch
+        shows). A re-plan is out when its references alone demand more than ``TORQUE_VETO``
+        times a hip/knee torque limit (and more than the plan in effect's), or when it takes a
+        joint closer than ``JOINT_SCALE`` (0.1 rad) to its limit while the plan in effect does
+        not come as close; of the others the best (the CoM, flowing over its feet, stays within
+        the legs' reach longest, then the margins' score) is adopted if it beats the plan in
+        effect the same way. A declined re-plan is an event with the predictions."""
         args = (state.step, state.t, state.q, state.v, horizon + 2, self.nominal.com_offset)
         ctl, old_ref = self.problem.control, StepReference(self.nominal, self.plan)
         keep = predict(self.biped, ctl, self.plan, old_ref, *args)
-        new = predict(self.biped, ctl, new_plan, new_ref, *args)
         keep_d = predict(self.biped, ctl, self.plan, old_ref, *args, rollout=False, error=False)
-        new_d = predict(self.biped, ctl, new_plan, new_ref, *args, rollout=False, error=False)
+        best, reasons = None, []
+        for i, (result, _, ref) in enumerate(found):
+            name = f"{result.strategy.value} (H = {result.horizon})"
+            new = predict(self.biped, ctl, result.plan, ref, *args)
+            new_d = predict(self.biped, ctl, result.plan, ref, *args, rollout=False,
+                            error=False)
+            if new_d.torque_ratio > max(TORQUE_VETO, keep_d.torque_ratio):
+                reasons.append(f"{name}: its references demand {new_d.torque_ratio:.1f} times "
+                               f"a joint's torque limit (the plan in effect's "
+                               f"{keep_d.torque_ratio:.2f})")
+            elif new.joint_margin < min(keep.joint_margin, JOINT_SCALE):
+                reasons.append(f"{name}: it takes a joint within {new.joint_margin:.3f} rad "
+                               f"of its limit (the plan in effect: {keep.joint_margin:.3f} rad)")
+            elif not new.better_than(keep):
+                reasons.append(f"{name}: predicted {new.text()} against {keep.text()} for the "
+                               "plan in effect")
+            elif best is None or new.better_than(best[1]):
+                best = (i, new)
+        if best is not None:
+            self.last_prospects = (keep, best[1])
+            r = found[best[0]][0]
+            self.last_choice = (f"{r.strategy.value} (H = {r.horizon}), {best[1].text()}"
+                                + (f"; not {'; '.join(reasons)}" if reasons else ""))
+            return best[0]
         self.last_prospects = (keep, new)
-        veto = new_d.torque_ratio > max(TORQUE_VETO, keep_d.torque_ratio)
-        close = new.joint_margin < min(keep.joint_margin, JOINT_SCALE)
-        if not veto and not close and new.better_than(keep):
-            return True
-        if veto:
-            why = (f"its references demand {new_d.torque_ratio:.1f} times a joint's torque "
-                   f"limit (the plan in effect's {keep_d.torque_ratio:.2f})")
-        elif close:
-            why = (f"it takes a joint within {new.joint_margin:.3f} rad of its limit (the plan "
-                   f"in effect: {keep.joint_margin:.3f} rad)")
-        else:
-            why = f"predicted {new.text()} against {keep.text()} for the plan in effect"
         self.events.append(Event(state.t, EventKind.REPLAN_FAILED,
-                                 f"re-plan of step {state.step} declined: {why}", state.step,
-                                 {"declined": 1.0, "score_new": new.score,
-                                  "score_keep": keep.score, "reach_new": new.reach,
-                                  "reach_keep": keep.reach}))
-        return False
+                                 f"re-plan of step {state.step} declined: {'; '.join(reasons)}",
+                                 state.step, {"declined": 1.0, "score_new": new.score,
+                                              "score_keep": keep.score, "reach_new": new.reach,
+                                              "reach_keep": keep.reach}))
+        return None
 
     def _deliver(self, state: TickState) -> Retarget | None:
         """The pending re-plan's references once their time has come (module docstring)."""
