@@ -19,7 +19,7 @@ reach, joint limits and singularity and raises :class:`UnreachableError`.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import casadi as ca
 import numpy as np
@@ -53,23 +53,16 @@ class LegGeometry:
     shank: float
 
 
-_GEOMETRY: dict[tuple[int, Stance], tuple[Biped, LegGeometry]] = {}
-
-
 def leg_geometry(biped: Biped, side: Stance) -> LegGeometry:
     """Read one leg's geometry from the model, checking it has the shape the IK assumes
-    (read once per robot and side: every checked IK asks for it).
+    (read once per robot and side and kept on it: every checked IK asks for it).
 
     Raises:
         ModelError: If the leg is not hip roll (x), hip pitch (y), knee (y) with straight
             links along −z.
     """
-    hit = _GEOMETRY.get((id(biped), side))
-    if hit is not None and hit[0] is biped:
-        return hit[1]
-    geometry = _read_geometry(biped, side)
-    _GEOMETRY[(id(biped), side)] = (biped, geometry)
-    return geometry
+    return cast(LegGeometry, biped.cached(f"leg_geometry_{side.value}",
+                                          lambda: _read_geometry(biped, side)))
 
 
 def _read_geometry(biped: Biped, side: Stance) -> LegGeometry:

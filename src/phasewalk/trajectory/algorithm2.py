@@ -43,7 +43,7 @@ import dataclasses
 import enum
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, TypeAlias
+from typing import Any, TypeAlias, cast
 
 import casadi as ca
 import numpy as np
@@ -97,7 +97,6 @@ nominal hip p_CoM,k − δ at the phases ``REACH_PHASES`` [m] (3 each), the clea
 
 _N_X = 6
 _STATIONARITY_TOL = 1e-8  # [∇f units] KKT certificate of a replacement solver's output
-_CACHE: dict[tuple[int, str], tuple[Biped, Algorithm2]] = {}
 
 
 @dataclass(frozen=True, slots=True)
@@ -163,9 +162,11 @@ class Algorithm2:
     solver_name: str
     certificate: ca.Function | None = field(default=None, repr=False)
 
-    def with_solver(self, solver: ca.Function) -> Algorithm2:
+    def with_solver(self, solver: ca.Function, certificate: ca.Function | None = None
+                    ) -> Algorithm2:
         """The same NLP solved by another Function with ``nlpsol``'s signature (e.g. the
-        generated twin of an ``sqpmethod`` solver loaded with ``casadi.external``).
+        generated twin of an ``sqpmethod`` solver loaded with ``casadi.external``);
+        ``certificate``: this NLP's KKT certificate if already built (else built here).
 
         Raises:
             TrajectoryError: If its inputs or outputs do not match this NLP's.
@@ -179,9 +180,10 @@ class Algorithm2:
             raise TrajectoryError(solver.name(), "incompatible",
                                   f"{self.stance.value} stance: solver sizes {have} do not "
                                   f"match the Algorithm 2 NLP's {want}")
+        if certificate is None:
+            certificate = nlp_certificate(self.problem, f"algorithm2_kkt_{self.stance.value}")
         return dataclasses.replace(self, solver=solver, solver_name=solver.name(),
-                                   certificate=nlp_certificate(
-                                       self.problem, f"algorithm2_kkt_{self.stance.value}"))
+                                   certificate=certificate)
 
     @staticmethod
     def parameters(**values: Any) -> np.ndarray:
@@ -365,7 +367,9 @@ def default_options(solver: str) -> dict[str, Any]:
 
 def algorithm2(biped: Biped, stance: Stance, solver: SolverChoice = "ipopt",
                options: dict[str, Any] | None = None) -> Algorithm2:
-    """The Algorithm 2 NLP of a robot and stance, built once and cached on the robot.
+    """The Algorithm 2 NLP of a robot and stance, built once and kept on the robot
+    (``Biped.cached``); a replacement solver reuses the robot's NLP and KKT certificate, so
+    pairing it is cheap.
 
     Args:
         biped: The robot.
@@ -378,16 +382,11 @@ def algorithm2(biped: Biped, stance: Stance, solver: SolverChoice = "ipopt",
     if isinstance(solver, Mapping):
         solver = solver[stance]
     if isinstance(solver, ca.Function):
-        key = f"replacement_{stance.value}_{solver.name()}_{id(solver)}"
-        entry = _CACHE.get((id(biped), key))
-        if entry is None or entry[0] is not biped or entry[1].solver is not solver:
-            entry = (biped, algorithm2(biped, stance).with_solver(solver))
-            _CACHE[(id(biped), key)] = entry
-        return entry[1]
+        base = algorithm2(biped, stance)
+        cert = biped.cached(f"algorithm2_kkt_{stance.value}",
+                            lambda: nlp_certificate(base.problem,
+                                                    f"algorithm2_kkt_{stance.value}"))
+        return base.with_solver(solver, cert)
     opts = default_options(solver) if options is None else options
     key = f"algorithm2_{stance.value}_{solver}_{sorted(opts.items())!r}"
-    entry = _CACHE.get((id(biped), key))
-    if entry is None or entry[0] is not biped:
-        entry = (biped, _build(biped, stance, solver, opts))
-        _CACHE[(id(biped), key)] = entry
-    return entry[1]
+    return cast(Algorithm2, biped.cached(key, lambda: _build(biped, stance, solver, opts)))
