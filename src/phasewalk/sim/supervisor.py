@@ -99,8 +99,9 @@ AUTO_CANDIDATES = ((ReplanStrategy.KEYFRAME, 1), (ReplanStrategy.COM_SURFACE, 1)
 """(strategy, H) the supervisor chooses among under ``replanning.strategy = "auto"``."""
 TORQUE_VETO = 5.0
 """A re-plan whose references alone demand more than this many times a hip/knee joint's
-torque limit (and more than the plan in effect's) is declined; measured: 8.6 on a re-plan whose
-walk then failed, 2.8–4 on re-plans whose walks completed (README)."""
+torque limit (and more than the plan in effect's) is declined: chosen between two measured
+re-plans, one whose walk failed (its references 1,140 N·m beyond a limit) and one whose walk
+completed (447 N·m beyond); the limits are 150 and 250 N·m (README)."""
 FIRST_STEPS = 2
 """Steps regenerated before a re-plan's first references are ready: the re-planned one and
 the next."""
