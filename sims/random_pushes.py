@@ -3,9 +3,12 @@
 Each push is a horizontal CoM velocity jump of 0.2–0.6 m/s in a uniformly random direction, at
 a uniformly random instant of steps 2–6 of ``problems/push_recovery.toml`` (uneven terrain, real
 ``enforced`` foot, small initial errors), with its own push replaced. Every push is walked with
-re-planning off, with keyframe re-planning adopted only when predicted better (the default,
-``replanning.adoption = "predicted"``) and with every re-plan adopted (``"always"``), at the
-problem's default latency. Survival = all steps walked.
+re-planning off (``off``), with keyframe re-planning adopted only when predicted better (the
+default, ``replanning.adoption = "predicted"``: ``predicted``), with every re-plan adopted
+(``always``), re-planning at every detected disturbance rather than only outside R
+(``detection``), and with the strategy chosen by the prediction (``auto``, ``auto_detection``),
+at the problem's default latency. Survival = all steps walked. Results of earlier variants are
+kept (``--out`` is merged by push and variant).
 
     python sims/random_pushes.py [--n 50] [--seed 0] [--workers 2] [--out runs/random_pushes.json]
 """
@@ -22,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 PROBLEM = Path(__file__).resolve().parents[1] / "problems" / "push_recovery.toml"
-VARIANTS = ("off", "predicted", "always")
+VARIANTS = ("off", "predicted", "always", "detection", "auto", "auto_detection")
 
 
 def pushes(n: int, seed: int) -> list[dict[str, float]]:
@@ -44,7 +47,7 @@ def pushes(n: int, seed: int) -> list[dict[str, float]]:
 
 def walk(job: tuple[dict[str, float], str]) -> dict[str, object]:
     """One push under one variant."""
-    from phasewalk.problem import Adoption, Push, load_problem
+    from phasewalk.problem import Adoption, Push, ReplanStrategy, ReplanTrigger, load_problem
     from phasewalk.sim.result import EventKind
     from phasewalk.sim.walk import run_walk
 
@@ -53,6 +56,12 @@ def walk(job: tuple[dict[str, float], str]) -> dict[str, object]:
     pr = pr.replace(push=Push((push["dx"], push["dy"], 0.0), at_time=push["time"]))
     if variant == "always":
         pr = pr.replace(replanning=dataclasses.replace(pr.replanning, adoption=Adoption.ALWAYS))
+    if variant in ("detection", "auto_detection"):
+        pr = pr.replace(replanning=dataclasses.replace(pr.replanning,
+                                                       trigger=ReplanTrigger.DETECTION))
+    if variant in ("auto", "auto_detection"):
+        pr = pr.replace(replanning=dataclasses.replace(pr.replanning,
+                                                       strategy=ReplanStrategy.AUTO))
     w = run_walk(pr, replan_on=variant != "off")
     ev = w.result.events
     return {**push, "variant": variant, "completed": bool(w.result.outcome.completed),
@@ -71,9 +80,13 @@ def main() -> int:
     ap.add_argument("--variants", default=",".join(VARIANTS), help="of off,predicted,always")
     args = ap.parse_args()
     variants = [v for v in args.variants.split(",") if v]
-    jobs = [(p, v) for p in pushes(args.n, args.seed) for v in variants]
+    out = Path(args.out)
+    old = json.loads(out.read_text(encoding="utf-8")) if out.exists() else []
+    done_keys = {(r["time"], r["variant"]) for r in old}
+    jobs = [(p, v) for p in pushes(args.n, args.seed) for v in variants
+            if (p["time"], v) not in done_keys]
     with ProcessPoolExecutor(args.workers) as ex:
-        rows = list(ex.map(walk, jobs))
+        rows = old + list(ex.map(walk, jobs))
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(rows, indent=1), encoding="utf-8")
     print(f"{args.n} pushes (seed {args.seed}), 0.2-0.6 m/s, any direction, steps 2-6")

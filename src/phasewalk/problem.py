@@ -42,6 +42,7 @@ __all__ = [
     "Adoption",
     "LatencyModel",
     "ReplanStart",
+    "ReplanTrigger",
     "ReplanStrategy",
     "Replanning",
     "Robot",
@@ -143,6 +144,15 @@ class Adoption(enum.Enum):
     PREDICTED = "predicted"
     """Only a re-plan predicted to do better on the full-order robot than the plan in effect
     (``sim.prospects``: joint, centre-of-pressure margins from the measured state)."""
+
+
+class ReplanTrigger(enum.Enum):
+    """Which detected disturbances the run-time supervisor re-plans for."""
+
+    OUTSIDE_R = "outside_r"
+    """Those whose measured state lies outside R (Section 4.2)."""
+    DETECTION = "detection"
+    """Every detected one (the adoption check decides whether the re-plan is taken)."""
 
 
 class ReplanStart(enum.Enum):
@@ -358,6 +368,8 @@ class Replanning:
         adoption: ``predicted`` (adopt a re-plan only when its predicted prospects on the
             full-order robot beat the plan in effect's) or ``always``.
         start: The CoM state a re-plan starts from: ``nominal_jump`` or ``measured``.
+        trigger: Re-plan for a detected disturbance whose state is ``outside_r`` (the paper),
+            or at every ``detection`` (the adoption check then decides).
     """
 
     strategy: ReplanStrategy = _f(ReplanStrategy.KEYFRAME, doc="re-planning strategy")
@@ -376,6 +388,7 @@ class Replanning:
     latency_model: LatencyModel = _f(LatencyModel.FIXED, doc="fixed or measured latency")
     adoption: Adoption = _f(Adoption.PREDICTED, doc="which re-plans are adopted")
     start: ReplanStart = _f(ReplanStart.NOMINAL_JUMP, doc="the re-plan's start state")
+    trigger: ReplanTrigger = _f(ReplanTrigger.OUTSIDE_R, doc="which disturbances re-plan")
 
     def __post_init__(self) -> None:
         _validate(self)

@@ -84,6 +84,7 @@ from phasewalk.problem import (
     Problem,
     ReplanStart,
     ReplanStrategy,
+    ReplanTrigger,
     Stance,
 )
 from phasewalk.sim.prospects import JOINT_SCALE, Prospect, predict
@@ -234,8 +235,9 @@ class Replanner:
         self._detect(state, v[0:3])
         if self._pending is not None:
             return self._deliver(state)
-        if not (self.enabled and self._jump is not None and c.region is Region.OUTSIDE
-                and not c.finished):
+        trigger = (c.region is Region.OUTSIDE
+                   or self.problem.replanning.trigger is ReplanTrigger.DETECTION)
+        if not (self.enabled and self._jump is not None and trigger and not c.finished):
             return None
         tc = time.perf_counter()
         self._pending = self._replan(state, c, t0)
