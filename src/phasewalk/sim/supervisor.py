@@ -327,9 +327,11 @@ class Replanner:
         state (:mod:`phasewalk.sim.prospects`) over the steps the re-plans change and the next
         two (where they rejoin the plan, and where a disturbance the feet did not catch
         shows). A re-plan is out when its references alone demand more than ``TORQUE_VETO``
-        times a hip/knee torque limit (and more than the plan in effect's), or when it takes a
+        times a hip/knee torque limit (and more than the plan in effect's), when it takes a
         joint closer than ``JOINT_SCALE`` (0.1 rad) to its limit while the plan in effect does
-        not come as close; of the others the best (the CoM, flowing over its feet, stays within
+        not come as close, or when its own prospect is not clean (its CoM leaves the legs'
+        reach within the window and a joint comes within ``JOINT_SCALE`` of its limit: no
+        better bet than the plan in effect); of the others the best (the CoM, flowing over its feet, stays within
         the legs' reach longest, then the margins' score) is adopted if it beats the plan in
         effect the same way. A declined re-plan is an event with the predictions."""
         args = (state.step, state.t, state.q, state.v, horizon + 2, self.nominal.com_offset)
@@ -349,6 +351,10 @@ class Replanner:
             elif new.joint_margin < min(keep.joint_margin, JOINT_SCALE):
                 reasons.append(f"{name}: it takes a joint within {new.joint_margin:.3f} rad "
                                f"of its limit (the plan in effect: {keep.joint_margin:.3f} rad)")
+            elif np.isfinite(new.reach) and new.joint_margin < JOINT_SCALE:
+                reasons.append(f"{name}: its predicted CoM leaves the legs' reach after "
+                               f"{new.reach:.3f} s with a joint {new.joint_margin:.3f} rad from "
+                               "its limit (no clean prospect to switch to)")
             elif not new.better_than(keep):
                 reasons.append(f"{name}: predicted {new.text()} against {keep.text()} for the "
                                "plan in effect")
