@@ -20,6 +20,11 @@ smallest magnitude that the walk survives with re-planning and fails without is 
 (``LATERAL_CONTRAST``): without re-planning the left hip roll leaves its range in step 6
 (3.04 s); with KEYFRAME and with COM_SURFACE re-planning the lateral footholds are re-searched
 and the walk completes all 7 steps. At 0.16 m/s the walk survives without re-planning.
+
+These runs use the default latency model (re-plans take effect 10 ms after detection) and
+adoption check (``replanning.adoption = "predicted"``). With a latency longer than the 74 ms
+between the detection and the landing of foot 4 the re-plan is dropped and the walk is the
+walk without re-planning; with 20 ms the references change at detection + 20 ms and not before.
 """
 
 from __future__ import annotations
