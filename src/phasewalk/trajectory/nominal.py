@@ -52,6 +52,7 @@ from phasewalk.planner import Plan, StepPlan, pipm
 from phasewalk.problem import HipReference, Stance, Trajectory
 from phasewalk.trajectory.algorithm2 import (
     REACH_PHASES,
+    SOLE_PHASES,
     Algorithm2,
     SolverChoice,
     StepSolution,
@@ -59,6 +60,7 @@ from phasewalk.trajectory.algorithm2 import (
     algorithm2,
 )
 from phasewalk.trajectory.curves import CLEARANCE_WINDOW
+from phasewalk.trajectory.sole import SoleGround, sole_heights_fixed_point
 from phasewalk.trajectory.step_outputs import (
     STEP_REFERENCE,
     WINDOW_EDGE,
@@ -166,6 +168,9 @@ class NominalTrajectory:
         settings: The trajectory-generator settings used.
         com_offset: δ [m] (3): the hip references are p_CoM(t) − δ, the measured CoM state is
             (p_H + δ, ṗ_H).
+        ground: Sagittal position and height (x, z) of the footholds whose patches make the
+            ground (``physics.ground``) [m] (N×2): those of the plan first generated; a re-plan
+            moves footholds, not the ground.
 
     A trajectory regenerated for its first steps only (:func:`regenerate` with ``steps``)
     has no records for the plan's later steps yet (:attr:`complete` is False) until
@@ -176,6 +181,7 @@ class NominalTrajectory:
     steps: tuple[StepRecord, ...]
     settings: Trajectory
     com_offset: np.ndarray
+    ground: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)), repr=False)
     _lazy: dict[str, ca.Function] = field(default_factory=dict, init=False, repr=False,
                                           compare=False)
 
@@ -340,8 +346,8 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
          lift: np.ndarray, lift_v: np.ndarray, trunk0: np.ndarray, trunk_v: np.ndarray,
          touchdown: Touchdown,
          solver: SolverChoice, first_lift: tuple[float, float] | None = None,
-         stop: int | None = None, guesses: dict[int, np.ndarray] | None = None
-         ) -> list[StepRecord]:
+         stop: int | None = None, guesses: dict[int, np.ndarray] | None = None,
+         ground: np.ndarray | None = None) -> list[StepRecord]:
     """Algorithm 2 for plan steps ``start`` ≤ i < ``stop`` (None: to the end); ``first_lift``
     = (ζ_{k−1} [s], lift-off terrain height [m]) when the first step starts mid-swing (see
     :func:`partial_clearance`); ``guesses``: start points x0 by step index (a re-plan's old
@@ -376,16 +382,37 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
         guess = None if guesses is None else guesses.get(s.index)
         if guess is not None:  # the old solution of the same step (a re-plan changes little)
             prev = {"x": guess, "lam_x": None, "lam_g": None}
-        try:  # warm start from the last step of the same stance ...
-            sol, raw = a2.solve(p, settings, cold if prev is None else prev["x"],
-                                touchdown=touchdown, step=s.index,
-                                lam_x0=None if prev is None else prev["lam_x"],
-                                lam_g0=None if prev is None else prev["lam_g"])
-        except TrajectoryError:
-            if prev is None:
-                raise
-            # ... whose active set may not be this step's (an SQP can stall on it): cold
-            sol, raw = a2.solve(p, settings, cold, touchdown=touchdown, step=s.index)
+        solved: dict[str, object] = {}
+
+        def solve(heights: np.ndarray | None, a2: Algorithm2 = a2, p: np.ndarray = p,
+                  prev: dict[str, np.ndarray] | None = prev, cold: np.ndarray = cold,
+                  index: int = s.index) -> np.ndarray:
+            if heights is not None:
+                p[-len(SOLE_PHASES):] = heights
+            start_x = solved["raw"]["x"] if "raw" in solved else None  # type: ignore[index]
+            last = solved.get("raw", prev)
+            try:  # warm start from the last solve or the last step of the same stance ...
+                sol, raw = a2.solve(p, settings, cold if last is None else
+                                    (start_x if start_x is not None else last["x"]),
+                                    touchdown=touchdown, step=index,
+                                    lam_x0=None if last is None else last["lam_x"],
+                                    lam_g0=None if last is None else last["lam_g"])
+            except TrajectoryError:
+                if last is None:
+                    raise
+                # ... whose active set may not be this step's (an SQP can stall on it): cold
+                sol, raw = a2.solve(p, settings, cold, touchdown=touchdown, step=index)
+            solved["sol"], solved["raw"] = sol, raw
+            return sol.touchdown_velocity
+
+        sole = SoleGround.of(_ground(plan) if ground is None else ground, biped.foot.length,
+                             settings.sole_clearance, lift, lift_v, landing, s.duration)
+        if sole is None:
+            solve(None)
+        else:  # the swing without the sole rows first: a start an SQP can continue from
+            first_guess = solve(np.full(len(SOLE_PHASES), -1e3))
+            sole_heights_fixed_point(sole, solve, first_guess)
+        sol, raw = solved["sol"], solved["raw"]  # type: ignore[assignment]
         warm[s.stance] = raw
         swing, trunk, tp = _step_curves(s.t_start, s.t_end, settings.upright_fraction, lift,
                                         lift_v, trunk0, trunk_v, landing, sol)
@@ -400,6 +427,12 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
         lift, lift_v = np.array(s.foot), rec.post_swing_velocity.copy()
         trunk0, trunk_v = np.zeros(3), rec.post_trunk_rate.copy()
     return records
+
+
+def _ground(plan: Plan) -> np.ndarray:
+    """(x, z) of a plan's footholds and its final landing [m] (N×2)."""
+    feet = [s.foot for s in plan.steps] + [plan.next_foot]
+    return np.array([(f[0], f[2]) for f in feet], dtype=float)
 
 
 def _precheck(biped: Biped, index: int, stance: Stance, switch: np.ndarray, landing: np.ndarray,
@@ -467,4 +500,4 @@ def generate(plan: Plan, biped: Biped, settings: Trajectory, *,
                                "must be 3 finite numbers [m]")
     records = _run(plan, biped, settings, offset, 0, initial_swing_foot(plan), zero, zero,
                    zero, touchdown, solver)
-    return NominalTrajectory(plan, tuple(records), settings, offset)
+    return NominalTrajectory(plan, tuple(records), settings, offset, _ground(plan))

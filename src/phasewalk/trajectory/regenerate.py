@@ -15,7 +15,7 @@ from phasewalk.model import Biped
 from phasewalk.planner import Plan
 from phasewalk.problem import Trajectory
 from phasewalk.trajectory.algorithm2 import SolverChoice, Touchdown
-from phasewalk.trajectory.nominal import NominalTrajectory, _run
+from phasewalk.trajectory.nominal import NominalTrajectory, _ground, _run
 
 __all__ = ["complete", "regenerate"]
 
@@ -72,10 +72,11 @@ def regenerate(nominal: NominalTrajectory, new_plan: Plan, biped: Biped, *,
     lift_off = ((kept[-1].t_end, float(kept[-1].stance_ankle[2])) if kept
                 else (nominal.steps[0].t_start, 0.0))
     offset = nominal.com_offset
+    ground = nominal.ground if len(nominal.ground) else _ground(nominal.plan)
     records = kept + _run(new_plan, biped, settings, offset, 0, p[6:9], dp[6:9], p[3:6],
                           dp[3:6], touchdown, solver, first_lift=lift_off, stop=steps,
-                          guesses=_guesses(nominal))
-    return NominalTrajectory(new_plan, tuple(records), settings, offset)
+                          guesses=_guesses(nominal), ground=ground)
+    return NominalTrajectory(new_plan, tuple(records), settings, offset, ground)
 
 
 def _guesses(nominal: NominalTrajectory) -> dict[int, np.ndarray]:
@@ -102,6 +103,7 @@ def complete(nominal: NominalTrajectory, biped: Biped, *, touchdown: Touchdown =
     rest = _run(plan, biped, nominal.settings, nominal.com_offset, i,
                 np.array(plan.steps[i - 1].foot), last.post_swing_velocity.copy(), np.zeros(3),
                 last.post_trunk_rate.copy(), touchdown, solver,
-                guesses=None if previous is None else _guesses(previous))
+                guesses=None if previous is None else _guesses(previous),
+                ground=nominal.ground if len(nominal.ground) else None)
     return NominalTrajectory(plan, nominal.steps + tuple(rest), nominal.settings,
-                             nominal.com_offset)
+                             nominal.com_offset, nominal.ground)
