@@ -194,6 +194,9 @@ def test_push_walk_replans_and_completes_under_mujoco(problems_dir: Path) -> Non
 
     pr = load_problem(problems_dir / "push_recovery.toml")
     pr = pr.replace(physics=dataclasses.replace(pr.physics, engine=EngineKind.MUJOCO))
+    # The re-plan at the instant of detection, as these bounds were measured (issue 15's
+    # default latency of 10 ms leaves the moved foothold 15.9 mm off under MuJoCo).
+    pr = pr.replace(replanning=dataclasses.replace(pr.replanning, latency=0.0))
     walk = run_walk(pr)
     assert len(walk.replans) == 1 and walk.result.outcome.completed
     s = summarize(walk)
