@@ -109,7 +109,9 @@ def test_local_pool_reruns_the_jobs_of_a_killed_process():
         first = futures[0]
         while not (backend._exec and backend._exec._processes):
             threading.Event().wait(0.05)
-        threading.Event().wait(2.0)  # the workers are importing phasewalk or simulating
+        # Kill while the first job is in flight (its worker is still importing phasewalk or
+        # already simulating): a fixed 2 s wait raced a walk that now runs in under 2 s.
+        threading.Event().wait(0.2)
         assert not first.done()
         os.kill(next(iter(backend._exec._processes)), signal.SIGKILL)
         records = [f.result(timeout=300) for f in futures]

@@ -41,6 +41,10 @@ __all__ = [
     "Planner",
     "Problem",
     "Push",
+    "Adoption",
+    "LatencyModel",
+    "ReplanStart",
+    "ReplanTrigger",
     "ReplanStrategy",
     "Replanning",
     "Robot",
@@ -118,6 +122,49 @@ class ReplanStrategy(enum.Enum):
     """Shift the contact switching instant (the next foot placement only)."""
     COMBINED = "combined"
     """Keyframes and CoM surfaces together."""
+    AUTO = "auto"
+    """The run-time supervisor chooses, at each disturbance, among keyframe (H = 1) and CoM
+    surface (H = 1, 2) re-plans the one with the best predicted prospects on the full-order
+    robot (``sim.supervisor.AUTO_CANDIDATES``), and adopts it only if predicted better than
+    the plan in effect (whatever ``adoption`` says)."""
+
+
+class LatencyModel(enum.Enum):
+    """When a re-plan's references take effect in the simulated loop."""
+
+    FIXED = "fixed"
+    """``replanning.latency`` after the detection (0: at once, the computer of the paper)."""
+    MEASURED = "measured"
+    """After the wall time the re-plan took on this machine (detection → references)."""
+
+
+class Adoption(enum.Enum):
+    """Which computed re-plans the run-time supervisor adopts."""
+
+    ALWAYS = "always"
+    """Every successful re-plan (the paper's supervisor)."""
+    PREDICTED = "predicted"
+    """Only a re-plan predicted to do better on the full-order robot than the plan in effect
+    (``sim.prospects``: joint, centre-of-pressure margins from the measured state)."""
+
+
+class ReplanTrigger(enum.Enum):
+    """Which detected disturbances the run-time supervisor re-plans for."""
+
+    OUTSIDE_R = "outside_r"
+    """Those whose measured state lies outside R (Section 4.2)."""
+    DETECTION = "detection"
+    """Every detected one (the adoption check decides whether the re-plan is taken)."""
+
+
+class ReplanStart(enum.Enum):
+    """The CoM state a re-plan starts from."""
+
+    NOMINAL_JUMP = "nominal_jump"
+    """The plan's CoM at the detection plus the detected velocity jump (Section 7.3's pushed
+    state; the tracking error before the push stays the controller's)."""
+    MEASURED = "measured"
+    """The measured CoM state (p_H + δ, ṗ_H)."""
 
 
 def _f(default: Any = dataclasses.MISSING, *, unit: str = "", doc: str = "", gt: float | None = None,
@@ -314,6 +361,18 @@ class Replanning:
             that the swing foot can still reach the foothold in the time left, at this
             speed or at the speed the nominal swing needs if that is more (``planner.replan``
             swing reach) [m/s].
+        latency: Time from a disturbance's detection to the re-plan's references taking
+            effect in the simulated loop under ``latency_model = "fixed"``; until then the
+            references in effect run [s]. The default 10 ms covers the measured detection →
+            references time of the current and next step (README, ``phasewalk bench``) with
+            margin; 0 applies a re-plan at the instant of detection.
+        latency_model: ``fixed`` (``latency``) or ``measured`` (the wall time each re-plan
+            took in the run).
+        adoption: ``predicted`` (adopt a re-plan only when its predicted prospects on the
+            full-order robot beat the plan in effect's) or ``always``.
+        start: The CoM state a re-plan starts from: ``nominal_jump`` or ``measured``.
+        trigger: Re-plan for a detected disturbance whose state is ``outside_r`` (the paper),
+            or at every ``detection`` (the adoption check then decides).
     """
 
     strategy: ReplanStrategy = _f(ReplanStrategy.KEYFRAME, doc="re-planning strategy")
@@ -328,6 +387,11 @@ class Replanning:
     apex_velocity_max: float = _f(1.5, unit="m/s", gt=0.0)
     detection_threshold: float = _f(0.05, unit="m/s", gt=0.0, le=10.0)
     swing_speed_max: float = _f(3.0, unit="m/s", gt=0.0, le=20.0)
+    latency: float = _f(0.01, unit="s", ge=0.0, le=1.0, doc="detection → references [s]")
+    latency_model: LatencyModel = _f(LatencyModel.FIXED, doc="fixed or measured latency")
+    adoption: Adoption = _f(Adoption.PREDICTED, doc="which re-plans are adopted")
+    start: ReplanStart = _f(ReplanStart.NOMINAL_JUMP, doc="the re-plan's start state")
+    trigger: ReplanTrigger = _f(ReplanTrigger.OUTSIDE_R, doc="which disturbances re-plan")
 
     def __post_init__(self) -> None:
         _validate(self)

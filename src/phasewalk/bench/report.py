@@ -56,8 +56,12 @@ def table(rows: list[tuple[str, Row]]) -> str:
             if r.target:
                 target = f"   target {r.target}: " + {None: "-", True: "met",
                                                        False: "MISSED"}[r.met]
-            lines.append(f"      median {duration(r.timing.median)} (IQR "
-                         f"{duration(r.timing.spread)}, {r.timing.repeats} repeats){target}")
+            tail = ""
+            if r.timing.p99 is not None:
+                tail = f", p99 {duration(r.timing.p99)}, max {duration(r.timing.max)}"
+            lines += _wrap(f"median {duration(r.timing.median)} (IQR "
+                           f"{duration(r.timing.spread)}{tail}, {r.timing.repeats} repeats)"
+                           f"{target}", "      ")
         if r.baseline:
             base = r.baseline_timing.median if r.baseline_timing else None
             speed = "" if r.speedup is None else f": {r.speedup:.2f}x"
@@ -67,7 +71,8 @@ def table(rows: list[tuple[str, Row]]) -> str:
 
 def missed(rows: list[tuple[str, Row]]) -> list[str]:
     """``suite: figure (target)`` of every row that misses its target."""
-    return [f"{name}: {r.figure} (median {duration(r.timing.median)}, target {r.target})"
+    return [f"{name}: {r.figure} (median {duration(r.timing.median)}, p99 "
+            f"{duration(r.timing.p99)}, max {duration(r.timing.max)}, target {r.target})"
             for name, r in rows if r.met is False]
 
 
@@ -75,7 +80,7 @@ def to_json(rows: list[tuple[str, Row]]) -> str:
     """The ``--json`` file's text: one object per row, times in seconds."""
     data = [{"suite": name, "figure": r.figure, "median_s": r.timing.median,
              "q1_s": r.timing.q1, "q3_s": r.timing.q3, "repeats": r.timing.repeats,
-             "baseline": r.baseline,
+             "p99_s": r.timing.p99, "max_s": r.timing.max, "baseline": r.baseline,
              "baseline_median_s": r.baseline_timing.median if r.baseline_timing else None,
              "speedup": r.speedup, "target": r.target, "target_s": r.target_s,
              "met": r.met} for name, r in rows]

@@ -42,14 +42,13 @@ import casadi as ca
 import numpy as np
 
 from phasewalk.exceptions import (
-    PhasewalkError,
     ProblemError,
     TrajectoryError,
     UnreachableError,
 )
 from phasewalk.model import Biped
 from phasewalk.model.posture import com_offset as model_com_offset
-from phasewalk.planner import Plan, pipm
+from phasewalk.planner import Plan, StepPlan, pipm
 from phasewalk.problem import HipReference, Stance, Trajectory
 from phasewalk.trajectory.algorithm2 import (
     REACH_PHASES,
@@ -60,20 +59,23 @@ from phasewalk.trajectory.algorithm2 import (
     Touchdown,
     algorithm2,
 )
-from phasewalk.trajectory.bezier import bezier_derivatives
+from phasewalk.trajectory.curves import CLEARANCE_WINDOW
 from phasewalk.trajectory.sole import SoleGround, sole_heights_fixed_point
-from phasewalk.trajectory.curves import (
-    CLEARANCE_WINDOW,
-    swing_control_points,
-    trunk_control_points,
+from phasewalk.trajectory.step_outputs import (
+    STEP_REFERENCE,
+    WINDOW_EDGE,
+    com_samples,
+    curve_points,
+    step_outputs,
+    step_samples,
+    unreachable_samples,
 )
 
-__all__ = ["NominalTrajectory", "StepRecord", "generate", "hip_offset", "initial_swing_foot",
-           "partial_clearance", "regenerate"]
+__all__ = ["STEP_REFERENCE", "WINDOW_EDGE", "NominalTrajectory", "StepRecord", "generate",
+           "hip_offset", "initial_swing_foot", "partial_clearance", "step_outputs"]
 
 _LOG = logging.getLogger(__name__)
 _REACH_SAMPLES = 11
-
 
 @dataclass(frozen=True, slots=True)
 class StepRecord:
@@ -102,7 +104,7 @@ class StepRecord:
         com_offset: δ: the hip reference is p_CoM − δ [m] (3).
         parameters: The NLP parameter vector p of the step (see ``PARAMETERS``), e.g. to
             solve the same step with another ``nlpsol`` plugin.
-        com: The plan's ``com`` Function this step's hip part comes from.
+        plan_step: The plan's step this record's hip part comes from (its CoM flow).
     """
 
     index: int
@@ -126,7 +128,19 @@ class StepRecord:
     status: str
     com_offset: np.ndarray
     parameters: np.ndarray = field(repr=False)
-    com: ca.Function = field(repr=False)
+    plan_step: StepPlan = field(repr=False)
+
+    @property
+    def reference(self) -> np.ndarray:
+        """θ_k: the step's reference parameters (:data:`STEP_REFERENCE`, for
+        :func:`step_outputs`)."""
+        st = self.plan_step
+        x = st.start_state
+        return np.concatenate([[self.t_start, self.t_end, self.t_upright],
+                               [x[0], x[1], x[3], x[4], st.omega], st.foot, st.surface,
+                               self.com_offset,
+                               np.asarray(self.swing_control, float).ravel(order="F"),
+                               np.asarray(self.trunk_control, float).ravel(order="F")])
 
     @property
     def post_swing_velocity(self) -> np.ndarray:
@@ -154,19 +168,62 @@ class NominalTrajectory:
         settings: The trajectory-generator settings used.
         com_offset: δ [m] (3): the hip references are p_CoM(t) − δ, the measured CoM state is
             (p_H + δ, ṗ_H).
-        outputs: Function ``outputs``: input ``t`` [s]; outputs ``p`` (9), ``dp`` (9),
-            ``ddp`` (9): p(t), ṗ(t), p̈(t) in the order of Eq. 20 for the step containing t.
         ground: Sagittal position and height (x, z) of the footholds whose patches make the
             ground (``physics.ground``) [m] (N×2): those of the plan first generated; a re-plan
             moves footholds, not the ground.
+
+    A trajectory regenerated for its first steps only (:func:`regenerate` with ``steps``)
+    has no records for the plan's later steps yet (:attr:`complete` is False) until
+    :func:`complete` adds them.
     """
 
     plan: Plan
     steps: tuple[StepRecord, ...]
     settings: Trajectory
     com_offset: np.ndarray
-    outputs: ca.Function = field(repr=False)
     ground: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)), repr=False)
+    _lazy: dict[str, ca.Function] = field(default_factory=dict, init=False, repr=False,
+                                          compare=False)
+
+    @property
+    def outputs(self) -> ca.Function:
+        """Function ``outputs``: input ``t`` [s]; outputs ``p`` (9), ``dp`` (9), ``ddp`` (9):
+        p(t), ṗ(t), p̈(t) in the order of Eq. 20 for the step containing t (built on first
+        use; the simulator evaluates :func:`step_outputs` per step instead)."""
+        if "outputs" not in self._lazy:
+            self._lazy["outputs"] = _outputs_function(self.steps)
+        return self._lazy["outputs"]
+
+    @property
+    def complete(self) -> bool:
+        """Whether every step of the plan has its record."""
+        return self.steps[-1].index == self.plan.steps[-1].index
+
+    def record(self, index: int) -> StepRecord:
+        """The record of step k = ``index``.
+
+        Raises:
+            TrajectoryError: If there is none (e.g. not regenerated yet).
+        """
+        for rec in reversed(self.steps):
+            if rec.index == index:
+                return rec
+        raise TrajectoryError("nominal", "no_record",
+                              f"step {index} has no record (steps {self.steps[0].index}.."
+                              f"{self.steps[-1].index})")
+
+    def step_reference(self, index: int, t: float
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """p, ṗ, p̈ of step k = ``index`` at t, extended linearly outside its window
+        [ζ_{k−1}, ζ_k) (p̈ = 0: what the simulator tracks around early or late landings)."""
+        rec = self.record(index)
+        lo, hi = rec.t_start, rec.t_end - WINDOW_EDGE
+        th = rec.reference
+        if lo <= t <= hi:
+            return tuple(np.asarray(o).ravel() for o in step_outputs()(t, th))  # type: ignore[return-value]
+        edge = hi if t > hi else lo
+        p, dp, _ = (np.asarray(o).ravel() for o in step_outputs()(edge, th))
+        return p + dp * (t - edge), dp, np.zeros(9)
 
     @property
     def landing_instants(self) -> tuple[float, ...]:
@@ -183,8 +240,8 @@ class NominalTrajectory:
         return self.step_at(t).stance
 
     def at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Numeric p(t), ṗ(t), p̈(t) (9 each)."""
-        p, dp, ddp = self.outputs(t)
+        """Numeric p(t), ṗ(t), p̈(t) (9 each) of the record holding t (as ``outputs``)."""
+        p, dp, ddp = step_outputs()(t, self.step_at(t).reference)
         return np.array(p).ravel(), np.array(dp).ravel(), np.array(ddp).ravel()
 
     def com_state(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -224,54 +281,34 @@ def _step_curves(s_start: float, s_end: float, lam: float, lift: np.ndarray,
                  lift_v: np.ndarray, trunk0: np.ndarray, trunk_v: np.ndarray, landing: np.ndarray,
                  sol: StepSolution) -> tuple[np.ndarray, np.ndarray, float]:
     dur = s_end - s_start
-    swing = np.array(swing_control_points(lift, lift_v, landing, sol.touchdown_velocity,
-                                          sol.heights, dur))
-    trunk = np.array(trunk_control_points(trunk0, trunk_v, lam * dur))
-    return swing, trunk, s_start + lam * dur
+    swing, trunk = curve_points()(lift, lift_v, landing, sol.touchdown_velocity, sol.heights,
+                                   dur, trunk0, trunk_v, lam * dur)
+    return np.array(swing), np.array(trunk), s_start + lam * dur
 
 
 def _check_reach(biped: Biped, rec: StepRecord) -> None:
-    """Numeric IK along the step: every sampled configuration must be reachable."""
-    for t in np.linspace(rec.t_start, rec.t_end, _REACH_SAMPLES):
-        p, dp, _ = _record_outputs(rec, float(t), numeric=True)
+    """IK along the step (``_REACH_SAMPLES`` samples): every sampled configuration must be
+    reachable, within the joint limits and not singular — the checks of
+    ``Biped.solve_inverse_kinematics``, on all samples in one evaluation; a failing sample is
+    re-checked by it for its message."""
+    ts = np.linspace(rec.t_start, rec.t_end, _REACH_SAMPLES)
+    p, dp, _ = (np.asarray(o) for o in step_samples(_REACH_SAMPLES)(ts[None, :],
+                                                                     rec.reference))
+    for i in unreachable_samples(biped, rec.stance, p, dp, rec.stance_ankle):
+        t = float(ts[i])
         try:
-            biped.solve_inverse_kinematics(rec.stance, p, dp, rec.stance_ankle)
+            biped.solve_inverse_kinematics(rec.stance, p[:, i], dp[:, i], rec.stance_ankle)
         except UnreachableError as e:
             raise UnreachableError(f"step {rec.index} at t = {t:.4f} s (ζ_{rec.index - 1} = "
                                    f"{rec.t_start:.4f}, ζ_{rec.index} = {rec.t_end:.4f} s): "
                                    f"{e}") from None
 
 
-def _record_outputs(rec: StepRecord, t: ca.SX | float, numeric: bool = False
-                    ) -> tuple[ca.SX, ca.SX, ca.SX]:
-    """p, ṗ, p̈ of one step's curves at t (symbolic, or numeric arrays)."""
-    dur = rec.t_end - rec.t_start
-    if numeric:  # numpy all the way: the reach check samples every step of every (re)plan
-        t = float(t)
-        sw = bezier_derivatives(np.asarray(rec.swing_control), (t - rec.t_start) / dur, dur)
-        tp = rec.t_upright - rec.t_start
-        tr = (bezier_derivatives(np.asarray(rec.trunk_control), (t - rec.t_start) / tp, tp)
-              if t < rec.t_upright else (np.zeros(3),) * 3)
-        com = [np.asarray(c, dtype=float).ravel() for c in rec.com(t)]
-        com[0] = com[0] - rec.com_offset
-        return tuple(np.concatenate([com[i], np.ravel(tr[i]), np.ravel(sw[i])])  # type: ignore[return-value]
-                     for i in range(3))
-    sw = bezier_derivatives(ca.DM(rec.swing_control), (t - rec.t_start) / dur, dur)
-    tp = rec.t_upright - rec.t_start
-    tr = bezier_derivatives(ca.DM(rec.trunk_control), (t - rec.t_start) / tp, tp)
-    upright = t < rec.t_upright
-    tr = [ca.if_else(upright, x, ca.DM.zeros(3)) for x in tr]
-    com = list(rec.com(t))
-    com[0] = com[0] - ca.DM(rec.com_offset)
-    out = [ca.vertcat(com[i], tr[i], sw[i]) for i in range(3)]
-    return out[0], out[1], out[2]
-
-
 def _outputs_function(records: Sequence[StepRecord]) -> ca.Function:
     t = ca.SX.sym("t")
-    out = list(_record_outputs(records[-1], t))
+    out = list(step_outputs()(t, ca.DM(records[-1].reference)))
     for rec in reversed(records[:-1]):
-        mine = _record_outputs(rec, t)
+        mine = step_outputs()(t, ca.DM(rec.reference))
         out = [ca.if_else(t < rec.t_end, mine[i], out[i]) for i in range(3)]
     return ca.Function("outputs", [t], out, ["t"], ["p", "dp", "ddp"])
 
@@ -309,12 +346,16 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
          lift: np.ndarray, lift_v: np.ndarray, trunk0: np.ndarray, trunk_v: np.ndarray,
          touchdown: Touchdown,
          solver: SolverChoice, first_lift: tuple[float, float] | None = None,
+         stop: int | None = None, guesses: dict[int, np.ndarray] | None = None,
          ground: np.ndarray | None = None) -> list[StepRecord]:
-    """Algorithm 2 from plan step ``start`` on; ``first_lift`` = (ζ_{k−1} [s], lift-off
-    terrain height [m]) when the first step starts mid-swing (see :func:`partial_clearance`)."""
+    """Algorithm 2 for plan steps ``start`` ≤ i < ``stop`` (None: to the end); ``first_lift``
+    = (ζ_{k−1} [s], lift-off terrain height [m]) when the first step starts mid-swing (see
+    :func:`partial_clearance`); ``guesses``: start points x0 by step index (a re-plan's old
+    solutions), else the last step of the same stance's solution, else the naive touchdown."""
     records: list[StepRecord] = []
     warm: dict[Stance, dict[str, np.ndarray]] = {}
-    for i in range(start, len(plan.steps)):
+    end = len(plan.steps) if stop is None else min(stop, len(plan.steps))
+    for i in range(start, end):
         s = plan.steps[i]
         landing = _landing_foot(plan, i)
         sw = np.array(s.switch_state)
@@ -331,13 +372,16 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
         p = Algorithm2.parameters(com_position=sw[:3], com_velocity=sw[3:], next_com_velocity=target,
                                   stance_ankle=s.foot, landing=landing, lift_off=lift,
                                   lift_off_velocity=lift_v, duration=s.duration, clear_height=clear,
-                                  hip_samples=[np.ravel(plan.com_at(s.t_start + ph * s.duration)[0])
-                                               - offset for ph in REACH_PHASES],
+                                  hip_samples=com_samples(s, [s.t_start + ph * s.duration
+                                                               for ph in REACH_PHASES]) - offset,
                                   clearance_window=window,
                                   touchdown_slope=settings.max_touchdown_slope)
         _precheck(biped, s.index, s.stance, sw, landing, s.foot, settings)
         prev = warm.get(s.stance)
         cold = np.r_[0.0, 0.0, -settings.min_touchdown_speed, np.full(3, clear + 0.05)]
+        guess = None if guesses is None else guesses.get(s.index)
+        if guess is not None:  # the old solution of the same step (a re-plan changes little)
+            prev = {"x": guess, "lam_x": None, "lam_g": None}
         solved: dict[str, object] = {}
 
         def solve(heights: np.ndarray | None, a2: Algorithm2 = a2, p: np.ndarray = p,
@@ -366,8 +410,8 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
         if sole is None:
             solve(None)
         else:  # the swing without the sole rows first: a start an SQP can continue from
-            guess = solve(np.full(len(SOLE_PHASES), -1e3))
-            sole_heights_fixed_point(sole, solve, guess)
+            first_guess = solve(np.full(len(SOLE_PHASES), -1e3))
+            sole_heights_fixed_point(sole, solve, first_guess)
         sol, raw = solved["sol"], solved["raw"]  # type: ignore[assignment]
         warm[s.stance] = raw
         swing, trunk, tp = _step_curves(s.t_start, s.t_end, settings.upright_fraction, lift,
@@ -375,7 +419,7 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
         rec = StepRecord(s.index, s.stance, s.t_start, s.t_end, tp, np.array(s.foot), landing,
                          swing, trunk, sol.touchdown_velocity, target, sol.post_velocity,
                          sol.residual, sol.impulse, sol.q, sol.v_minus, sol.v_plus, touchdown,
-                         sol.status, offset, p, plan.com)
+                         sol.status, offset, p, s)
         _check_reach(biped, rec)
         _LOG.debug("step %d: residual %.3g m/s (%s, %d iterations)", s.index, sol.residual,
                    sol.status, sol.iterations)
@@ -396,8 +440,11 @@ def _precheck(biped: Biped, index: int, stance: Stance, switch: np.ndarray, land
     """The pre-impact pose must be reachable before the NLP sees it (else IK gives NaN)."""
     p = np.r_[switch[:3], np.zeros(3), landing]
     dp = np.r_[switch[3:6], np.zeros(3), 0.0, 0.0, -settings.min_touchdown_speed]
+    ankle = np.asarray(foot, dtype=float)
+    if not unreachable_samples(biped, stance, p[:, None], dp[:, None], ankle):
+        return
     try:
-        biped.solve_inverse_kinematics(stance, p, dp, np.asarray(foot, dtype=float))
+        biped.solve_inverse_kinematics(stance, p, dp, ankle)
     except UnreachableError as e:
         raise UnreachableError(f"step {index}: pre-impact pose at ζ_{index} (hip "
                                f"{np.round(switch[:3], 4).tolist()} m, stance foot "
@@ -453,59 +500,4 @@ def generate(plan: Plan, biped: Biped, settings: Trajectory, *,
                                "must be 3 finite numbers [m]")
     records = _run(plan, biped, settings, offset, 0, initial_swing_foot(plan), zero, zero,
                    zero, touchdown, solver)
-    return NominalTrajectory(plan, tuple(records), settings, offset,
-                             _outputs_function(records), _ground(plan))
-
-
-def regenerate(nominal: NominalTrajectory, new_plan: Plan, biped: Biped, *,
-               from_step: int | None = None, settings: Trajectory | None = None,
-               touchdown: Touchdown = Touchdown.OPTIMAL, solver: SolverChoice = "ipopt"
-               ) -> NominalTrajectory:
-    """Re-plan: keep the records before ``from_step``, regenerate the new plan's steps.
-
-    The new plan's first step starts at its t_start (ζ_{k−1}, or a re-planning time inside
-    step k); its swing and trunk curves start from the old nominal's p(t_start), ṗ(t_start),
-    so p stays C¹ across the re-plan. The result describes the walk from the re-planning time
-    on: on [ζ_{k−1}, t_start) its ``outputs`` extend the new step k backwards rather than
-    repeating the old curve (the simulator keeps the references in effect at each impact for
-    the reset map). It keeps the nominal's ``com_offset``. Its swing clearance follows the
-    mid-step rule of the module docstring, with ζ_{k−1} and the lift-off foothold of the kept
-    step k−1 (for k = 1: the nominal's first t_start and terrain height 0 of
-    ``initial_swing_foot``).
-
-    Args:
-        nominal: The current nominal trajectory.
-        new_plan: The re-planned CoM plan (``plan_from_state``), starting with step k.
-        biped: The robot.
-        from_step: k; None for the new plan's first step index.
-        settings: Settings; None keeps the nominal's.
-        touchdown: As :func:`generate`.
-        solver: As :func:`generate`.
-
-    Raises:
-        PhasewalkError: If ``from_step`` is not the new plan's first step or its stance
-            differs from the old step k's.
-        UnreachableError, TrajectoryError: As :func:`generate`.
-    """
-    settings = nominal.settings if settings is None else settings
-    first = new_plan.steps[0]
-    k = first.index if from_step is None else from_step
-    if k != first.index:
-        raise PhasewalkError(f"regenerate: from_step = {k} but the new plan starts with step "
-                             f"{first.index}")
-    kept = [r for r in nominal.steps if r.index < k]
-    t0 = first.t_start
-    old = nominal.step_at(t0)
-    if old.stance is not first.stance:
-        raise PhasewalkError(f"regenerate: step {k} has stance {first.stance.value} in the new "
-                             f"plan but {old.stance.value} in the nominal at t = {t0:.4f} s")
-    p, dp, _ = nominal.at(t0)
-    lift_off = ((kept[-1].t_end, float(kept[-1].stance_ankle[2])) if kept
-                else (nominal.steps[0].t_start, 0.0))
-    offset = nominal.com_offset
-    ground = nominal.ground if len(nominal.ground) else _ground(nominal.plan)
-    records = kept + _run(new_plan, biped, settings, offset, 0, p[6:9], dp[6:9], p[3:6],
-                          dp[3:6], touchdown, solver, first_lift=lift_off, ground=ground)
-    return NominalTrajectory(new_plan, tuple(records), settings, offset,
-                             _outputs_function(records), ground)
-
+    return NominalTrajectory(plan, tuple(records), settings, offset, _ground(plan))
