@@ -77,7 +77,7 @@ def test_impacts_feed_post_impact_analysis(assumed_run: SimResult, flat_problem:
     x_plus = res.reset_map(imp.time, imp.x_minus)
     assert np.abs(x_plus - imp.x_plus).max() < 1e-6
     constants = lyapunov_constants(flat_problem.control.kp, flat_problem.control.kd)
-    analysis = post_impact_analysis(constants, res.impacts, res.reset_map, samples=2)
+    analysis = post_impact_analysis(constants, res.impacts, res.reset_map)
     assert np.all(np.isfinite(analysis.L_dt)) and np.all(np.isfinite(analysis.L_dx))
 
 

@@ -47,8 +47,8 @@ def suite(quick: bool) -> list[Row]:
     rb = problem.robustness
     u_max = rb.tau_max / (nominal.mass * nominal.gravity)
     classify = time_call(lambda: auto.classify(t, state), repeats=repeats, number=200)
-    direct = time_call(lambda: fn(t, ca.DM(state), table, rb.epsilon, u_max, rb.recovery_phase),
-                       repeats=repeats, number=200)
+    direct = time_call(lambda: fn(t, ca.DM(state), table, rb.epsilon, u_max, rb.recovery_phase,
+                                  auto.w_max), repeats=repeats, number=200)
     return [
         Row("automaton classification of a CoM state (every control tick)", classify,
             "classifier Function called with DM inputs", direct, "< 50 µs", 5e-5),

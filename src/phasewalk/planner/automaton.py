@@ -155,7 +155,8 @@ def classifier(n_steps: int) -> ca.Function:
     Returns:
         Function ``classifier``: inputs ``t`` [s], ``state`` (x, y, z, ẋ, ẏ, ż), ``table``
         (N × 8: x_foot, y_foot, ω, ẋ_apex, x_switch, ζ_k, E_y*, side ±1), ``epsilon``
-        [m²/s²], ``u_max`` ū = τ_max/(m g) [m], ``recovery_phase`` ζ̄ [m]; outputs
+        [m²/s²], ``u_max`` ū = τ_max/(m g) [m], ``recovery_phase`` ζ̄ [m], ``w_max``
+        w̄ = d_max/(m g) [m] (the bundles keep ū − w̄ against the disturbance); outputs
         ``position`` (k − k_1, 0-based), ``sigma``, ``rho``, ``sagittal`` and ``lateral``
         region codes (0 invariant, 1 recoverable, 2 outside), ``sigma_lateral``,
         ``finished``.
@@ -164,6 +165,7 @@ def classifier(n_steps: int) -> ca.Function:
     s = ca.SX.sym("state", 6)
     table = ca.SX.sym("table", n_steps, len(_COLS))
     eps, um, zb = ca.SX.sym("epsilon"), ca.SX.sym("u_max"), ca.SX.sym("recovery_phase")
+    wm = ca.SX.sym("w_max")
     x = s[0]
     pos = ca.SX(0)
     for j in range(n_steps - 1):
@@ -173,15 +175,15 @@ def classifier(n_steps: int) -> ca.Function:
         sel = ca.if_else(pos == j, 1, 0)
         row = [row[c] + sel * table[j, c] for c in range(len(_COLS))]
     xf, yf, w, va, xs, t_end, ey, _ = row
-    sig, in_b, rho, in_r, _ = sagittal_bundles()(x, s[3], xf, w, va, xs, eps, um, zb)
+    sig, in_b, rho, in_r, _, _ = sagittal_bundles()(x, s[3], xf, w, va, xs, eps, um, zb, wm)
     sig_y, in_by, _, in_ry = lateral_bundles()(s[1], s[4], yf, w, ey, ca.fmax(t_end - t, 0),
-                                               eps, um)
+                                               eps, um, wm)
     code_x = ca.if_else(in_b, 0, ca.if_else(in_r, 1, 2))
     code_y = ca.if_else(in_by, 0, ca.if_else(in_ry, 1, 2))
     finished = x >= table[n_steps - 1, 4]
-    return ca.Function("classifier", [t, s, table, eps, um, zb],
+    return ca.Function("classifier", [t, s, table, eps, um, zb, wm],
                        [pos, sig, rho, code_x, code_y, sig_y, finished],
-                       ["t", "state", "table", "epsilon", "u_max", "recovery_phase"],
+                       ["t", "state", "table", "epsilon", "u_max", "recovery_phase", "w_max"],
                        ["position", "sigma", "rho", "sagittal", "lateral", "sigma_lateral",
                         "finished"])
 
@@ -192,10 +194,11 @@ class _ClassifierBuffer:
     __slots__ = ("_args", "_buf", "_call", "_out")
 
     def __init__(self, fn: ca.Function, table: np.ndarray, epsilon: float, u_max: float,
-                 recovery_phase: float) -> None:
+                 recovery_phase: float, w_max: float) -> None:
         # Dense casadi matrices are column-major: the transposed C array has that layout.
         self._args = [np.zeros(1), np.zeros(6), np.ascontiguousarray(table.T),
-                      np.array([epsilon]), np.array([u_max]), np.array([recovery_phase])]
+                      np.array([epsilon]), np.array([u_max]), np.array([recovery_phase]),
+                      np.array([w_max])]
         self._out = np.zeros(fn.n_out())
         self._buf, self._call = fn.buffer()
         for i, a in enumerate(self._args):
@@ -226,6 +229,7 @@ class Automaton:
         u_max: ū = τ_max/(m g) [m].
         recovery_phase: ζ̄ [m].
         table: The per-step data of :func:`classifier` (N × 8).
+        w_max: w̄ = d_max/(m g), the disturbance's equivalent shift [m].
     """
 
     plan: Plan
@@ -236,13 +240,14 @@ class Automaton:
     u_max: float
     recovery_phase: float
     table: ca.DM = field(compare=False, repr=False)
+    w_max: float = 0.0
     _buffer: _ClassifierBuffer | None = field(default=None, init=False, compare=False,
                                               repr=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "_buffer", _ClassifierBuffer(
             classifier(len(self.domains)), np.array(self.table), self.epsilon, self.u_max,
-            self.recovery_phase))
+            self.recovery_phase, self.w_max))
 
     @classmethod
     def from_plan(cls, plan: Plan, robustness: Robustness) -> Automaton:
@@ -266,7 +271,8 @@ class Automaton:
             x_prev = xs
         return cls(plan, (Stance.LEFT, Stance.RIGHT), tuple(domains), tuple(edges),
                    robustness.epsilon, robustness.tau_max / (plan.mass * plan.gravity),
-                   robustness.recovery_phase, ca.DM(rows))
+                   robustness.recovery_phase, ca.DM(rows),
+                   robustness.disturbance_max / (plan.mass * plan.gravity))
 
     def classify(self, t: float, state: Sequence[float]) -> Classification:
         """Location (k, q_k) and region of a measured CoM state at time t.

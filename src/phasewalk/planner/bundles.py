@@ -1,57 +1,63 @@
 r"""Invariant and recoverability bundles of the PIPM (Section 4.1, Defs. 2–3).
 
 Dynamics with torso torque. From Eq. 2 on the surface z = a x + b y + c (with τ_z = 0), the
-PIPM of one step is, with ω² = g / z_apex,
+PIPM of one step is, with ω² = g / z_apex and a disturbance torque τ_d, |τ_d| ≤ d_max,
 
-    ẍ = ω² (x − x_f) − ω² τ_y / (m g),        ÿ = ω² (y − y_f) + ω² τ_x / (m g).
+    ẍ = ω² (x − x_f) − ω² (τ_y + τ_d,y) / (m g),    ÿ = ω² (y − y_f) + ω² (τ_x + τ_d,x) / (m g).
 
 (The lateral torque enters with a + sign when derived from Eq. 2; Eq. 4 as printed has −.)
-Write ū = τ_max / (m g) [m] for the largest equivalent centre-of-pressure shift and
-w̄ = d_max / (m g) for the disturbance's.
+Write ū = τ_max / (m g) [m] for the largest equivalent centre-of-pressure shift of the input,
+w̄ = d_max / (m g) [m] for the disturbance's, and ū − w̄ for the authority the input keeps
+against the worst disturbance (``robustness.disturbance_max``).
 
 Deviation coordinate. The orbital energy E_x = ẋ² − ω² (x − x_f)² is constant along every
 torque-free curve of the step; the nominal curve has E_x* = ẋ_apex². The deviation
 σ_x = E_x − E_x* is therefore constant along the nominal phase-space curve and zero on it.
 With torque,
 
-    dE_x/dt = 2 ẋ (ẍ − ω² (x − x_f)) = −2 ω² ẋ τ_y / (m g),
+    dE_x/dt = 2 ẋ (ẍ − ω² (x − x_f)) = −2 ω² ẋ (τ_y + τ_d,y) / (m g),
 
 and, as long as ẋ > 0, in the phase progression variable x
 
-    dσ_x/dx = −2 ω² τ_y / (m g).                                              (B1)
+    dσ_x/dx = −2 ω² (τ_y + τ_d,y) / (m g).                                    (B1)
 
 σ_x is driven linearly in phase, independently of the state: over a phase increment Δx the
-largest decrease of |σ_x| any admissible torque achieves is 2 ω² ū Δx, reached by the
-bang-bang torque τ_y = τ_max sign(σ_x).
+largest decrease of |σ_x| the input guarantees against every admissible disturbance is
+2 ω² (ū − w̄) Δx, reached by the bang-bang torque τ_y = τ_max sign(σ_x) against the
+disturbance τ_d,y = −d_max sign(σ_x).
 
-Invariant bundle. B(ε) = {|σ_x| ≤ ε}. On its boundary σ_x = ±ε the torque
-τ_y = ±τ_max against a disturbance |τ_d| ≤ d_max gives dσ_x/dx = ∓2ω²(ū − w̄) with ū > w̄,
-so σ_x moves inwards: B(ε) is invariant (Def. 2) under the recovery law below for every
-admissible disturbance.
+Invariant bundle. B(ε) = {|σ_x| ≤ ε}. On its boundary σ_x = ±ε the torque τ_y = ±τ_max
+against the worst disturbance gives dσ_x/dx = ∓2ω²(ū − w̄): σ_x moves inwards at the rate
+``inward_rate`` = 2ω²(ū − w̄) iff ū > w̄, and B(ε) is invariant (Def. 2) under the recovery law
+below for every admissible disturbance exactly then; with ū ≤ w̄ no state is in the invariant
+bundle (``in_invariant`` = 0).
 
 Recoverability bundle. Let x_s be the step's switch position (the step ends there, ζ_f) and ζ̄
 the phase increment (both in metres of sagittal CoM travel). A state at phase x returns into
-B(ε) within ζ̄ and before the step ends iff
+B(ε) within ζ̄ and before the step ends, whatever the disturbance, iff
 
-    |σ_x| ≤ ρ(x) := ε + 2 ω² ū · min(ζ̄, x_s − x),                             (B2)
+    |σ_x| ≤ ρ(x) := ε + 2 ω² (ū − w̄) · min(ζ̄, x_s − x),                      (B2)
 
-and ẋ stays positive on the way (phase progression stays monotonic). Along the recovery
-ẋ² = E_x* + σ_x(x') + ω²(x' − x_f)²; for σ_x < 0 the recovery raises σ_x at the rate
-2ω²ū of (B1), and the minimum of ẋ² lies at x' = x_f − ū (clamped to [x, x_s]), where it is
-checked in closed form. R(B(ε), ρ) is
-the set (B2); its width ρ shrinks to ε at the end of the step.
+and ẋ stays positive on the way (phase progression stays monotonic). Along the recovery under
+the worst disturbance ẋ² = E_x* + σ_x(x') + ω²(x' − x_f)²; for σ_x < 0 the recovery raises
+σ_x at the rate 2ω²(ū − w̄) of (B1), and the minimum of ẋ² lies at x' = x_f − (ū − w̄)
+(clamped to [x, x_s]), where it is checked in closed form. R(B(ε), ρ) is the set (B2); its
+width ρ shrinks to ε at the end of the step, and to ε everywhere as w̄ → ū.
 
 Recovery law. τ_y = τ_max · sat(σ_x / ε): full torque outside B(ε) (so it realizes (B2)
-exactly), proportional inside (σ_x decays exponentially in phase, dσ_x/dx = −2ω²ū σ_x/ε).
+against every admissible disturbance), proportional inside (without disturbance σ_x decays
+exponentially in phase, dσ_x/dx = −2ω²ū σ_x/ε; a constant disturbance holds it at
+|σ_x| ≤ ε w̄/ū, inside B(ε)).
 
 Lateral direction. E_y = ẏ² − ω²(y − y_f)² is likewise constant along torque-free lateral
 curves; σ_y = E_y − E_y* with E_y* the nominal curve's value. Here
-dσ_y/dt = 2 ω² ẏ τ_x / (m g): the rate depends on ẏ, which changes sign at the lateral turning
-point, so the lateral bundle is evaluated in time: B_y(ε) = {|σ_y| ≤ ε}, invariant under
-τ_x = −τ_max sat(σ_y/ε) sign(ẏ) by the same boundary argument, and R_y is the set of states
-for which the pointwise-greedy torque τ_x = −τ_max sign(σ_y ẏ), applied in closed form over the
-remaining time T (a piecewise-constant torque with at most one switch, at ẏ = 0), ends with
-|σ_y| ≤ ε.
+dσ_y/dt = 2 ω² ẏ (τ_x + τ_d,x) / (m g): the rate depends on ẏ, which changes sign at the
+lateral turning point, so the lateral bundle is evaluated in time: B_y(ε) = {|σ_y| ≤ ε},
+invariant under τ_x = −τ_max sat(σ_y/ε) sign(ẏ) by the same boundary argument when ū > w̄, and
+R_y is the set of states for which the pointwise-greedy torque τ_x = −τ_max sign(σ_y ẏ),
+opposed by the disturbance τ_d,x = +d_max sign(σ_y ẏ) (the net authority ū − w̄), applied in
+closed form over the remaining time T (piecewise constant with at most one switch, at ẏ = 0),
+ends with |σ_y| ≤ ε.
 """
 
 from __future__ import annotations
@@ -88,15 +94,18 @@ def sagittal_bundles() -> ca.Function:
 
     Inputs: ``x`` [m], ``dx`` [m/s], ``x_foot`` [m], ``omega`` [1/s], ``apex_velocity``
     ẋ_apex [m/s], ``x_switch`` x_s [m], ``epsilon`` ε [m²/s²], ``u_max`` ū = τ_max/(m g) [m],
-    ``recovery_phase`` ζ̄ [m].
+    ``recovery_phase`` ζ̄ [m], ``w_max`` w̄ = d_max/(m g) [m].
 
-    Outputs: ``sigma`` σ_x [m²/s²], ``in_invariant`` (1/0), ``rho`` ρ(x) [m²/s²],
-    ``in_recoverable`` (1/0, includes the positive-velocity condition), ``min_speed2`` the
-    smallest ẋ² along the best recovery up to x_s [m²/s²].
+    Outputs: ``sigma`` σ_x [m²/s²], ``in_invariant`` (1/0: |σ_x| ≤ ε and B(ε) invariant,
+    ū > w̄), ``rho`` ρ(x) [m²/s²], ``in_recoverable`` (1/0, includes the positive-velocity
+    condition), ``min_speed2`` the smallest ẋ² along the recovery up to x_s under the worst
+    disturbance [m²/s²], ``inward_rate`` 2ω²(ū − w̄), the guaranteed dσ/dx towards B(ε) on its
+    boundary [m/s²].
     """
-    x, dx, xf, w, va, xs, eps, um, zb = (ca.SX.sym(n) for n in (
+    x, dx, xf, w, va, xs, eps, u_in, zb, wm = (ca.SX.sym(n) for n in (
         "x", "dx", "x_foot", "omega", "apex_velocity", "x_switch", "epsilon", "u_max",
-        "recovery_phase"))
+        "recovery_phase", "w_max"))
+    um = ca.fmax(u_in - wm, 0)  # the authority left against the worst disturbance
     sigma = orbital_deviation()(x, dx, xf, w, va**2)
     reach = ca.fmax(ca.fmin(zb, xs - x), 0)
     rho = eps + 2 * w**2 * um * reach
@@ -108,13 +117,16 @@ def sagittal_bundles() -> ca.Function:
     # Inside B(ε) the proportional law keeps raising σ, so capping at max(σ, −ε) is safe.
     sig_at = ca.if_else(sigma < 0, ca.fmin(sigma + gain, ca.fmax(sigma, -eps)), sigma)
     min_speed2 = ca.fmin(dx**2, va**2 + sig_at + w**2 * (x_min - xf) ** 2)
-    in_b = ca.fabs(sigma) <= eps
-    in_r = ca.logic_and(ca.logic_and(ca.fabs(sigma) <= rho, min_speed2 > 0), dx > 0)
-    return ca.Function("sagittal_bundles", [x, dx, xf, w, va, xs, eps, um, zb],
-                       [sigma, in_b, rho, in_r, min_speed2],
+    invariant = u_in > wm
+    in_b = ca.logic_and(ca.fabs(sigma) <= eps, invariant)
+    in_r = ca.logic_and(ca.logic_and(ca.fabs(sigma) <= rho, min_speed2 > 0),
+                        ca.logic_and(dx > 0, invariant))
+    return ca.Function("sagittal_bundles", [x, dx, xf, w, va, xs, eps, u_in, zb, wm],
+                       [sigma, in_b, rho, in_r, min_speed2, 2 * w**2 * (u_in - wm)],
                        ["x", "dx", "x_foot", "omega", "apex_velocity", "x_switch", "epsilon",
-                        "u_max", "recovery_phase"],
-                       ["sigma", "in_invariant", "rho", "in_recoverable", "min_speed2"])
+                        "u_max", "recovery_phase", "w_max"],
+                       ["sigma", "in_invariant", "rho", "in_recoverable", "min_speed2",
+                        "inward_rate"])
 
 
 @cache
@@ -154,13 +166,15 @@ def lateral_bundles() -> ca.Function:
     """Membership of a lateral CoM state in B_y(ε) and R_y (module docstring).
 
     Inputs: ``y`` [m], ``dy`` [m/s], ``y_foot`` [m], ``omega`` [1/s], ``energy_nominal``
-    E_y* [m²/s²], ``time_left`` T [s], ``epsilon`` [m²/s²], ``u_max`` ū [m].
+    E_y* [m²/s²], ``time_left`` T [s], ``epsilon`` [m²/s²], ``u_max`` ū [m], ``w_max`` w̄ [m].
 
-    Outputs: ``sigma`` σ_y, ``in_invariant``, ``sigma_end`` σ_y after the greedy recovery over
-    T, ``in_recoverable``.
+    Outputs: ``sigma`` σ_y, ``in_invariant`` (|σ_y| ≤ ε and ū > w̄), ``sigma_end`` σ_y after
+    the greedy recovery over T against the worst disturbance, ``in_recoverable``.
     """
-    y, dy, yf, w, e, T, eps, um = (ca.SX.sym(n) for n in (
-        "y", "dy", "y_foot", "omega", "energy_nominal", "time_left", "epsilon", "u_max"))
+    y, dy, yf, w, e, T, eps, u_in, wm = (ca.SX.sym(n) for n in (
+        "y", "dy", "y_foot", "omega", "energy_nominal", "time_left", "epsilon", "u_max",
+        "w_max"))
+    um = ca.fmax(u_in - wm, 0)  # net authority of the greedy torque against the disturbance
     dev = orbital_deviation()
     sigma = dev(y, dy, yf, w, e)
     # Greedy torque τ_x = −τ_max sign(σ ẏ): ÿ = ω²(y − y_f − ū sign(σ ẏ)), an effective foot.
@@ -183,10 +197,11 @@ def lateral_bundles() -> ca.Function:
     sig_end = ca.if_else(ca.fabs(sigma) <= eps, sigma,
                          ca.if_else(crossed1, ca.fmin(ca.fabs(sig1), eps) * ca.sign(sigma),
                                     ca.if_else(ca.sign(sig2) != ca.sign(sigma), 0, sig2)))
-    in_b = ca.fabs(sigma) <= eps
-    in_r = ca.fabs(sig_end) <= eps
-    return ca.Function("lateral_bundles", [y, dy, yf, w, e, T, eps, um],
+    invariant = u_in > wm
+    in_b = ca.logic_and(ca.fabs(sigma) <= eps, invariant)
+    in_r = ca.logic_and(ca.fabs(sig_end) <= eps, invariant)
+    return ca.Function("lateral_bundles", [y, dy, yf, w, e, T, eps, u_in, wm],
                        [sigma, in_b, sig_end, in_r],
                        ["y", "dy", "y_foot", "omega", "energy_nominal", "time_left", "epsilon",
-                        "u_max"],
+                        "u_max", "w_max"],
                        ["sigma", "in_invariant", "sigma_end", "in_recoverable"])

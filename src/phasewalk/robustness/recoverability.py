@@ -137,12 +137,13 @@ def predicted_bound(nominal: Plan, robustness: Robustness, step: int, at_x: floa
     fn = sagittal_bundles()
     if direction is Direction.X:
         xd = float(state[3])
-        out = fn(state[0], xd, xf, w, va, xs, auto.epsilon, auto.u_max, auto.recovery_phase)
+        out = fn(state[0], xd, xf, w, va, xs, auto.epsilon, auto.u_max, auto.recovery_phase,
+                 auto.w_max)
         sigma0, rho = float(out[0]), float(out[2])
 
         def inside(d: float) -> bool:
             o = fn(state[0], xd + sign * d, xf, w, va, xs, auto.epsilon, auto.u_max,
-                   auto.recovery_phase)
+                   auto.recovery_phase, auto.w_max)
             return bool(float(o[3]))
 
         if sign > 0:

@@ -30,6 +30,7 @@ from phasewalk.control import (
 )
 from phasewalk.exceptions import ControlError, SimulationError, UnreachableError
 from phasewalk.model.biped import Biped, load_biped
+from phasewalk.model.impact_checks import check_impact
 from phasewalk.model.layout import ACTUATED, PITCH, ROLL
 from phasewalk.planner.keyframes import Plan, StepPlan
 from phasewalk.problem import ContactModel, Problem, Stance
@@ -228,6 +229,11 @@ class _Run:
                                  f"{st.t - step.t_end:+.4f} s from zeta_{step.index}",
                                  step.index, {"time_error": st.t - step.t_end,
                                               "impulse_z": float(impulse[2])}))
+        check = check_impact(self.biped, landing, st.q, v_plus, impulse,
+                             self.problem.control.friction)
+        for key, text, value in check.violations():
+            self.events.append(Event(st.t, EventKind.CONTACT_VIOLATION, f"step {step.index}: "
+                                     f"{text}", step.index, {key: value}))
         if st.index + 1 < len(self.plan.steps):
             nxt = self.plan.steps[st.index + 1]
             p, dp, _ = self.reference(step, st.t)

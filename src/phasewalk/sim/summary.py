@@ -7,8 +7,10 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from phasewalk.control.certificate import StabilityReport
 from phasewalk.model.layout import BipedFrame
 from phasewalk.problem import Stance
+from phasewalk.sim.certify import certify_run
 from phasewalk.sim.result import EventKind
 from phasewalk.sim.walk import Walk
 
@@ -56,6 +58,8 @@ class Summary:
         tick_median: Median controller time per tick [s].
         tick_max: Largest controller time per tick [s].
         real_time_factor: Simulated over wall-clock time [-].
+        stability: The run's stability certificate (Eq. 19 on its impacts, with a verdict;
+            ``stability.as_dict()`` gives the scalars to log), or None when not computed.
     """
 
     name: str
@@ -74,6 +78,7 @@ class Summary:
     tick_median: float
     tick_max: float
     real_time_factor: float
+    stability: StabilityReport | None = None
 
     def table(self) -> str:
         """A plain-text table for the terminal."""
@@ -97,6 +102,8 @@ class Summary:
         lines.append(f"controller tick: median {1e6 * self.tick_median:.1f} µs, max "
                      f"{1e6 * self.tick_max:.1f} µs; real-time factor "
                      f"{self.real_time_factor:.2f}")
+        if self.stability is not None:
+            lines.append(self.stability.table())
         return "\n".join(lines)
 
 
@@ -104,8 +111,14 @@ def _norms(y: np.ndarray) -> np.ndarray:
     return np.stack([np.linalg.norm(y[:, sl], axis=1) for _, sl, _ in GROUPS], axis=1)
 
 
-def summarize(walk: Walk) -> Summary:
-    """The figures of a walk (see :class:`Summary`)."""
+def summarize(walk: Walk, stability: bool = True) -> Summary:
+    """The figures of a walk (see :class:`Summary`).
+
+    Args:
+        walk: The run.
+        stability: Whether to evaluate the stability certificate (:func:`certify_run`,
+            about 40 reset-map evaluations per impact).
+    """
     r = walk.result
     feet = {s.index + 1: np.asarray(s2.foot) for s, s2 in zip(walk.plan.steps,
                                                                walk.plan.steps[1:], strict=False)}
@@ -145,4 +158,5 @@ def summarize(walk: Walk) -> Summary:
         replan_latency=max((e.data.get("latency", np.nan) for e in events), default=np.nan),
         tick_median=float(np.median(r.solve_time)) if len(r.t) else np.nan,
         tick_max=float(np.max(r.solve_time)) if len(r.t) else np.nan,
-        real_time_factor=r.real_time_factor)
+        real_time_factor=r.real_time_factor,
+        stability=certify_run(walk.problem, walk.plan, r) if stability else None)
