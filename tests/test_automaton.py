@@ -5,7 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from phasewalk.planner import Automaton, Plan, Region, plan, pushed_state, sagittal_bundles
+from scipy.integrate import solve_ivp
+
+from phasewalk.planner import Automaton, Plan, Region, plan, pushed_state
+from phasewalk.planner.bundles import sagittal_recovery_torque
 from phasewalk.problem import Problem, Stance, load_problem
 
 
@@ -51,22 +54,67 @@ def test_nominal_states_locate_and_lie_in_b(automaton: Automaton, nominal: Plan)
         assert abs(c.sigma_lateral) < 1e-9 and not c.finished
 
 
-def test_classification_matches_bundles(automaton: Automaton, nominal: Plan) -> None:
-    """Random perturbed states: σ, ρ and the sagittal region equal bundles.py's (seeded)."""
+def _rollout(s, x0: float, dx0: float, torque, x_end: float, d_max: float, mg: float):
+    """scipy: ẍ = ω²(x − x_f) − ω²(τ + τ_d)/(m g), τ_d = −d_max sign(σ), until x = x_end."""
+    w2, xf, va2 = s.omega**2, s.foot[0], s.apex_velocity**2
+
+    def sigma(x, dx):
+        return dx**2 - w2 * (x - xf) ** 2 - va2
+
+    def rhs(_t, z):
+        tau = torque(sigma(z[0], z[1]))
+        return [z[1], w2 * (z[0] - xf) - w2 * (tau - d_max * np.sign(sigma(z[0], z[1]))) / mg]
+
+    def reach(_t, z):
+        return z[0] - x_end
+
+    def stall(_t, z):
+        return z[1] - 1e-6
+
+    reach.terminal = stall.terminal = True
+    sol = solve_ivp(rhs, (0, 5.0), [x0, dx0], events=[reach, stall], rtol=1e-10, atol=1e-12,
+                    max_step=1e-2, method="DOP853")
+    return sol, sigma(sol.y[0], sol.y[1])
+
+
+def test_classification_agrees_with_worst_disturbance_rollouts(
+        push_problem: Problem, automaton: Automaton, nominal: Plan) -> None:
+    """Random perturbed states: σ is the orbital deviation of the plan's step (closed form),
+    and the sagittal region is what scipy rollouts under the worst disturbance show: B(ε)
+    states stay in B(ε), R states reach it within min(ζ̄, x_s − x), states outside R do not
+    even with full torque (seeded)."""
     rng = np.random.default_rng(3)
-    um = automaton.u_max
-    for _ in range(200):
+    rb = push_problem.robustness
+    mg = nominal.mass * nominal.gravity
+    law = sagittal_recovery_torque()
+
+    def recovery(sig: float) -> float:
+        return float(law(sig, rb.epsilon, rb.tau_max))
+
+    seen = dict.fromkeys(Region, 0)
+    for _ in range(40):
         t = rng.uniform(nominal.t_start, nominal.t_end)
         p, v, _ = nominal.com_at(t)
-        st = np.r_[p, v + [rng.normal(0, 0.15), 0, 0]]
+        st = np.r_[p, v + [rng.normal(0, rng.choice([0.01, 0.15, 0.3])), 0, 0]]
         c = automaton.classify(t, st)
         s = nominal.steps[c.step - nominal.steps[0].index]
-        sig, in_b, rho, in_r, _ = (float(o) for o in sagittal_bundles()(
-            st[0], st[3], s.foot[0], s.omega, s.apex_velocity, s.switch_state[0],
-            automaton.epsilon, um, automaton.recovery_phase))
-        assert c.sigma == pytest.approx(sig, abs=1e-12) and c.rho == pytest.approx(rho, abs=1e-12)
-        expect = Region.INVARIANT if in_b else (Region.RECOVERABLE if in_r else Region.OUTSIDE)
-        assert c.sagittal is expect
+        sig = st[3] ** 2 - s.omega**2 * (st[0] - s.foot[0]) ** 2 - s.apex_velocity**2
+        assert c.sigma == pytest.approx(sig, abs=1e-9)
+        x_s = s.switch_state[0]
+        seen[c.sagittal] += 1
+        if c.sagittal is Region.INVARIANT:
+            _, sigmas = _rollout(s, st[0], st[3], recovery, x_s, rb.disturbance_max, mg)
+            assert np.max(np.abs(sigmas)) <= rb.epsilon * (1 + 1e-6)
+        elif c.sagittal is Region.RECOVERABLE:
+            end = st[0] + min(rb.recovery_phase, x_s - st[0])
+            sol, sigmas = _rollout(s, st[0], st[3], recovery, end, rb.disturbance_max, mg)
+            assert sol.t_events[0].size == 1 and abs(sigmas[-1]) <= rb.epsilon * (1 + 1e-6)
+        else:
+            end = st[0] + min(rb.recovery_phase, x_s - st[0])
+            sol, sigmas = _rollout(s, st[0], st[3], lambda g: rb.tau_max * np.sign(g), end,
+                                   rb.disturbance_max, mg)
+            assert sol.t_events[0].size == 0 or abs(sigmas[-1]) > rb.epsilon
+    assert all(n >= 3 for n in seen.values()), seen
 
 
 def test_push_falls_outside_r(push_problem: Problem, automaton: Automaton,

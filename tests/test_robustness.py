@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -35,7 +36,8 @@ from phasewalk.sim.result import EventKind
 from phasewalk.sim.simulator import simulate
 from phasewalk.trajectory import generate
 
-PUSH = "problems/push_recovery.toml"
+PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
+PUSH = str(PROBLEMS / "push_recovery.toml")
 
 
 @pytest.fixture(scope="module")
@@ -96,7 +98,7 @@ def test_r_bound_agrees_with_sagittal_bundles(pushed, sign):
     def evaluate(d: float):
         return [float(o) for o in sagittal_bundles()(float(p[0]), float(v[0]) + sign * d, xf,
                                                      w, va, xs, auto.epsilon, auto.u_max,
-                                                     auto.recovery_phase)]
+                                                     auto.recovery_phase, auto.w_max)][:5]
 
     sigma, _, rho, inside, _ = evaluate(b.magnitude * (1 - 1e-6))
     assert inside == 1.0 and evaluate(b.magnitude * (1 + 1e-4))[3] == 0.0
@@ -110,7 +112,7 @@ def test_r_bound_agrees_with_sagittal_bundles(pushed, sign):
 
 
 def test_terrain_sweep_writes_json_and_resumes(tmp_path):
-    base = load_problem("problems/uneven_terrain.toml")
+    base = load_problem(PROBLEMS / "uneven_terrain.toml")
     config = TerrainConfig(runs=3, seed=0, duration=0.4)
     meta = {"config": config.to_dict()}
     path = tmp_path / "terrain.json"
@@ -131,8 +133,9 @@ def test_infeasible_replans_are_recorded_with_status(pushed):
     problem = pushed.replace(push=Push((0.3, 0.0, 0.0), at_x=0.7), replanning=r)
     rec = run_one(RunSpec("nlp", problem_to_dict(problem), problem.base_dir, True, 1.9))
     assert rec.replans == 0 and rec.replan_failures
-    assert all(s in ("Infeasible_Problem_Detected", "plan_rejected", "Restoration_Failed",
-                     "Local_Infeasibility") or s.isidentifier() for s in rec.replan_failures)
+    # IPOPT's own infeasibility verdicts (measured: Infeasible_Problem_Detected), nothing else.
+    assert all(s in ("Infeasible_Problem_Detected", "Local_Infeasibility")
+               for s in rec.replan_failures), rec.replan_failures
 
 
 def test_qp_failure_is_an_outcome_with_status(pushed):
