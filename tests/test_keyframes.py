@@ -7,6 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
 
 from phasewalk.exceptions import PhasewalkError
 from phasewalk.planner import Keyframes, Plan, keyframe_map, orbital_energy, plan, plan_from_state
@@ -88,25 +89,53 @@ def test_com_function_matches_ode_integration(uneven_problem: Problem) -> None:
         assert np.max(np.abs(sol.y[:, -1] - end)) < 1e-8
 
 
-def test_keyframe_map_reproduces_plan(any_plan: Plan) -> None:
-    """Φ applied keyframe by keyframe reproduces the switch states and step durations (1e-10)."""
+def _apex_flow(x_foot: float, v: float, w: float, x_end: float, backward: bool):
+    """scipy (DOP853): the torque-free PIPM ẍ = ω²(x − x_foot) from the apex (x_foot, v),
+    forward or backward in time, until x reaches x_end."""
+
+    def hit(_t, z):
+        return z[0] - x_end
+
+    hit.terminal = True
+    span = (0.0, -5.0) if backward else (0.0, 5.0)
+    return solve_ivp(lambda _t, z: [z[1], w**2 * (z[0] - x_foot)], span, [x_foot, v],
+                     events=hit, method="DOP853", rtol=1e-13, atol=1e-13, dense_output=True)
+
+
+def test_keyframe_map_matches_integrated_phase_curves(any_plan: Plan) -> None:
+    """Φ against scipy: the forward flow from apex k and the backward flow from apex k+1 cross
+    at Φ's switch state (1e-8), reached Φ's t_switch after apex k, Φ's duration before apex
+    k+1, and the plan's steps last from crossing to crossing (1e-8 s)."""
     phi = keyframe_map()
     steps = any_plan.steps
     omegas = [s.omega for s in steps] + [any_plan.next_omega]
     feet = [s.foot[0] for s in steps] + [any_plan.next_foot[0]]
     apex = [s.apex_velocity for s in steps] + [any_plan.next_apex_velocity]
-    v, prev = apex[0], None
-    for k, s in enumerate(steps):
-        out = [float(o) for o in phi(v, feet[k], omegas[k], omegas[k + 1], feet[k + 1],
+    tail = None  # time from switch k−1 to apex k, along the integrated curve
+    for k in range(len(steps)):
+        out = [float(o) for o in phi(apex[k], feet[k], omegas[k], omegas[k + 1], feet[k + 1],
                                      apex[k + 1])]
-        v_next, x_next, xs, xds, ts, dur, ok = out
-        assert ok == 1.0 and x_next == feet[k + 1]
-        assert xs == pytest.approx(s.switch_state[0], abs=1e-10)
-        assert xds == pytest.approx(s.switch_state[3], abs=1e-10)
-        if prev is not None:
-            assert s.duration == pytest.approx(prev[1] - prev[0] + ts, abs=1e-12)
-        prev, v = (ts, dur), v_next
-        assert v == pytest.approx(apex[k + 1], abs=1e-12)
+        v_next, _, xs, xds, ts, dur, ok = out
+        fwd = _apex_flow(feet[k], apex[k], omegas[k], feet[k + 1], backward=False)
+        bwd = _apex_flow(feet[k + 1], apex[k + 1], omegas[k + 1], feet[k], backward=True)
+
+        def t_back(x: float, bwd=bwd) -> float:
+            return brentq(lambda t: bwd.sol(t)[0] - x, bwd.t_events[0][0], 0.0, xtol=1e-15)
+
+        def gap(t: float, fwd=fwd, t_back=t_back, bwd=bwd) -> float:
+            x, xd = fwd.sol(t)
+            return xd - bwd.sol(t_back(x))[1]
+
+        t_cross = brentq(gap, 1e-9, fwd.t_events[0][0] - 1e-9, xtol=1e-15)
+        x_cross, xd_cross = fwd.sol(t_cross)
+        assert ok == 1.0 and v_next == pytest.approx(apex[k + 1], abs=1e-10)
+        assert xs == pytest.approx(x_cross, abs=1e-8) and xds == pytest.approx(xd_cross, abs=1e-8)
+        assert ts == pytest.approx(t_cross, abs=1e-8)
+        assert dur == pytest.approx(t_cross - t_back(x_cross), abs=1e-8)
+        assert xs == pytest.approx(steps[k].switch_state[0], abs=1e-8)
+        if tail is not None:  # the plan's step k lasts from switch k−1 to switch k
+            assert steps[k].duration == pytest.approx(tail + t_cross, abs=1e-8)
+        tail = -t_back(x_cross)
 
 
 def test_plan_records(any_plan: Plan) -> None:

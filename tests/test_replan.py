@@ -93,10 +93,14 @@ def test_longer_horizon_never_costs_more(case, strategy: ReplanStrategy) -> None
 
 
 def test_warm_start_gives_same_solution(case) -> None:
-    """A warm-started solve reproduces the cold solve's cost (1e-9) in fewer iterations."""
+    """Warm-started from the solution for another push (0.03 m/s weaker), the solve reaches
+    the cold solve's cost (1e-9) in no more iterations."""
     problem, nominal, t, state = case
     settings = _settings(ReplanStrategy.KEYFRAME)
     cold = replan(nominal, problem.planner, settings, t, state, warm_start=False)
+    other = replan(nominal, problem.planner, settings, t, state - [0, 0, 0, 0.03, 0, 0],
+                   warm_start=False)  # leaves its own solution as the next warm start
+    assert abs(other.cost - cold.cost) > 1e-6  # a different problem, not the stored one
     warm = replan(nominal, problem.planner, settings, t, state)
     assert warm.cost == pytest.approx(cold.cost, abs=1e-9)
     assert warm.iterations <= cold.iterations

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from phasewalk.control import ContactGroup
+from phasewalk.control.certificate import Verdict
 from phasewalk.problem import ContactModel, load_problem
 from phasewalk.sim.result import EventKind
 from phasewalk.sim.scenario import SMALL_INITIAL_ERROR, Variant, variant_problem
@@ -40,34 +43,39 @@ def uneven_enforced_small() -> Walk:
 
 
 def test_flat_hip_error_small_after_half_a_second(flat_assumed: Walk) -> None:
-    """Fig. 3: after 0.5 s the hip error stays below 2 cm and 0.1 m/s for the rest of the run."""
+    """Fig. 3: after 0.5 s the hip error stays below 1 mm and 0.05 m/s for the rest of the run
+    (measured 0.26 mm and 0.016 m/s, the impacts' velocity jumps)."""
     r = flat_assumed.result
     assert r.outcome.completed and r.outcome.steps_taken == len(flat_assumed.plan.steps)
     assert np.linalg.norm(r.y[0, :3]) > 0.3  # the Section 7 initial error is there
     late = r.t >= 0.5
-    assert np.max(np.linalg.norm(r.y[late, :3], axis=1)) < 0.02
-    assert np.max(np.linalg.norm(r.dy[late, :3], axis=1)) < 0.1
+    assert np.max(np.linalg.norm(r.y[late, :3], axis=1)) < 1e-3
+    assert np.max(np.linalg.norm(r.dy[late, :3], axis=1)) < 0.05
 
 
 def test_flat_trunk_returns_upright_within_each_step(flat_assumed: Walk) -> None:
-    """Fig. 4: in the last third of every step the trunk angles are within 0.01 rad of zero."""
+    """Fig. 4: in the last third of every step the trunk angles are within 1 mrad of zero
+    (measured 0.17 mrad)."""
     r = flat_assumed.result
     for s in flat_assumed.plan.steps:
         window = (r.t > s.t_start + 2 * (s.t_end - s.t_start) / 3) & (r.t < s.t_end - 2e-3)
-        assert np.max(np.abs(r.q[window, 3:6])) < 0.01, s.index
+        assert np.max(np.abs(r.q[window, 3:6])) < 1e-3, s.index
 
 
-def test_flat_enforced_outcome_is_reported() -> None:
-    """A real foot from the Section 7 errors: the outcome is reported with reason and time."""
+def test_flat_enforced_fails_in_the_first_step() -> None:
+    """A real foot from the Section 7 errors: the 0.1 m-wide sole's centre-of-pressure limit
+    binds, and the walk fails before the first touchdown at a joint limit (measured: right
+    hip roll at 0.161 s), reported with reason and time."""
     w = _walk("flat_terrain", Variant("enforced", contact=ContactModel.ENFORCED))
     r = w.result
     fails = r.events_of(EventKind.FAILURE)
-    if r.outcome.completed:
-        assert not fails
-    else:
-        assert r.outcome.reason and fails and fails[-1].text == r.outcome.reason
-        assert fails[-1].time == pytest.approx(r.outcome.time) and r.t[-1] <= r.outcome.time
-    assert r.active.shape == (len(r.t), 6)  # which constraint groups bound, per tick
+    assert not r.outcome.completed and r.outcome.steps_taken == 0
+    assert r.outcome.reason.startswith("joint limit exceeded") and 0.08 < r.outcome.time < 0.32
+    assert fails and fails[-1].text == r.outcome.reason
+    assert fails[-1].time == pytest.approx(r.outcome.time) and r.t[-1] <= r.outcome.time
+    cop_y = list(ContactGroup).index(ContactGroup.COP_Y)
+    assert r.active.shape == (len(r.t), 6) and r.active[:, cop_y].any()
+    assert np.all(r.margins >= -1e-6)  # enforced: the foot never slips or tips
 
 
 def test_flat_enforced_small_errors_completes() -> None:
@@ -79,13 +87,14 @@ def test_flat_enforced_small_errors_completes() -> None:
 
 
 def test_uneven_assumed_converges_and_reaches_footholds(uneven_assumed: Walk) -> None:
-    """Fig. 5: hip error < 2 cm after the first two steps; every foothold within 1 cm."""
+    """Fig. 5: hip error < 1 cm after the first two steps (measured 3.2 mm); every foothold
+    within 2 mm (measured 0.48 mm)."""
     r = uneven_assumed.result
     assert r.outcome.completed
     late = r.t > uneven_assumed.plan.steps[1].t_end
-    assert np.max(np.linalg.norm(r.y[late, :3], axis=1)) < 0.02
-    landings = summarize(uneven_assumed).landings
-    assert len(landings) == 7 and max(s.foothold_error for s in landings) < 0.01
+    assert np.max(np.linalg.norm(r.y[late, :3], axis=1)) < 0.01
+    landings = summarize(uneven_assumed, stability=False).landings
+    assert len(landings) == 7 and max(s.foothold_error for s in landings) < 2e-3
 
 
 def test_uneven_enforced_small_completes(uneven_enforced_small: Walk) -> None:
@@ -121,3 +130,39 @@ def test_no_replan_without_disturbance(uneven_assumed: Walk) -> None:
     assert not uneven_assumed.replans
     bundle = uneven_assumed.result.bundle
     assert bundle.shape == uneven_assumed.result.t.shape and set(np.unique(bundle)) <= {0, 1, 2}
+
+
+def test_flat_walk_is_certified_with_its_numbers(flat_assumed: Walk) -> None:
+    """Section 5.3 on the flat walk: (A2) met to Algorithm 2's 6 mm/s, Eq. 19 contracts every
+    step, the verdict is 'certified' with the rate near the −20 1/s poles; the (A2) residual
+    is Algorithm 2's own residual, and the touchdown timing obeys the guard's L_Tx."""
+    rep = summarize(flat_assumed).stability
+    assert rep is not None and rep.verdict is Verdict.CERTIFIED, rep.reason
+    assert rep.pole == pytest.approx(-20.0, rel=1e-9) and 17.0 < rep.rate < 20.0
+    assert rep.contraction_max < 1 and all(s.holds for s in rep.steps)
+    assert len(rep.steps) == len(flat_assumed.plan.steps) - 1
+    reset = flat_assumed.result.reset_map
+    for s, residual in zip(rep.steps, flat_assumed.nominal.residuals, strict=False):
+        hip = reset(s.zeta, np.zeros(18))[9:12]  # Δ_f,x(ζ_k⁻, 0): the hip's velocity jump
+        assert np.linalg.norm(hip) == pytest.approx(residual, rel=1e-4)
+        assert s.a2_residual < rep.a2_tolerance
+        assert abs(s.time - s.zeta) <= s.L_tx * s.norm_minus  # Eq. 18 at the touchdown
+    assert "certified" in summarize(flat_assumed).table()
+    fields = rep.as_dict()
+    assert fields["verdict"] == "certified exponentially stable" and fields["rate"] == rep.rate
+
+
+def test_low_gain_walk_is_not_certified_and_says_why() -> None:
+    """K_P = 100, K_D = 20 (poles at −10 1/s): the walk completes, but Eq. 19 does not contract:
+    the report names the step and the failing term (the grazing touchdown's L_Δt·L_Tx)."""
+    base = variant_problem(load_problem(PROBLEMS / "flat_terrain.toml"),
+                           Variant("assumed", contact=ContactModel.ASSUMED))
+    control = dataclasses.replace(base.control, kp=100.0, kd=20.0)
+    w = run_walk(base.replace(control=control))
+    assert w.result.outcome.completed
+    rep = summarize(w).stability
+    assert rep.verdict is Verdict.NOT_CERTIFIED and rep.pole == pytest.approx(-10.0)
+    worst = max(rep.steps, key=lambda s: s.contraction)
+    assert worst.contraction > 1 and worst.L_d == pytest.approx(worst.L_dt * worst.L_tx)
+    assert f"step {worst.step}" in rep.reason and "L_dt·L_Tx" in rep.reason
+    assert f"{worst.contraction:.3g} times too large" in rep.reason
