@@ -166,3 +166,28 @@ def test_low_gain_walk_is_not_certified_and_says_why() -> None:
     assert worst.contraction > 1 and worst.L_d == pytest.approx(worst.L_dt * worst.L_tx)
     assert f"step {worst.step}" in rep.reason and "L_dt·L_Tx" in rep.reason
     assert f"{worst.contraction:.3g} times too large" in rep.reason
+
+
+def test_impacts_are_physical_on_flat_ground(flat_assumed: Walk) -> None:
+    """Every flat touchdown: the ground pushes, inside the friction cone, and the old stance
+    foot lifts off — no impact violation is reported (measured: |Λ_t|/Λ_n ≤ 0.27 < μ = 0.8,
+    trailing ankle +0.5 to +0.9 mm/s)."""
+    r = flat_assumed.result
+    touchdowns = r.events_of(EventKind.TOUCHDOWN)
+    assert len(touchdowns) == len(flat_assumed.plan.steps)
+    assert all(e.data["impulse_z"] > 0 for e in touchdowns)
+    assert not [e for e in r.events_of(EventKind.CONTACT_VIOLATION) if "impact:" in e.text]
+
+
+def test_uneven_lift_off_violations_stay_within_algorithm2_tolerance(
+        uneven_assumed: Walk) -> None:
+    """On uneven ground Algorithm 2 lets the next swing start at −LIFT_OFF_TOLERANCE (1 mm/s):
+    the impact checks report those touchdowns, with the trailing ankle's velocity no lower."""
+    from phasewalk.trajectory.algorithm2 import LIFT_OFF_TOLERANCE
+
+    found = [e for e in uneven_assumed.result.events_of(EventKind.CONTACT_VIOLATION)
+             if "impact:" in e.text]
+    assert found, "measured: steps 1, 3 and 6 leave the old foot at −1.0 mm/s"
+    for e in found:
+        assert set(e.data) == {"trailing_velocity"}
+        assert -1.1 * LIFT_OFF_TOLERANCE <= e.data["trailing_velocity"] < 0
