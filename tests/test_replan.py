@@ -94,7 +94,7 @@ def test_longer_horizon_never_costs_more(case, strategy: ReplanStrategy) -> None
 
 def test_warm_start_gives_same_solution(case) -> None:
     """Warm-started from the solution for another push (0.03 m/s weaker), the solve reaches
-    the cold solve's cost (1e-9) in no more iterations."""
+    the cold solve's cost (1e-9) in fewer iterations."""
     problem, nominal, t, state = case
     settings = _settings(ReplanStrategy.KEYFRAME)
     cold = replan(nominal, problem.planner, settings, t, state, warm_start=False)
@@ -103,7 +103,7 @@ def test_warm_start_gives_same_solution(case) -> None:
     assert abs(other.cost - cold.cost) > 1e-6  # a different problem, not the stored one
     warm = replan(nominal, problem.planner, settings, t, state)
     assert warm.cost == pytest.approx(cold.cost, abs=1e-9)
-    assert warm.iterations <= cold.iterations
+    assert warm.iterations < cold.iterations  # measured 5 against 6 (1 from its own solution)
 
 
 def test_sqpmethod_agrees_with_ipopt(case) -> None:

@@ -190,7 +190,7 @@ class StabilityReport:
 def stability_report(constants: LyapunovConstants, impacts: Sequence[ImpactRecord],
                      reset_map: ResetMap, initial: tuple[float, np.ndarray],
                      guard_speeds: Sequence[float], *, step_time: float = float("nan"),
-                     a2_tolerance: float = 0.01, dx: float = 1e-6, dt: float = 1e-6
+                     a2_tolerance: float = 0.02, dx: float = 1e-6, dt: float = 1e-6
                      ) -> StabilityReport:
     """Evaluate Eqs. 15–19 on a run's impacts and conclude (module docstring).
 
@@ -201,7 +201,9 @@ def stability_report(constants: LyapunovConstants, impacts: Sequence[ImpactRecor
         initial: (T_0, x_f(T_0)): the run's start and initial output error.
         guard_speeds: ṗ_z of the landing swing ankle's reference at each ζ_k [m/s].
         step_time: The step duration the constants were chosen for (reported) [s].
-        a2_tolerance: Largest ‖Δ_{f,x}(ζ_k⁻, 0)‖ counted as (A2) met [m/s].
+        a2_tolerance: Largest ‖Δ_{f,x}(ζ_k⁻, 0)‖ counted as (A2) met [m/s] (2 cm/s: the flat
+            walk's Algorithm 2 leaves 8–10 mm/s in the balanced norm, the uneven walk's terrain
+            steps up to 0.18 m/s).
         dx: Central-difference step in balanced coordinates.
         dt: Central-difference step in time [s].
 

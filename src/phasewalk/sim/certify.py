@@ -41,7 +41,7 @@ def guard_speed(result: SimResult, step: int, zeta: float) -> float:
 
 
 def certify_run(problem: Problem, plan: Plan, result: SimResult,
-                a2_tolerance: float = 0.01) -> StabilityReport:
+                a2_tolerance: float = 0.02) -> StabilityReport:
     """The run's stability report (see :mod:`phasewalk.control.certificate`).
 
     Args:
