@@ -208,3 +208,29 @@ def test_lateral_recovery_reaches_B_for_states_in_R_and_not_outside():
             outside += 1
             assert abs(sig_end) > EPS * (1 - 1e-4)
     assert inside and outside
+
+
+def test_min_speed_is_the_slowest_point_of_the_worst_case_recovery():
+    """For slow states (σ < 0) in R, ``min_speed2`` is the smallest ẋ² a rollout under full
+    torque against the worst disturbance passes through (1e-6) when it is still outside B(ε)
+    at x' = x_f − (ū − w̄), where the disturbed recovery is slowest; otherwise a lower bound
+    of the whole recovery under the law."""
+    for x0 in (-0.1, -0.08, -0.06, -0.15):
+        rho = _bundle(x0, 0.6)[2]
+        sig0 = -0.9 * rho
+        dx0 = np.sqrt(VA**2 + OMEGA**2 * (x0 - XF) ** 2 + sig0)
+        out = _bundle(x0, dx0)
+        assert out[3] == 1.0
+        x_slow = XF - (UMAX - WMAX)
+        if sig0 + 2 * OMEGA**2 * (UMAX - WMAX) * (x_slow - x0) < -EPS:
+            sol = solve_ivp(lambda _t, s: [s[1], OMEGA**2 * (s[0] - XF) + OMEGA**2
+                                           * (TAU_MAX - D_MAX) / (MASS * G)],
+                            (0, 2.0), [x0, dx0], rtol=1e-12, atol=1e-12, dense_output=True,
+                            events=lambda _t, s: s[0] - x_slow - 0.02, method="DOP853")
+            ts = np.linspace(0.0, sol.t_events[0][0], 4001)
+            speeds = sol.sol(ts)[1] ** 2
+            assert out[4] == pytest.approx(speeds.min(), abs=1e-6)
+            assert sol.sol(ts[np.argmin(speeds)])[0] == pytest.approx(x_slow, abs=1e-3)
+        else:  # reaches B(ε) first: the law then keeps σ ≥ −ε, so ẋ² stays above the bound
+            sol = _rollout_sagittal(x0, dx0, _law, XS, disturbance="worst")
+            assert out[4] <= np.min(sol.y[1] ** 2) and out[4] > 0

@@ -39,9 +39,11 @@ B(ε) within ζ̄ and before the step ends, whatever the disturbance, iff
     |σ_x| ≤ ρ(x) := ε + 2 ω² (ū − w̄) · min(ζ̄, x_s − x),                      (B2)
 
 and ẋ stays positive on the way (phase progression stays monotonic). Along the recovery under
-the worst disturbance ẋ² = E_x* + σ_x(x') + ω²(x' − x_f)²; for σ_x < 0 the recovery raises
-σ_x at the rate 2ω²(ū − w̄) of (B1), and the minimum of ẋ² lies at x' = x_f − (ū − w̄)
-(clamped to [x, x_s]), where it is checked in closed form. R(B(ε), ρ) is the set (B2); its
+the worst disturbance ẋ² = E_x* + σ_x(x') + ω²(x' − x_f)²; for σ_x < −ε the recovery raises
+σ_x at the rate 2ω²(ū − w̄) of (B1) until it enters B(ε) at x_B, and ẋ² is smallest at
+x' = x_f − (ū − w̄) (clamped to [x, x_B]); inside B(ε) the law against the disturbance keeps
+σ_x ≥ min(max(σ_x, −ε), −ε w̄/ū), and ẋ² is smallest at x' = x_f (clamped to [x_B, x_s]).
+Both minima are checked in closed form. R(B(ε), ρ) is the set (B2); its
 width ρ shrinks to ε at the end of the step, and to ε everywhere as w̄ → ū.
 
 Recovery law. τ_y = τ_max · sat(σ_x / ε): full torque outside B(ε) (so it realizes (B2)
@@ -109,14 +111,21 @@ def sagittal_bundles() -> ca.Function:
     sigma = orbital_deviation()(x, dx, xf, w, va**2)
     reach = ca.fmax(ca.fmin(zb, xs - x), 0)
     rho = eps + 2 * w**2 * um * reach
-    # Speed along the best recovery: σ(x') = σ + 2ω²ū(x' − x)·sign(−σ) until |σ| ≤ ε, and the
-    # recovery that raises energy (σ < 0) is the one that can stall; its ẋ² is
-    # E* + σ + 2ω²ū(x' − x) + ω²(x' − x_f)², minimized at x' = x_f − ū (clamped to [x, x_s]).
-    x_min = ca.fmin(ca.fmax(xf - um, x), xs)
-    gain = ca.if_else(sigma < 0, 2 * w**2 * um * (x_min - x), 0)
-    # Inside B(ε) the proportional law keeps raising σ, so capping at max(σ, −ε) is safe.
-    sig_at = ca.if_else(sigma < 0, ca.fmin(sigma + gain, ca.fmax(sigma, -eps)), sigma)
-    min_speed2 = ca.fmin(dx**2, va**2 + sig_at + w**2 * (x_min - xf) ** 2)
+    # Speed along the recovery under the worst disturbance (module docstring). Phase 1, outside
+    # B(ε) with σ < −ε: σ(x') = σ + 2ω²(ū − w̄)(x' − x) until it reaches −ε at x_B; ẋ² =
+    # E* + σ(x') + ω²(x' − x_f)² is smallest at x' = x_f − (ū − w̄) clamped to [x, x_B].
+    # Phase 2, inside B(ε) from x_B to x_s: the law against the disturbance keeps
+    # σ ≥ min(max(σ, −ε), −ε w̄/ū) (the disturbance can hold σ at −ε w̄/ū), and ẋ² is smallest
+    # at x' = x_f clamped to [x_B, x_s].
+    slow = sigma < -eps
+    x_b = ca.if_else(slow, ca.fmin(x + (-eps - sigma) / (2 * w**2 * ca.fmax(um, 1e-12)), xs), x)
+    x_1 = ca.fmin(ca.fmax(xf - um, x), x_b)
+    speed_1 = ca.if_else(slow, va**2 + sigma + 2 * w**2 * um * (x_1 - x) + w**2 * (x_1 - xf) ** 2,
+                         dx**2)
+    floor = ca.fmin(ca.fmax(sigma, -eps), -eps * wm / ca.fmax(u_in, 1e-12))
+    x_2 = ca.fmin(ca.fmax(xf, x_b), ca.fmax(xs, x_b))
+    speed_2 = va**2 + floor + w**2 * (x_2 - xf) ** 2
+    min_speed2 = ca.fmin(dx**2, ca.fmin(speed_1, speed_2))
     invariant = u_in > wm
     in_b = ca.logic_and(ca.fabs(sigma) <= eps, invariant)
     in_r = ca.logic_and(ca.logic_and(ca.fabs(sigma) <= rho, min_speed2 > 0),
