@@ -15,11 +15,11 @@ the surface of step 4 descending at a = −0.40, ω_5 4.34 → 4.55, apex veloci
 pre-impact pose of foot 4 is out of reach; 0.4: the NLP does not converge) and the walk keeps
 its plan, so no sagittal magnitude is survived only with re-planning.
 
-The contrast exists laterally: a +y CoM velocity jump at x = 0.7 m. Bisected to 0.01 m/s, the
-smallest magnitude that the walk survives with re-planning and fails without is 0.17 m/s
-(``LATERAL_CONTRAST``): without re-planning the left hip roll leaves its range in step 6
-(3.04 s); with KEYFRAME and with COM_SURFACE re-planning the lateral footholds are re-searched
-and the walk completes all 7 steps. At 0.16 m/s the walk survives without re-planning.
+The contrast exists laterally: a +y CoM velocity jump at x = 0.7 m. Measured in 0.01 m/s
+steps, the walk fails without re-planning from 0.17 m/s on (0.16 survives) and completes with
+KEYFRAME and with COM_SURFACE re-planning up to 0.25 m/s (the lateral footholds re-searched);
+the test uses 0.21 m/s (``LATERAL_CONTRAST``), the middle of that window: without re-planning
+the left hip roll leaves its range in step 6 (2.57 s).
 """
 
 from __future__ import annotations
@@ -115,18 +115,22 @@ def _lateral(problem: Problem, magnitude: float) -> Problem:
     return problem.replace(push=Push((0.0, magnitude, 0.0), at_x=0.7))
 
 
-LATERAL_CONTRAST = 0.17
-"""[m/s] The smallest +y jump at x = 0.7 m (bisected to 0.01 m/s) survived only with
-re-planning. It was 0.24 m/s before the feet had mass (0.3 kg each) and the enforced QP kept
-its CoP 10 mm / 5 mm inside the sole (``control.cop_margin``) and 10 % of the yaw moment in
-reserve: re-measured 0.15 and 0.16 m/s survived without re-planning, 0.17 fails (left hip
-roll joint limit at 3.04 s) and completes with it."""
+LATERAL_CONTRAST = 0.21
+"""[m/s] A +y jump at x = 0.7 m in the middle of the window where re-planning decides: measured
+(feet with mass, 0.01 m/s steps) without re-planning the walk survives up to 0.16 and fails
+from 0.17 on (0.21: left hip roll joint limit at 2.57 s); with KEYFRAME and with COM_SURFACE
+re-planning it completes from 0.17 to 0.25 and fails at 0.28 (keyframe completes 0.26,
+CoM-surface fails there). 0.21 is 0.04 m/s from both edges, not on either."""
+
+LATERAL_SURVIVED = 0.13
+"""[m/s] A +y jump 0.04 m/s below the first failing one (0.17): survived without re-planning
+(measured)."""
 
 
 @pytest.mark.parametrize("strategy", [ReplanStrategy.KEYFRAME, ReplanStrategy.COM_SURFACE])
 def test_lateral_push_survived_only_with_replanning(problem: Problem,
                                                     strategy: ReplanStrategy) -> None:
-    """At x = 0.7 m a +0.17 m/s lateral jump fails without re-planning and completes with it
+    """At x = 0.7 m a +0.21 m/s lateral jump fails without re-planning and completes with it
     (the lateral footholds re-searched)."""
     pushed = _with(_lateral(problem, LATERAL_CONTRAST), strategy)
     off = run_walk(pushed, replan_on=False).result
@@ -140,8 +144,9 @@ def test_lateral_push_survived_only_with_replanning(problem: Problem,
 
 def test_lateral_push_below_the_contrast_is_survived_without_replanning(
         problem: Problem) -> None:
-    """The bisection's other end: 0.01 m/s less, the walk survives without re-planning."""
-    off = run_walk(_lateral(problem, LATERAL_CONTRAST - 0.01), replan_on=False).result
+    """Well below the window (0.04 m/s under the first failing jump) the walk survives without
+    re-planning."""
+    off = run_walk(_lateral(problem, LATERAL_SURVIVED), replan_on=False).result
     assert off.outcome.completed
 
 
