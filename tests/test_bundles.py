@@ -226,7 +226,7 @@ def test_min_speed_is_the_slowest_point_of_the_worst_case_recovery():
             sol = solve_ivp(lambda _t, s: [s[1], OMEGA**2 * (s[0] - XF) + OMEGA**2
                                            * (TAU_MAX - D_MAX) / (MASS * G)],
                             (0, 2.0), [x0, dx0], rtol=1e-12, atol=1e-12, dense_output=True,
-                            events=lambda _t, s: s[0] - x_slow - 0.02, method="DOP853")
+                            events=lambda _t, s, xe=x_slow + 0.02: s[0] - xe, method="DOP853")
             ts = np.linspace(0.0, sol.t_events[0][0], 4001)
             speeds = sol.sol(ts)[1] ** 2
             assert out[4] == pytest.approx(speeds.min(), abs=1e-6)

@@ -11,8 +11,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
-
 from model_fixtures import biped, pin_mass_matrix, random_states  # noqa: F401 - fixture
+
 from phasewalk.exceptions import ModelError
 from phasewalk.model import Biped, BipedFrame
 from phasewalk.model.impact import pinocchio_impact

@@ -262,9 +262,9 @@ def _verdict(rows: list[StepCertificate], a2_tolerance: float) -> tuple[Verdict,
                 else f"L_dx = {worst.L_dx:.3g}")
         return Verdict.NOT_CERTIFIED, (
             f"step {worst.step}: Eq. 19 factor c = {worst.contraction:.3g} >= 1: L_d = "
-            f"{worst.L_d:.3g} ({term}) exceeds the {worst.allowed_L_d:.3g} the step's "
-            f"contraction at {worst.zeta - worst.t_prev:.3f} s admits, {worst.contraction:.3g}"
-            f" times too large")
+            f"{worst.L_d:.3g} ({term}) is {worst.contraction:.3g} times too large; the step's "
+            f"contraction over {worst.zeta - worst.t_prev:.3f} s admits L_d < "
+            f"{worst.allowed_L_d:.3g}")
     broken = [s for s in rows if not s.holds]
     if broken:
         b = max(broken, key=lambda s: s.norm_plus / s.bound)
@@ -275,9 +275,10 @@ def _verdict(rows: list[StepCertificate], a2_tolerance: float) -> tuple[Verdict,
     c = worst.contraction
     beta = max(2 * s.L_d * s.flow_residual + s.a2_residual for s in rows)
     delta = max(s.a2_residual for s in rows)
+    flow = max(s.flow_residual for s in rows)
     floor = (f"post-impact errors contract by c_max = {c:.3g} per step to within "
              f"{beta / (1 - c):.3g} m/s (max L_d = {max(s.L_d for s in rows):.3g}, "
-             f"(A2) residual {delta:.3g} m/s, flow residual {max(s.flow_residual for s in rows):.3g} m/s)")
+             f"(A2) residual {delta:.3g} m/s, flow residual {flow:.3g} m/s)")
     if delta > a2_tolerance:
         return Verdict.BOUNDED, (f"(A2) residual {delta:.3g} m/s exceeds {a2_tolerance:.3g}"
                                  f" m/s; {floor}")

@@ -1,4 +1,4 @@
-r"""Physical checks of a touchdown impact: the ground pushes, within friction, and the old foot lifts.
+r"""Physical checks of a touchdown impact: the ground pushes, within friction, the old foot lifts.
 
 The impact map Δ_f of Eq. 11 (:mod:`phasewalk.model.impact`) is the rigid, perfectly plastic
 impact at the landing ankle: it solves for the impulse Λ that stops the ankle, whatever its
