@@ -44,7 +44,7 @@ from phasewalk.control.stability import (
 )
 from phasewalk.exceptions import PhasewalkError
 
-__all__ = ["StabilityReport", "StepCertificate", "Verdict", "stability_report"]
+__all__ = ["StabilityReport", "StepCertificate", "Verdict", "stability_report", "unavailable"]
 
 SWING_Z = 8
 """Row of the swing ankle's height in the outputs of Eq. 20."""
@@ -251,6 +251,16 @@ def stability_report(constants: LyapunovConstants, impacts: Sequence[ImpactRecor
                            shift=constants.shift, step_time=step_time,
                            a2_tolerance=a2_tolerance, steps=tuple(rows),
                            V_decreasing=bool(len(v_plus) >= 2 and np.all(np.diff(v_plus) < 0)))
+
+
+def unavailable(constants: LyapunovConstants, reason: str, step_time: float = float("nan"),
+                a2_tolerance: float = 0.02) -> StabilityReport:
+    """A ``not certified`` report without impacts, saying why Eq. 19 could not be evaluated."""
+    return StabilityReport(verdict=Verdict.NOT_CERTIFIED, reason=reason,
+                           pole=constants.spectral_abscissa, rate=constants.rate,
+                           overshoot=constants.overshoot, shift=constants.shift,
+                           step_time=step_time, a2_tolerance=a2_tolerance, steps=(),
+                           V_decreasing=False)
 
 
 def _verdict(rows: list[StepCertificate], a2_tolerance: float) -> tuple[Verdict, str]:

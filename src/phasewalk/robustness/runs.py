@@ -149,7 +149,7 @@ def run_one(spec: RunSpec) -> RunRecord:
     final: tuple[float, ...] = ()
     foothold = float("nan")
     if len(res.t):
-        s = summarize(walk)
+        s = summarize(walk, stability=False)
         rms, final = tuple(map(float, s.rms_settled)), tuple(map(float, s.final))
         if s.landings:
             foothold = max(float(x.foothold_error) for x in s.landings)

@@ -11,9 +11,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from phasewalk.control.certificate import SWING_Z, StabilityReport, stability_report
+from phasewalk.control.certificate import (
+    SWING_Z,
+    StabilityReport,
+    stability_report,
+    unavailable,
+)
 from phasewalk.control.stability import certifying_constants
-from phasewalk.exceptions import SimulationError
+from phasewalk.exceptions import PhasewalkError, SimulationError
 from phasewalk.planner.keyframes import Plan
 from phasewalk.problem import Problem
 from phasewalk.sim.result import SimResult
@@ -53,10 +58,14 @@ def certify_run(problem: Problem, plan: Plan, result: SimResult,
     step_time = min(s.t_end - s.t_start for s in plan.steps)
     constants = certifying_constants(problem.control.kp, problem.control.kd, step_time)
     if result.reset_map is None or len(result.t) == 0:
-        impacts, speeds, initial = (), (), (plan.t_start, np.zeros(18))
-    else:
-        impacts = result.impacts
+        return unavailable(constants, "the run has no reset map or no ticks", step_time,
+                           a2_tolerance)
+    impacts = result.impacts
+    initial = (float(result.t[0]), np.concatenate([result.y[0], result.dy[0]]))
+    try:
         speeds = [guard_speed(result, i.step, i.nominal_time) for i in impacts]
-        initial = (float(result.t[0]), np.concatenate([result.y[0], result.dy[0]]))
-    return stability_report(constants, impacts, result.reset_map, initial, speeds,
-                            step_time=step_time, a2_tolerance=a2_tolerance)
+        return stability_report(constants, impacts, result.reset_map, initial, speeds,
+                                step_time=step_time, a2_tolerance=a2_tolerance)
+    except PhasewalkError as e:  # e.g. a perturbed pre-impact state out of the legs' reach
+        return unavailable(constants, f"the reset map could not be evaluated: {e}", step_time,
+                           a2_tolerance)
