@@ -191,3 +191,21 @@ def test_uneven_lift_off_violations_stay_within_algorithm2_tolerance(
     for e in found:
         assert set(e.data) == {"trailing_velocity"}
         assert -1.1 * LIFT_OFF_TOLERANCE <= e.data["trailing_velocity"] < 0
+
+
+def test_certificate_says_when_the_reset_map_cannot_be_evaluated(flat_assumed: Walk) -> None:
+    """A reset map that raises (e.g. a perturbed state out of reach) gives 'not certified'
+    with the reason, not an exception; no ticks gives 'not certified' too."""
+    from phasewalk.exceptions import UnreachableError
+    from phasewalk.sim.certify import certify_run
+
+    def unreachable(_t: float, _x: np.ndarray) -> np.ndarray:
+        raise UnreachableError("ankle out of reach")
+
+    r = dataclasses.replace(flat_assumed.result, reset_map=unreachable)
+    rep = certify_run(flat_assumed.problem, flat_assumed.plan, r)
+    assert rep.verdict is Verdict.NOT_CERTIFIED and "could not be evaluated" in rep.reason
+    assert "ankle out of reach" in rep.reason and not rep.steps
+    empty = dataclasses.replace(flat_assumed.result, reset_map=None)
+    assert certify_run(flat_assumed.problem, flat_assumed.plan, empty).verdict is \
+        Verdict.NOT_CERTIFIED

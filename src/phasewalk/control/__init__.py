@@ -1,5 +1,11 @@
 """Low-level control: input-output linearization as a torque QP, and its stability analysis."""
 
+from phasewalk.control.certificate import (
+    StabilityReport,
+    StepCertificate,
+    Verdict,
+    stability_report,
+)
 from phasewalk.control.contact_limits import (
     CONTACT_GROUPS,
     MARGIN_NAMES,
@@ -19,9 +25,12 @@ from phasewalk.control.stability import (
     ImpactRecord,
     LyapunovConstants,
     PostImpactAnalysis,
+    balancing,
+    certifying_constants,
     closed_loop_matrix,
     lyapunov_constants,
     post_impact_analysis,
+    reset_lipschitz,
 )
 
 __all__ = [
@@ -35,9 +44,14 @@ __all__ = [
     "PinocchioTerms",
     "PostImpactAnalysis",
     "QPSolution",
+    "StabilityReport",
     "StanceTerms",
+    "StepCertificate",
     "TorqueQP",
+    "Verdict",
+    "balancing",
     "build_qp_data",
+    "certifying_constants",
     "closed_form_law",
     "closed_loop_matrix",
     "contact_margins",
@@ -45,4 +59,6 @@ __all__ = [
     "gain_vector",
     "lyapunov_constants",
     "post_impact_analysis",
+    "reset_lipschitz",
+    "stability_report",
 ]
