@@ -98,10 +98,12 @@ def test_uneven_assumed_converges_and_reaches_footholds(uneven_assumed: Walk) ->
 
 
 def test_uneven_enforced_small_completes(uneven_enforced_small: Walk) -> None:
-    """A real foot from small errors completes the uneven walk and ends on its reference."""
+    """A real foot from small errors completes the uneven walk and ends on its reference (hip
+    error < 3 mm at the end; measured 1.0 mm)."""
     r = uneven_enforced_small.result
-    assert r.outcome.completed and len(summarize(uneven_enforced_small).landings) == 7
-    assert np.linalg.norm(r.y[-1, :3]) < 0.01
+    assert r.outcome.completed
+    assert len(summarize(uneven_enforced_small, stability=False).landings) == 7
+    assert np.linalg.norm(r.y[-1, :3]) < 3e-3
 
 
 def test_uneven_enforced_small_converges_and_reaches_footholds(
