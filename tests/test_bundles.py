@@ -113,15 +113,18 @@ def test_states_just_outside_R_cannot_reach_B_with_bang_bang():
 
 
 def test_invariant_bundle_holds_under_worst_disturbance():
-    """States in B(ε) stay there under the recovery law against ±d_max disturbance torque."""
+    """States in B(ε) stay there under the recovery law against ±d_max disturbance torque
+    (constant, or always pushing σ away from 0) and settle at |σ| = ε d_max/τ_max."""
     d_max = 2.0
     for sig0 in np.linspace(-EPS, EPS, 7):
-        for d in (d_max, -d_max):
+        for d in (d_max, -d_max, "worst"):
             x0 = -0.15
             dx0 = np.sqrt(VA**2 + OMEGA**2 * (x0 - XF) ** 2 + sig0)
             sol = _rollout_sagittal(x0, dx0, _law, XS, disturbance=d)
             s = _sigma(sol.y[0], sol.y[1])
             assert np.max(np.abs(s)) <= EPS * (1 + 1e-6)
+            # the proportional law settles where it balances the disturbance: ε d_max/τ_max
+            assert abs(s[-1]) == pytest.approx(EPS * d_max / TAU_MAX, rel=1e-3)
 
 
 def test_rho_shrinks_to_epsilon_at_the_switch():
