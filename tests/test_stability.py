@@ -68,7 +68,7 @@ def test_certifying_Q_solves_the_lyapunov_equation_with_rate_near_the_pole():
     assert gap[0] > -1e-9 * c.c3 * np.max(np.abs(c.P)) and abs(gap[0]) < 1e-6 * np.max(gap)
     assert 0.88 * 20.0 < c.rate < 20.0  # measured 17.80 1/s against the −20 1/s pole
     assert c.rate > 150 * lyapunov_constants(400.0, 40.0).rate
-    # Not loose: within 3x of the exact sup_t ‖W e^{At} W⁻¹‖ e^{rate t} (measured 2.5x; a
+    # Not loose: within 3x of the exact sup_t ‖W e^{At} W⁻¹‖ e^{rate t} (measured 2.7x; a
     # quadratic V cannot follow the Jordan block's transient exactly).
     w, w_inv = c.W, np.linalg.inv(c.W)
     exact = max(np.linalg.norm(w @ scipy.linalg.expm(c.A * t) @ w_inv, 2) * np.exp(c.rate * t)
@@ -162,7 +162,7 @@ def test_eq19_factor_bounds_the_exact_hybrid_step():
             factor = c.step_contraction(zeta_k=tau, t_prev=0.0, t_k=tau + dt, L_d=L_d)
             assert exact <= factor
             ratios[dt, tau] = factor / exact
-    assert max(ratios.values()) < 60  # measured up to ~40: the bound is not vacuous
+    assert max(ratios.values()) < 40  # measured 6.9-12.8: the bound is not vacuous
     early = c.step_contraction(zeta_k=1.0, t_prev=0.5, t_k=0.99, L_d=1.0)
     late = c.step_contraction(zeta_k=1.0, t_prev=0.5, t_k=1.01, L_d=1.0)
     assert early > late
