@@ -44,7 +44,7 @@ def uneven_enforced_small() -> Walk:
 
 def test_flat_hip_error_small_after_half_a_second(flat_assumed: Walk) -> None:
     """Fig. 3: after 0.5 s the hip error stays below 1 mm and 0.05 m/s for the rest of the run
-    (measured 0.26 mm and 0.016 m/s, the impacts' velocity jumps)."""
+    (measured 0.32 mm and 0.020 m/s, the impacts' velocity jumps)."""
     r = flat_assumed.result
     assert r.outcome.completed and r.outcome.steps_taken == len(flat_assumed.plan.steps)
     assert np.linalg.norm(r.y[0, :3]) > 0.3  # the Section 7 initial error is there
@@ -65,7 +65,7 @@ def test_flat_trunk_returns_upright_within_each_step(flat_assumed: Walk) -> None
 def test_flat_enforced_fails_in_the_first_step() -> None:
     """A real foot from the Section 7 errors: the 0.1 m-wide sole's centre-of-pressure limit
     binds, and the walk fails before the first touchdown at a joint limit (measured: right
-    hip roll at 0.161 s), reported with reason and time."""
+    hip roll at 0.159 s), reported with reason and time."""
     w = _walk("flat_terrain", Variant("enforced", contact=ContactModel.ENFORCED))
     r = w.result
     fails = r.events_of(EventKind.FAILURE)
@@ -88,7 +88,7 @@ def test_flat_enforced_small_errors_completes() -> None:
 
 def test_uneven_assumed_converges_and_reaches_footholds(uneven_assumed: Walk) -> None:
     """Fig. 5: hip error < 1 cm after the first two steps (measured 3.2 mm); every foothold
-    within 2 mm (measured 0.48 mm)."""
+    within 2 mm (measured 0.44 mm)."""
     r = uneven_assumed.result
     assert r.outcome.completed
     late = r.t > uneven_assumed.plan.steps[1].t_end
@@ -172,8 +172,8 @@ def test_low_gain_walk_is_not_certified_and_says_why() -> None:
 
 def test_impacts_are_physical_on_flat_ground(flat_assumed: Walk) -> None:
     """Every flat touchdown: the ground pushes, inside the friction cone, and the old stance
-    foot lifts off — no impact violation is reported (measured: |Λ_t|/Λ_n ≤ 0.27 < μ = 0.8,
-    trailing ankle +0.5 to +0.9 mm/s)."""
+    foot lifts off — no impact violation is reported (measured: |Λ_t|/Λ_n ≤ 0.30 < μ = 0.8,
+    trailing ankle +0.6 to +1.1 mm/s)."""
     r = flat_assumed.result
     touchdowns = r.events_of(EventKind.TOUCHDOWN)
     assert len(touchdowns) == len(flat_assumed.plan.steps)
