@@ -15,11 +15,11 @@ the surface of step 4 descending at a = −0.40, ω_5 4.34 → 4.55, apex veloci
 pre-impact pose of foot 4 is out of reach; 0.4: the NLP does not converge) and the walk keeps
 its plan, so no sagittal magnitude is survived only with re-planning.
 
-The contrast exists laterally: a +y CoM velocity jump at x = 0.7 m. Measured in 0.01 m/s
-steps, the walk fails without re-planning from 0.17 m/s on (0.16 survives) and completes with
-KEYFRAME and with COM_SURFACE re-planning up to 0.25 m/s (the lateral footholds re-searched);
-the test uses 0.21 m/s (``LATERAL_CONTRAST``), the middle of that window: without re-planning
-the left hip roll leaves its range in step 6 (2.57 s).
+The contrast exists laterally: a +y CoM velocity jump at x = 0.7 m. Bisected to 0.01 m/s, the
+smallest magnitude that the walk survives with re-planning and fails without is 0.24 m/s
+(``LATERAL_CONTRAST``): without re-planning the right hip roll leaves its range (3.37 s);
+with KEYFRAME and with COM_SURFACE re-planning the lateral footholds are re-searched and the
+walk completes all 7 steps. At 0.23 m/s the walk survives without re-planning.
 """
 
 from __future__ import annotations
@@ -66,7 +66,11 @@ def test_swing_reach_limits_the_late_replan(problem: Problem) -> None:
     s3, foot4 = res.plan.steps[0], np.asarray(res.plan.steps[1].foot)
     assert np.linalg.norm(foot4 - swing) <= problem.replanning.swing_speed_max * (s3.t_end - t) \
         + 1e-7
-    assert foot4[0] > p.steps[3].foot[0] + 0.05
+    # Measured: +0.045 m (reach-bound: the nominal swing ankle is 0.19 m from the new foot 4,
+    # all it can travel in the time left). It was +0.12 m (bound > 0.05) before the sole-corner
+    # clearance and the 1 m/s touchdown bound reshaped the swing: at the push the ankle is now
+    # at x = 0.768 m, z = 0.213 m (was 0.720 m, 0.246 m).
+    assert foot4[0] > p.steps[3].foot[0] + 0.04
 
 
 def test_com_surface_replan_keeps_footholds_and_flattens_omega(problem: Problem) -> None:
@@ -115,22 +119,19 @@ def _lateral(problem: Problem, magnitude: float) -> Problem:
     return problem.replace(push=Push((0.0, magnitude, 0.0), at_x=0.7))
 
 
-LATERAL_CONTRAST = 0.21
-"""[m/s] A +y jump at x = 0.7 m in the middle of the window where re-planning decides: measured
-(feet with mass, 0.01 m/s steps) without re-planning the walk survives up to 0.16 and fails
-from 0.17 on (0.21: left hip roll joint limit at 2.57 s); with KEYFRAME and with COM_SURFACE
-re-planning it completes from 0.17 to 0.25 and fails at 0.28 (keyframe completes 0.26,
-CoM-surface fails there). 0.21 is 0.04 m/s from both edges, not on either."""
-
-LATERAL_SURVIVED = 0.13
-"""[m/s] A +y jump 0.04 m/s below the first failing one (0.17): survived without re-planning
-(measured)."""
+LATERAL_CONTRAST = 0.24
+"""[m/s] The smallest +y jump at x = 0.7 m (bisected to 0.01 m/s) survived only with
+re-planning. Re-measured with issue 13's real feet (0.3 kg each, a 0.2 m × 0.12 m sole whose
+CoP the enforced QP keeps 10 mm / 5 mm inside its edges, touchdown ≤ 1 m/s, sole-corner
+clearance): 0.18–0.23 m/s survived without re-planning, 0.24 fails (right hip roll joint limit
+at 3.37 s) and completes with it — the value of the massless 0.1 m-wide foot, by
+coincidence."""
 
 
 @pytest.mark.parametrize("strategy", [ReplanStrategy.KEYFRAME, ReplanStrategy.COM_SURFACE])
 def test_lateral_push_survived_only_with_replanning(problem: Problem,
                                                     strategy: ReplanStrategy) -> None:
-    """At x = 0.7 m a +0.21 m/s lateral jump fails without re-planning and completes with it
+    """At x = 0.7 m a +0.24 m/s lateral jump fails without re-planning and completes with it
     (the lateral footholds re-searched)."""
     pushed = _with(_lateral(problem, LATERAL_CONTRAST), strategy)
     off = run_walk(pushed, replan_on=False).result
@@ -144,9 +145,8 @@ def test_lateral_push_survived_only_with_replanning(problem: Problem,
 
 def test_lateral_push_below_the_contrast_is_survived_without_replanning(
         problem: Problem) -> None:
-    """Well below the window (0.04 m/s under the first failing jump) the walk survives without
-    re-planning."""
-    off = run_walk(_lateral(problem, LATERAL_SURVIVED), replan_on=False).result
+    """The bisection's other end: 0.01 m/s less, the walk survives without re-planning."""
+    off = run_walk(_lateral(problem, LATERAL_CONTRAST - 0.01), replan_on=False).result
     assert off.outcome.completed
 
 
