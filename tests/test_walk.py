@@ -65,7 +65,7 @@ def test_flat_trunk_returns_upright_within_each_step(flat_assumed: Walk) -> None
 def test_flat_enforced_fails_in_the_first_step() -> None:
     """A real foot from the Section 7 errors: the 0.1 m-wide sole's centre-of-pressure limit
     binds, and the walk fails before the first touchdown at a joint limit (measured: right
-    hip roll at 0.159 s), reported with reason and time."""
+    hip roll at 0.164 s), reported with reason and time."""
     w = _walk("flat_terrain", Variant("enforced", contact=ContactModel.ENFORCED))
     r = w.result
     fails = r.events_of(EventKind.FAILURE)
@@ -88,7 +88,7 @@ def test_flat_enforced_small_errors_completes() -> None:
 
 def test_uneven_assumed_converges_and_reaches_footholds(uneven_assumed: Walk) -> None:
     """Fig. 5: hip error < 1 cm after the first two steps (measured 3.2 mm); every foothold
-    within 2 mm (measured 0.44 mm)."""
+    within 2 mm (measured 0.45 mm)."""
     r = uneven_assumed.result
     assert r.outcome.completed
     late = r.t > uneven_assumed.plan.steps[1].t_end

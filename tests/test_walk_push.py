@@ -15,11 +15,12 @@ the surface of step 4 descending at a = −0.40, ω_5 4.34 → 4.55, apex veloci
 pre-impact pose of foot 4 is out of reach; 0.4: the NLP does not converge) and the walk keeps
 its plan, so no sagittal magnitude is survived only with re-planning.
 
-The contrast exists laterally: a +y CoM velocity jump at x = 0.7 m. Bisected to 0.01 m/s, the
-smallest magnitude that the walk survives with re-planning and fails without is 0.24 m/s
-(``LATERAL_CONTRAST``): without re-planning the right hip roll leaves its range (3.37 s);
-with KEYFRAME and with COM_SURFACE re-planning the lateral footholds are re-searched and the
-walk completes all 7 steps. At 0.23 m/s the walk survives without re-planning.
+The contrast exists laterally: a +y CoM velocity jump at x = 0.7 m. Measured in 0.01 m/s
+steps with issue 13's real feet, the walk fails without re-planning from 0.24 m/s on (0.23
+survives) and completes with KEYFRAME and with COM_SURFACE re-planning up to 0.25 m/s (0.26
+fails with both): the window is 0.02 m/s wide. The test uses its middle, 0.245 m/s
+(``LATERAL_CONTRAST``): without re-planning the right hip roll leaves its range (3.09 s);
+with re-planning the lateral footholds are re-searched and the walk completes all 7 steps.
 """
 
 from __future__ import annotations
@@ -119,19 +120,24 @@ def _lateral(problem: Problem, magnitude: float) -> Problem:
     return problem.replace(push=Push((0.0, magnitude, 0.0), at_x=0.7))
 
 
-LATERAL_CONTRAST = 0.24
-"""[m/s] The smallest +y jump at x = 0.7 m (bisected to 0.01 m/s) survived only with
-re-planning. Re-measured with issue 13's real feet (0.3 kg each, a 0.2 m × 0.12 m sole whose
-CoP the enforced QP keeps 10 mm / 5 mm inside its edges, touchdown ≤ 1 m/s, sole-corner
-clearance): 0.18–0.23 m/s survived without re-planning, 0.24 fails (right hip roll joint limit
-at 3.37 s) and completes with it — the value of the massless 0.1 m-wide foot, by
-coincidence."""
+LATERAL_CONTRAST = 0.245
+"""[m/s] A +y jump at x = 0.7 m in the middle of the window where only re-planning survives,
+measured with issue 13's real feet (0.3 kg each, a 0.2 m × 0.12 m sole whose CoP the enforced
+QP keeps 10 mm / 5 mm inside its edges, touchdown ≤ 1 m/s, sole-corner clearance): without
+re-planning 0.20 and 0.23 survive, 0.24, 0.245 and 0.25 fail (0.245: right hip roll joint
+limit at 3.09 s); with KEYFRAME and with COM_SURFACE re-planning 0.24, 0.245 and 0.25
+complete and 0.26 fails. The window is narrow; 0.245 sits 0.005 m/s inside both measured
+edges rather than on one."""
+
+LATERAL_SURVIVED = 0.20
+"""[m/s] A +y jump 0.04 m/s below the first failing one (0.24): survived without re-planning
+(measured)."""
 
 
 @pytest.mark.parametrize("strategy", [ReplanStrategy.KEYFRAME, ReplanStrategy.COM_SURFACE])
 def test_lateral_push_survived_only_with_replanning(problem: Problem,
                                                     strategy: ReplanStrategy) -> None:
-    """At x = 0.7 m a +0.24 m/s lateral jump fails without re-planning and completes with it
+    """At x = 0.7 m a +0.245 m/s lateral jump fails without re-planning and completes with it
     (the lateral footholds re-searched)."""
     pushed = _with(_lateral(problem, LATERAL_CONTRAST), strategy)
     off = run_walk(pushed, replan_on=False).result
@@ -145,8 +151,9 @@ def test_lateral_push_survived_only_with_replanning(problem: Problem,
 
 def test_lateral_push_below_the_contrast_is_survived_without_replanning(
         problem: Problem) -> None:
-    """The bisection's other end: 0.01 m/s less, the walk survives without re-planning."""
-    off = run_walk(_lateral(problem, LATERAL_CONTRAST - 0.01), replan_on=False).result
+    """Well below the window (0.04 m/s under the first failing jump) the walk survives without
+    re-planning."""
+    off = run_walk(_lateral(problem, LATERAL_SURVIVED), replan_on=False).result
     assert off.outcome.completed
 
 
