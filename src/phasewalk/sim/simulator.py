@@ -32,6 +32,7 @@ from phasewalk.control import (
 )
 from phasewalk.exceptions import ControlError, SimulationError, UnreachableError
 from phasewalk.model.biped import Biped, load_biped
+from phasewalk.model.impact_checks import check_impact
 from phasewalk.model.layout import ACTUATED, PITCH, ROLL, BipedFrame
 from phasewalk.planner.keyframes import Plan, StepPlan
 from phasewalk.problem import ContactModel, EngineKind, Problem, Stance
@@ -239,6 +240,12 @@ class _Run:
                                               "impulse_z": float(impulse[2]),
                                               "touchdown_vz": float(self._ankle_vz(hit, landing)),
                                               }))
+        if self.engine.rigid_contact:  # the impact map's impulse: is it physical?
+            check = check_impact(self.biped, landing, st.q, v_plus, impulse,
+                                 self.problem.control.friction)
+            for key, text, value in check.violations():
+                self.events.append(Event(st.t, EventKind.CONTACT_VIOLATION,
+                                         f"step {step.index}: {text}", step.index, {key: value}))
         if st.index + 1 < len(self.plan.steps):
             nxt = self.plan.steps[st.index + 1]
             p, dp, _ = self.reference(step, st.t)

@@ -7,8 +7,10 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from phasewalk.control.certificate import StabilityReport
 from phasewalk.model.layout import BipedFrame
 from phasewalk.problem import Stance
+from phasewalk.sim.certify import certify_run
 from phasewalk.sim.result import EventKind
 from phasewalk.sim.walk import Walk
 
@@ -74,6 +76,8 @@ class Summary:
         sole_excess: Worst excess beyond the sole: CoP x [m], CoP y [m], yaw [N·m] (0 where
             never outside).
         torque_saturated: Ticks with a hip or knee torque at its limit (within 0.1 %).
+        stability: The run's stability certificate (Eq. 19 on its impacts, with a verdict;
+            ``stability.as_dict()`` gives the scalars to log), or None when not computed.
     """
 
     name: str
@@ -104,6 +108,7 @@ class Summary:
     sole_outside: tuple[int, int] = (0, 0)
     sole_excess: tuple[float, float, float] = (0.0, 0.0, 0.0)
     torque_saturated: int = 0
+    stability: StabilityReport | None = None
 
     def table(self) -> str:
         """A plain-text table for the terminal."""
@@ -144,6 +149,8 @@ class Summary:
                      f"real-time factor {self.real_time_factor:.2f} (simulated s per "
                      f"wall-clock s: {'faster' if self.real_time_factor > 1 else 'slower'} "
                      "than real time)")
+        if self.stability is not None:
+            lines.append(self.stability.table())
         return "\n".join(lines)
 
 
@@ -151,8 +158,14 @@ def _norms(y: np.ndarray) -> np.ndarray:
     return np.stack([np.linalg.norm(y[:, sl], axis=1) for _, sl, _ in GROUPS], axis=1)
 
 
-def summarize(walk: Walk) -> Summary:
-    """The figures of a walk (see :class:`Summary`)."""
+def summarize(walk: Walk, stability: bool = True) -> Summary:
+    """The figures of a walk (see :class:`Summary`).
+
+    Args:
+        walk: The run.
+        stability: Whether to evaluate the stability certificate (:func:`certify_run`,
+            about 40 reset-map evaluations per impact).
+    """
     r = walk.result
     feet = {s.index + 1: np.asarray(s2.foot) for s, s2 in zip(walk.plan.steps,
                                                                walk.plan.steps[1:], strict=False)}
@@ -204,7 +217,8 @@ def summarize(walk: Walk) -> Summary:
                              x.applied) for x in walk.replans),
         tick_p99=pct(np.asarray(r.solve_time), 99.0), supervisor_p50=pct(sup, 50.0),
         supervisor_p99=pct(sup, 99.0), supervisor_max=float(sup.max()) if len(sup) else np.nan,
-        replans_declined=declined, engine=r.engine, **_sole_report(walk))
+        replans_declined=declined, engine=r.engine, **_sole_report(walk),
+        stability=certify_run(walk.problem, walk.plan, r) if stability else None)
 
 
 def _sole_report(walk: Walk) -> dict[str, object]:
