@@ -30,7 +30,6 @@ Conventions of the plan:
 from __future__ import annotations
 
 import dataclasses
-import functools
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -39,70 +38,19 @@ import numpy as np
 
 from phasewalk.exceptions import PlanningError, ProblemError
 from phasewalk.planner import pipm
+from phasewalk.planner.algorithm1 import (
+    FIXED_POINT_ITERATIONS,
+    algorithm1,
+    com_function,
+    keyframe_map,
+    lateral_placement,
+)
 from phasewalk.problem import Planner, Problem, Stance, Step
 
 __all__ = ["Keyframes", "Plan", "StepPlan", "keyframe_map", "lateral_placement", "plan",
            "plan_from_state"]
 
-_TOL = 1e-13
-_MAX_ITER = 100
-
-
-@functools.cache
-def keyframe_map() -> ca.Function:
-    r"""The keyframe map Φ of Def. 4 (Eq. 9) with zero torso torques.
-
-    (ẋ_apex,q+1, x_foot,q+1) = Φ(ẋ_apex,q, x_foot,q, u), u = (ω_q, ω_q+1, x_foot,q+1,
-    ẋ_apex,q+1). The switch is the intersection of ẋ² = ẋ_apex,q² + ω_q² (x − x_foot,q)² with
-    the next curve, the root of an increasing quadratic between the feet (numerically stable
-    form). ``next_apex_velocity`` is the apex velocity reached on the next curve from the
-    switch state, equal to the keyframe when the switch exists.
-
-    Returns:
-        Function ``keyframe_map``: inputs ``apex_velocity`` [m/s], ``x_foot`` [m], ``omega``,
-        ``omega_next`` [1/s], ``x_foot_next`` [m], ``apex_velocity_next`` [m/s]; outputs
-        ``next_apex_velocity`` [m/s], ``next_x_foot`` [m], ``x_switch`` [m], ``xd_switch``
-        [m/s], ``t_switch`` (apex q → switch) [s], ``duration`` (apex q → apex q+1) [s],
-        ``exists`` (1 when the curves cross between the feet, else 0).
-    """
-    v, xf, w, wn, xfn, vn = (ca.SX.sym(n) for n in ("apex_velocity", "x_foot", "omega",
-                                                    "omega_next", "x_foot_next",
-                                                    "apex_velocity_next"))
-    length = xfn - xf
-    qa, qb, qc = w**2 - wn**2, 2 * wn**2 * length, v**2 - vn**2 - wn**2 * length**2
-    d = -2 * qc / (qb + ca.sqrt(qb**2 - 4 * qa * qc))
-    xs = xf + d
-    xds = ca.sqrt(v**2 + w**2 * d**2)
-    vreach = ca.sqrt(xds**2 - wn**2 * (xs - xfn) ** 2)
-    ts = ca.asinh(w * d / v) / w
-    dur = ts + ca.asinh(wn * (xfn - xs) / vn) / wn
-    exists = ca.logic_and(qc < 0, v**2 + w**2 * length**2 - vn**2 > 0)
-    return ca.Function("keyframe_map", [v, xf, w, wn, xfn, vn],
-                       [vreach, xfn, xs, xds, ts, dur, exists],
-                       ["apex_velocity", "x_foot", "omega", "omega_next", "x_foot_next",
-                        "apex_velocity_next"],
-                       ["next_apex_velocity", "next_x_foot", "x_switch", "xd_switch",
-                        "t_switch", "duration", "exists"])
-
-
-@functools.cache
-def lateral_placement() -> ca.Function:
-    r"""Lateral foot placement that brings the lateral CoM to y_line after a step of duration T.
-
-    From y(T) = y_f + (y_0 − y_f) cosh ωT + ẏ_0/ω sinh ωT = y_line (flow of Eq. 4):
-    y_f = (y_0 cosh ωT + ẏ_0/ω sinh ωT − y_line)/(cosh ωT − 1); ``yd1`` is ẏ(T). Starting on
-    the line it gives y_f − y_line = (ẏ_0/ω) coth(ωT/2) and ẏ(T) = −ẏ_0.
-
-    Returns:
-        Function ``lateral_placement``: inputs ``y0`` [m], ``yd0`` [m/s], ``duration`` [s],
-        ``omega`` [1/s], ``y_line`` [m]; outputs ``y_foot`` [m], ``yd1`` [m/s].
-    """
-    y0, yd0, T, w, yl = (ca.SX.sym(n) for n in ("y0", "yd0", "duration", "omega", "y_line"))
-    ch, sh = ca.cosh(w * T), ca.sinh(w * T)
-    yf = (y0 * ch + yd0 / w * sh - yl) / (ch - 1)
-    yd1 = w * (y0 - yf) * sh + yd0 * ch
-    return ca.Function("lateral_placement", [y0, yd0, T, w, yl], [yf, yd1],
-                       ["y0", "yd0", "duration", "omega", "y_line"], ["y_foot", "yd1"])
+_FIXED_POINT_TOL = 1e-10  # [1/s] last change of ω the surface construction may leave
 
 
 @dataclass(frozen=True, slots=True)
@@ -295,148 +243,85 @@ def _side(stance: Stance) -> float:
     return 1.0 if stance is Stance.LEFT else -1.0
 
 
-def _surfaces(kf: Keyframes, xs: np.ndarray, ys: np.ndarray, index0: int,
-              check: bool = False) -> np.ndarray:
-    """Given surfaces, or the piecewise-linear path through vertices at the switches.
-
-    With ``check``, explicit neighbours must meet at the switches (only meaningful once the
-    switch positions have converged).
-    """
-    m = len(kf.foot_x)
-    apex = [(kf.foot_x[k], kf.terrain_height[k] + kf.com_height[k]) for k in range(m)]
-    given = [np.array(s, float) if s is not None else None for s in kf.surfaces]
-    zs = np.empty(m - 1)
-    for k in range(m - 1):
-        left, right = given[k], given[k + 1]
-        if left is not None and right is not None:
-            gap = (left - right) @ [xs[k], ys[k], 1.0]
-            if check and abs(gap) > 1e-6:
-                raise PlanningError(f"steps {index0 + k} and {index0 + k + 1}: CoM surfaces do "
-                                    f"not meet at the switch x = {xs[k]:.4f} m (gap {gap:.3g} m)")
-        if left is not None or right is not None:
-            zs[k] = (left if left is not None else right) @ [xs[k], ys[k], 1.0]
-        else:
-            (xa, za), (xb, zb) = apex[k], apex[k + 1]
-            zs[k] = za + (zb - za) * (xs[k] - xa) / (xb - xa)
-    out = np.empty((m, 3))
-    for k in range(m):
-        if given[k] is not None:
-            out[k] = given[k]
-            continue
-        pa = (xs[k - 1], zs[k - 1]) if k > 0 else apex[k]
-        pb = (xs[k], zs[k]) if k < m - 1 else apex[k]
-        slope = (pb[1] - pa[1]) / (pb[0] - pa[0])
-        out[k] = (slope, 0.0, pa[1] - slope * pa[0])
-    return out
-
-
 def _solve(pl: Planner, kf: Keyframes, *, x0: float, y0: float, xd0: float | None,
            yd0: float | None, t0: float, first_index: int, first_stance: Stance,
            first_foot_y: float | None) -> Plan:
+    """Evaluate :func:`algorithm1` and check its outputs (errors name the step)."""
     m, g = len(kf.foot_x), pl.gravity
     n = m - 1
-    xf, zf = np.array(kf.foot_x), np.array(kf.terrain_height)
-    v = np.array(kf.apex_velocity, float)
     stances = [first_stance]
     for _ in range(n):
         stances.append(stances[-1].other)
     line, half = pl.initial_y, 0.5 * pl.step_width
-    yf = np.array([line + _side(st) * half for st in stances])
-    if first_foot_y is not None:
-        yf[0] = first_foot_y
-    if x0 >= xf[1]:
+    if x0 >= kf.foot_x[1]:
         raise PlanningError(f"step {first_index}: CoM x = {x0:.4g} m is not behind the next "
-                            f"foot x = {xf[1]:.4g} m")
-    phi = keyframe_map().map(n)
-    travel, lateral = pipm.travel_time(), lateral_placement()
-    flow = pipm.pipm_flow(pl.mass, g)
-    xs, ys = np.array(xf[:-1] + xf[1:]) / 2, np.full(n, line)
-    surf = _surfaces(kf, xs, ys, first_index)
-    w = np.array([pipm.omega_from_surface(surf[k], (xf[k], yf[k], zf[k]), g, first_index + k)
-                  for k in range(m)])
-    for _ in range(_MAX_ITER):
-        if xd0 is None:
-            xdot0 = float(np.sqrt(v[0] ** 2 + w[0] ** 2 * (x0 - xf[0]) ** 2))
-        else:
-            xdot0, v2 = xd0, xd0**2 - w[0] ** 2 * (x0 - xf[0]) ** 2
-            if not v2 > 0:
-                raise PlanningError(f"step {first_index}: CoM state (x = {x0:.4g} m, ẋ = "
-                                    f"{xd0:.4g} m/s) does not pass over the stance foot "
-                                    f"(orbital energy {0.5 * v2:.4g} m²/s² ≤ 0)")
-            v[0] = np.sqrt(v2)
-        out = phi(v[:-1], xf[:-1], w[:-1], w[1:], xf[1:], v[1:])
-        xs, xds, ts, dur, ok = (np.asarray(out[i]).ravel() for i in (2, 3, 4, 5, 6))
+                            f"foot x = {kf.foot_x[1]:.4g} m")
+    out = algorithm1(m)(
+        foot_x=ca.DM(kf.foot_x), terrain_height=ca.DM(kf.terrain_height),
+        apex_velocity=ca.DM(kf.apex_velocity), com_height=ca.DM(kf.com_height),
+        surfaces=ca.DM([list(s) if s is not None else [0.0] * 3 for s in kf.surfaces]).T,
+        explicit=ca.DM([float(s is not None) for s in kf.surfaces]),
+        first_side=_side(first_stance), y_line=line, step_width=pl.step_width,
+        first_foot_y=line + _side(first_stance) * half if first_foot_y is None
+        else first_foot_y, x0=x0, y0=y0, xd0=0.0 if xd0 is None else xd0,
+        yd0=0.0 if yd0 is None else yd0, from_state=float(xd0 is not None), t0=t0, gravity=g,
+        t=t0)
+    o = {k: np.array(val) for k, val in out.items()}
+    feet = [tuple(float(c) for c in o["feet"][:, k]) for k in range(m)]
+    surf = [tuple(float(c) for c in o["surfaces_out"][:, k]) for k in range(m)]
+    z_initial = o["z_apex_initial"].ravel()
+    for k in range(m):  # the surfaces the construction starts from must be above the feet
+        if not z_initial[k] > 0:
+            pipm.omega_from_surface(surf[k] if kf.surfaces[k] is not None else
+                                    (0.0, 0.0, kf.terrain_height[k] + kf.com_height[k]),
+                                    feet[k], g, first_index + k)
+    if xd0 is not None:
+        v2 = xd0**2 - (g / z_initial[0]) * (x0 - kf.foot_x[0]) ** 2
+        if not v2 > 0:
+            raise PlanningError(f"step {first_index}: CoM state (x = {x0:.4g} m, ẋ = "
+                                f"{xd0:.4g} m/s) does not pass over the stance foot "
+                                f"(orbital energy {0.5 * v2:.4g} m²/s² ≤ 0)")
+    for flags in (o["exists_initial"].ravel(), o["exists"].ravel()):
         for k in range(n):
-            if not ok[k]:
+            if not flags[k]:
                 raise PlanningError(f"step {first_index + k}: its phase-space curve does not "
                                     f"cross the curve of step {first_index + k + 1} between "
-                                    f"x = {xf[k]:.4g} and {xf[k + 1]:.4g} m")
-        if x0 >= xs[0]:
-            raise PlanningError(f"step {first_index}: CoM x = {x0:.4g} m is past the switch "
-                                f"x = {xs[0]:.4g} m")
-        T = np.empty(n)
-        T[0] = float(travel(x0, xdot0, xs[0], w[0], xf[0]))
-        T[1:] = dur[:-1] - ts[:-1] + ts[1:]
-        ydot0 = yd0
-        if ydot0 is None:
-            ch, sh = np.cosh(w[0] * T[0]), np.sinh(w[0] * T[0])
-            ydot0 = float(w[0] * (line - yf[0] - (y0 - yf[0]) * ch) / sh)
-        yk, ydk = y0, ydot0
-        for k in range(n):
-            if k > 0:
-                yf[k] = float(lateral(yk, ydk, T[k], w[k], line)[0])
-            ch, sh = np.cosh(w[k] * T[k]), np.sinh(w[k] * T[k])
-            yk, ydk = (yf[k] + (yk - yf[k]) * ch + ydk / w[k] * sh,
-                       w[k] * (yk - yf[k]) * sh + ydk * ch)
-            if k > 0 or yd0 is None:
-                # The placement puts y(ζ_k) on the walking line exactly; re-anchoring stops
-                # round-off from growing by e^{ωT} per step along the unstable flow.
-                yk = line
-            ys[k] = yk
-        surf = _surfaces(kf, xs, ys, first_index)
-        w_new = np.array([pipm.omega_from_surface(surf[k], (xf[k], yf[k], zf[k]), g,
-                                                  first_index + k) for k in range(m)])
-        done = np.max(np.abs(w_new - w)) < _TOL
-        w = w_new
-        if done:
-            break
-    else:
-        raise PlanningError(f"CoM surface construction did not converge in {_MAX_ITER} "
-                            "iterations")
-    _surfaces(kf, xs, ys, first_index, check=True)
-    for k in range(1, m):
-        if _side(stances[k]) * (yf[k] - line) <= 0:
-            raise PlanningError(f"step {first_index + k}: lateral foot y = {yf[k]:.4g} m is on "
-                                f"the wrong side of the walking line y = {line:.4g} m for a "
-                                f"{stances[k].value} stance")
-    zeros = ca.DM.zeros(3)
-    feet = [(float(xf[k]), float(yf[k]), float(zf[k])) for k in range(m)]
-    a0, b0, c0 = surf[0]
-    state = np.array([x0, y0, a0 * x0 + b0 * y0 + c0, xdot0, ydot0, a0 * xdot0 + b0 * ydot0])
-    t_sym = ca.SX.sym("t")
-    records, exprs, t_k = [], [], t0
+                                    f"x = {kf.foot_x[k]:.4g} and {kf.foot_x[k + 1]:.4g} m")
+    z_apex = o["z_apex"].ravel()
+    for k in range(m):
+        if not z_apex[k] > 0:
+            pipm.omega_from_surface(surf[k], feet[k], g, first_index + k)
+    xs = o["x_switch"].ravel()
+    if x0 >= xs[0]:
+        raise PlanningError(f"step {first_index}: CoM x = {x0:.4g} m is past the switch "
+                            f"x = {xs[0]:.4g} m")
+    change = float(o["fixed_point_change"].item())
+    if not change < _FIXED_POINT_TOL:
+        raise PlanningError(f"CoM surface construction did not converge in "
+                            f"{FIXED_POINT_ITERATIONS} iterations (last change of ω "
+                            f"{change:.3g} 1/s)")
+    gaps = o["surface_gap"].ravel()
     for k in range(n):
-        args = (ca.DM(state), T[k], w[k], ca.DM(feet[k]), ca.DM(surf[k]), zeros)
-        _, v_end, _ = (np.asarray(o).ravel() for o in flow(*args))
-        exprs.append(flow(ca.DM(state), t_sym - t_k, *args[2:]))
-        # The switch state is Φ's exact (x_s, ẋ_s) with the synchronized lateral position, not
-        # the propagated flow (equal to round-off), so that round-off does not grow by e^{ωT}
-        # from step to step along the unstable flow.
-        xk, yk, xdk, ydk = float(xs[k]), float(ys[k]), float(xds[k]), float(v_end[1])
-        ak, bk, ck = surf[k]
-        switch = (xk, yk, ak * xk + bk * yk + ck, xdk, ydk, ak * xdk + bk * ydk)
-        records.append(StepPlan(first_index + k, stances[k], feet[k],
-                                tuple(float(c) for c in surf[k]), float(w[k]), float(v[k]),
-                                t_k, t_k + float(T[k]), tuple(float(c) for c in state),
-                                tuple(float(c) for c in switch)))
-        t_k += float(T[k])
-        a, b, c = surf[k + 1]
-        state = np.array([xk, yk, a * xk + b * yk + c, xdk, ydk, a * xdk + b * ydk])
-    com = [ca.vertcat(*[e[i] for e in exprs[-1:]]) for i in range(3)]
-    for k in range(n - 2, -1, -1):
-        cond = t_sym < records[k].t_end
-        com = [ca.if_else(cond, exprs[k][i], com[i]) for i in range(3)]
-    fn = ca.Function("com", [t_sym], com, ["t"], ["p", "v", "a"])
-    return Plan(tuple(records), feet[-1], stances[-1], tuple(float(c) for c in surf[-1]),
-                float(w[-1]), float(v[-1]), dataclasses.replace(kf, apex_velocity=tuple(
-                    float(c) for c in v)), line, g, pl.mass, fn)
+        if abs(gaps[k]) > 1e-6:
+            raise PlanningError(f"steps {first_index + k} and {first_index + k + 1}: CoM "
+                                f"surfaces do not meet at the switch x = {xs[k]:.4f} m (gap "
+                                f"{gaps[k]:.3g} m)")
+    for k in range(1, m):
+        if _side(stances[k]) * (feet[k][1] - line) <= 0:
+            raise PlanningError(f"step {first_index + k}: lateral foot y = {feet[k][1]:.4g} m "
+                                f"is on the wrong side of the walking line y = {line:.4g} m "
+                                f"for a {stances[k].value} stance")
+    w, v, t_end = o["omega"].ravel(), o["apex_velocity_out"].ravel(), o["t_end"].ravel()
+    starts, switches = o["start_state"], o["switch_state"]
+    records, t_k = [], t0
+    for k in range(n):
+        records.append(StepPlan(first_index + k, stances[k], feet[k], surf[k], float(w[k]),
+                                float(v[k]), t_k, float(t_end[k]),
+                                tuple(float(c) for c in starts[:, k]),
+                                tuple(float(c) for c in switches[:, k])))
+        t_k = float(t_end[k])
+    com = com_function([list(r.start_state) for r in records], [r.t_end for r in records], t0,
+                       [float(c) for c in w], feet, surf)
+    return Plan(tuple(records), feet[-1], stances[-1], surf[-1], float(w[-1]), float(v[-1]),
+                dataclasses.replace(kf, apex_velocity=tuple(float(c) for c in v)), line, g,
+                pl.mass, com)
