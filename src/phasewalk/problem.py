@@ -230,6 +230,22 @@ class Planner:
         gravity: Gravitational acceleration g [m/s²].
         mass: Whole-body mass m of the PIPM [kg]; it scales the torso-torque terms
             ω²/(m g)·τ of Eq. 4.
+        optimize_keyframes: Whether the keyframe optimization chooses the CoM heights,
+            surfaces and apex velocities so the legs reach every step and the ż jumps at the
+            switches stay within ``zdot_jump_max`` (``planner.keyframe_optimization``);
+            ``false`` takes the keyframes verbatim.
+        com_height_min: Smallest apex CoM height above a foothold the optimization may
+            choose [m].
+        com_height_max: Largest apex CoM height above a foothold it may choose [m].
+        apex_velocity_min: Smallest apex velocity it may choose [m/s].
+        apex_velocity_max: Largest apex velocity it may choose [m/s].
+        switch_fraction_min: Earliest switch position, as a fraction of the step from
+            x_foot,k to x_foot,k+1 [-].
+        switch_fraction_max: Latest switch position, as that fraction [-].
+        reach_margin: Margin kept from the legs' reach (knee limits) at every switch pose,
+            at the start and at mid-step [m].
+        zdot_jump_max: Largest planned jump of ż at a switch (where the CoM surface changes
+            slope) that the optimization leaves for the impact to meet [m/s].
     """
 
     step_width: float = _f(0.2, unit="m", doc="nominal lateral foot separation", gt=0.0, le=1.0)
@@ -238,9 +254,31 @@ class Planner:
     first_stance: Stance = _f(Stance.LEFT, doc="stance foot of step 1: left or right")
     gravity: float = _f(9.81, unit="m/s^2", doc="gravitational acceleration", gt=0.0, le=30.0)
     mass: float = _f(38.0, unit="kg", doc="whole-body mass", gt=0.0, le=1e4)
+    optimize_keyframes: bool = _f(True)
+    com_height_min: float = _f(0.38, unit="m", doc="smallest apex CoM height chosen",
+                               gt=0.0, le=3.0)
+    com_height_max: float = _f(0.6, unit="m", doc="largest apex CoM height chosen",
+                               gt=0.0, le=3.0)
+    apex_velocity_min: float = _f(0.2, unit="m/s", doc="smallest apex velocity chosen",
+                                  gt=0.0, le=5.0)
+    apex_velocity_max: float = _f(1.0, unit="m/s", doc="largest apex velocity chosen",
+                                  gt=0.0, le=5.0)
+    switch_fraction_min: float = _f(0.2, doc="earliest switch, fraction of the step",
+                                    gt=0.0, lt=1.0)
+    switch_fraction_max: float = _f(0.8, doc="latest switch, fraction of the step",
+                                    gt=0.0, lt=1.0)
+    reach_margin: float = _f(0.02, unit="m", doc="margin from the legs' reach", ge=0.0, le=0.2)
+    zdot_jump_max: float = _f(0.02, unit="m/s", doc="largest planned ż jump at a switch",
+                              ge=0.0, le=5.0)
 
     def __post_init__(self) -> None:
         _validate(self)
+        for lo, hi, unit in (("com_height_min", "com_height_max", "m"),
+                             ("apex_velocity_min", "apex_velocity_max", "m/s"),
+                             ("switch_fraction_min", "switch_fraction_max", "-")):
+            if getattr(self, lo) >= getattr(self, hi):
+                raise ProblemError(f"planner.{lo}", getattr(self, lo),
+                                   f"must be < planner.{hi} = {getattr(self, hi):g} [{unit}]")
 
 
 @dataclass(frozen=True, slots=True)

@@ -48,7 +48,7 @@ from phasewalk.planner.algorithm1 import (
 from phasewalk.problem import Planner, Problem, Stance, Step
 
 __all__ = ["Keyframes", "Plan", "StepPlan", "keyframe_map", "lateral_placement", "plan",
-           "plan_from_state"]
+           "plan_from_state", "plan_keyframes"]
 
 _FIXED_POINT_TOL = 1e-10  # [1/s] last change of ω the surface construction may leave
 
@@ -202,10 +202,19 @@ def plan(problem: Problem) -> Plan:
         PlanningError: If a surface is not above its foot, two consecutive curves do not cross
             between the feet, surfaces do not meet, or a lateral foot falls on the wrong side.
     """
-    p = problem.planner
-    return _solve(p, Keyframes.from_steps(problem.steps), x0=p.initial_x, y0=p.initial_y,
-                  xd0=None, yd0=None, t0=0.0, first_index=1, first_stance=p.first_stance,
-                  first_foot_y=None)
+    return plan_keyframes(problem.planner, Keyframes.from_steps(problem.steps))
+
+
+def plan_keyframes(planner: Planner, keyframes: Keyframes) -> Plan:
+    r"""Algorithm 1 for given keyframes from t = 0 (as :func:`plan`, which uses the problem's
+    steps verbatim).
+
+    Raises:
+        PlanningError: As :func:`plan`.
+    """
+    p = planner
+    return _solve(p, keyframes, x0=p.initial_x, y0=p.initial_y, xd0=None, yd0=None, t0=0.0,
+                  first_index=1, first_stance=p.first_stance, first_foot_y=None)
 
 
 def plan_from_state(planner: Planner, keyframes: Keyframes, state: Sequence[float], t: float,
