@@ -54,13 +54,14 @@ import numpy as np
 from phasewalk.exceptions import PhasewalkError
 from phasewalk.model.biped import Biped, load_biped
 from phasewalk.planner.automaton import Automaton, Region
-from phasewalk.planner.keyframes import Plan, plan
+from phasewalk.planner.keyframes import Plan
 from phasewalk.planner.replan import replan, replan_solver
 from phasewalk.problem import Problem, ReplanStrategy
 from phasewalk.sim.reference import Retarget, TickState
 from phasewalk.sim.result import Event, EventKind, SimResult
 from phasewalk.sim.simulator import simulate
 from phasewalk.trajectory import NominalTrajectory, generate, regenerate
+from phasewalk.trajectory.reach import terrain_plan
 
 __all__ = ["ReplanRecord", "Replanner", "Walk", "run_walk"]
 
@@ -223,7 +224,7 @@ def run_walk(problem: Problem, *, replan_on: bool | None = None, biped: Biped | 
             state is unreachable.
     """
     biped = biped if biped is not None else load_biped(problem.urdf_path())
-    nominal_plan = plan(problem)
+    nominal_plan = terrain_plan(problem, biped).plan
     nominal = generate(nominal_plan, biped, problem.trajectory)
     on = (problem.simulation.replan and problem.replanning.strategy is not ReplanStrategy.NONE
           if replan_on is None else replan_on)

@@ -1,0 +1,72 @@
+"""Random rough terrains written as a user writes them, walked with the keyframe optimization.
+
+Run i with seed s draws, from ``numpy.random.default_rng([s, i])``, a rise or drop uniform in
+[−0.2, 0.2] m from each foothold to the next (heights clipped to ±0.25 m; the first foothold
+at 0) and an apex velocity uniform in [0.35, 0.5] m/s per keyframe; everything else is
+``problems/push_recovery.toml`` without its push (footholds 0.3 m apart, desired CoM height
+0.49 m, ``enforced`` contact, 2 cm / 0.05 m/s initial errors, keyframe re-planning). The runs
+go through the terrain sweep's machinery (:mod:`phasewalk.robustness.runs`: worker processes,
+a resumable JSON file) and its statistics (``terrain_stats``).
+
+    python sims/rough_terrain.py [--runs 50] [--seed 0] [--verbatim] [--out runs/rough.json]
+
+``--verbatim`` turns the keyframe optimization off (``planner.optimize_keyframes = false``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from phasewalk.problem import Problem, load_problem, problem_to_dict
+from phasewalk.robustness.runs import RunSpec, RunStore, execute
+from phasewalk.robustness.terrain_sweep import terrain_stats
+
+ROOT = Path(__file__).resolve().parents[1]
+RISE = 0.2  # [m] largest rise or drop between consecutive footholds
+HEIGHT = 0.25  # [m] terrain heights stay within ±HEIGHT
+SPEEDS = (0.35, 0.5)  # [m/s] apex velocities drawn
+
+
+def rough_problem(base: Problem, seed: int, index: int, optimize: bool) -> Problem:
+    """Run ``index``'s terrain and apex velocities (module docstring)."""
+    rng = np.random.default_rng([seed, index])
+    n = len(base.steps)
+    heights = [0.0]
+    for _ in range(n - 1):
+        heights.append(float(np.clip(heights[-1] + rng.uniform(-RISE, RISE), -HEIGHT, HEIGHT)))
+    speeds = rng.uniform(*SPEEDS, n)
+    steps = tuple(dataclasses.replace(s, terrain_height=round(h, 4), apex_velocity=round(float(v), 4),
+                                      com_height=0.49)
+                  for s, h, v in zip(base.steps, heights, speeds, strict=True))
+    planner = dataclasses.replace(base.planner, optimize_keyframes=optimize)
+    return base.replace(name=f"rough{index}", steps=steps, push=None, planner=planner)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=50)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--verbatim", action="store_true")
+    ap.add_argument("--out", default=None)
+    args = ap.parse_args(argv)
+    base = load_problem(ROOT / "problems" / "push_recovery.toml")
+    out = args.out or str(ROOT / "runs" / f"rough_{'verbatim' if args.verbatim else 'optimized'}"
+                                          f"_s{args.seed}.json")
+    store = RunStore.open(out, {"runs": args.runs, "seed": args.seed,
+                                "optimize_keyframes": not args.verbatim})
+    specs = [RunSpec(f"run{i:04d}", problem_to_dict(rough_problem(base, args.seed, i,
+                                                                  not args.verbatim)),
+                     base.base_dir, True, None) for i in range(args.runs)]
+    execute(specs, store)
+    stats = terrain_stats([store.records[s.key] for s in specs])
+    print(stats.table())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
