@@ -237,8 +237,7 @@ class Planner:
         com_height_min: Smallest apex CoM height above a foothold the optimization may
             choose [m].
         com_height_max: Largest apex CoM height above a foothold it may choose [m].
-        apex_velocity_min: Smallest apex velocity it may choose [m/s].
-        apex_velocity_max: Largest apex velocity it may choose [m/s].
+        apex_velocity_change: Largest change of a keyframe's apex velocity it may make [m/s].
         switch_fraction_min: Earliest switch position, as a fraction of the step from
             x_foot,k to x_foot,k+1 [-].
         switch_fraction_max: Latest switch position, as that fraction [-].
@@ -246,6 +245,10 @@ class Planner:
             at the start and at mid-step [m].
         zdot_jump_max: Largest planned jump of ż at a switch (where the CoM surface changes
             slope) that the optimization leaves for the impact to meet [m/s].
+        swing_headroom: Smallest height of the swing leg's hip joint, at mid-step, above the
+            height the swing ankle must clear there (the highest of the three footholds plus
+            ``trajectory.clearance``) [m]; with less, the swing knee folds and the swing foot
+            swings out sideways until a hip roll joint limit stops it.
     """
 
     step_width: float = _f(0.2, unit="m", doc="nominal lateral foot separation", gt=0.0, le=1.0)
@@ -259,10 +262,8 @@ class Planner:
                                gt=0.0, le=3.0)
     com_height_max: float = _f(0.6, unit="m", doc="largest apex CoM height chosen",
                                gt=0.0, le=3.0)
-    apex_velocity_min: float = _f(0.2, unit="m/s", doc="smallest apex velocity chosen",
-                                  gt=0.0, le=5.0)
-    apex_velocity_max: float = _f(1.0, unit="m/s", doc="largest apex velocity chosen",
-                                  gt=0.0, le=5.0)
+    apex_velocity_change: float = _f(0.1, unit="m/s", doc="largest apex velocity change",
+                                     ge=0.0, le=5.0)
     switch_fraction_min: float = _f(0.2, doc="earliest switch, fraction of the step",
                                     gt=0.0, lt=1.0)
     switch_fraction_max: float = _f(0.8, doc="latest switch, fraction of the step",
@@ -270,11 +271,12 @@ class Planner:
     reach_margin: float = _f(0.02, unit="m", doc="margin from the legs' reach", ge=0.0, le=0.2)
     zdot_jump_max: float = _f(0.02, unit="m/s", doc="largest planned ż jump at a switch",
                               ge=0.0, le=5.0)
+    swing_headroom: float = _f(0.33, unit="m", doc="swing hip height above the clearance",
+                               ge=0.0, le=2.0)
 
     def __post_init__(self) -> None:
         _validate(self)
         for lo, hi, unit in (("com_height_min", "com_height_max", "m"),
-                             ("apex_velocity_min", "apex_velocity_max", "m/s"),
                              ("switch_fraction_min", "switch_fraction_max", "-")):
             if getattr(self, lo) >= getattr(self, hi):
                 raise ProblemError(f"planner.{lo}", getattr(self, lo),

@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from phasewalk.exceptions import PlanningError, UnreachableError
+from phasewalk.exceptions import UnreachableError
 from phasewalk.planner.keyframes import Keyframes, Plan, plan_keyframes
 from phasewalk.problem import Planner, Stance
 
@@ -176,6 +176,11 @@ def _violations(pl: Planner, reach: LegReach, m: int, quantities: dict[str, np.n
             out.append(f"step {k + 1}: ż jumps by {abs(j):.3f} m/s at the switch ζ_{k + 1} "
                        f"(more than zdot_jump_max = {pl.zdot_jump_max:g} m/s, which the impact "
                        "can meet)")
+    for k, hr in enumerate(quantities["headroom"]):
+        if hr < pl.swing_headroom - 1e-9:
+            out.append(f"step {k + 1}: at mid-step the swing hip joint would be {hr:.3f} m above "
+                       f"the height the swing ankle must clear (< swing_headroom = "
+                       f"{pl.swing_headroom:g} m)")
     for k, f in enumerate(quantities["fraction"]):
         if not pl.switch_fraction_min - 1e-9 <= f <= pl.switch_fraction_max + 1e-9:
             out.append(f"step {k + 1}: the switch lies at {f:.2f} of the step, outside "
@@ -241,7 +246,10 @@ def _solver(m: int) -> tuple[ca.Function, ca.Function, int]:
         reach += [ca.sumsqr(foot(k) - hip - off(side[k])),
                   ca.sumsqr(ankle - hip - off(-side[k]))]
     reach_n = len(reach)
-    g_all = ca.vertcat(*g_eq, *frac, z_apex, *[r for r in reach],
+    headroom = [zf[k] + z_apex[k] - dz + oz - (ca.fmax(ca.fmax(zf[k - 1] if k > 0 else 0.0,
+                                                                zf[k]), zf[k + 1]) + clear)
+                for k in range(n)]
+    g_all = ca.vertcat(*g_eq, *frac, z_apex, *[r for r in reach], *headroom,
                        *[jumps[k] - slack[k] for k in range(n)],
                        *[jumps[k] + slack[k] for k in range(n)])
     cost = (ca.sumsqr(z_apex - h_user) / HEIGHT_SCALE**2
@@ -252,8 +260,9 @@ def _solver(m: int) -> tuple[ca.Function, ca.Function, int]:
     solver = ca.nlpsol(f"keyframe_optimization_{m}", "ipopt", nlp, opts)
     quantities = ca.Function(f"keyframe_quantities_{m}", [x, p],
                              [ca.vertcat(*a), ca.vertcat(*c), z_apex, ca.vertcat(*jumps),
-                              ca.vertcat(*reach), ca.vertcat(*frac)],
-                             ["x", "p"], ["a", "c", "z_apex", "jumps", "reach", "fraction"])
+                              ca.vertcat(*reach), ca.vertcat(*frac), ca.vertcat(*headroom)],
+                             ["x", "p"], ["a", "c", "z_apex", "jumps", "reach", "fraction",
+                                          "headroom"])
     return solver, quantities, reach_n
 
 
@@ -269,6 +278,8 @@ def optimize_keyframes(pl: Planner, kf: Keyframes, reach: LegReach) -> KeyframeR
         reach: The legs' geometry.
 
     Raises:
+        PlanningError: If the verbatim keyframes do not plan (Algorithm 1's error: the
+            optimization reshapes walkable keyframes, it does not repair inconsistent ones).
         UnreachableError: If no keyframes within the bounds keep the legs within reach; the
             message names the step and the leg.
     """
@@ -288,13 +299,11 @@ def optimize_keyframes(pl: Planner, kf: Keyframes, reach: LegReach) -> KeyframeR
               pl.initial_x, pl.initial_y, line, pl.gravity, *reach.com_offset, *off,
               reach.clearance, JUMP_PENALTY]
     h = np.clip(np.asarray(kf.com_height, float), pl.com_height_min, pl.com_height_max)
-    v0 = np.clip(np.asarray(kf.apex_velocity, float), pl.apex_velocity_min,
-                 pl.apex_velocity_max)
-    verbatim: Plan | None = None
-    try:
-        verbatim = plan_keyframes(pl, kf)
-    except PlanningError as e:
-        reasons = [f"the verbatim keyframes do not plan: {e}"]
+    v_user = np.asarray(kf.apex_velocity, float)
+    v_lo = np.maximum(v_user - pl.apex_velocity_change, 0.5 * v_user)
+    v_hi = v_user + pl.apex_velocity_change
+    v0 = v_user
+    verbatim: Plan | None = plan_keyframes(pl, kf)  # keyframes Algorithm 1 rejects stay rejected
     if verbatim is not None:
         sw = [s.switch_state for s in verbatim.steps]
         xs0 = np.array([s[0] for s in sw])
@@ -303,7 +312,7 @@ def optimize_keyframes(pl: Planner, kf: Keyframes, reach: LegReach) -> KeyframeR
         heights = _apex_heights(verbatim)
         x_verbatim = np.r_[heights[0], heights[-1], zv0, verbatim.keyframes.apex_velocity, w0,
                            xs0, np.zeros(n)]
-        q = dict(zip(("a", "c", "z_apex", "jumps", "reach", "fraction"),
+        q = dict(zip(("a", "c", "z_apex", "jumps", "reach", "fraction", "headroom"),
                      (np.array(o).ravel() for o in quantities(x_verbatim, p)), strict=True))
         reasons = _violations(pl, reach, m, q)
         if not reasons:
@@ -321,31 +330,34 @@ def optimize_keyframes(pl: Planner, kf: Keyframes, reach: LegReach) -> KeyframeR
     lo_r, hi_r = (reach.reach_min + pl.reach_margin) ** 2, (reach.reach_max - pl.reach_margin) ** 2
     inf = np.inf
     lbx = np.r_[pl.com_height_min, pl.com_height_min, np.full(n, -inf),
-                np.full(m, pl.apex_velocity_min), np.full(m, 0.5), np.full(n, -inf),
+                v_lo, np.full(m, 0.5), np.full(n, -inf),
                 np.zeros(n)]
     ubx = np.r_[pl.com_height_max, pl.com_height_max, np.full(n, inf),
-                np.full(m, pl.apex_velocity_max), np.full(m, 20.0), np.full(n, inf),
+                v_hi, np.full(m, 20.0), np.full(n, inf),
                 np.full(n, inf)]
     j = pl.zdot_jump_max
     lbg = np.r_[np.zeros(m + n), np.full(n, pl.switch_fraction_min),
-                np.full(m, pl.com_height_min), np.full(reach_n, lo_r), np.full(n, -inf),
+                np.full(m, pl.com_height_min), np.full(reach_n, lo_r),
+                np.full(n, pl.swing_headroom), np.full(n, -inf),
                 np.full(n, -j)]
     ubg = np.r_[np.zeros(m + n), np.full(n, pl.switch_fraction_max),
-                np.full(m, pl.com_height_max), np.full(reach_n, hi_r), np.full(n, j),
+                np.full(m, pl.com_height_max), np.full(reach_n, hi_r), np.full(n, inf),
+                np.full(n, j),
                 np.full(n, inf)]
     sol = solver(x0=guess, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
     stats = solver.stats()
     status = str(stats.get("return_status", "unknown"))
     xo = np.array(sol["x"]).ravel()
-    a, c, z_apex, jumps, reach_sq, _ = (np.array(o).ravel() for o in quantities(xo, p))
+    a, c, z_apex, jumps, reach_sq, _, head = (np.array(o).ravel()
+                                              for o in quantities(xo, p))
     if not stats.get("success", False):
         q = {"a": a, "c": c, "z_apex": z_apex, "jumps": np.zeros(n), "reach": reach_sq,
-             "fraction": np.full(n, pl.switch_fraction_min)}
+             "fraction": np.full(n, pl.switch_fraction_min), "headroom": head}
         why = _violations(pl, reach, m, q) or [f"solver status {status}"]
         raise UnreachableError(f"keyframe optimization ({status}): no CoM heights in "
                                f"[{pl.com_height_min:g}, {pl.com_height_max:g}] m and apex "
-                               f"velocities in [{pl.apex_velocity_min:g}, "
-                               f"{pl.apex_velocity_max:g}] m/s keep the legs within reach; "
+                               f"velocities within {pl.apex_velocity_change:g} m/s of the "
+                               f"keyframes' keep the legs within reach; "
                                f"closest: {why[0]}")
     v = xo[2 + n:2 + n + m]
     xs = xo[2 + n + 2 * m:2 + 2 * n + 2 * m]
