@@ -13,11 +13,36 @@ from phasewalk.cli import main
 
 
 def test_plan_prints_table(problems_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    """`phasewalk plan` prints one row per step and the final landing, exit status 0."""
+    """`phasewalk plan` prints what the keyframe optimization changed and why, then a header,
+    a units row, one row per step with its (A2) residual, and the final landing; status 0."""
     assert main(["plan", str(problems_dir / "uneven_terrain.toml")]) == 0
     out = capsys.readouterr().out.splitlines()
     assert out[0].startswith("uneven_terrain: 7 steps")
-    assert len(out) == 2 + 7 + 1 and out[-1].startswith("landing at ζ_7")
+    assert out[1].startswith("keyframe optimization: Solve_Succeeded")
+    assert any(line.startswith("  step 5: ż jumps by 0.188 m/s") for line in out)
+    head = next(i for i, line in enumerate(out) if line.startswith(" k stance"))
+    assert out[head].split()[-1] == "(A2)" and out[head + 1].split()[-1] == "[m/s]"
+    rows = out[head + 2:]
+    assert len(rows) == 7 + 1 and rows[-1].startswith("landing at ζ_7")
+    for k, row in enumerate(rows[:-1], start=1):
+        cells = row.split()
+        assert int(cells[0]) == k and abs(float(cells[-3])) <= 0.02 + 5e-4  # Δż_sw [m/s]
+        assert 0.0 <= float(cells[-1]) <= 0.03  # (A2) [m/s]
+
+
+def test_plan_verbatim_key(tmp_path: Path, problems_dir: Path,
+                           capsys: pytest.CaptureFixture[str]) -> None:
+    """With planner.optimize_keyframes = false the plan says so and keeps the ż jumps."""
+    text = (problems_dir / "uneven_terrain.toml").read_text().replace(
+        "mass = 38.0\n", "mass = 38.0\noptimize_keyframes = false\n", 1)
+    off = tmp_path / "verbatim.toml"
+    off.write_text(text)
+    assert main(["plan", str(off)]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[1].startswith("keyframe optimization: off")
+    head = next(i for i, line in enumerate(out) if line.startswith(" k stance"))
+    jumps = [abs(float(r.split()[-3])) for r in out[head + 2:head + 9]]
+    assert max(jumps) > 0.19
 
 
 def test_missing_file_one_line_status_2(tmp_path: Path) -> None:
@@ -72,5 +97,6 @@ def test_plan_with_push_shows_replan(problems_dir: Path,
     push = next(line for line in out if line.startswith("push Δv"))
     assert "x = 0.7000 m" in push and "step 3" in push and ": outside" in push
     i = next(i for i, line in enumerate(out) if line.startswith("re-plan (keyframe, H = 1)"))
-    assert "Solve_Succeeded" in out[i] and out[i + 2].split()[0] == "3"
+    assert "Solve_Succeeded" in out[i] and out[i + 2].split()[-1] == "[m/s]"
+    assert out[i + 3].split()[0] == "3"
     assert out[-1].startswith("landing at ζ_7")

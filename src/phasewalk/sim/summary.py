@@ -11,6 +11,7 @@ from phasewalk.model.layout import BipedFrame
 from phasewalk.problem import Stance
 from phasewalk.sim.result import EventKind
 from phasewalk.sim.walk import Walk
+from phasewalk.trajectory.residual import a2_residuals
 
 __all__ = ["GROUPS", "StepLanding", "Summary", "summarize"]
 
@@ -56,6 +57,9 @@ class Summary:
         tick_median: Median controller time per tick [s].
         tick_max: Largest controller time per tick [s].
         real_time_factor: Simulated over wall-clock time [-].
+        a2_residuals: Algorithm 2's (A2) residual ‖ṽ_H,k − ṗ_CoM,k+1(ζ_k)‖ per step of the
+            walk's nominal trajectory, before any re-plan (:mod:`phasewalk.trajectory.residual`)
+            [m/s].
     """
 
     name: str
@@ -74,6 +78,7 @@ class Summary:
     tick_median: float
     tick_max: float
     real_time_factor: float
+    a2_residuals: tuple[float, ...] = ()
 
     def table(self) -> str:
         """A plain-text table for the terminal."""
@@ -97,6 +102,9 @@ class Summary:
         lines.append(f"controller tick: median {1e6 * self.tick_median:.1f} µs, max "
                      f"{1e6 * self.tick_max:.1f} µs; real-time factor "
                      f"{self.real_time_factor:.2f}")
+        if self.a2_residuals:
+            lines.append("(A2) residual per step [m/s]: "
+                         + " ".join(f"{r:.4f}" for r in self.a2_residuals))
         return "\n".join(lines)
 
 
@@ -145,4 +153,5 @@ def summarize(walk: Walk) -> Summary:
         replan_latency=max((e.data.get("latency", np.nan) for e in events), default=np.nan),
         tick_median=float(np.median(r.solve_time)) if len(r.t) else np.nan,
         tick_max=float(np.max(r.solve_time)) if len(r.t) else np.nan,
-        real_time_factor=r.real_time_factor)
+        real_time_factor=r.real_time_factor,
+        a2_residuals=tuple(a.norm for a in a2_residuals(walk.nominal)))
