@@ -7,7 +7,8 @@ from pathlib import Path
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from phasewalk.bench.core import Row, time_call
+from phasewalk.bench.core import Row, Timing, time_call
+from phasewalk.exceptions import PhasewalkError
 from phasewalk.planner import Plan, plan
 from phasewalk.problem import Problem, load_problem
 
@@ -50,4 +51,43 @@ def suite(quick: bool) -> list[Row]:
     ours = time_call(lambda: plan(problem), repeats=repeats)
     base = time_call(lambda: _integrated(problem, nominal), repeats=max(3, repeats // 3))
     return [Row(f"Algorithm 1, {problem.n_steps}-foothold uneven plan (Plan + com Function)",
-                ours, "solve_ivp DOP853 of Eq. 4 with switch events", base, "< 50 ms", 0.05)]
+                ours, "solve_ivp DOP853 of Eq. 4 with switch events", base, "< 50 ms", 0.05),
+            *_symbolic_rows(problem, ours, repeats)]
+
+
+def _symbolic_rows(problem: Problem, numeric: Timing, repeats: int) -> list[Row]:
+    """Algorithm 1 as one generated Function, and the keyframe optimization, each beside the
+    numeric planner plan() timed above."""
+    from phasewalk.bench.codegen import cached_library
+    from phasewalk.model import load_biped
+    from phasewalk.planner.algorithm1 import algorithm1
+    from phasewalk.planner.keyframe_optimization import optimize_keyframes
+    from phasewalk.planner.keyframes import Keyframes
+    from phasewalk.trajectory.reach import leg_reach
+
+    kf = Keyframes.from_steps(problem.steps)
+    f = algorithm1(len(kf.foot_x))
+    pl = problem.planner
+    args = [kf.foot_x, kf.terrain_height, kf.apex_velocity, kf.com_height,
+            np.zeros((3, len(kf.foot_x))), np.zeros(len(kf.foot_x)), 1.0, pl.initial_y,
+            pl.step_width, pl.initial_y + 0.5 * pl.step_width, pl.initial_x, pl.initial_y, 0.0,
+            0.0, 0.0, 0.0, pl.gravity, 1.0]
+    rows = []
+    try:
+        generated = cached_library([f], "phasewalk_algorithm1").load(f.name())
+    except PhasewalkError:  # no C compiler: only the optimization row
+        generated = None
+    if generated is not None:
+        rows.append(Row(f"Algorithm 1 as one Function, generated C (-O3), {problem.n_steps} "
+                        "footholds", time_call(lambda: generated(*args), repeats=repeats,
+                                               number=20),
+                        "numeric planner plan() (the Function in CasADi's VM + Plan records)",
+                        numeric, "<= 1 ms", 1e-3))
+    reach = leg_reach(load_biped(problem.urdf_path()), problem.trajectory,
+                      float(np.mean(kf.com_height)))
+    optimize_keyframes(pl, kf, reach)  # builds the NLP once
+    rows.append(Row(f"keyframe optimization, {problem.n_steps} footholds (uneven terrain, "
+                    "IPOPT)", time_call(lambda: optimize_keyframes(pl, kf, reach),
+                                        repeats=max(3, repeats // 2)),
+                    "numeric planner plan()", numeric, "<= 20 ms", 0.02))
+    return rows

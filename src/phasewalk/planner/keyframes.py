@@ -25,6 +25,12 @@ Conventions of the plan:
   surfaces are checked to meet their neighbours at the switch positions.
 * Across a switch the CoM position, ẋ and ẏ are continuous; ż = a ẋ + b ẏ jumps by the slope
   change, which the middle layer absorbs at the impact.
+
+All of it is one symbolic Function, :func:`phasewalk.planner.algorithm1.algorithm1` (the fixed
+point unrolled); :func:`plan` and :func:`plan_from_state` evaluate it and turn its outputs into
+a :class:`Plan`, raising a :class:`PlanningError` that names the step where a check fails.
+:func:`phasewalk.trajectory.reach.terrain_plan` first chooses keyframes the robot's legs can
+walk (:mod:`phasewalk.planner.keyframe_optimization`); :func:`plan` takes them verbatim.
 """
 
 from __future__ import annotations
