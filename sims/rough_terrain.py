@@ -3,12 +3,14 @@
 Run i with seed s draws, from ``numpy.random.default_rng([s, i])``, a rise or drop uniform in
 [−0.2, 0.2] m from each foothold to the next (heights clipped to ±0.25 m; the first foothold
 at 0) and an apex velocity uniform in [0.35, 0.5] m/s per keyframe; everything else is
-``problems/push_recovery.toml`` without its push (footholds 0.3 m apart, desired CoM height
-0.49 m, ``enforced`` contact, 2 cm / 0.05 m/s initial errors, keyframe re-planning). The runs
+``problems/push_recovery.toml`` without its push and with the keyframe optimization on
+(footholds 0.3 m apart, desired CoM height 0.49 m, ``enforced`` contact, 2 cm / 0.05 m/s
+initial errors, keyframe re-planning). The runs
 go through the terrain sweep's machinery (:mod:`phasewalk.robustness.runs`: worker processes,
 a resumable JSON file) and its statistics (``terrain_stats``).
 
     python sims/rough_terrain.py [--runs 50] [--seed 0] [--verbatim] [--out runs/rough.json]
+        [--only 3,12] [--set reach_margin=0.03]
 
 ``--verbatim`` turns the keyframe optimization off (``planner.optimize_keyframes = false``).
 """
@@ -32,8 +34,10 @@ HEIGHT = 0.25  # [m] terrain heights stay within ±HEIGHT
 SPEEDS = (0.35, 0.5)  # [m/s] apex velocities drawn
 
 
-def rough_problem(base: Problem, seed: int, index: int, optimize: bool) -> Problem:
-    """Run ``index``'s terrain and apex velocities (module docstring)."""
+def rough_problem(base: Problem, seed: int, index: int, optimize: bool,
+                  planner: dict[str, float] | None = None) -> Problem:
+    """Run ``index``'s terrain and apex velocities (module docstring); ``planner`` overrides
+    planner keys."""
     rng = np.random.default_rng([seed, index])
     n = len(base.steps)
     heights = [0.0]
@@ -43,8 +47,8 @@ def rough_problem(base: Problem, seed: int, index: int, optimize: bool) -> Probl
     steps = tuple(dataclasses.replace(s, terrain_height=round(h, 4), apex_velocity=round(float(v), 4),
                                       com_height=0.49)
                   for s, h, v in zip(base.steps, heights, speeds, strict=True))
-    planner = dataclasses.replace(base.planner, optimize_keyframes=optimize)
-    return base.replace(name=f"rough{index}", steps=steps, push=None, planner=planner)
+    settings = dataclasses.replace(base.planner, optimize_keyframes=optimize, **(planner or {}))
+    return base.replace(name=f"rough{index}", steps=steps, push=None, planner=settings)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -53,15 +57,22 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--verbatim", action="store_true")
     ap.add_argument("--out", default=None)
+    ap.add_argument("--only", default=None, help="comma-separated run indices")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="override a [planner] key (a number), e.g. --set reach_margin=0.03")
     args = ap.parse_args(argv)
+    overrides = {k: float(v) for k, v in (kv.split("=", 1) for kv in args.set)}
     base = load_problem(ROOT / "problems" / "push_recovery.toml")
     out = args.out or str(ROOT / "runs" / f"rough_{'verbatim' if args.verbatim else 'optimized'}"
                                           f"_s{args.seed}.json")
     store = RunStore.open(out, {"runs": args.runs, "seed": args.seed,
-                                "optimize_keyframes": not args.verbatim})
+                                "optimize_keyframes": not args.verbatim, "planner": overrides})
+    runs = (range(args.runs) if args.only is None
+            else [int(i) for i in args.only.split(",")])
     specs = [RunSpec(f"run{i:04d}", problem_to_dict(rough_problem(base, args.seed, i,
-                                                                  not args.verbatim)),
-                     base.base_dir, True, None) for i in range(args.runs)]
+                                                                  not args.verbatim,
+                                                                  overrides)),
+                     base.base_dir, True, None) for i in runs]
     execute(specs, store)
     stats = terrain_stats([store.records[s.key] for s in specs])
     print(stats.table())

@@ -258,7 +258,7 @@ class Planner:
     gravity: float = _f(9.81, unit="m/s^2", doc="gravitational acceleration", gt=0.0, le=30.0)
     mass: float = _f(38.0, unit="kg", doc="whole-body mass", gt=0.0, le=1e4)
     optimize_keyframes: bool = _f(True)
-    com_height_min: float = _f(0.33, unit="m", doc="smallest apex CoM height chosen",
+    com_height_min: float = _f(0.38, unit="m", doc="smallest apex CoM height chosen",
                                gt=0.0, le=3.0)
     com_height_max: float = _f(0.6, unit="m", doc="largest apex CoM height chosen",
                                gt=0.0, le=3.0)
@@ -268,7 +268,7 @@ class Planner:
                                     gt=0.0, lt=1.0)
     switch_fraction_max: float = _f(0.8, doc="latest switch, fraction of the step",
                                     gt=0.0, lt=1.0)
-    reach_margin: float = _f(0.03, unit="m", doc="margin from the legs' reach", ge=0.0, le=0.2)
+    reach_margin: float = _f(0.02, unit="m", doc="margin from the legs' reach", ge=0.0, le=0.2)
     zdot_jump_max: float = _f(0.02, unit="m/s", doc="largest planned ż jump at a switch",
                               ge=0.0, le=5.0)
     swing_headroom: float = _f(0.33, unit="m", doc="swing hip height above the clearance",

@@ -10,8 +10,9 @@ through Φ, the switch positions) closest to the user's keyframes such that
 * every switch pose, the start pose and the mid-step poses are within both legs' reach with
   ``Planner.reach_margin`` (the knee limits less the knee margin give the reach band; along a
   step the stance leg's squared length is convex in x on the plane, so the end poses bound it),
-* |Δż_k| ≤ ``Planner.zdot_jump_max`` at every switch, an exact (L1) penalty: met where the
-  reach allows, else as small as the reach allows,
+* |Δż_k| ≤ ``Planner.zdot_jump_max`` at every switch, an exact (L1) penalty plus a quadratic
+  one on the excess: met where the reach allows; where it does not, the excess is spread over
+  the switches rather than left in one large jump,
 * apex heights, apex velocities and switch fractions stay within the ``Planner`` bounds.
 
 The robot enters only as numbers (:class:`LegReach`), so this planner-layer module does not
@@ -39,7 +40,7 @@ from phasewalk.exceptions import UnreachableError
 from phasewalk.planner.keyframes import Keyframes, Plan, plan_keyframes
 from phasewalk.problem import Planner, Stance
 
-__all__ = ["HEIGHT_SCALE", "JUMP_PENALTY", "SPEED_SCALE", "KeyframeChange", "KeyframeResult",
+__all__ = ["HEIGHT_SCALE", "JUMP_PENALTY", "JUMP_SPREAD", "SPEED_SCALE", "KeyframeChange", "KeyframeResult",
            "LegReach", "optimize_keyframes"]
 
 HEIGHT_SCALE = 0.02
@@ -48,6 +49,10 @@ SPEED_SCALE = 0.02
 """[m/s] See ``HEIGHT_SCALE``."""
 JUMP_PENALTY = 1e3
 """[1/(m/s)] Weight of the ż jump in excess of ``zdot_jump_max`` (exact L1 penalty)."""
+JUMP_SPREAD = 1e4
+"""[1/(m/s)²] Weight of the squared excess: where the reach forbids meeting the limit, it
+spreads the remaining slope change over several switches instead of one large jump (which the
+L1 term alone would prefer, and which the impact meets worst)."""
 
 _SIDE = {Stance.LEFT: 1.0, Stance.RIGHT: -1.0}
 
@@ -205,9 +210,10 @@ def _solver(m: int) -> tuple[ca.Function, ca.Function, int]:
     xs = x[2 + n + 2 * m:2 + 2 * n + 2 * m]
     slack = x[2 + 2 * n + 2 * m:]
     names = ("foot_x", "foot_y", "terrain", "com_height", "apex_velocity", "side")
-    p = ca.SX.sym("p", 6 * m + 12)
+    p = ca.SX.sym("p", 6 * m + 13)
     xf, yf, zf, h_user, v_user, side = (p[i * m:(i + 1) * m] for i in range(len(names)))
-    x0, y0, line, g, dx, dy, dz, ox, oy, oz, clear, w_jump = (p[6 * m + i] for i in range(12))
+    x0, y0, line, g, dx, dy, dz, ox, oy, oz, clear, w_jump, w_spread = (
+        p[6 * m + i] for i in range(13))
     delta = ca.vertcat(dx, dy, dz)
     verts = [(xf[0], zf[0] + h0)] + [(xs[k], zv[k]) for k in range(n)] + [(xf[m - 1],
                                                                            zf[m - 1] + hn)]
@@ -253,7 +259,8 @@ def _solver(m: int) -> tuple[ca.Function, ca.Function, int]:
                        *[jumps[k] - slack[k] for k in range(n)],
                        *[jumps[k] + slack[k] for k in range(n)])
     cost = (ca.sumsqr(z_apex - h_user) / HEIGHT_SCALE**2
-            + ca.sumsqr(v - v_user) / SPEED_SCALE**2 + w_jump * ca.sum1(slack))
+            + ca.sumsqr(v - v_user) / SPEED_SCALE**2 + w_jump * ca.sum1(slack)
+            + w_spread * ca.sumsqr(slack))
     nlp = {"x": x, "p": p, "f": cost, "g": g_all}
     opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
             "ipopt.tol": 1e-10, "ipopt.constr_viol_tol": 1e-10, "ipopt.max_iter": 200}
@@ -297,7 +304,7 @@ def optimize_keyframes(pl: Planner, kf: Keyframes, reach: LegReach) -> KeyframeR
                                "mirror images across the sagittal plane")
     p = np.r_[xf, line + sides * half, zf, kf.com_height, kf.apex_velocity, sides,
               pl.initial_x, pl.initial_y, line, pl.gravity, *reach.com_offset, *off,
-              reach.clearance, JUMP_PENALTY]
+              reach.clearance, JUMP_PENALTY, JUMP_SPREAD]
     h = np.clip(np.asarray(kf.com_height, float), pl.com_height_min, pl.com_height_max)
     v_user = np.asarray(kf.apex_velocity, float)
     v_lo = np.maximum(v_user - pl.apex_velocity_change, 0.5 * v_user)
