@@ -159,74 +159,126 @@ def algorithm1(m: int) -> ca.Function:
     """
     if m < 2:
         raise ValueError(f"algorithm1: m = {m} keyframes, need at least 2")
-    n = m - 1
-    xf, zf, v_in, h = (ca.SX.sym(name, m) for name in INPUTS[:4])
-    given = ca.SX.sym("surfaces", 3, m)
-    e = ca.SX.sym("explicit", m)
-    side0, line, width, fy0, x0, y0, xd0, yd0, mode, t0, g, t = (
-        ca.SX.sym(name) for name in INPUTS[6:])
-    phi, travel, lateral = keyframe_map(), pipm.travel_time(), lateral_placement()
-    sides = [side0 * (-1) ** k for k in range(m)]
-    yf = [fy0] + [line + sides[k] * 0.5 * width for k in range(1, m)]
-    feet = lambda: [(xf[k], yf[k], zf[k]) for k in range(m)]  # noqa: E731
-    xs = [0.5 * (xf[k] + xf[k + 1]) for k in range(n)]
-    ys = [line] * n
-    surf, gaps = _surfaces(xf, zf, h, given, e, xs, ys, m)
-    z_initial = ca.vertcat(*[_z_apex(surf[k], feet()[k]) for k in range(m)])
-    w = [ca.sqrt(g / z_initial[k]) for k in range(m)]
-    v = [v_in[k] for k in range(m)]
-    change, exists_initial = ca.SX(0), None
+    ins = [ca.MX.sym(name, m) for name in INPUTS[:4]] + [ca.MX.sym("surfaces", 3, m),
+                                                       ca.MX.sym("explicit", m)]
+    ins += [ca.MX.sym(name) for name in INPUTS[6:]]
+    params = ins[:-1]  # all but t
+    initial, step, assemble = _initial(m), _iteration(m), _assemble(m)
+    z_initial = initial(*params)
+    w = ca.sqrt(params[-1] / z_initial)
+    first = None
     for _ in range(FIXED_POINT_ITERATIONS):
-        v[0] = ca.if_else(mode > 0, ca.sqrt(xd0**2 - w[0] ** 2 * (x0 - xf[0]) ** 2), v_in[0])
-        xdot0 = ca.if_else(mode > 0, xd0, ca.sqrt(v[0] ** 2 + w[0] ** 2 * (x0 - xf[0]) ** 2))
-        maps = [phi(v[k], xf[k], w[k], w[k + 1], xf[k + 1], v[k + 1]) for k in range(n)]
-        xs = [o[2] for o in maps]
-        if exists_initial is None:
-            exists_initial = ca.vertcat(*[o[6] for o in maps])
-        xds = [o[3] for o in maps]
-        T = [travel(x0, xdot0, xs[0], w[0], xf[0])]
-        T += [maps[k - 1][5] - maps[k - 1][4] + maps[k][4] for k in range(1, n)]
-        ch, sh = ca.cosh(w[0] * T[0]), ca.sinh(w[0] * T[0])
-        ydot0 = ca.if_else(mode > 0, yd0, w[0] * (line - yf[0] - (y0 - yf[0]) * ch) / sh)
-        yk, ydk, ys, yds = y0, ydot0, [], []
-        for k in range(n):
-            if k > 0:
-                yf[k] = lateral(yk, ydk, T[k], w[k], line)[0]
-            ch, sh = ca.cosh(w[k] * T[k]), ca.sinh(w[k] * T[k])
-            yk, ydk = (yf[k] + (yk - yf[k]) * ch + ydk / w[k] * sh,
-                       w[k] * (yk - yf[k]) * sh + ydk * ch)
-            # The placement puts y(ζ_k) on the walking line exactly; re-anchoring stops
-            # round-off from growing by e^{ωT} per step along the unstable flow.
-            yk = line if k > 0 else ca.if_else(mode > 0, yk, line)
-            ys.append(yk)
-            yds.append(ydk)
-        surf, gaps = _surfaces(xf, zf, h, given, e, xs, ys, m)
-        w_new = [ca.sqrt(g / _z_apex(surf[k], feet()[k])) for k in range(m)]
-        change = ca.mmax(ca.fabs(ca.vertcat(*w_new) - ca.vertcat(*w)))
-        w = w_new
-    exists = [o[6] for o in maps]
+        out = step(w, *params)
+        first = out if first is None else first
+        change = ca.mmax(ca.fabs(out[0] - w))
+        w = out[0]
+    _, v, xdot0, ydot0, xs, xds, ys, yds, T, yf, surf, gaps, exists, z_apex = out
+    xf, zf, t0, t = params[0], params[1], params[15], ins[-1]
+    feet, starts, switches, t_end, p_, v_, a_ = assemble(w, xdot0, ydot0, xs, xds, ys, yds, T,
+                                                         yf, surf, xf, zf, params[10],
+                                                         params[11], t0, t)
+    outs = [feet, surf, w, v, xs, xds, ys, yds, t_end, starts, switches, exists, gaps, z_apex,
+            change, z_initial, first[12], p_, v_, a_]
+    # Built from MX calls (fast to construct), expanded to one SX graph (fast to evaluate).
+    return ca.Function(f"algorithm1_{m}", ins, outs, list(INPUTS), list(OUTPUTS)).expand()
+
+
+def _symbols(m: int) -> list[ca.SX]:
+    """SX symbols of the inputs but ``t``: xf, zf, v, h, given, e, side0, line, width, fy0,
+    x0, y0, xd0, yd0, mode, t0, g."""
+    return ([ca.SX.sym(name, m) for name in INPUTS[:4]]
+            + [ca.SX.sym("surfaces", 3, m), ca.SX.sym("explicit", m)]
+            + [ca.SX.sym(name) for name in INPUTS[6:-1]])
+
+
+def _pattern(m: int, side0: ca.SX, line: ca.SX, width: ca.SX, fy0: ca.SX) -> list[ca.SX]:
+    return [fy0] + [line + side0 * (-1) ** k * 0.5 * width for k in range(1, m)]
+
+
+@functools.cache
+def _initial(m: int) -> ca.Function:
+    """z_apex on the surfaces the iteration starts from (switches at mid-step, on the line)."""
+    sym = _symbols(m)
+    xf, zf, _, h, given, e, side0, line, width, fy0 = sym[:10]
+    n = m - 1
+    yf = _pattern(m, side0, line, width, fy0)
+    surf, _ = _surfaces(xf, zf, h, given, e, [0.5 * (xf[k] + xf[k + 1]) for k in range(n)],
+                        [line] * n, m)
+    z = ca.vertcat(*[_z_apex(surf[k], (xf[k], yf[k], zf[k])) for k in range(m)])
+    return ca.Function(f"algorithm1_initial_{m}", sym, [z])
+
+
+@functools.cache
+def _iteration(m: int) -> ca.Function:
+    """One pass of the surface-construction fixed point: ω → Φ's switches, the landing
+    instants, the lateral placements, the surfaces through the switches → ω."""
+    n = m - 1
+    w_sym = ca.SX.sym("omega", m)
+    sym = _symbols(m)
+    xf, zf, v_in, h, given, e, side0, line, width, fy0, x0, y0, xd0, yd0, mode, _, g = sym
+    w = [w_sym[k] for k in range(m)]
+    phi, travel, lateral = keyframe_map(), pipm.travel_time(), lateral_placement()
+    yf = _pattern(m, side0, line, width, fy0)
+    v = [v_in[k] for k in range(m)]
+    v[0] = ca.if_else(mode > 0, ca.sqrt(xd0**2 - w[0] ** 2 * (x0 - xf[0]) ** 2), v_in[0])
+    xdot0 = ca.if_else(mode > 0, xd0, ca.sqrt(v[0] ** 2 + w[0] ** 2 * (x0 - xf[0]) ** 2))
+    maps = [phi(v[k], xf[k], w[k], w[k + 1], xf[k + 1], v[k + 1]) for k in range(n)]
+    xs, xds = [o[2] for o in maps], [o[3] for o in maps]
+    T = [travel(x0, xdot0, xs[0], w[0], xf[0])]
+    T += [maps[k - 1][5] - maps[k - 1][4] + maps[k][4] for k in range(1, n)]
+    ch, sh = ca.cosh(w[0] * T[0]), ca.sinh(w[0] * T[0])
+    ydot0 = ca.if_else(mode > 0, yd0, w[0] * (line - yf[0] - (y0 - yf[0]) * ch) / sh)
+    yk, ydk, ys, yds = y0, ydot0, [], []
+    for k in range(n):
+        if k > 0:
+            yf[k] = lateral(yk, ydk, T[k], w[k], line)[0]
+        ch, sh = ca.cosh(w[k] * T[k]), ca.sinh(w[k] * T[k])
+        yk, ydk = (yf[k] + (yk - yf[k]) * ch + ydk / w[k] * sh,
+                   w[k] * (yk - yf[k]) * sh + ydk * ch)
+        # The placement puts y(ζ_k) on the walking line exactly; re-anchoring stops
+        # round-off from growing by e^{ωT} per step along the unstable flow.
+        yk = line if k > 0 else ca.if_else(mode > 0, yk, line)
+        ys.append(yk)
+        yds.append(ydk)
+    surf, gaps = _surfaces(xf, zf, h, given, e, xs, ys, m)
+    z_apex = [_z_apex(surf[k], (xf[k], yf[k], zf[k])) for k in range(m)]
+    w_new = [ca.sqrt(g / z) for z in z_apex]
+    outs = [ca.vertcat(*w_new), ca.vertcat(*v), xdot0, ydot0, ca.vertcat(*xs),
+            ca.vertcat(*xds), ca.vertcat(*ys), ca.vertcat(*yds), ca.vertcat(*T),
+            ca.vertcat(*yf), ca.horzcat(*surf), ca.vertcat(*gaps),
+            ca.vertcat(*[o[6] for o in maps]), ca.vertcat(*z_apex)]
+    return ca.Function(f"algorithm1_iteration_{m}", [w_sym, *sym], outs)
+
+
+@functools.cache
+def _assemble(m: int) -> ca.Function:
+    """Feet, start and switch states, landing instants and p_CoM(t) of the converged pass."""
+    n = m - 1
+    w, yf, xf, zf = (ca.SX.sym(name, m) for name in ("omega", "y_foot", "foot_x", "terrain"))
+    xs, xds, ys, yds, T = (ca.SX.sym(name, n) for name in ("xs", "xds", "ys", "yds", "T"))
+    surf = ca.SX.sym("surfaces", 3, m)
+    xdot0, ydot0, x0, y0, t0, t = (ca.SX.sym(name) for name in ("xdot0", "ydot0", "x0", "y0",
+                                                                 "t0", "t"))
+    planes = [surf[:, k] for k in range(m)]
+    feet = [(xf[k], yf[k], zf[k]) for k in range(m)]
     starts, switches, t_end, t_k = [], [], [], t0
-    state = ca.vertcat(x0, y0, surf[0][0] * x0 + surf[0][1] * y0 + surf[0][2], xdot0, ydot0,
-                       surf[0][0] * xdot0 + surf[0][1] * ydot0)
+    state = ca.vertcat(x0, y0, planes[0][0] * x0 + planes[0][1] * y0 + planes[0][2], xdot0,
+                       ydot0, planes[0][0] * xdot0 + planes[0][1] * ydot0)
     for k in range(n):
         starts.append(state)
-        a, b, c = surf[k][0], surf[k][1], surf[k][2]
+        a, b, c = planes[k][0], planes[k][1], planes[k][2]
         switches.append(ca.vertcat(xs[k], ys[k], a * xs[k] + b * ys[k] + c, xds[k], yds[k],
                                    a * xds[k] + b * yds[k]))
         t_k = t_k + T[k]
         t_end.append(t_k)
-        a, b, c = surf[k + 1][0], surf[k + 1][1], surf[k + 1][2]
+        a, b, c = planes[k + 1][0], planes[k + 1][1], planes[k + 1][2]
         state = ca.vertcat(xs[k], ys[k], a * xs[k] + b * ys[k] + c, xds[k], yds[k],
                            a * xds[k] + b * yds[k])
-    com = _com(starts, t_end, t0, w, feet(), surf, t)
-    outs = [ca.horzcat(*[ca.vertcat(*f) for f in feet()]), ca.horzcat(*surf), ca.vertcat(*w),
-            ca.vertcat(*v), ca.vertcat(*xs), ca.vertcat(*xds), ca.vertcat(*ys),
-            ca.vertcat(*yds), ca.vertcat(*t_end), ca.horzcat(*starts), ca.horzcat(*switches),
-            ca.vertcat(*exists), ca.vertcat(*gaps),
-            ca.vertcat(*[_z_apex(surf[k], feet()[k]) for k in range(m)]), change, z_initial,
-            exists_initial, *com]
-    ins = [xf, zf, v_in, h, given, e, side0, line, width, fy0, x0, y0, xd0, yd0, mode, t0, g, t]
-    return ca.Function(f"algorithm1_{m}", ins, outs, list(INPUTS), list(OUTPUTS))
+    com = _com(starts, t_end, t0, [w[k] for k in range(m)], feet, planes, t)
+    return ca.Function(f"algorithm1_assemble_{m}",
+                       [w, xdot0, ydot0, xs, xds, ys, yds, T, yf, surf, xf, zf, x0, y0, t0, t],
+                       [ca.horzcat(*[ca.vertcat(*f) for f in feet]), ca.horzcat(*starts),
+                        ca.horzcat(*switches), ca.vertcat(*t_end), *com])
 
 
 def com_function(starts: list[list[float]], t_end: list[float], t0: float,
