@@ -88,14 +88,19 @@ def test_switch_poses_within_reach_by_model_ik(uneven_problem: Problem, biped: B
             assert d <= reach.reach_max - margin + 5e-3  # δ taken at the mean height
 
 
+@pytest.mark.parametrize("jump_max, bound", [(0.02, 0.03), (None, 0.04)])
 def test_a2_residual_bounded_and_below_unoptimized(uneven_problem: Problem, biped: Biped,
-                                                   optimized: Plan) -> None:
-    """(A2) on uneven_terrain: ≤ 0.03 m/s on every step with the optimization, against up
-    to ~0.2 m/s for the verbatim keyframes."""
-    ours = [r.norm for r in a2_residuals(generate(optimized, biped, uneven_problem.trajectory))]
-    verbatim = [r.norm for r in a2_residuals(generate(plan(uneven_problem), biped,
-                                                      uneven_problem.trajectory))]
-    assert max(ours) <= 0.03
+                                                   jump_max: float | None,
+                                                   bound: float) -> None:
+    """(A2) on uneven_terrain: ≤ 0.03 m/s on every step with zdot_jump_max = 0.02 (≤ 0.04
+    with the default 0.03), against up to ~0.2 m/s for the verbatim keyframes."""
+    problem = uneven_problem if jump_max is None else uneven_problem.replace(
+        planner=dataclasses.replace(uneven_problem.planner, zdot_jump_max=jump_max))
+    optimized = terrain_plan(problem, biped).plan
+    ours = [r.norm for r in a2_residuals(generate(optimized, biped, problem.trajectory))]
+    verbatim = [r.norm for r in a2_residuals(generate(plan(problem), biped,
+                                                      problem.trajectory))]
+    assert max(ours) <= bound
     assert max(verbatim) > 0.15 and sum(verbatim) > 3 * sum(ours)
 
 

@@ -13,7 +13,8 @@ through Φ, the switch positions) closest to the user's keyframes such that
 * |Δż_k| ≤ ``Planner.zdot_jump_max`` at every switch, an exact (L1) penalty plus a quadratic
   one on the excess: met where the reach allows; where it does not, the excess is spread over
   the switches rather than left in one large jump,
-* apex heights, apex velocities and switch fractions stay within the ``Planner`` bounds.
+* apex heights, apex velocities and switch fractions stay within the ``Planner`` bounds; the
+  first keyframe keeps the user's apex height (the walk starts from it).
 
 The robot enters only as numbers (:class:`LegReach`), so this planner-layer module does not
 import the model; :mod:`phasewalk.trajectory.reach` reads them from a Biped.
@@ -40,7 +41,7 @@ from phasewalk.exceptions import UnreachableError
 from phasewalk.planner.keyframes import Keyframes, Plan, plan_keyframes
 from phasewalk.problem import Planner, Stance
 
-__all__ = ["COMFORT", "HEIGHT_SCALE", "JUMP_PENALTY", "JUMP_SPREAD", "SPEED_SCALE", "KeyframeChange", "KeyframeResult",
+__all__ = ["HEIGHT_SCALE", "JUMP_PENALTY", "JUMP_SPREAD", "SPEED_SCALE", "KeyframeChange", "KeyframeResult",
            "LegReach", "optimize_keyframes"]
 
 HEIGHT_SCALE = 0.02
@@ -53,12 +54,6 @@ JUMP_SPREAD = 1e4
 """[1/(m/s)²] Weight of the squared excess: where the reach forbids meeting the limit, it
 spreads the remaining slope change over several switches instead of one large jump (which the
 L1 term alone would prefer, and which the impact meets worst)."""
-
-COMFORT = (0.01, 0.03)
-"""[m] Extra reach margin and swing headroom tried first; only where no keyframes within the
-bounds keep them does the optimization fall back to ``reach_margin`` and ``swing_headroom``
-themselves (measured on rough terrain: the swing knee folds into its limit with 0.33 m of
-headroom where 0.36 m would have kept it)."""
 
 _SIDE = {Stance.LEFT: 1.0, Stance.RIGHT: -1.0}
 
@@ -341,25 +336,22 @@ def optimize_keyframes(pl: Planner, kf: Keyframes, reach: LegReach) -> KeyframeR
         zv0 = 0.5 * (zf[:-1] + h[:-1] + zf[1:] + h[1:])
         w0 = np.sqrt(pl.gravity / h)
     guess = np.r_[h[0], h[-1], zv0, v0, w0, xs0, np.zeros(n)]
-    for extra_margin, extra_headroom in (COMFORT, (0.0, 0.0)):
-        margin, headroom = pl.reach_margin + extra_margin, pl.swing_headroom + extra_headroom
-        lo_r, hi_r = (reach.reach_min + margin) ** 2, (reach.reach_max - margin) ** 2
-        inf = np.inf
-        lbx = np.r_[pl.com_height_min, pl.com_height_min, np.full(n, -inf), v_lo,
-                    np.full(m, 0.5), np.full(n, -inf), np.zeros(n)]
-        ubx = np.r_[pl.com_height_max, pl.com_height_max, np.full(n, inf), v_hi,
-                    np.full(m, 20.0), np.full(n, inf), np.full(n, inf)]
-        j = pl.zdot_jump_max
-        lbg = np.r_[np.zeros(m + n), np.full(n, pl.switch_fraction_min),
-                    np.full(m, pl.com_height_min), np.full(reach_n, lo_r),
-                    np.full(n, headroom), np.full(n, -inf), np.full(n, -j)]
-        ubg = np.r_[np.zeros(m + n), np.full(n, pl.switch_fraction_max),
-                    np.full(m, pl.com_height_max), np.full(reach_n, hi_r), np.full(n, inf),
-                    np.full(n, j), np.full(n, inf)]
-        sol = solver(x0=guess, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-        stats = solver.stats()
-        if stats.get("success", False):
-            break
+    margin, headroom = pl.reach_margin, pl.swing_headroom
+    lo_r, hi_r = (reach.reach_min + margin) ** 2, (reach.reach_max - margin) ** 2
+    inf = np.inf
+    lbx = np.r_[h[0], pl.com_height_min, np.full(n, -inf), v_lo,
+                np.full(m, 0.5), np.full(n, -inf), np.zeros(n)]
+    ubx = np.r_[h[0], pl.com_height_max, np.full(n, inf), v_hi,
+                np.full(m, 20.0), np.full(n, inf), np.full(n, inf)]
+    j = pl.zdot_jump_max
+    lbg = np.r_[np.zeros(m + n), np.full(n, pl.switch_fraction_min),
+                np.full(m, pl.com_height_min), np.full(reach_n, lo_r),
+                np.full(n, headroom), np.full(n, -inf), np.full(n, -j)]
+    ubg = np.r_[np.zeros(m + n), np.full(n, pl.switch_fraction_max),
+                np.full(m, pl.com_height_max), np.full(reach_n, hi_r), np.full(n, inf),
+                np.full(n, j), np.full(n, inf)]
+    sol = solver(x0=guess, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    stats = solver.stats()
     status = str(stats.get("return_status", "unknown"))
     xo = np.array(sol["x"]).ravel()
     a, c, z_apex, jumps, reach_sq, _, head = (np.array(o).ravel()
