@@ -281,7 +281,7 @@ class Planner:
     gravity: float = _f(9.81, unit="m/s^2", doc="gravitational acceleration", gt=0.0, le=30.0)
     mass: float = _f(38.0, unit="kg", doc="whole-body mass", gt=0.0, le=1e4)
     optimize_keyframes: bool = _f(True)
-    com_height_min: float = _f(0.38, unit="m", doc="smallest apex CoM height chosen",
+    com_height_min: float = _f(0.33, unit="m", doc="smallest apex CoM height chosen",
                                gt=0.0, le=3.0)
     com_height_max: float = _f(0.6, unit="m", doc="largest apex CoM height chosen",
                                gt=0.0, le=3.0)

@@ -14,7 +14,8 @@ through Φ, the switch positions) closest to the user's keyframes such that
   one on the excess: met where the reach allows; where it does not, the excess is spread over
   the switches rather than left in one large jump,
 * apex heights, apex velocities and switch fractions stay within the ``Planner`` bounds; the
-  first keyframe keeps the user's apex height (the walk starts from it).
+  first keyframe's apex height may not rise above the user's (the walk starts from it) and may
+  come down by ``FIRST_HEIGHT_DROP``.
 
 The robot enters only as numbers (:class:`LegReach`), so this planner-layer module does not
 import the model; :mod:`phasewalk.trajectory.reach` reads them from a Biped.
@@ -38,10 +39,11 @@ import casadi as ca
 import numpy as np
 
 from phasewalk.exceptions import UnreachableError
+from phasewalk.planner.algorithm1 import algorithm1
 from phasewalk.planner.keyframes import Keyframes, Plan, plan_keyframes
 from phasewalk.problem import Planner, Stance
 
-__all__ = ["HEIGHT_SCALE", "JUMP_PENALTY", "JUMP_SPREAD", "SPEED_SCALE", "KeyframeChange", "KeyframeResult",
+__all__ = ["FIRST_HEIGHT_DROP", "HEIGHT_SCALE", "JUMP_PENALTY", "JUMP_SPREAD", "SPEED_SCALE", "KeyframeChange", "KeyframeResult",
            "LegReach", "optimize_keyframes"]
 
 HEIGHT_SCALE = 0.02
@@ -54,6 +56,9 @@ JUMP_SPREAD = 1e4
 """[1/(m/s)²] Weight of the squared excess: where the reach forbids meeting the limit, it
 spreads the remaining slope change over several switches instead of one large jump (which the
 L1 term alone would prefer, and which the impact meets worst)."""
+
+FIRST_HEIGHT_DROP = 0.06
+"""[m] How far the first keyframe's apex height may come down (it may not go up)."""
 
 _SIDE = {Stance.LEFT: 1.0, Stance.RIGHT: -1.0}
 
@@ -293,7 +298,8 @@ def optimize_keyframes(pl: Planner, kf: Keyframes, reach: LegReach) -> KeyframeR
             message names the step and the leg.
     """
     m, n = len(kf.foot_x), len(kf.foot_x) - 1
-    solver, quantities, reach_n = _solver(m)  # built once per M (not timed)
+    solver, quantities, reach_n = _solver(m)  # built once per M (not timed) ...
+    algorithm1(m)  # ... as is Algorithm 1's Function
     start = time.perf_counter()
     first = _SIDE[pl.first_stance]
     sides = np.array([first * (-1) ** k for k in range(m)])
@@ -339,7 +345,11 @@ def optimize_keyframes(pl: Planner, kf: Keyframes, reach: LegReach) -> KeyframeR
     margin, headroom = pl.reach_margin, pl.swing_headroom
     lo_r, hi_r = (reach.reach_min + margin) ** 2, (reach.reach_max - margin) ** 2
     inf = np.inf
-    lbx = np.r_[h[0], pl.com_height_min, np.full(n, -inf), v_lo,
+    # the first apex height may only come down a little: the walk starts from it, and a
+    # higher start (as the ż limit would pick on uneven_terrain) straightens the stance leg
+    # the enforced walk from small initial errors then leaves a hip roll limit
+    h0_lo = max(pl.com_height_min, min(h[0] - FIRST_HEIGHT_DROP, h[0]))
+    lbx = np.r_[h0_lo, pl.com_height_min, np.full(n, -inf), v_lo,
                 np.full(m, 0.5), np.full(n, -inf), np.zeros(n)]
     ubx = np.r_[h[0], pl.com_height_max, np.full(n, inf), v_hi,
                 np.full(m, 20.0), np.full(n, inf), np.full(n, inf)]
