@@ -131,3 +131,33 @@ def test_inconsistent_keyframes_still_planning_error(flat_problem: Problem,
     steps[3] = dataclasses.replace(steps[3], apex_velocity=2.5)
     with pytest.raises(PhasewalkError, match=r"step 3: .*does not cross"):
         terrain_plan(flat_problem.replace(steps=tuple(steps)), biped)
+
+
+def test_reach_binding_terrain_within_reach_by_model_ik(uneven_problem: Problem,
+                                                        biped: Biped) -> None:
+    """A 0.22 m high foothold 4 puts the verbatim switch poses out of reach; the optimized
+    ones are within reach less the margin by the model's IK (knee angle → leg length)."""
+    steps = list(uneven_problem.steps)
+    steps[3] = dataclasses.replace(steps[3], terrain_height=0.22)
+    problem = uneven_problem.replace(steps=tuple(steps))
+    tp = terrain_plan(problem, biped)
+    assert tp.optimization is not None
+    assert any(" leg at the switch" in r and "would span" in r for r in tp.optimization.reasons)
+    reach = leg_reach(biped, problem.trajectory, 0.49)
+    delta = np.asarray(reach.com_offset)
+    hi = reach.reach_max - problem.planner.reach_margin
+    lo = reach.reach_min + problem.planner.reach_margin
+    p = tp.plan
+    longest = 0.0
+    for k, s in enumerate(p.steps):
+        landing = p.steps[k + 1].foot if k + 1 < len(p.steps) else p.next_foot
+        # the NLP places the feet on the nominal lateral pattern; check that geometry
+        stance_foot = np.array([s.foot[0], 0.1 if s.stance.value == "left" else -0.1, s.foot[2]])
+        land = np.array([landing[0], -stance_foot[1], landing[2]])
+        out = np.r_[np.array(s.switch_state[:3]) - delta, np.zeros(3), land]
+        q, _ = biped.solve_inverse_kinematics(s.stance, out, np.zeros(9), stance_foot)
+        for knee in (q[6 + KNEE], q[9 + KNEE]):
+            d = np.sqrt(2 * 0.35**2 * (1 + np.cos(knee)))
+            assert lo - 1e-6 <= d <= hi + 1e-6
+            longest = max(longest, d)
+    assert longest == pytest.approx(hi, abs=1e-4)  # the reach binds somewhere
