@@ -44,14 +44,15 @@ def rough_problem(base: Problem, seed: int, index: int, optimize: bool,
     for _ in range(n - 1):
         heights.append(float(np.clip(heights[-1] + rng.uniform(-RISE, RISE), -HEIGHT, HEIGHT)))
     speeds = rng.uniform(*SPEEDS, n)
-    steps = tuple(dataclasses.replace(s, terrain_height=round(h, 4), apex_velocity=round(float(v), 4),
-                                      com_height=0.49)
+    steps = tuple(dataclasses.replace(s, terrain_height=round(h, 4),
+                                      apex_velocity=round(float(v), 4), com_height=0.49)
                   for s, h, v in zip(base.steps, heights, speeds, strict=True))
     settings = dataclasses.replace(base.planner, optimize_keyframes=optimize, **(planner or {}))
     return base.replace(name=f"rough{index}", steps=steps, push=None, planner=settings)
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run (or resume) the sweep and print its statistics."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=50)
     ap.add_argument("--seed", type=int, default=0)

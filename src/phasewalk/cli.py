@@ -77,8 +77,7 @@ def _optimization(result: KeyframeResult | None) -> None:
         print(f"  {r}")
     print(f"  {'k':>2} {'z_apex [m]':>17} {'ẋ_apex [m/s]':>17} {'x_sw [m]':>17}")
     for c in result.changes:
-        xs = "-" if c.x_switch is None else (
-            f"{'-' if c.x_switch[0] is None else f'{c.x_switch[0]:.3f}'} → {c.x_switch[1]:.3f}")
+        xs = "-" if c.x_switch is None else f"{c.x_switch[0]:.3f} → {c.x_switch[1]:.3f}"
         print(f"  {c.index:>2} {c.com_height[0]:7.3f} → {c.com_height[1]:.3f} "
               f"{c.apex_velocity[0]:7.3f} → {c.apex_velocity[1]:.3f} {xs:>17}")
     if result.jumps_before:

@@ -1,6 +1,7 @@
-"""Reduced-order planner: the PIPM (Section 3.1), the keyframe planner (Algorithm 1, Def. 4),
-the robust bundles and hybrid automaton (Section 4.1, Def. 1) and re-planning (Section 4.2)."""
+"""Reduced-order planner: the PIPM (Section 3.1), the keyframe planner (Algorithm 1, Def. 4,
+as one Function), the keyframe optimization for the legs' reach, the robust bundles and hybrid automaton (Section 4.1, Def. 1) and re-planning (Section 4.2)."""
 
+from phasewalk.planner.algorithm1 import algorithm1
 from phasewalk.planner.automaton import (
     Automaton,
     Classification,
@@ -16,6 +17,12 @@ from phasewalk.planner.bundles import (
     sagittal_bundles,
     sagittal_recovery_torque,
 )
+from phasewalk.planner.keyframe_optimization import (
+    KeyframeChange,
+    KeyframeResult,
+    LegReach,
+    optimize_keyframes,
+)
 from phasewalk.planner.keyframes import (
     Keyframes,
     Plan,
@@ -24,6 +31,7 @@ from phasewalk.planner.keyframes import (
     lateral_placement,
     plan,
     plan_from_state,
+    plan_keyframes,
 )
 from phasewalk.planner.pipm import (
     apex_height,
@@ -46,6 +54,12 @@ from phasewalk.planner.replan import (
 )
 
 __all__ = [
+    "algorithm1",
+    "KeyframeChange",
+    "KeyframeResult",
+    "LegReach",
+    "optimize_keyframes",
+    "plan_keyframes",
     "Automaton",
     "Classification",
     "Domain",

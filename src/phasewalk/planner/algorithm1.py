@@ -30,8 +30,8 @@ import casadi as ca
 
 from phasewalk.planner import pipm
 
-__all__ = ["FIXED_POINT_ITERATIONS", "INPUTS", "OUTPUTS", "algorithm1", "com_function", "keyframe_map",
-           "lateral_placement"]
+__all__ = ["FIXED_POINT_ITERATIONS", "INPUTS", "OUTPUTS", "algorithm1", "com_function",
+           "keyframe_map", "lateral_placement"]
 
 FIXED_POINT_ITERATIONS = 25
 """Unrolled iterations of the surface-construction fixed point."""

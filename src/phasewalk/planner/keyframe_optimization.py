@@ -43,8 +43,8 @@ from phasewalk.planner.algorithm1 import algorithm1
 from phasewalk.planner.keyframes import Keyframes, Plan, plan_keyframes
 from phasewalk.problem import Planner, Stance
 
-__all__ = ["FIRST_HEIGHT_DROP", "HEIGHT_SCALE", "JUMP_PENALTY", "JUMP_SPREAD", "SPEED_SCALE", "KeyframeChange", "KeyframeResult",
-           "LegReach", "optimize_keyframes"]
+__all__ = ["FIRST_HEIGHT_DROP", "HEIGHT_SCALE", "JUMP_PENALTY", "JUMP_SPREAD", "SPEED_SCALE",
+           "KeyframeChange", "KeyframeResult", "LegReach", "optimize_keyframes"]
 
 HEIGHT_SCALE = 0.02
 """[m] An apex-height change of this size costs as much as ``SPEED_SCALE`` of apex velocity."""
@@ -115,14 +115,14 @@ class KeyframeChange:
         index: Keyframe/step index k (the last is the landing target).
         com_height: (before, after) apex CoM height above the foothold z_apex,k [m].
         apex_velocity: (before, after) ẋ_apex,k [m/s].
-        x_switch: (before, after) switch position ending step k [m] (before is None when the
-            verbatim keyframes do not plan; None for the landing target).
+        x_switch: (before, after) switch position ending step k [m] (None for the landing
+            target).
     """
 
     index: int
     com_height: tuple[float, float]
     apex_velocity: tuple[float, float]
-    x_switch: tuple[float | None, float] | None
+    x_switch: tuple[float, float] | None
 
 
 @dataclass(frozen=True, slots=True)
@@ -134,7 +134,7 @@ class KeyframeResult:
         changed: Whether anything was changed (False: the verbatim keyframes were fine).
         reasons: Why: each violation of the verbatim keyframes, naming the step.
         changes: Per keyframe, before and after.
-        jumps_before: |Δż| per switch of the verbatim plan [m/s] (empty if it does not plan).
+        jumps_before: |Δż| per switch of the verbatim plan [m/s].
         jumps_after: |Δż| per switch of the result [m/s].
         status: Solver status ("verbatim" when nothing was solved).
         solve_time: Wall time of the optimization [s] (the check of the verbatim plan and the
@@ -317,38 +317,30 @@ def optimize_keyframes(pl: Planner, kf: Keyframes, reach: LegReach) -> KeyframeR
     v_user = np.asarray(kf.apex_velocity, float)
     v_lo = np.maximum(v_user - pl.apex_velocity_change, 0.5 * v_user)
     v_hi = v_user + pl.apex_velocity_change
-    v0 = v_user
-    verbatim: Plan | None = plan_keyframes(pl, kf)  # keyframes Algorithm 1 rejects stay rejected
-    if verbatim is not None:
-        sw = [s.switch_state for s in verbatim.steps]
-        xs0 = np.array([s[0] for s in sw])
-        zv0 = np.array([s[2] for s in sw])
-        w0 = np.array([s.omega for s in verbatim.steps] + [verbatim.next_omega])
-        heights = _apex_heights(verbatim)
-        x_verbatim = np.r_[heights[0], heights[-1], zv0, verbatim.keyframes.apex_velocity, w0,
-                           xs0, np.zeros(n)]
-        q = dict(zip(("a", "c", "z_apex", "jumps", "reach", "fraction", "headroom"),
-                     (np.array(o).ravel() for o in quantities(x_verbatim, p)), strict=True))
-        reasons = _violations(pl, reach, m, q)
-        if not reasons:
-            return KeyframeResult(kf, False, (), (), tuple(_jumps(verbatim)),
-                                  tuple(_jumps(verbatim)), "verbatim",
-                                  time.perf_counter() - start)
+    verbatim = plan_keyframes(pl, kf)  # keyframes Algorithm 1 rejects stay rejected
+    xs0 = np.array([s.switch_state[0] for s in verbatim.steps])
+    zv0 = np.array([s.switch_state[2] for s in verbatim.steps])
+    w0 = np.array([s.omega for s in verbatim.steps] + [verbatim.next_omega])
+    heights = _apex_heights(verbatim)
+    x_verbatim = np.r_[heights[0], heights[-1], zv0, verbatim.keyframes.apex_velocity, w0,
+                       xs0, np.zeros(n)]
+    q = dict(zip(("a", "c", "z_apex", "jumps", "reach", "fraction", "headroom"),
+                 (np.array(o).ravel() for o in quantities(x_verbatim, p)), strict=True))
+    reasons = _violations(pl, reach, m, q)
+    if not reasons:
+        return KeyframeResult(kf, False, (), (), tuple(_jumps(verbatim)),
+                              tuple(_jumps(verbatim)), "verbatim", time.perf_counter() - start)
     if any(s is not None for s in kf.surfaces):
         raise UnreachableError("keyframe optimization: explicit CoM surfaces are kept as "
                                "given; with them " + "; ".join(reasons))
-    if verbatim is None:
-        xs0 = 0.5 * (xf[:-1] + xf[1:])
-        zv0 = 0.5 * (zf[:-1] + h[:-1] + zf[1:] + h[1:])
-        w0 = np.sqrt(pl.gravity / h)
-    guess = np.r_[h[0], h[-1], zv0, v0, w0, xs0, np.zeros(n)]
+    guess = np.r_[h[0], h[-1], zv0, v_user, w0, xs0, np.zeros(n)]
     margin, headroom = pl.reach_margin, pl.swing_headroom
     lo_r, hi_r = (reach.reach_min + margin) ** 2, (reach.reach_max - margin) ** 2
     inf = np.inf
-    # the first apex height may only come down a little: the walk starts from it, and a
-    # higher start (as the ż limit would pick on uneven_terrain) straightens the stance leg
-    # the enforced walk from small initial errors then leaves a hip roll limit
-    h0_lo = max(pl.com_height_min, min(h[0] - FIRST_HEIGHT_DROP, h[0]))
+    # The walk starts from the first apex height: it may come down, not rise (a higher start,
+    # which the ż limit picks on uneven_terrain, straightens the stance leg, and the enforced
+    # walk from small initial errors then leaves a hip roll limit).
+    h0_lo = max(pl.com_height_min, h[0] - FIRST_HEIGHT_DROP)
     lbx = np.r_[h0_lo, pl.com_height_min, np.full(n, -inf), v_lo,
                 np.full(m, 0.5), np.full(n, -inf), np.zeros(n)]
     ubx = np.r_[h[0], pl.com_height_max, np.full(n, inf), v_hi,
@@ -377,19 +369,14 @@ def optimize_keyframes(pl: Planner, kf: Keyframes, reach: LegReach) -> KeyframeR
                                f"closest: {why[0]}")
     v = xo[2 + n:2 + n + m]
     xs = xo[2 + n + 2 * m:2 + 2 * n + 2 * m]
-    new = dataclasses.replace(kf, apex_velocity=tuple(float(c) for c in v),
-                              com_height=tuple(float(c) for c in z_apex),
+    new = dataclasses.replace(kf, apex_velocity=tuple(float(x) for x in v),
+                              com_height=tuple(float(z) for z in z_apex),
                               surfaces=tuple((float(a[k]), 0.0, float(c[k])) for k in range(m)))
-    before_h = ([float(z) for z in _apex_heights(verbatim)] if verbatim is not None
-                else list(kf.com_height))
-    before_x = [s.switch_state[0] for s in verbatim.steps] if verbatim is not None else None
-    changes = tuple(KeyframeChange(k + 1, (before_h[k], float(z_apex[k])),
+    changes = tuple(KeyframeChange(k + 1, (float(heights[k]), float(z_apex[k])),
                                    (float(kf.apex_velocity[k]), float(v[k])),
-                                   None if k == n else
-                                   (None if before_x is None else float(before_x[k]),
-                                    float(xs[k]))) for k in range(m))
-    return KeyframeResult(new, True, tuple(reasons), changes,
-                          tuple(_jumps(verbatim)) if verbatim is not None else (),
+                                   None if k == n else (float(xs0[k]), float(xs[k])))
+                    for k in range(m))
+    return KeyframeResult(new, True, tuple(reasons), changes, tuple(_jumps(verbatim)),
                           tuple(float(abs(x)) for x in jumps), status,
                           time.perf_counter() - start)
 
