@@ -294,8 +294,9 @@ def optimize_keyframes(pl: Planner, kf: Keyframes, reach: LegReach) -> KeyframeR
     Raises:
         PlanningError: If the verbatim keyframes do not plan (Algorithm 1's error: the
             optimization reshapes walkable keyframes, it does not repair inconsistent ones).
-        UnreachableError: If no keyframes within the bounds keep the legs within reach; the
-            message names the step and the leg.
+        UnreachableError: If no keyframes within the bounds keep the legs within reach, or the
+            keyframes need changing and a CoM height is outside the bounds; the message names
+            the step (and the leg).
     """
     m, n = len(kf.foot_x), len(kf.foot_x) - 1
     solver, quantities, reach_n = _solver(m)  # built once per M (not timed) ...
@@ -333,6 +334,12 @@ def optimize_keyframes(pl: Planner, kf: Keyframes, reach: LegReach) -> KeyframeR
     if any(s is not None for s in kf.surfaces):
         raise UnreachableError("keyframe optimization: explicit CoM surfaces are kept as "
                                "given; with them " + "; ".join(reasons))
+    for k, hk in enumerate(kf.com_height):
+        if not pl.com_height_min <= hk <= pl.com_height_max:
+            raise UnreachableError(f"step {k + 1}: com_height = {hk:g} m is outside the keyframe "
+                                   f"optimization's [{pl.com_height_min:g}, "
+                                   f"{pl.com_height_max:g}] m (planner.com_height_min/max), "
+                                   f"and the keyframes as written fail: {reasons[0]}")
     guess = np.r_[h[0], h[-1], zv0, v_user, w0, xs0, np.zeros(n)]
     margin, headroom = pl.reach_margin, pl.swing_headroom
     lo_r, hi_r = (reach.reach_min + margin) ** 2, (reach.reach_max - margin) ** 2

@@ -46,7 +46,8 @@ def leg_reach(biped: Biped, settings: Trajectory, com_height: float) -> LegReach
     Args:
         biped: The robot.
         settings: Trajectory settings (hip reference, swing clearance).
-        com_height: The CoM height above the ground δ is taken at [m] (the keyframes' mean).
+        com_height: The CoM height above the ground δ is taken at [m] (the keyframes' mean,
+            within the optimization's bounds).
 
     Raises:
         UnreachableError: If no posture has its CoM that high (with ``com_offset``).
@@ -80,6 +81,13 @@ def terrain_plan(problem: Problem, biped: Biped) -> TerrainPlan:
     kf = Keyframes.from_steps(problem.steps)
     if not problem.planner.optimize_keyframes:
         return TerrainPlan(plan_keyframes(problem.planner, kf), None)
-    reach = leg_reach(biped, problem.trajectory, float(np.mean(kf.com_height)))
+    pl = problem.planner
+    # δ where the optimization may put the CoM: the keyframes' mean within the bounds, or, if
+    # no posture has its CoM that high, the lowest bound (δ changes by millimetres per cm)
+    height = float(np.clip(np.mean(kf.com_height), pl.com_height_min, pl.com_height_max))
+    try:
+        reach = leg_reach(biped, problem.trajectory, height)
+    except UnreachableError:
+        reach = leg_reach(biped, problem.trajectory, pl.com_height_min)
     result = optimize_keyframes(problem.planner, kf, reach)
     return TerrainPlan(plan_keyframes(problem.planner, result.keyframes), result)
