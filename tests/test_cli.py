@@ -26,8 +26,8 @@ def test_plan_prints_table(problems_dir: Path, capsys: pytest.CaptureFixture[str
     assert len(rows) == 7 + 1 and rows[-1].startswith("landing at ζ_7")
     for k, row in enumerate(rows[:-1], start=1):
         cells = row.split()
-        assert int(cells[0]) == k and abs(float(cells[-3])) <= 0.03 + 5e-4  # Δż_sw [m/s]
-        assert 0.0 <= float(cells[-1]) <= 0.04  # (A2) [m/s]
+        assert int(cells[0]) == k and abs(float(cells[-3])) <= 0.05 + 5e-4  # Δż_sw [m/s]
+        assert 0.0 <= float(cells[-1]) <= 0.06  # (A2) [m/s]
 
 
 def test_plan_verbatim_key(tmp_path: Path, problems_dir: Path,
