@@ -10,7 +10,7 @@ go through the terrain sweep's machinery (:mod:`phasewalk.robustness.runs`: work
 a resumable JSON file) and its statistics (``terrain_stats``).
 
     python sims/rough_terrain.py [--runs 50] [--seed 0] [--verbatim] [--out runs/rough.json]
-        [--only 3,12] [--set reach_margin=0.03]
+        [--only 3,12] [--set reach_margin=0.03] [--initial-error 0.02,0.05]
 
 ``--verbatim`` turns the keyframe optimization off (``planner.optimize_keyframes = false``).
 """
@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from phasewalk.problem import Problem, load_problem, problem_to_dict
+from phasewalk.problem import InitialError, Problem, load_problem, problem_to_dict
 from phasewalk.robustness.runs import RunSpec, RunStore, execute
 from phasewalk.robustness.terrain_sweep import terrain_stats
 
@@ -59,15 +59,21 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--verbatim", action="store_true")
     ap.add_argument("--out", default=None)
     ap.add_argument("--only", default=None, help="comma-separated run indices")
+    ap.add_argument("--initial-error", default=None, metavar="POS,VEL",
+                    help="initial error on every axis [m, m/s] instead of the problem's")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="override a [planner] key (a number), e.g. --set reach_margin=0.03")
     args = ap.parse_args(argv)
     overrides = {k: float(v) for k, v in (kv.split("=", 1) for kv in args.set)}
     base = load_problem(ROOT / "problems" / "push_recovery.toml")
+    if args.initial_error is not None:
+        pos, vel = (float(v) for v in args.initial_error.split(","))
+        base = base.replace(initial_error=InitialError((pos,) * 3, (vel,) * 3))
     out = args.out or str(ROOT / "runs" / f"rough_{'verbatim' if args.verbatim else 'optimized'}"
                                           f"_s{args.seed}.json")
     store = RunStore.open(out, {"runs": args.runs, "seed": args.seed,
-                                "optimize_keyframes": not args.verbatim, "planner": overrides})
+                                "optimize_keyframes": not args.verbatim, "planner": overrides,
+                                "initial_error": args.initial_error})
     runs = (range(args.runs) if args.only is None
             else [int(i) for i in args.only.split(",")])
     specs = [RunSpec(f"run{i:04d}", problem_to_dict(rough_problem(base, args.seed, i,
