@@ -1,4 +1,8 @@
-"""Record the numeric Algorithm 1 (pre-symbolic keyframes._solve) outputs as a test reference."""
+"""Record the numeric Algorithm 1 (pre-symbolic keyframes._solve) outputs as a test reference.
+
+Run once at commit 74caf02 (before the symbolic Function replaced it), from the repository root:
+PYTHONPATH=src python tests/data/record_algorithm1_reference.py
+"""
 import dataclasses, json, sys
 import numpy as np
 from phasewalk.problem import load_problem, Stance
