@@ -17,6 +17,22 @@ after t_p):
          v_td,x² + v_td,y² ≤ σ² v_td,z²                  (landing slope, σ = max_touchdown_slope)
          S(s_a, s_b) P_z ≥ max terrain + clearance     (clearance on the window [s_a, s_b])
          d_min² ≤ ‖p_Sw(s_j) − hip joint(s_j)‖² ≤ d_max²  (swing leg reach at ``REACH_PHASES``)
+         z_Sw(s_j) ≥ h_j                                  (sole clearance at ``SOLE_PHASES``)
+         v_td,z ≥ −max_touchdown_speed                   (a soft landing a real foot takes)
+
+Sole clearance. The sole is level with its bottom face at the ankle point, so its box clears
+the ground if the ankle is above the highest terrain under [x − R, x + R], R = L/2 + 5 mm (L the
+sole length, ``SOLE_REACH_MARGIN``), by the margin c w(s) (c = ``sole_clearance``, w ramping
+from 0 at lift-off and touchdown to 1 over the first and last ``SOLE_RAMP`` of the swing). The
+NLP takes those required heights h_j at the 24 phases ``SOLE_PHASES`` (every 0.04) as the
+parameter ``sole_heights``, so its rows z_Sw(s_j) ≥ h_j are linear; the caller
+(:mod:`phasewalk.trajectory.nominal`) computes h_j from the exact step ground at the swing's
+x(s_j), which depends on v_td,x only, and re-solves until the h_j of the solution's own x are
+the ones it was solved with. Each sample's R also grows by the ankle's travel to its
+neighbouring samples, which covers the ground between samples (measured: 19 fixed-R phases
+let a heel clip a 0.1 m drop's edge by 10 mm between samples; 49 phases made the rows so
+nearly dependent that the generated SQP stalled; a fixed 30 mm made the last 0.1 m drop so
+late that the hip was 3 cm off at the last landing).
 
 Constraints (iii)-(v) hold by construction of the curves. ε ‖D P_z‖² (second differences of
 the swing heights, ε = ``SHAPE_WEIGHT``) only fixes the otherwise free shape; the residual
@@ -64,6 +80,7 @@ from phasewalk.trajectory.curves import (
 )
 
 __all__ = ["KNEE_MARGIN", "LIFT_OFF_TOLERANCE", "PARAMETERS", "REACH_PHASES", "SHAPE_WEIGHT",
+           "SOLE_PHASES", "SOLE_RAMP", "SOLE_REACH_MARGIN",
            "Algorithm2", "SolverChoice", "StepSolution", "Touchdown", "algorithm2",
            "default_options"]
 
@@ -80,12 +97,19 @@ REACH_PHASES = (0.2, 0.35, 0.5, 0.65, 0.8)
 """Phases s at which the swing ankle is kept within the swing leg's reach."""
 KNEE_MARGIN = 0.1
 """Margin from the knee limits (straight, fully bent) for the reach constraint [rad]."""
+SOLE_PHASES = tuple(float(s) for s in np.linspace(0.04, 0.96, 24))
+"""Phases s at which the sole's box is kept clear of the terrain profile."""
+SOLE_RAMP = 0.2
+"""Fraction of the swing at each end over which the sole's clearance margin ramps up [-]."""
+SOLE_REACH_MARGIN = 0.005
+"""How far beyond the sole's toe and heel the terrain profile is dilated [m]."""
+_NO_TERRAIN = {"sole_heights": np.full(len(SOLE_PHASES), -1e3)}
 
 PARAMETERS: tuple[tuple[str, int], ...] = (
     ("com_position", 3), ("com_velocity", 3), ("next_com_velocity", 3), ("stance_ankle", 3),
     ("landing", 3), ("lift_off", 3), ("lift_off_velocity", 3), ("duration", 1),
     ("clear_height", 1), ("hip_samples", 3 * len(REACH_PHASES)), ("clearance_window", 2),
-    ("touchdown_slope", 1),
+    ("touchdown_slope", 1), ("sole_heights", len(SOLE_PHASES)),
 )
 """Names and sizes of the NLP parameter vector p, in order: the hip's pre-impact position
 p_CoM,k(ζ_k⁻) − δ [m] (δ = ``NominalTrajectory.com_offset``), ṗ_CoM,k(ζ_k⁻) [m/s],
@@ -93,7 +117,8 @@ p_CoM,k(ζ_k⁻) − δ [m] (δ = ``NominalTrajectory.com_offset``), ṗ_CoM,k(�
 lift-off ankle [m], ṽ_Sw,k−1 [m/s], T [s], max terrain height + clearance [m], the
 nominal hip p_CoM,k − δ at the phases ``REACH_PHASES`` [m] (3 each), the clearance window
 (s_a, s_b) in phase [-] (default ``CLEARANCE_WINDOW``), the landing slope bound σ [-]
-(``Trajectory.max_touchdown_slope``)."""
+(``Trajectory.max_touchdown_slope``), the heights h_j the ankle must keep at ``SOLE_PHASES``
+for the sole to clear the ground [m] (default −1000: no ground)."""
 
 _N_X = 6
 _STATIONARITY_TOL = 1e-8  # [∇f units] KKT certificate of a replacement solver's output
@@ -187,7 +212,7 @@ class Algorithm2:
     def parameters(**values: Any) -> np.ndarray:
         """Pack named parameters (see :data:`PARAMETERS`) into the vector p
         (``clearance_window`` defaults to ``CLEARANCE_WINDOW``)."""
-        values = {"clearance_window": CLEARANCE_WINDOW, **values}
+        values = {"clearance_window": CLEARANCE_WINDOW, **_NO_TERRAIN, **values}
         parts = []
         for name, size in PARAMETERS:
             if name not in values:
@@ -204,14 +229,16 @@ class Algorithm2:
     def bounds(settings: Trajectory) -> dict[str, np.ndarray]:
         """lbx, ubx, lbg, ubg for the settings (speeds are bounds, not baked in)."""
         vmax, wmax = settings.max_swing_velocity, settings.max_trunk_rate
-        lbx = np.array([-vmax, -vmax, -vmax, -np.inf, -np.inf, -np.inf])
+        down = min(vmax, settings.max_touchdown_speed)
+        lbx = np.array([-vmax, -vmax, -down, -np.inf, -np.inf, -np.inf])
         ubx = np.array([vmax, vmax, -settings.min_touchdown_speed, np.inf, np.inf, np.inf])
         n_hull = SWING_DEGREE + 1
         n_reach = len(REACH_PHASES)
+        n_sole = len(SOLE_PHASES)
         lbg = np.r_[-vmax, -vmax, -LIFT_OFF_TOLERANCE, -wmax, -wmax, -wmax, np.zeros(n_hull),
-                    np.zeros(n_reach), -np.inf]
+                    np.zeros(n_reach), -np.inf, np.zeros(n_sole)]
         ubg = np.r_[vmax, vmax, vmax, wmax, wmax, wmax, np.full(n_hull, np.inf),
-                    np.ones(n_reach), 0.0]
+                    np.ones(n_reach), 0.0, np.full(n_sole, np.inf)]
         return {"lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
 
     def solve(self, p: np.ndarray, settings: Trajectory, x0: np.ndarray, *,
@@ -239,6 +266,23 @@ class Algorithm2:
             args["lam_x0"] = lam_x0
         if lam_g0 is not None:
             args["lam_g0"] = lam_g0
+        out, success, status = self._run(args, step)
+        if not success:
+            # An SQP can stall ("search direction too small") on a hard swing (a foot that must
+            # clear a riser just ahead of its toe): restarting from where it stopped, without
+            # its multipliers, measured to reach IPOPT's optimum (to 7e-11 m/s).
+            restart = {k: v for k, v in args.items() if k not in ("x0", "lam_x0", "lam_g0")}
+            out, success, status = self._run({**restart, "x0": np.array(out["x"]).ravel()},
+                                             step)
+        if not success:
+            raise TrajectoryError(self.solver_name, status, _diagnose(step, out, b))
+        x = np.array(out["x"]).ravel()
+        sol = self._solution(x, p, status, int(self.solver.stats().get("iter_count", -1)))
+        raw = {k: np.array(out[k]).ravel() for k in ("x", "lam_x", "lam_g")}
+        return sol, raw
+
+    def _run(self, args: dict[str, Any], step: int) -> tuple[dict[str, Any], bool, str]:
+        """One call of the solver: its output, whether it succeeded and its status."""
         try:
             out = self.solver(**args)
         except RuntimeError as e:  # e.g. a generated twin whose evaluation fails
@@ -253,12 +297,7 @@ class Algorithm2:
         else:
             success, status = bool(stats.get("success", False)), \
                 str(stats.get("return_status", "unknown"))
-        if not success:
-            raise TrajectoryError(self.solver_name, status, _diagnose(step, out, b))
-        x = np.array(out["x"]).ravel()
-        sol = self._solution(x, p, status, int(stats.get("iter_count", -1)))
-        raw = {k: np.array(out[k]).ravel() for k in ("x", "lam_x", "lam_g")}
-        return sol, raw
+        return out, success, status
 
     def _solution(self, x: np.ndarray, p: np.ndarray, status: str, iters: int) -> StepSolution:
         res, post, imp, q, vm, vp = (np.array(o).ravel() for o in self.evaluate(x, p))
@@ -279,7 +318,9 @@ def _diagnose(step: int, out: dict[str, Any], b: dict[str, np.ndarray]) -> str:
                 for i in range(SWING_DEGREE + 1)]
              + [f"swing leg reach at s = {s} (0 = fully bent, 1 = straight knee)"
                 for s in REACH_PHASES]
-             + ["landing slope (horizontal² − σ² vertical² touchdown speed) [m²/s²]"])
+             + ["landing slope (horizontal² − σ² vertical² touchdown speed) [m²/s²]"]
+             + [f"sole clearance at s = {s:.2f} (m above the terrain profile)"
+                for s in SOLE_PHASES])
     worst, what = 0.0, "no constraint violated (solver did not converge)"
     for name, val, lo, hi in zip(names, g, b["lbg"], b["ubg"], strict=True):
         viol = max(lo - val, val - hi, 0.0)
@@ -303,6 +344,12 @@ def _reach(biped: Biped, side: Stance, ctrl: ca.SX, hips: ca.SX) -> ca.SX:
         joint = hips[3 * j:3 * j + 3] + ca.DM(geo.hip_offset)
         rows.append((ca.sumsqr(bezier(ctrl, s) - joint) - d_min2) / (d_max2 - d_min2))
     return ca.vertcat(*rows)
+
+
+def _sole_rows(ctrl: ca.SX, named: dict[str, ca.SX]) -> ca.SX:
+    """z_Sw(s_j) − h_j at ``SOLE_PHASES`` (module docstring) [m]."""
+    heights = named["sole_heights"]
+    return ca.vertcat(*[bezier(ctrl, s)[2] - heights[j] for j, s in enumerate(SOLE_PHASES)])
 
 
 def _impact(biped: Biped, landing: Stance, q: ca.SX, v_minus: ca.SX) -> tuple[ca.SX, ca.SX]:
@@ -340,7 +387,7 @@ def _build(biped: Biped, stance: Stance, solver: str, options: dict[str, Any]) -
     f = ca.sumsqr(err) + SHAPE_WEIGHT * ca.sumsqr(shape)
     slope = ca.sumsqr(v_td[:2]) - named["touchdown_slope"] ** 2 * v_td[2] ** 2
     g = ca.vertcat(post[6:9], post[3:6], hull, _reach(biped, landing, ctrl, named["hip_samples"]),
-                   slope)
+                   slope, _sole_rows(ctrl, named))
     problem = {"x": x, "p": p, "f": f, "g": g}
     evaluate = ca.Function(f"algorithm2_eval_{stance.value}", [x, p],
                            [ca.norm_2(err), post, impulse, q, v_minus, v_plus],
