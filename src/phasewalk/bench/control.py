@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from pathlib import Path
 
 import numpy as np
 
 from phasewalk.bench.core import Row, Timing, time_call
+from phasewalk.bundled import bundled_problem
 from phasewalk.control import Controller, PinocchioTerms, closed_form_law
 from phasewalk.model import Biped, load_biped
 from phasewalk.planner import plan
@@ -25,12 +25,12 @@ from phasewalk.trajectory import NominalTrajectory, generate
 
 __all__ = ["suite"]
 
-_FLAT = Path(__file__).resolve().parents[3] / "problems" / "flat_terrain.toml"
+_FLAT = "flat_terrain.toml"
 
 
 def suite(quick: bool) -> list[Row]:
     """Control-tick and real-time-factor rows (``quick``: fewer repeats, 0.5 s simulated)."""
-    problem = load_problem(_FLAT)
+    problem = load_problem(bundled_problem(_FLAT))
     biped = load_biped(problem.urdf_path())
     nominal = generate(plan(problem), biped, problem.trajectory)
     first = nominal.plan.steps[0]
@@ -50,7 +50,7 @@ def suite(quick: bool) -> list[Row]:
         tick = time_call(lambda c=controller: c(first.stance, q, v, p_off, dp, ddp),
                          repeats=repeats, number=20)
         rows.append(Row(f"control tick (QP data + warm ProxSuite), {model.value}", tick,
-                        "closed-form law, numpy", closed, "< 200 us", 200e-6))
+                        "closed-form law, numpy", closed, "< 200 µs", 200e-6))
     horizon = 0.5 if quick else 1.5
     samples = []
     for _ in range(1 if quick else 3):
@@ -60,7 +60,7 @@ def suite(quick: bool) -> list[Row]:
     med = float(np.median(samples))
     rows.append(Row(f"simulator wall time per simulated second (flat walk, {horizon:g} s)",
                     Timing(med, min(samples), max(samples), len(samples)),
-                    target="< 0.5 s (RTF > 2)", target_s=0.5))
+                    target="< 0.5 s (2x faster than real time)", target_s=0.5))
     rows.append(_engine_row(problem, biped, nominal, horizon, 1 if quick else 3))
     return rows
 
@@ -86,4 +86,4 @@ def _engine_row(problem: Problem, biped: Biped, nominal: NominalTrajectory, hori
                                 len(samples))
     return Row(f"MuJoCo engine: loop wall time per simulated second (flat, enforced, "
                f"{horizon:g} s)", timing[EngineKind.MUJOCO], "Pinocchio engine, same walk",
-               timing[EngineKind.PINOCCHIO], "< 0.2 s (5x real time)", 0.2)
+               timing[EngineKind.PINOCCHIO], "< 0.2 s (5x faster than real time)", 0.2)

@@ -119,7 +119,8 @@ class Summary:
                      f"{lat}")
         lines.append(f"controller tick: median {1e6 * self.tick_median:.1f} µs, max "
                      f"{1e6 * self.tick_max:.1f} µs; real-time factor "
-                     f"{self.real_time_factor:.2f}")
+                     f"{self.real_time_factor:.2f} (simulated s per wall-clock s: "
+                     f"{'faster' if self.real_time_factor > 1 else 'slower'} than real time)")
         if self.a2_residuals:
             lines.append("(A2) residual per step [m/s]: "
                          + " ".join(f"{r:.4f}" for r in self.a2_residuals))
