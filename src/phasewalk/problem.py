@@ -300,6 +300,29 @@ class Planner:
         gravity: Gravitational acceleration g [m/s²].
         mass: Whole-body mass m of the PIPM [kg]; it scales the torso-torque terms
             ω²/(m g)·τ of Eq. 4.
+        optimize_keyframes: Whether the keyframe optimization chooses the CoM heights,
+            surfaces and apex velocities so the legs reach every step and the ż jumps at the
+            switches stay within ``zdot_jump_max`` (``planner.keyframe_optimization``);
+            ``false`` takes the keyframes verbatim.
+        com_height_min: Smallest apex CoM height above a foothold the optimization may
+            choose [m].
+        com_height_max: Largest apex CoM height above a foothold it may choose [m].
+        apex_velocity_change: Largest change of a keyframe's apex velocity it may make [m/s].
+        switch_fraction_min: Earliest switch position, as a fraction of the step from
+            x_foot,k to x_foot,k+1 [-].
+        switch_fraction_max: Latest switch position, as that fraction [-].
+        reach_margin: Margin kept from the legs' reach (knee limits) at every switch pose,
+            at the start and at mid-step [m].
+        zdot_jump_max: Largest planned jump of ż at a switch (where the CoM surface changes
+            slope) that the optimization leaves for the impact to meet [m/s]; Algorithm 2's
+            (A2) residual ends up about this much (0.02 gives ≤ 0.026 m/s on every step of
+            ``uneven_terrain``, but pulls its CoM lower and the ``enforced`` walk from small
+            errors then leaves a hip roll limit; at 0.03 it walks but its lateral error is
+            still 4 cm after the second step; 0.05 keeps it under 1.2 cm).
+        swing_headroom: Smallest height of the swing leg's hip joint, at mid-step, above the
+            height the swing ankle must clear there (the highest of the three footholds plus
+            ``trajectory.clearance``) [m]; with less, the swing knee folds and the swing foot
+            swings out sideways until a hip roll joint limit stops it.
     """
 
     step_width: float = _f(0.2, unit="m", doc="nominal lateral foot separation", gt=0.0, le=1.0)
@@ -308,9 +331,30 @@ class Planner:
     first_stance: Stance = _f(Stance.LEFT, doc="stance foot of step 1: left or right")
     gravity: float = _f(9.81, unit="m/s^2", doc="gravitational acceleration", gt=0.0, le=30.0)
     mass: float = _f(38.0, unit="kg", doc="whole-body mass", gt=0.0, le=1e4)
+    optimize_keyframes: bool = _f(True)
+    com_height_min: float = _f(0.33, unit="m", doc="smallest apex CoM height chosen",
+                               gt=0.0, le=3.0)
+    com_height_max: float = _f(0.6, unit="m", doc="largest apex CoM height chosen",
+                               gt=0.0, le=3.0)
+    apex_velocity_change: float = _f(0.1, unit="m/s", doc="largest apex velocity change",
+                                     ge=0.0, le=5.0)
+    switch_fraction_min: float = _f(0.2, doc="earliest switch, fraction of the step",
+                                    gt=0.0, lt=1.0)
+    switch_fraction_max: float = _f(0.8, doc="latest switch, fraction of the step",
+                                    gt=0.0, lt=1.0)
+    reach_margin: float = _f(0.02, unit="m", doc="margin from the legs' reach", ge=0.0, le=0.2)
+    zdot_jump_max: float = _f(0.05, unit="m/s", doc="largest planned ż jump at a switch",
+                              ge=0.0, le=5.0)
+    swing_headroom: float = _f(0.33, unit="m", doc="swing hip height above the clearance",
+                               ge=0.0, le=2.0)
 
     def __post_init__(self) -> None:
         _validate(self)
+        for lo, hi, unit in (("com_height_min", "com_height_max", "m"),
+                             ("switch_fraction_min", "switch_fraction_max", "-")):
+            if getattr(self, lo) >= getattr(self, hi):
+                raise ProblemError(f"planner.{lo}", getattr(self, lo),
+                                   f"must be < planner.{hi} = {getattr(self, hi):g} [{unit}]")
 
 
 @dataclass(frozen=True, slots=True)

@@ -13,6 +13,7 @@ from phasewalk.problem import Stance
 from phasewalk.sim.certify import certify_run
 from phasewalk.sim.result import EventKind
 from phasewalk.sim.walk import Walk
+from phasewalk.trajectory.residual import a2_residuals
 
 __all__ = ["GROUPS", "StepLanding", "Summary", "summarize"]
 
@@ -69,6 +70,9 @@ class Summary:
         supervisor_p99: Its 99th percentile [s].
         supervisor_max: Its largest [s].
         replans_declined: Re-plans declined by the adoption check.
+        a2_residuals: Algorithm 2's (A2) residual ‖ṽ_H,k − ṗ_CoM,k+1(ζ_k)‖ per step of the
+            walk's nominal trajectory, before any re-plan (:mod:`phasewalk.trajectory.residual`)
+            [m/s].
         engine: Physics engine of the run.
         sole_outside: Ticks at which the controller's commanded (τ_ankle, f) asks for more
             than the true sole can produce (a centre of pressure off the sole, yaw beyond the
@@ -104,6 +108,7 @@ class Summary:
     supervisor_p99: float = float("nan")
     supervisor_max: float = float("nan")
     replans_declined: int = 0
+    a2_residuals: tuple[float, ...] = ()
     engine: str = "pinocchio"
     sole_outside: tuple[int, int] = (0, 0)
     sole_excess: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -149,6 +154,9 @@ class Summary:
                      f"real-time factor {self.real_time_factor:.2f} (simulated s per "
                      f"wall-clock s: {'faster' if self.real_time_factor > 1 else 'slower'} "
                      "than real time)")
+        if self.a2_residuals:
+            lines.append("(A2) residual per step [m/s]: "
+                         + " ".join(f"{r:.4f}" for r in self.a2_residuals))
         if self.stability is not None:
             lines.append(self.stability.table())
         return "\n".join(lines)
@@ -218,6 +226,7 @@ def summarize(walk: Walk, stability: bool = True) -> Summary:
         tick_p99=pct(np.asarray(r.solve_time), 99.0), supervisor_p50=pct(sup, 50.0),
         supervisor_p99=pct(sup, 99.0), supervisor_max=float(sup.max()) if len(sup) else np.nan,
         replans_declined=declined, engine=r.engine, **_sole_report(walk),
+        a2_residuals=tuple(a.norm for a in a2_residuals(walk.nominal)),
         stability=certify_run(walk.problem, walk.plan, r) if stability else None)
 
 

@@ -18,13 +18,14 @@ import numpy as np
 
 from phasewalk.control import Controller
 from phasewalk.model.biped import Biped, load_biped
-from phasewalk.planner.keyframes import Plan, plan
+from phasewalk.planner.keyframes import Plan
 from phasewalk.problem import LatencyModel, Problem, ReplanStrategy, Stance
 from phasewalk.sim.reference import Retarget, StepReference, TickState
 from phasewalk.sim.result import EventKind, SimResult
 from phasewalk.sim.simulator import simulate
 from phasewalk.sim.supervisor import FIRST_STEPS, ReplanRecord, Replanner, Solvers
 from phasewalk.trajectory import NominalTrajectory, generate
+from phasewalk.trajectory.reach import terrain_plan
 
 __all__ = ["FIRST_STEPS", "ReplanRecord", "Replanner", "Solvers", "Walk", "prepared_controller",
            "run_walk"]
@@ -83,7 +84,7 @@ def run_walk(problem: Problem, *, replan_on: bool | None = None, biped: Biped | 
     """
     biped = biped if biped is not None else load_biped(problem.urdf_path())
     solvers = solvers if solvers is not None else Solvers()
-    nominal_plan = plan(problem)
+    nominal_plan = terrain_plan(problem, biped).plan
     nominal = generate(nominal_plan, biped, problem.trajectory, solver=solvers.algorithm2)
     on = (problem.simulation.replan and problem.replanning.strategy is not ReplanStrategy.NONE
           if replan_on is None else replan_on)
