@@ -1,15 +1,27 @@
-"""The rerun recording of a walk (recording.py) reads back with the expected content."""
+"""The rerun recording of a walk (recording/) reads back with the expected content and renders."""
 
 from __future__ import annotations
 
+import os
+import shutil
+import subprocess
 from pathlib import Path
 
+import numpy as np
 import pytest
 import rerun as rr
 
+from phasewalk.control.contact_limits import ContactLimits
 from phasewalk.exceptions import PhasewalkError
-from phasewalk.problem import load_problem
-from phasewalk.recording import INPUT_NAMES, OUTPUT_NAMES, record_walk
+from phasewalk.problem import Stance, load_problem
+from phasewalk.recording import OUTPUT_NAMES, record_walk
+from phasewalk.recording import style
+from phasewalk.recording.events import event_lines
+from phasewalk.recording.phase import ASPECT, PlotBox, portraits
+from phasewalk.recording.robot import urdf_visuals
+from phasewalk.recording.scene import terrain_blocks
+from phasewalk.recording.series import contact_use
+from phasewalk.sim.result import EventKind
 from phasewalk.sim.walk import run_walk
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
@@ -17,33 +29,196 @@ PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 
 @pytest.fixture(scope="module")
 def short_walk():
-    """The first 0.8 s of the flat walk (one touchdown)."""
+    """The first 0.8 s of the flat walk (one touchdown; Section 7 errors, assumed foot)."""
     return run_walk(load_problem(PROBLEMS / "flat_terrain.toml"), duration=0.8)
 
 
-def _summary(path: Path) -> dict[str, str]:
-    store = rr.chunk.RrdReader(str(path)).store()
-    rows = {}
+@pytest.fixture(scope="module")
+def recording(short_walk, tmp_path_factory) -> Path:
+    """The short walk's recording."""
+    return record_walk(short_walk, tmp_path_factory.mktemp("rec") / "walk.rrd")
+
+
+@pytest.fixture(scope="module")
+def store(recording: Path):
+    """The recording read back."""
+    return rr.chunk.RrdReader(str(recording)).store()
+
+
+def _summary(store) -> dict[str, list[str]]:
+    rows: dict[str, list[str]] = {}
     for line in store.summary().splitlines():
         entity, _, rest = line.partition(" ")
-        rows[entity] = rest
+        rows.setdefault(entity, []).append(rest)
     return rows
 
 
-def test_recording_holds_entities_with_one_sample_per_tick(short_walk, tmp_path: Path) -> None:
-    """Every time series is on sim_time with as many rows as control ticks; scene is static."""
-    path = record_walk(short_walk, tmp_path / "walk.rrd")
-    rows = _summary(path)
+def _column(store, entity: str, component: str) -> tuple[np.ndarray, list]:
+    """(sim_time [s], values) of a component of a temporal entity, in time order."""
+    times, values = [], []
+    for chunk in store.stream():
+        if str(chunk.entity_path) != entity or chunk.is_static:
+            continue
+        batch = chunk.to_record_batch()
+        if component not in batch.schema.names:
+            continue
+        times += list(np.asarray(batch.column("sim_time").cast("int64")) / 1e9)
+        values += batch.column(component).to_pylist()
+    order = np.argsort(times, kind="stable")
+    return np.asarray(times)[order], [values[i] for i in order]
+
+
+def test_recording_holds_one_row_per_tick_and_a_static_scene(short_walk, store,
+                                                             recording: Path) -> None:
+    """Series, robot poses, trails and markers have one row per tick; the scene is static."""
+    rows = _summary(store)
     ticks = len(short_walk.result.t)
-    series = ([f"/errors/{n}" for n in OUTPUT_NAMES] + [f"/torques/{n}" for n in INPUT_NAMES]
-              + ["/world/com/actual", "/world/robot", "/phase/sagittal/actual",
-                 "/phase/lateral/actual", "/solver/time", "/contact/force/z"])
-    for entity in series:
-        assert f"rows={ticks} " in rows[entity] and "sim_time" in rows[entity], entity
-    for entity in ("/world/terrain", "/world/footholds", "/world/com/nominal",
-                   "/phase/sagittal/nominal", "/phase/sagittal/bundles"):
-        assert "static=True" in rows[entity], entity
-    assert "/events" in rows and not list(tmp_path.glob(".*.tmp"))
+    temporal = ([f"/series/position/{n}" for n in ("hip_x", "hip_y", "hip_z", "swing_x",
+                                                   "swing_y", "swing_z")]
+                + [f"/series/trunk/{n}" for n in OUTPUT_NAMES[3:6]]
+                + [f"/series/joint_torque/{n}" for n in ("left_hip_roll", "right_knee")]
+                + ["/series/contact_use/cop_x", "/series/tick/controller_tick",
+                   "/world/robot/trunk", "/world/robot/left_thigh", "/world/robot/right_shank",
+                   "/world/robot/left_sole", "/world/robot/right_sole", "/world/contact/cop",
+                   "/world/contact/force", "/world/com/now", "/phase/sagittal/plot/now"])
+    for entity in temporal:
+        assert any(f"rows={ticks} " in r and "sim_time" in r for r in rows[entity]), entity
+    for entity in ("/world/com/actual", "/phase/sagittal/plot/actual",
+                   "/phase/lateral/plot/actual"):  # one segment per pair of ticks
+        assert any(f"rows={ticks - 1} " in r for r in rows[entity]), entity
+    for entity in ("/world/terrain", "/world/footholds/planned", "/world/com/nominal",
+                   "/phase/sagittal/plot/nominal", "/phase/sagittal/plot/invariant",
+                   "/phase/sagittal/plot/recoverable", "/phase/lateral/plot/invariant",
+                   "/summary"):
+        assert any("static=True" in r for r in rows[entity]), entity
+    assert "/events" in rows and not list(recording.parent.glob(".*.tmp"))
+
+
+def test_shank_cylinder_ends_at_the_sole_and_the_stance_sole_is_on_its_foothold(
+        short_walk, store) -> None:
+    """Logged shank pose + the URDF cylinder reach the logged sole; the stance sole is on the
+    ground at its planned foothold (Assumption 2) while the ankle stays flat on it."""
+    cyl = next(v for v in urdf_visuals(short_walk.biped.urdf) if v.link == "left_shank")
+    t, trans = _column(store, "/world/robot/left_shank", "Transform3D:translation")
+    _, quat = _column(store, "/world/robot/left_shank", "Transform3D:quaternion")
+    _, sole = _column(store, "/world/robot/left_sole", "Transform3D:translation")
+    import pinocchio as pin
+
+    for i in (0, len(t) // 2, len(t) - 1):
+        x, y, z, w = np.asarray(quat[i][0])
+        rot = pin.Quaternion(w, x, y, z).toRotationMatrix()
+        end = np.asarray(trans[i][0]) + rot @ (cyl.translation + [0, 0, -cyl.size[1] / 2])
+        assert np.linalg.norm(end - np.asarray(sole[i][0])) < 1e-5
+    r = short_walk.result
+    left_stance = np.flatnonzero(np.asarray(r.stance) == 0)
+    foothold = np.asarray(short_walk.plan.steps[0].foot)
+    assert short_walk.plan.steps[0].stance is Stance.LEFT
+    soles = np.array([sole[i][0] for i in left_stance])
+    assert np.max(np.abs(soles - foothold)) < 5e-3
+
+
+def test_centre_of_pressure_matches_the_simulators_margins(short_walk, store) -> None:
+    """CoP − ankle drawn = L/2 − margin_copx and W/2 − margin_copy of the simulator."""
+    r = short_walk.result
+    foot = short_walk.biped.foot
+    t, cop = _column(store, "/world/contact/cop", "Transform3D:translation")
+    _, left = _column(store, "/world/robot/left_sole", "Transform3D:translation")
+    _, right = _column(store, "/world/robot/right_sole", "Transform3D:translation")
+    ok = np.flatnonzero(r.force[:, 2] > 1.0)
+    for i in ok[:: max(1, len(ok) // 50)]:
+        ankle = np.asarray((left if r.stance[i] == 0 else right)[i][0])
+        d = np.asarray(cop[i][0]) - ankle
+        assert abs(abs(d[0]) - (foot.length / 2 - r.margins[i, 2])) < 1e-5
+        assert abs(abs(d[1]) - (foot.width / 2 - r.margins[i, 3])) < 1e-5
+        assert d[2] > 0.0  # drawn on the sole's top face
+
+
+def test_contact_use_is_one_minus_the_margin_over_the_limit(short_walk) -> None:
+    """Friction, CoP and yaw use agree with the simulator's margins (1 − margin / limit)."""
+    r = short_walk.result
+    limits = ContactLimits.from_foot(short_walk.biped.foot, short_walk.problem.control.friction)
+    use = contact_use(limits, r.tau[:, 6:9], r.force)
+    fz = r.force[:, 2]
+    ok = fz > 1.0
+    np.testing.assert_allclose(use[ok, 0], 1 - r.margins[ok, 0] / (limits.friction * fz[ok]),
+                               rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(use[ok, 1], 1 - r.margins[ok, 2] / limits.half_length,
+                               atol=1e-9)
+    np.testing.assert_allclose(use[ok, 2], 1 - r.margins[ok, 3] / limits.half_width, atol=1e-9)
+    half = np.array([np.subtract(*limits.yaw_bounds(tau, f)[::-1]) / 2
+                     for tau, f in zip(r.tau[ok, 6:9], r.force[ok], strict=True)])
+    room = half > 1e-9  # else the cone leaves no yaw interval: use undefined (NaN)
+    assert room.sum() > 100 and np.all(np.isnan(use[ok, 3][~room]))
+    np.testing.assert_allclose(use[ok, 3][room], 1 - r.margins[ok, 4][room] / half[room],
+                               atol=1e-9)
+
+
+def test_contact_violations_are_one_line_per_step_with_fractions(short_walk) -> None:
+    """Ten violation onsets in two steps become two lines in units of the sole's limit."""
+    r = short_walk.result
+    onsets = r.events_of(EventKind.CONTACT_VIOLATION)
+    limits = ContactLimits.from_foot(short_walk.biped.foot, short_walk.problem.control.friction)
+    lines = [s for _, s, _ in event_lines(r, contact_use(limits, r.tau[:, 6:9], r.force))
+             if "contact limits" in s]
+    assert len(onsets) >= 5 and len(lines) == len({e.step for e in onsets})
+    assert all("×" in s and "margin" not in s for s in lines)
+
+
+def test_series_scale_is_set_after_the_first_touchdown(short_walk) -> None:
+    """The position view's range covers the errors after T_1 but not the initial 0.2 m."""
+    import rerun as rr_
+
+    from phasewalk.recording.series import log_series
+
+    r = short_walk.result
+    rec = rr_.RecordingStream("test")
+    rec.memory_recording()
+    limits = ContactLimits.from_foot(short_walk.biped.foot)
+    groups = {g.key: g for g in log_series(rec, r, limits, short_walk.biped.joint_lower,
+                                           short_walk.biped.joint_upper, 373.0)}
+    t1 = r.events_of(EventKind.TOUCHDOWN)[0].time
+    mm = 1e3 * r.y[:, [0, 1, 2, 6, 7, 8]]
+    lo, hi = groups["position"].range
+    after = mm[r.t > t1]
+    assert lo <= after.min() and hi >= after.max()
+    assert max(abs(lo), abs(hi)) < np.abs(mm).max() / 3
+    assert groups["position"].start == pytest.approx(t1)
+
+
+def test_phase_plot_points_velocity_up_at_a_readable_aspect() -> None:
+    """The plot transform maps the data box to [0, ASPECT] × [−1, 0], higher velocity higher."""
+    box = PlotBox((0.0, 2.0), (0.3, 0.9))
+    tf = box.transform()
+    scale = np.asarray(tf.scale.as_arrow_array().to_pylist()[0]) if hasattr(
+        tf.scale, "as_arrow_array") else None
+    trans = np.asarray(tf.translation.as_arrow_array().to_pylist()[0])
+    scale = np.asarray(tf.scale.as_arrow_array().to_pylist()[0]) if scale is None else scale
+
+    def screen(x: float, v: float) -> np.ndarray:
+        return scale[:2] * [x, v] + trans[:2]
+
+    np.testing.assert_allclose(screen(0.0, 0.3), [0.0, 0.0], atol=1e-6)
+    np.testing.assert_allclose(screen(2.0, 0.9), [ASPECT, -1.0], atol=1e-6)
+    assert screen(1.0, 0.8)[1] < screen(1.0, 0.4)[1]  # rerun's y points down
+
+
+def test_bundle_boundaries_are_the_orbital_energy_band(short_walk) -> None:
+    """B(ε) curves satisfy ẋ_b² = ẋ_nom² ± ε at the nominal x (Eq. 7 with σ = ±ε)."""
+    eps = short_walk.problem.robustness.epsilon
+    sag, _, _ = portraits(short_walk.plan, short_walk.problem.robustness)
+    nominal, lower, upper = sag.nominal[0], sag.invariant[0], sag.invariant[1]
+    np.testing.assert_allclose(upper[:, 1] ** 2 - nominal[:, 1] ** 2, eps, rtol=1e-9)
+    np.testing.assert_allclose(nominal[:, 1] ** 2 - lower[:, 1] ** 2, eps, rtol=1e-9)
+
+
+def test_terrain_is_continuous_under_every_foothold(short_walk) -> None:
+    """Ground blocks touch end to end and each foothold stands on a block at its height."""
+    feet = np.array([s.foot for s in short_walk.plan.steps] + [short_walk.plan.next_foot])
+    mins, maxs = terrain_blocks(feet)
+    np.testing.assert_allclose(mins[1:, 0], maxs[:-1, 0])
+    for p in feet:
+        k = int(np.flatnonzero((mins[:, 0] <= p[0]) & (p[0] < maxs[:, 0]))[0])
+        assert maxs[k, 2] == pytest.approx(p[2])
 
 
 def test_unwritable_recording_path_is_a_clear_error(short_walk, tmp_path: Path) -> None:
@@ -53,3 +228,38 @@ def test_unwritable_recording_path_is_a_clear_error(short_walk, tmp_path: Path) 
     with pytest.raises(PhasewalkError, match="cannot be written"):
         record_walk(short_walk, blocker / "walk.rrd")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]
+
+
+def _screenshot(rrd: Path, png: Path) -> None:
+    """Render the recording's default view headless (rerun's native viewer under Xvfb)."""
+    if shutil.which("xvfb-run") is None:
+        pytest.skip("xvfb-run not found: install xvfb (and mesa-vulkan-drivers) to render")
+    rerun = shutil.which("rerun")
+    if rerun is None:
+        pytest.skip("the rerun viewer executable is not on PATH")
+    env = {**os.environ, "RUST_LOG": "error"}
+    proc = subprocess.run(["xvfb-run", "-a", "-s", "-screen 0 3200x1800x24", rerun, str(rrd),
+                           "--window-size", "1600x900", "--screenshot-to", str(png)],
+                          env=env, capture_output=True, text=True, timeout=300, check=False)
+    if not png.is_file():
+        pytest.skip(f"rerun could not render headless (status {proc.returncode}): "
+                    f"{proc.stderr.strip()[-300:]}")
+
+
+def _near(pixels: np.ndarray, colour: tuple[int, int, int], tol: int = 40) -> int:
+    return int(np.sum(np.all(np.abs(pixels.astype(int) - colour) < tol, axis=-1)))
+
+
+def test_headless_screenshot_shows_both_legs_and_the_phase_curves(recording: Path,
+                                                                  tmp_path: Path) -> None:
+    """The rendered default view holds the left-leg blue, right-leg orange, B(ε) cyan and
+    the measured-trail yellow, in the panes where they belong."""
+    pil = pytest.importorskip("PIL.Image")
+    png = tmp_path / "shot.png"
+    _screenshot(recording, png)
+    pixels = np.asarray(pil.open(png).convert("RGB"))
+    h, w, _ = pixels.shape
+    walk = pixels[: int(0.75 * h), : int(0.45 * w)]  # the 3D view
+    phase = pixels[:, int(0.45 * w): int(0.73 * w)]  # the two portraits
+    assert _near(walk, style.LEFT) > 500 and _near(walk, style.RIGHT) > 500
+    assert _near(phase, style.INVARIANT) > 200 and _near(phase, style.ACTUAL) > 200
