@@ -18,7 +18,6 @@ from phasewalk.recording import OUTPUT_NAMES, record_walk
 from phasewalk.recording import style
 from phasewalk.recording.events import event_lines
 from phasewalk.recording.phase import ASPECT, PlotBox, portraits
-from phasewalk.recording.robot import urdf_visuals
 from phasewalk.recording.scene import terrain_blocks
 from phasewalk.recording.series import contact_use
 from phasewalk.sim.result import EventKind
@@ -94,21 +93,41 @@ def test_recording_holds_one_row_per_tick_and_a_static_scene(short_walk, store,
     assert "/events" in rows and not list(recording.parent.glob(".*.tmp"))
 
 
-def test_shank_cylinder_ends_at_the_sole_and_the_stance_sole_is_on_its_foothold(
+def _static(store, entity: str, component: str) -> list:
+    """The value of a static component."""
+    for chunk in store.stream():
+        if str(chunk.entity_path) == entity and chunk.is_static:
+            batch = chunk.to_record_batch()
+            if component in batch.schema.names:
+                return batch.column(component).to_pylist()[0]
+    raise KeyError(f"{entity} {component}")
+
+
+def _rotation(xyzw) -> np.ndarray:
+    x, y, z, w = np.asarray(xyzw, dtype=float)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def test_logged_shank_cylinder_ends_at_the_sole_and_the_stance_sole_is_on_its_foothold(
         short_walk, store) -> None:
-    """Logged shank pose + the URDF cylinder reach the logged sole; the stance sole is on the
-    ground at its planned foothold (Assumption 2) while the ankle stays flat on it."""
-    cyl = next(v for v in urdf_visuals(short_walk.biped.urdf) if v.link == "left_shank")
+    """The shank cylinder as logged (pose × shape) ends at the logged sole, 0.35 m from the
+    knee; the stance sole stays on its planned foothold (Assumption 2)."""
+    shape = next(e for e in _summary(store) if e.startswith("/world/robot/left_shank/shape"))
+    center = np.asarray(_static(store, shape, "Cylinders3D:centers")[0])
+    length = float(_static(store, shape, "Cylinders3D:lengths")[0])
+    local = _rotation(_static(store, shape, "Cylinders3D:quaternions")[0])
     t, trans = _column(store, "/world/robot/left_shank", "Transform3D:translation")
     _, quat = _column(store, "/world/robot/left_shank", "Transform3D:quaternion")
     _, sole = _column(store, "/world/robot/left_sole", "Transform3D:translation")
-    import pinocchio as pin
-
+    assert length == pytest.approx(0.35)
     for i in (0, len(t) // 2, len(t) - 1):
-        x, y, z, w = np.asarray(quat[i][0])
-        rot = pin.Quaternion(w, x, y, z).toRotationMatrix()
-        end = np.asarray(trans[i][0]) + rot @ (cyl.translation + [0, 0, -cyl.size[1] / 2])
-        assert np.linalg.norm(end - np.asarray(sole[i][0])) < 1e-5
+        rot = _rotation(quat[i][0])
+        ends = [np.asarray(trans[i][0]) + rot @ (center + local @ [0, 0, s * length / 2])
+                for s in (1, -1)]
+        assert np.linalg.norm(ends[0] - np.asarray(trans[i][0])) < 1e-5  # the knee
+        assert np.linalg.norm(ends[1] - np.asarray(sole[i][0])) < 1e-5  # the ankle
     r = short_walk.result
     left_stance = np.flatnonzero(np.asarray(r.stance) == 0)
     foothold = np.asarray(short_walk.plan.steps[0].foot)
@@ -118,7 +137,8 @@ def test_shank_cylinder_ends_at_the_sole_and_the_stance_sole_is_on_its_foothold(
 
 
 def test_centre_of_pressure_matches_the_simulators_margins(short_walk, store) -> None:
-    """CoP − ankle drawn = L/2 − margin_copx and W/2 − margin_copy of the simulator."""
+    """The drawn CoP d = CoP − ankle has |d| = L/2 − margin_copx, W/2 − margin_copy of the
+    simulator, and d × f gives the ankle torques' x and y (the moment about the ankle)."""
     r = short_walk.result
     foot = short_walk.biped.foot
     t, cop = _column(store, "/world/contact/cop", "Transform3D:translation")
@@ -130,6 +150,8 @@ def test_centre_of_pressure_matches_the_simulators_margins(short_walk, store) ->
         d = np.asarray(cop[i][0]) - ankle
         assert abs(abs(d[0]) - (foot.length / 2 - r.margins[i, 2])) < 1e-5
         assert abs(abs(d[1]) - (foot.width / 2 - r.margins[i, 3])) < 1e-5
+        moment = np.cross([d[0], d[1], 0.0], r.force[i])
+        np.testing.assert_allclose(moment[:2], r.tau[i, 6:8], atol=1e-5 * r.force[i, 2] + 1e-4)
         assert d[2] > 0.0  # drawn on the sole's top face
 
 

@@ -154,7 +154,7 @@ def _log_axes(rec: rr.RecordingStream, root: str, box: PlotBox, names: tuple[str
     left = 0.09 * (x1 - x0)
     pts = [[x, v0 - below] for x in xt] + [[x0 - left, v] for v in vt]
     labels = [fx.format(x) for x in xt] + [fv.format(v) for v in vt]
-    pts += [[x1 - 0.04 * (x1 - x0), v0 - 2.6 * below], [x0 - left, v1 - 0.5 * below]]
+    pts += [[(x0 + x1) / 2, v0 - 2.5 * below], [x0 - left, v1 - 0.5 * below]]
     labels += [names[0], names[1]]
     rec.log(f"{root}/axes/labels", rr.Points2D(pts, labels=labels, radii=[-0.01],
                                                colors=[style.AXIS], show_labels=True),
