@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import colorsys
 import os
 import shutil
 import subprocess
@@ -268,20 +269,29 @@ def _screenshot(rrd: Path, png: Path) -> None:
                     f"{proc.stderr.strip()[-300:]}")
 
 
-def _near(pixels: np.ndarray, colour: tuple[int, int, int], tol: int = 40) -> int:
-    return int(np.sum(np.all(np.abs(pixels.astype(int) - colour) < tol, axis=-1)))
+def _hue_pixels(hsv: np.ndarray, colour: tuple[int, int, int], tol: float = 12.0) -> int:
+    """Saturated pixels within ``tol`` degrees of the colour's hue (any shading)."""
+    want = 360.0 * colorsys.rgb_to_hsv(*(c / 255 for c in colour))[0]
+    hue = hsv[..., 0].astype(float) * 360.0 / 255.0
+    near = np.abs((hue - want + 180.0) % 360.0 - 180.0) < tol
+    return int(np.sum(near & (hsv[..., 1] > 120) & (hsv[..., 2] > 60)))
 
 
 def test_headless_screenshot_shows_both_legs_and_the_phase_curves(recording: Path,
                                                                   tmp_path: Path) -> None:
-    """The rendered default view holds the left-leg blue, right-leg orange, B(ε) cyan and
-    the measured-trail yellow, in the panes where they belong."""
+    """The rendered default view shows the robot's blue left and orange right leg in the 3D
+    pane, and the B(ε) cyan and measured yellow in the portraits' pane."""
     pil = pytest.importorskip("PIL.Image")
     png = tmp_path / "shot.png"
     _screenshot(recording, png)
-    pixels = np.asarray(pil.open(png).convert("RGB"))
-    h, w, _ = pixels.shape
-    walk = pixels[: int(0.75 * h), : int(0.45 * w)]  # the 3D view
-    phase = pixels[:, int(0.45 * w): int(0.73 * w)]  # the two portraits
-    assert _near(walk, style.LEFT) > 500 and _near(walk, style.RIGHT) > 500
-    assert _near(phase, style.INVARIANT) > 200 and _near(phase, style.ACTUAL) > 200
+    hsv = np.asarray(pil.open(png).convert("HSV"))
+    h, w, _ = hsv.shape
+    walk = hsv[: int(0.75 * h), : int(0.45 * w)]  # the 3D view
+    phase = hsv[:, int(0.45 * w): int(0.73 * w)]  # the two portraits
+    # Measured at 3200 × 1800: ~15,000 pixels of each leg hue; ~8,000 (blue) and ~6,600
+    # (orange) remain when the legs are drawn in the trunk's grey (soles, trails, outlines).
+    scale = h * w / (3200 * 1800)
+    assert _hue_pixels(walk, style.LEFT) > 11_000 * scale
+    assert _hue_pixels(walk, style.RIGHT) > 11_000 * scale
+    assert _hue_pixels(phase, style.INVARIANT) > 2_000 * scale
+    assert _hue_pixels(phase, style.ACTUAL, 6.0) > 2_000 * scale

@@ -29,7 +29,9 @@ def _series_view(g: SeriesGroup, whole_run: bool = False) -> rrb.TimeSeriesView:
             kwargs["axis_y"] = rrb.ScalarAxis(range=g.range)
         if g.start is not None:
             kwargs["time_ranges"] = rrb.VisibleTimeRange(
-                "sim_time", start=rrb.TimeRangeBoundary.absolute(seconds=g.start),
+                # A few ticks after the touchdown: the view also draws the last sample
+                # before its start, which would reach back into the transient.
+                "sim_time", start=rrb.TimeRangeBoundary.absolute(seconds=g.start + 0.005),
                 end=rrb.TimeRangeBoundary.infinite())
     title = f"whole run: {g.title}" if whole_run else g.title
     return rrb.TimeSeriesView(name=title, origin=f"series/{g.key}",

@@ -98,7 +98,7 @@ def portraits(plan: Plan, robustness: Robustness, samples: int = 60, since: floa
     return sagittal, lateral, np.vstack(path) if path else np.zeros((0, 3))
 
 
-def _nice_step(span: float, target: int = 5) -> float:
+def _nice_step(span: float, target: int = 6) -> float:
     raw = span / max(target, 1)
     mag = 10 ** math.floor(math.log10(raw)) if raw > 0 else 1.0
     return next(m * mag for m in (1, 2, 2.5, 5, 10) if m * mag >= raw)
@@ -134,7 +134,7 @@ class PlotBox:
 
     def bounds(self) -> rrb.VisualBounds2D:
         """The view's bounds: the screen box with room for the tick labels and the legend."""
-        return rrb.VisualBounds2D(x_range=[-0.2 * ASPECT, 1.04 * ASPECT], y_range=[-1.2, 0.15])
+        return rrb.VisualBounds2D(x_range=[-0.2 * ASPECT, 1.04 * ASPECT], y_range=[-1.22, 0.15])
 
 
 def _log_axes(rec: rr.RecordingStream, root: str, box: PlotBox, names: tuple[str, str]) -> None:
@@ -154,7 +154,7 @@ def _log_axes(rec: rr.RecordingStream, root: str, box: PlotBox, names: tuple[str
     left = 0.09 * (x1 - x0)
     pts = [[x, v0 - below] for x in xt] + [[x0 - left, v] for v in vt]
     labels = [fx.format(x) for x in xt] + [fv.format(v) for v in vt]
-    pts += [[(x0 + x1) / 2, v0 - 2.5 * below], [x0 - left, v1 - 0.5 * below]]
+    pts += [[(x0 + x1) / 2, v0 - 2.5 * below], [x0 - left, v1 + 1.6 * below]]
     labels += [names[0], names[1]]
     rec.log(f"{root}/axes/labels", rr.Points2D(pts, labels=labels, radii=[-0.01],
                                                colors=[style.AXIS], show_labels=True),
@@ -165,7 +165,7 @@ def _log_legend(rec: rr.RecordingStream, root: str, box: PlotBox,
                 entries: Sequence[tuple[str, style.Rgb]]) -> None:
     (x0, x1), (v0, v1) = box.x, box.v
     step = (x1 - x0) / max(len(entries), 1)
-    y = v1 + 0.09 * (v1 - v0)
+    y = v1 + 0.12 * (v1 - v0)
     for i, (name, colour) in enumerate(entries):
         xa = x0 + i * step
         rec.log(f"{root}/legend/{i}", rr.LineStrips2D(
