@@ -134,7 +134,7 @@ class PlotBox:
 
     def bounds(self) -> rrb.VisualBounds2D:
         """The view's bounds: the screen box with room for the tick labels and the legend."""
-        return rrb.VisualBounds2D(x_range=[-0.2 * ASPECT, 1.04 * ASPECT], y_range=[-1.22, 0.15])
+        return rrb.VisualBounds2D(x_range=[-0.2 * ASPECT, 1.04 * ASPECT], y_range=[-1.22, 0.19])
 
 
 def _log_axes(rec: rr.RecordingStream, root: str, box: PlotBox, names: tuple[str, str]) -> None:
@@ -148,13 +148,11 @@ def _log_axes(rec: rr.RecordingStream, root: str, box: PlotBox, names: tuple[str
     frame = np.array([[x0, v0], [x1, v0], [x1, v1], [x0, v1], [x0, v0]])
     rec.log(f"{root}/axes/frame", rr.LineStrips2D([frame], colors=[style.AXIS], radii=[-0.8],
                                                   draw_order=-9), static=True)
-    fmt = (lambda step: f"{{:.{max(0, -math.floor(math.log10(step) + 1e-9))}f}}")
-    fx, fv = fmt(dx), fmt(dv)
     below = 0.035 * (v1 - v0)
     left = 0.09 * (x1 - x0)
     pts = [[x, v0 - below] for x in xt] + [[x0 - left, v] for v in vt]
-    labels = [fx.format(x) for x in xt] + [fv.format(v) for v in vt]
-    pts += [[(x0 + x1) / 2, v0 - 2.5 * below], [x0 - left, v1 + 1.6 * below]]
+    labels = [f"{round(x, 6) + 0.0:g}" for x in xt] + [f"{round(v, 6) + 0.0:g}" for v in vt]
+    pts += [[(x0 + x1) / 2, v0 - 3.3 * below], [x0 - left, v1 + 1.6 * below]]
     labels += [names[0], names[1]]
     rec.log(f"{root}/axes/labels", rr.Points2D(pts, labels=labels, radii=[-0.01],
                                                colors=[style.AXIS], show_labels=True),
@@ -219,6 +217,6 @@ def log_portrait(rec: rr.RecordingStream, name: str, portrait: PhasePortrait,
         entries.insert(1, ("re-planned", style.REPLANNED))
     _log_legend(rec, root, box, entries)
     if len(t):
-        log_trail(rec, f"{root}/actual", t, actual, style.ACTUAL)
+        log_trail(rec, f"{root}/actual", t, actual, style.ACTUAL, style.MEDIUM)
         log_marker(rec, f"{root}/now", t, actual, style.ACTUAL, -5.0)
     return box
