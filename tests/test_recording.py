@@ -295,3 +295,22 @@ def test_headless_screenshot_shows_both_legs_and_the_phase_curves(recording: Pat
     assert _hue_pixels(walk, style.RIGHT) > 11_000 * scale
     assert _hue_pixels(phase, style.INVARIANT) > 2_000 * scale
     assert _hue_pixels(phase, style.ACTUAL, 6.0) > 2_000 * scale
+
+
+@pytest.mark.slow
+def test_push_recovery_recording_stays_under_10_mb(tmp_path: Path) -> None:
+    """The whole Section 7.3 walk, every tick posed, records to at most 10 MB (5.5 MB)."""
+    walk = run_walk(load_problem(PROBLEMS / "push_recovery.toml"))
+    path = record_walk(walk, tmp_path / "push.rrd")
+    assert path.stat().st_size <= 10e6
+    rows = _summary(rr.chunk.RrdReader(str(path)).store())
+    assert "/world/push/1" in rows and "/world/footholds/replanned_1" in rows
+
+
+def test_robot_every_thins_the_poses_only(short_walk, tmp_path: Path) -> None:
+    """robot_every = 10 poses the links every 10th tick; series keep one row per tick."""
+    rows = _summary(rr.chunk.RrdReader(str(record_walk(short_walk, tmp_path / "w.rrd",
+                                                       robot_every=10))).store())
+    ticks = len(short_walk.result.t)
+    assert any(f"rows={(ticks + 9) // 10} " in r for r in rows["/world/robot/left_thigh"])
+    assert any(f"rows={ticks} " in r for r in rows["/series/position/hip_x"])
