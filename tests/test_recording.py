@@ -314,3 +314,30 @@ def test_robot_every_thins_the_poses_only(short_walk, tmp_path: Path) -> None:
     ticks = len(short_walk.result.t)
     assert any(f"rows={(ticks + 9) // 10} " in r for r in rows["/world/robot/left_thigh"])
     assert any(f"rows={ticks} " in r for r in rows["/series/position/hip_x"])
+
+
+def test_summary_document_lists_every_scalar_field(short_walk) -> None:
+    """Every scalar Summary field, and those of a nested dataclass, get a row by name."""
+    import dataclasses
+
+    from phasewalk.recording.writer import summary_markdown
+    from phasewalk.sim.summary import summarize
+
+    summary = summarize(short_walk)
+    md = summary_markdown(summary)
+    scalars = [f.name for f in dataclasses.fields(summary)
+               if isinstance(getattr(summary, f.name), (int, float, str, tuple))
+               and f.name != "landings"]
+    assert all(f"| {name} |" in md for name in scalars) and "steps taken" in md
+
+    @dataclasses.dataclass
+    class Report:
+        margin: float
+
+    @dataclasses.dataclass
+    class Extended:
+        report: Report
+        p99: float
+
+    md = summary_markdown(Extended(Report(0.25), 1.5e-4))
+    assert "| report.margin | 0.25 |" in md and "| p99 | 0.00015 |" in md

@@ -85,15 +85,36 @@ class Scene:
     replans: tuple[Replanned, ...] = ()
 
 
+def _cell(value: object) -> str | None:
+    """A table cell for a scalar or a tuple of scalars; None for anything else."""
+    if isinstance(value, bool | str):
+        return str(value)
+    if isinstance(value, int | float | np.integer | np.floating):
+        return f"{float(value):.4g}" if isinstance(value, float | np.floating) else str(value)
+    if isinstance(value, tuple) and value and all(isinstance(v, int | float | np.integer
+                                                             | np.floating) for v in value):
+        return "(" + ", ".join(_cell(v) or "" for v in value) + ")"
+    return None
+
+
+def _rows(obj: object, prefix: str = "", depth: int = 0) -> list[str]:
+    rows = []
+    for f in dataclasses.fields(obj):  # type: ignore[arg-type]
+        value = getattr(obj, f.name)
+        cell = _cell(value)
+        if cell is not None:
+            rows.append(f"| {prefix}{f.name} | {cell} |")
+        elif dataclasses.is_dataclass(value) and depth < 2:
+            rows += _rows(value, f"{prefix}{f.name}.", depth + 1)
+    return rows
+
+
 def summary_markdown(summary: object) -> str:
-    """The summary's table, then every scalar field of the dataclass by name (generic)."""
-    lines = ["```", summary.table(), "```", "", "| field | value |", "|---|---|"]  # type: ignore[attr-defined]
-    for f in dataclasses.fields(summary):  # type: ignore[arg-type]
-        value = getattr(summary, f.name)
-        if isinstance(value, (bool, int, float, str)) or (
-                isinstance(value, tuple) and all(isinstance(v, (int, float)) for v in value)):
-            lines.append(f"| {f.name} | {value} |")
-    return "\n".join(lines)
+    """The summary's table, then every scalar field of the dataclass (and of dataclasses it
+    holds) by name, so fields added to ``Summary`` show without changes here."""
+    table = summary.table() if hasattr(summary, "table") else ""
+    return "\n".join(["```", table, "```", "", "| field | value |", "|---|---|",
+                      *_rows(summary)])
 
 
 def _landings(result: SimResult, ankles: dict[Stance, np.ndarray]
