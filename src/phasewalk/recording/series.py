@@ -132,8 +132,8 @@ def _log_limit(rec: rr.RecordingStream, key: str, t: np.ndarray, levels: dict[st
 
 
 def log_series(rec: rr.RecordingStream, result: SimResult, limits: ContactLimits,
-               joint_lower: np.ndarray, joint_upper: np.ndarray, weight: float
-               ) -> list[SeriesGroup]:
+               joint_lower: np.ndarray, joint_upper: np.ndarray, weight: float,
+               use: np.ndarray | None = None) -> list[SeriesGroup]:
     """Log every time series (module docstring); returns the views to show them in.
 
     Args:
@@ -143,6 +143,7 @@ def log_series(rec: rr.RecordingStream, result: SimResult, limits: ContactLimits
         joint_lower: Lower limits of the six leg joints [rad].
         joint_upper: Their upper limits [rad].
         weight: m g [N].
+        use: :func:`contact_use` per tick, if already computed.
     """
     r = result
     t = np.asarray(r.t, dtype=float)
@@ -176,7 +177,7 @@ def log_series(rec: rr.RecordingStream, result: SimResult, limits: ContactLimits
     _log_lines(rec, "force", times, {f"f_{c}": r.force[:, i] for i, c in enumerate("xyz")}, "N")
     _log_limit(rec, "force", t, {"weight m g [N]": weight})
     add("force", "contact force [N]", r.force, 10.0, (0.0, weight))
-    use = contact_use(limits, r.tau[:, 6:9], r.force)
+    use = contact_use(limits, r.tau[:, 6:9], r.force) if use is None else use
     _log_lines(rec, "contact_use", times, dict(zip(("friction", "cop_x", "cop_y", "yaw"),
                                                    use.T, strict=True)), "")
     _log_limit(rec, "contact_use", t, {"limit": 1.0})

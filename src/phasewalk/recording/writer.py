@@ -181,34 +181,11 @@ def write_recording(path: str | os.PathLike[str], result: SimResult, scene: Scen
                 [rp.com], colors=[style.REPLANNED], radii=[style.MEDIUM]))
         rec.reset_time()
         boxes: dict[str, PlotBox] = {}
-        use = np.zeros((0, 4))
-        groups = []
-        if len(t):
-            times = rr.TimeColumn("sim_time", duration=t)
-            poses = log_robot(rec, biped.model, biped.urdf, biped.foot, t, r.q,
-                              max(1, robot_every))
-            ankles = poses.ankles
-            stance_ankle = np.where((np.asarray(r.stance) == 0)[:, None], ankles[Stance.LEFT],
-                                    ankles[Stance.RIGHT])
-            log_contact(rec, times, centre_of_pressure(stance_ankle, r.tau[:, 6:9], r.force),
-                        r.force)
-            log_trail(rec, "world/com/actual", t, com, style.ACTUAL)
-            log_marker(rec, "world/com/now", t, com, style.ACTUAL, 0.018, "CoM")
-            stance = np.asarray(r.stance)
-            for side in Stance:
-                swinging = stance != (0 if side is Stance.LEFT else 1)
-                log_trail(rec, f"world/swing/{side.value}", t, ankles[side],
-                          style.side_colour(side), style.MEDIUM,
-                          keep=swinging[1:] & swinging[:-1])
-            log_pushes(rec, [(e.time, com[min(int(np.searchsorted(t, e.time)), len(t) - 1)],
-                              np.array([e.data.get(k, 0.0) for k in ("dx", "dy", "dz")]))
-                             for e in r.events_of(EventKind.PUSH)])
-            landed = _landings(r, ankles)
-            use = contact_use(limits, r.tau[:, 6:9], r.force)
-            groups = log_series(rec, r, limits, biped.joint_lower, biped.joint_upper,
-                                biped.mass * float(np.linalg.norm(biped.gravity)))
-        else:
-            landed = []
+        use = contact_use(limits, r.tau[:, 6:9], r.force) if len(t) else np.zeros((0, 4))
+        landed = _log_measured(rec, r, biped, com, robot_every) if len(t) else []
+        groups = (log_series(rec, r, limits, biped.joint_lower, biped.joint_upper,
+                             biped.mass * float(np.linalg.norm(biped.gravity)), use)
+                  if len(t) else [])
         log_footholds(rec, scene.footholds, [(rp.time, rp.footholds, rp.steps)
                                              for rp in scene.replans if len(rp.footholds)],
                       landed)
@@ -230,6 +207,29 @@ def write_recording(path: str | os.PathLike[str], result: SimResult, scene: Scen
         rec.flush()
         rec.disconnect()
     return target
+
+
+def _log_measured(rec: rr.RecordingStream, r: SimResult, biped: Biped, com: np.ndarray,
+                  robot_every: int) -> list[tuple[float, np.ndarray, Stance]]:
+    """The posed robot, CoP and force, the CoM and swing trails and the pushes; returns the
+    touchdowns (time, landed ankle, side)."""
+    t = np.asarray(r.t, dtype=float)
+    times = rr.TimeColumn("sim_time", duration=t)
+    poses = log_robot(rec, biped.model, biped.urdf, biped.foot, t, r.q, max(1, robot_every))
+    ankles = poses.ankles
+    stance = np.asarray(r.stance)
+    stance_ankle = np.where((stance == 0)[:, None], ankles[Stance.LEFT], ankles[Stance.RIGHT])
+    log_contact(rec, times, centre_of_pressure(stance_ankle, r.tau[:, 6:9], r.force), r.force)
+    log_trail(rec, "world/com/actual", t, com, style.ACTUAL)
+    log_marker(rec, "world/com/now", t, com, style.ACTUAL, 0.018, "CoM")
+    for side in Stance:
+        swinging = stance != (0 if side is Stance.LEFT else 1)
+        log_trail(rec, f"world/swing/{side.value}", t, ankles[side], style.side_colour(side),
+                  style.MEDIUM, keep=swinging[1:] & swinging[:-1])
+    log_pushes(rec, [(e.time, com[min(int(np.searchsorted(t, e.time)), len(t) - 1)],
+                      np.array([e.data.get(k, 0.0) for k in ("dx", "dy", "dz")]))
+                     for e in r.events_of(EventKind.PUSH)])
+    return _landings(r, ankles)
 
 
 def _footholds(plan: Plan) -> dict[int, np.ndarray]:
