@@ -6,12 +6,12 @@ cylinders, spheres, meshes, at their URDF origins) are logged once, statically, 
 sphere marks the joint at the origin of every link below the trunk (hips, knees). The legs
 take the colour of their side (names starting ``left``/``right``).
 
-The feet are special. The model's foot is the light flat foot of Assumption 2 (``Foot``: not
-a link, kept flat on the ground during stance, its support polygon centred under the ankle
-point, which lies on the sole plane). So the soles are drawn level under each ankle, turned
-only by the shank's yaw, with the foot's length and width and their bottom face at the ankle
-point, instead of as the ankle link's URDF box (which would turn with the shank and reach
-2 cm into the ground).
+The feet are special. The foot (``Foot``) is a box sole whose bottom face holds the ankle
+point; the Pinocchio model makes it rigid with the shank, the MuJoCo engine gives it ankle
+hinges, and q holds no foot orientation either way. The sole is flat on the ground in stance
+(Assumption 2), so the soles are drawn level at each ankle point, turned only by the shank's
+yaw, with the foot's length, width and thickness, instead of the ankle link's URDF box turned
+with the shank.
 
 The stance sole's centre of pressure follows from the ankle torques (``contact_limits``):
 CoP = a + (−τ_y / f_z, τ_x / f_z, 0) for the ankle a; it is drawn on the sole's top face, and
@@ -38,13 +38,13 @@ from phasewalk.model.layout import BipedFrame, Foot
 from phasewalk.problem import Stance
 from phasewalk.recording import style
 
-__all__ = ["FORCE_SCALE", "RobotPoses", "Visual", "link_side", "robot_poses", "urdf_visuals"]
+__all__ = ["FORCE_SCALE", "RobotPoses", "sole_thickness", "Visual", "link_side", "robot_poses", "urdf_visuals"]
 
 FORCE_SCALE = 1e-3
 """Length of the ground-reaction-force arrow per newton [m/N]."""
 
-SOLE_THICKNESS = 0.02
-"""Drawn thickness of a sole [m] (the URDF's foot box)."""
+SOLE_THICKNESS = 0.01
+"""Drawn thickness of a sole whose ``Foot`` gives none [m]."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -228,11 +228,12 @@ def log_robot(rec: rr.RecordingStream, model: pin.Model, urdf: Path, foot: Foot,
     for name, (trans, quat) in poses.links.items():
         rr.send_columns(f"world/robot/{name}", indexes=[times], columns=rr.Transform3D.columns(
             translation=trans[rows], quaternion=quat[rows]), recording=rec)
+    thick = sole_thickness(foot)
     for side in Stance:
         entity = f"world/robot/{side.value}_sole"
         rec.log(entity, rr.Boxes3D(
-            half_sizes=[[foot.length / 2, foot.width / 2, SOLE_THICKNESS / 2]],
-            centers=[[0.0, 0.0, SOLE_THICKNESS / 2]], colors=[style.side_colour(side, 0.75)],
+            half_sizes=[[foot.length / 2, foot.width / 2, thick / 2]],
+            centers=[[0.0, 0.0, thick / 2]], colors=[style.side_colour(side, 0.75)],
             fill_mode="solid"), static=True)
         half = poses.yaw[side][rows] / 2
         quat = np.column_stack([np.zeros_like(half), np.zeros_like(half), np.sin(half),
@@ -240,6 +241,11 @@ def log_robot(rec: rr.RecordingStream, model: pin.Model, urdf: Path, foot: Foot,
         rr.send_columns(entity, indexes=[times], columns=rr.Transform3D.columns(
             translation=poses.ankles[side][rows], quaternion=quat), recording=rec)
     return poses
+
+
+def sole_thickness(foot: Foot) -> float:
+    """The foot's sole thickness [m] (``SOLE_THICKNESS`` if it gives none)."""
+    return float(getattr(foot, "thickness", 0.0) or SOLE_THICKNESS)
 
 
 def centre_of_pressure(ankle: np.ndarray, tau_ankle: np.ndarray, force: np.ndarray
@@ -254,9 +260,10 @@ def centre_of_pressure(ankle: np.ndarray, tau_ankle: np.ndarray, force: np.ndarr
 
 
 def log_contact(rec: rr.RecordingStream, times: rr.TimeColumn, cop: np.ndarray,
-                force: np.ndarray) -> None:
-    """The CoP as a point on the stance sole and the contact force as an arrow from it."""
-    top = cop + np.array([0.0, 0.0, SOLE_THICKNESS + 0.002])
+                force: np.ndarray, thickness: float = SOLE_THICKNESS) -> None:
+    """The CoP as a point on the stance sole (of ``thickness`` [m]) and the contact force as
+    an arrow from it."""
+    top = cop + np.array([0.0, 0.0, thickness + 0.002])
     rec.log("world/contact/cop", rr.Points3D([[0.0, 0.0, 0.0]], radii=[0.012],
                                              colors=[style.COP], labels=["CoP"]), static=True)
     rr.send_columns("world/contact/cop", indexes=[times],

@@ -1,8 +1,8 @@
 """The 3D scene around the robot: ground, footholds, nominal paths, trails and pushes.
 
-- ``world/terrain``: one continuous stepped ground. Each planned foothold's terrain height
-  holds from halfway to the previous foothold to halfway to the next; the blocks touch, so
-  the ground reads as one surface with steps, not as loose slabs.
+- ``world/terrain``: one continuous stepped ground, the simulator's (MuJoCo's) ground: each
+  planned foothold's height holds from halfway to the previous foothold to halfway to the
+  next; the blocks touch, so the ground reads as one surface with steps, not loose slabs.
 - ``world/footholds/planned``: outlines of the planned soles (the nominal plan), in the colour
   of the landing leg; ``world/footholds/replanned_<i>``: the footholds a re-plan moved, in red,
   from the re-plan's time on; ``world/footholds/landed``: the sole where each touchdown
@@ -25,6 +25,7 @@ import rerun as rr
 
 from phasewalk.problem import Stance
 from phasewalk.recording import style
+from phasewalk.sim.mjcf import terrain_boxes
 
 __all__ = ["PUSH_SCALE", "Footholds", "log_footholds", "log_pushes", "log_terrain", "log_trail",
            "terrain_blocks"]
@@ -50,28 +51,24 @@ class Footholds:
 
 def terrain_blocks(footholds: np.ndarray, margin: float = 0.35, depth: float = 0.08
                    ) -> tuple[np.ndarray, np.ndarray]:
-    """Min and max corners of the ground blocks (module docstring), each (n, 3) [m].
+    """Min and max corners of the ground blocks, each (n, 3) [m].
 
-    Footholds are sorted by x; consecutive footholds closer than 1 cm share a block (the
-    two initial feet).
+    The patches are the simulator's ground (``physics.ground = "steps"``,
+    :func:`phasewalk.sim.mjcf.terrain_boxes`: each foothold's height from halfway to the
+    previous foothold to halfway to the next), with the first and last cut ``margin`` beyond
+    their footholds and ``depth`` below the lowest one.
     """
     feet = np.asarray(footholds, dtype=float)
-    order = np.argsort(feet[:, 0], kind="stable")
-    xs, zs = [], []
-    for x, z in zip(feet[order, 0], feet[order, 2], strict=True):
-        if xs and x - xs[-1] < 0.01:
-            zs[-1] = max(zs[-1], z)
-            continue
-        xs.append(float(x))
-        zs.append(float(z))
-    xs_a = np.array(xs)
-    edges = np.r_[xs_a[0] - margin, (xs_a[1:] + xs_a[:-1]) / 2, xs_a[-1] + margin]
-    bottom = min(zs) - depth
+    patches = np.array(terrain_boxes(feet))
+    x_lo, x_hi = feet[:, 0].min() - margin, feet[:, 0].max() + margin
+    patches[:, 0] = np.clip(patches[:, 0], x_lo, x_hi)
+    patches[:, 1] = np.clip(patches[:, 1], x_lo, x_hi)
+    bottom = float(feet[:, 2].min()) - depth
     width = max(0.6, 2 * float(np.max(np.abs(feet[:, 1] - feet[:, 1].mean()))) + 0.5)
     yc = float(feet[:, 1].mean())
-    mins = np.column_stack([edges[:-1], np.full(len(zs), yc - width / 2),
-                            np.full(len(zs), bottom)])
-    maxs = np.column_stack([edges[1:], np.full(len(zs), yc + width / 2), np.array(zs)])
+    n = len(patches)
+    mins = np.column_stack([patches[:, 0], np.full(n, yc - width / 2), np.full(n, bottom)])
+    maxs = np.column_stack([patches[:, 1], np.full(n, yc + width / 2), patches[:, 2]])
     return mins, maxs
 
 

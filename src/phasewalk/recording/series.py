@@ -11,7 +11,8 @@ key                lines                                          unit
 ``ankle_torque``   the three stance-ankle torques                 N·m
 ``force``          contact force x, y, z and the weight m g       N
 ``contact_use``    friction, CoP x, CoP y, yaw: the fraction of   1 = the limit
-                   what the sole allows (see below)
+                   what the sole allows (see below), and the
+                   commanded CoP's (``command_margins``)
 ``joint_range``    the six leg joints in their ranges             −1 lower, +1 upper
 ``tick``           controller time per tick (QP data + solve)     ms
 ``residual``       the QP's tracking residual                     m/s², rad/s²
@@ -109,8 +110,9 @@ def _slug(name: str) -> str:
 
 
 def _log_lines(rec: rr.RecordingStream, key: str, times: rr.TimeColumn,
-               columns: dict[str, np.ndarray], unit: str, width: float = 1.5) -> None:
-    for i, (name, values) in enumerate(columns.items()):
+               columns: dict[str, np.ndarray], unit: str, width: float = 1.5,
+               first_colour: int = 0) -> None:
+    for i, (name, values) in enumerate(columns.items(), start=first_colour):
         entity = f"series/{key}/{_slug(name)}"
         rr.send_columns(entity, indexes=[times],
                         columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=float)),
@@ -180,6 +182,15 @@ def log_series(rec: rr.RecordingStream, result: SimResult, limits: ContactLimits
     use = contact_use(limits, r.tau[:, 6:9], r.force) if use is None else use
     _log_lines(rec, "contact_use", times, dict(zip(("friction", "cop_x", "cop_y", "yaw"),
                                                    use.T, strict=True)), "")
+    commanded = np.asarray(getattr(r, "command_margins", np.zeros((0, 5))))
+    if len(commanded) == len(t):
+        # What the controller asked of the sole (SimResult.command_margins): above 1 where
+        # it commands a CoP the true sole cannot produce.
+        cmd = np.column_stack([1 - commanded[:, 2] / limits.half_length,
+                               1 - commanded[:, 3] / limits.half_width])
+        _log_lines(rec, "contact_use/commanded", times,
+                   {"commanded cop_x": cmd[:, 0], "commanded cop_y": cmd[:, 1]}, "", 1.0, 4)
+        use = np.column_stack([use, cmd])
     _log_limit(rec, "contact_use", t, {"limit": 1.0})
     add("contact_use", "contact limits used [fraction; 1 = the sole's limit]",
         np.clip(use, 0, 3), 0.2, (0.0, 1.0))

@@ -26,7 +26,12 @@ from phasewalk.recording import style
 from phasewalk.recording.blueprint import blueprint
 from phasewalk.recording.events import event_lines, log_events
 from phasewalk.recording.phase import PhasePortrait, PlotBox, log_portrait, portraits
-from phasewalk.recording.robot import centre_of_pressure, log_contact, log_robot
+from phasewalk.recording.robot import (
+    centre_of_pressure,
+    log_contact,
+    log_robot,
+    sole_thickness,
+)
 from phasewalk.recording.scene import (
     Footholds,
     log_footholds,
@@ -181,7 +186,7 @@ def write_recording(path: str | os.PathLike[str], result: SimResult, scene: Scen
                 [rp.com], colors=[style.REPLANNED], radii=[style.MEDIUM]))
         rec.reset_time()
         boxes: dict[str, PlotBox] = {}
-        use = contact_use(limits, r.tau[:, 6:9], r.force) if len(t) else np.zeros((0, 4))
+        use = contact_use(limits, ground_moment(r), r.force) if len(t) else np.zeros((0, 4))
         landed = _log_measured(rec, r, biped, com, robot_every) if len(t) else []
         groups = (log_series(rec, r, limits, biped.joint_lower, biped.joint_upper,
                              biped.mass * float(np.linalg.norm(biped.gravity)), use)
@@ -209,6 +214,16 @@ def write_recording(path: str | os.PathLike[str], result: SimResult, scene: Scen
     return target
 
 
+def ground_moment(result: SimResult) -> np.ndarray:
+    """The ground's moment about the stance ankle per tick, (T, 3) [N·m]: the engine's
+    (``SimResult.ground_moment``) where the run has it, else the commanded ankle torques
+    (equal under the ideal-foot Pinocchio engine)."""
+    moment = getattr(result, "ground_moment", None)
+    if moment is not None and len(moment) == len(result.t):
+        return np.asarray(moment, dtype=float)
+    return np.asarray(result.tau[:, 6:9], dtype=float)
+
+
 def _log_measured(rec: rr.RecordingStream, r: SimResult, biped: Biped, com: np.ndarray,
                   robot_every: int) -> list[tuple[float, np.ndarray, Stance]]:
     """The posed robot, CoP and force, the CoM and swing trails and the pushes; returns the
@@ -219,7 +234,8 @@ def _log_measured(rec: rr.RecordingStream, r: SimResult, biped: Biped, com: np.n
     ankles = poses.ankles
     stance = np.asarray(r.stance)
     stance_ankle = np.where((stance == 0)[:, None], ankles[Stance.LEFT], ankles[Stance.RIGHT])
-    log_contact(rec, times, centre_of_pressure(stance_ankle, r.tau[:, 6:9], r.force), r.force)
+    log_contact(rec, times, centre_of_pressure(stance_ankle, ground_moment(r), r.force),
+                r.force, sole_thickness(biped.foot))
     log_trail(rec, "world/com/actual", t, com, style.ACTUAL)
     log_marker(rec, "world/com/now", t, com, style.ACTUAL, 0.018, "CoM")
     for side in Stance:
