@@ -341,3 +341,13 @@ def test_summary_document_lists_every_scalar_field(short_walk) -> None:
 
     md = summary_markdown(Extended(Report(0.25), 1.5e-4))
     assert "| report.margin | 0.25 |" in md and "| p99 | 0.00015 |" in md
+
+
+def test_events_table_lists_event_numbers_but_not_violation_onsets(short_walk) -> None:
+    """The summary's event table has the touchdown with its timing error, no onsets."""
+    from phasewalk.recording.writer import events_markdown
+
+    md = events_markdown(short_walk.result)
+    touchdown = short_walk.result.events_of(EventKind.TOUCHDOWN)[0]
+    assert f"| {touchdown.time:.4f} | touchdown | 1 |" in md and "time_error" in md
+    assert "contact_violation" not in md

@@ -45,7 +45,8 @@ from phasewalk.sim.result import EventKind, SimResult
 from phasewalk.sim.summary import summarize
 from phasewalk.sim.walk import Walk
 
-__all__ = ["Replanned", "Scene", "record_walk", "summary_markdown", "write_recording"]
+__all__ = ["Replanned", "Scene", "events_markdown", "record_walk", "summary_markdown",
+           "write_recording"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -120,6 +121,18 @@ def summary_markdown(summary: object) -> str:
     table = summary.table() if hasattr(summary, "table") else ""
     return "\n".join(["```", table, "```", "", "| field | value |", "|---|---|",
                       *_rows(summary)])
+
+
+def events_markdown(result: SimResult) -> str:
+    """Every event but the contact-violation onsets, with its numbers (``Event.data``), as a
+    table: what a re-plan cost and how long it took, a touchdown's timing error, a push."""
+    lines = ["| t [s] | event | step | data |", "|---|---|---|---|"]
+    for e in result.events:
+        if e.kind is EventKind.CONTACT_VIOLATION:
+            continue
+        data = ", ".join(f"{k} = {_cell(v) or v}" for k, v in e.data.items())
+        lines.append(f"| {e.time:.4f} | {e.kind.value} | {e.step} | {data} |")
+    return "\n".join(lines)
 
 
 def _landings(result: SimResult, ankles: dict[Stance, np.ndarray]
@@ -293,7 +306,8 @@ def record_walk(walk: Walk, path: str | os.PathLike[str], robot_every: int = 1) 
                           (walk.biped.foot.length, walk.biped.foot.width))
     scene = Scene(footholds, com_path, swing, sagittal, lateral,
                   _replanned(plan, walk.replans, walk.problem.robustness))
-    summary = summary_markdown(summarize(walk)) if len(r.t) else None
+    summary = (summary_markdown(summarize(walk)) + "\n\n" + events_markdown(r)
+               if len(r.t) else None)
     return write_recording(path, r, scene, walk.biped, r.v[:, :3], name=walk.problem.name,
                            com_offset=walk.nominal.com_offset,
                            friction=walk.problem.control.friction, robot_every=robot_every,
