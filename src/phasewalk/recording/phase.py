@@ -138,6 +138,7 @@ class PlotBox:
 
 
 def _log_axes(rec: rr.RecordingStream, root: str, box: PlotBox, names: tuple[str, str]) -> None:
+    """Frame, grid at round values, tick labels and axis names, in data units."""
     (x0, x1), (v0, v1) = box.x, box.v
     dx, dv = _nice_step(x1 - x0), _nice_step(v1 - v0)
     xt = np.arange(math.ceil(x0 / dx) * dx, x1 + 1e-9, dx)
@@ -161,6 +162,7 @@ def _log_axes(rec: rr.RecordingStream, root: str, box: PlotBox, names: tuple[str
 
 def _log_legend(rec: rr.RecordingStream, root: str, box: PlotBox,
                 entries: Sequence[tuple[str, style.Rgb]]) -> None:
+    """One row of coloured swatches with their names above the plot."""
     (x0, x1), (v0, v1) = box.x, box.v
     step = (x1 - x0) / max(len(entries), 1)
     y = v1 + 0.12 * (v1 - v0)
