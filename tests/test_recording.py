@@ -351,3 +351,22 @@ def test_events_table_lists_event_numbers_but_not_violation_onsets(short_walk) -
     touchdown = short_walk.result.events_of(EventKind.TOUCHDOWN)[0]
     assert f"| {touchdown.time:.4f} | touchdown | 1 |" in md and "time_error" in md
     assert "contact_violation" not in md
+
+
+def test_bad_urdf_visuals_are_clear_errors(tmp_path: Path) -> None:
+    """A visual with an unknown shape or a malformed origin is a ModelError naming it."""
+    from phasewalk.exceptions import ModelError
+    from phasewalk.recording.robot import urdf_visuals
+
+    bad_shape = tmp_path / "shape.urdf"
+    bad_shape.write_text('<robot name="r"><link name="a"><visual><geometry><capsule '
+                         'radius="1" length="1"/></geometry></visual></link></robot>')
+    with pytest.raises(ModelError, match="link 'a' visual 0: geometry 'capsule'"):
+        urdf_visuals(bad_shape)
+    bad_origin = tmp_path / "origin.urdf"
+    bad_origin.write_text('<robot name="r"><link name="b"><visual><origin xyz="0 0"/>'
+                          '<geometry><box size="1 1 1"/></geometry></visual></link></robot>')
+    with pytest.raises(ModelError, match="'0 0' has 2 numbers, expected 3"):
+        urdf_visuals(bad_origin)
+    with pytest.raises(ModelError, match="cannot be read"):
+        urdf_visuals(tmp_path / "missing.urdf")
