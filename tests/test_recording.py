@@ -3,9 +3,6 @@
 from __future__ import annotations
 
 import colorsys
-import os
-import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +17,7 @@ from phasewalk.recording import style
 from phasewalk.recording.events import event_lines
 from phasewalk.recording.phase import ASPECT, PlotBox, portraits
 from phasewalk.recording.scene import terrain_blocks
+from phasewalk.recording.screenshot import ScreenshotError, screenshot
 from phasewalk.recording.series import contact_use
 from phasewalk.sim.result import EventKind
 from phasewalk.sim.walk import run_walk
@@ -254,19 +252,11 @@ def test_unwritable_recording_path_is_a_clear_error(short_walk, tmp_path: Path) 
 
 
 def _screenshot(rrd: Path, png: Path) -> None:
-    """Render the recording's default view headless (rerun's native viewer under Xvfb)."""
-    if shutil.which("xvfb-run") is None:
-        pytest.skip("xvfb-run not found: install xvfb (and mesa-vulkan-drivers) to render")
-    rerun = shutil.which("rerun")
-    if rerun is None:
-        pytest.skip("the rerun viewer executable is not on PATH")
-    env = {**os.environ, "RUST_LOG": "error"}
-    proc = subprocess.run(["xvfb-run", "-a", "-s", "-screen 0 3200x1800x24", rerun, str(rrd),
-                           "--window-size", "1600x900", "--screenshot-to", str(png)],
-                          env=env, capture_output=True, text=True, timeout=300, check=False)
-    if not png.is_file():
-        pytest.skip(f"rerun could not render headless (status {proc.returncode}): "
-                    f"{proc.stderr.strip()[-300:]}")
+    """Render the recording's default view headless, or skip saying why it cannot."""
+    try:
+        screenshot(rrd, png)
+    except ScreenshotError as e:
+        pytest.skip(str(e))
 
 
 def _hue_pixels(hsv: np.ndarray, colour: tuple[int, int, int], tol: float = 12.0) -> int:
@@ -370,3 +360,11 @@ def test_bad_urdf_visuals_are_clear_errors(tmp_path: Path) -> None:
         urdf_visuals(bad_origin)
     with pytest.raises(ModelError, match="cannot be read"):
         urdf_visuals(tmp_path / "missing.urdf")
+
+
+def test_screenshot_without_xvfb_names_what_is_missing(recording: Path, tmp_path: Path,
+                                                       monkeypatch: pytest.MonkeyPatch) -> None:
+    """With no xvfb-run on PATH the error says to install xvfb."""
+    monkeypatch.setenv("PATH", str(tmp_path))
+    with pytest.raises(ScreenshotError, match="xvfb-run not found: install xvfb"):
+        screenshot(recording, tmp_path / "x.png")

@@ -13,13 +13,15 @@ The default view, all on the ``sim_time`` timeline (one row per control tick):
   (``series``); the events (``events``) and the run's summary (``summary``).
 
 Modules: ``style`` (colours), ``robot``, ``scene``, ``phase``, ``series``, ``events``,
-``blueprint``, ``writer`` (:func:`record_walk`, :func:`write_recording`).
+``blueprint``, ``writer`` (:func:`record_walk`, :func:`write_recording`), ``screenshot``
+(:func:`screenshot`: the default view rendered headless).
 """
 
 from phasewalk.model.outputs import OUTPUT_NAMES
 from phasewalk.recording.phase import PhasePortrait, portraits
+from phasewalk.recording.screenshot import ScreenshotError, screenshot
 from phasewalk.recording.series import INPUT_NAMES
 from phasewalk.recording.writer import Replanned, Scene, record_walk, write_recording
 
-__all__ = ["INPUT_NAMES", "OUTPUT_NAMES", "PhasePortrait", "Replanned", "Scene", "portraits",
-           "record_walk", "write_recording"]
+__all__ = ["INPUT_NAMES", "OUTPUT_NAMES", "PhasePortrait", "Replanned", "Scene",
+           "ScreenshotError", "portraits", "record_walk", "screenshot", "write_recording"]
