@@ -278,11 +278,11 @@ def test_headless_screenshot_shows_both_legs_and_the_phase_curves(recording: Pat
     h, w, _ = hsv.shape
     walk = hsv[: int(0.75 * h), : int(0.45 * w)]  # the 3D view
     phase = hsv[:, int(0.45 * w): int(0.73 * w)]  # the two portraits
-    # Measured at 3200 × 1800: ~15,000 pixels of each leg hue; ~8,000 (blue) and ~6,600
+    # Measured at 3200 × 1800: ~19,300 pixels of each leg hue; ~10,200 (blue) and ~8,000
     # (orange) remain when the legs are drawn in the trunk's grey (soles, trails, outlines).
     scale = h * w / (3200 * 1800)
-    assert _hue_pixels(walk, style.LEFT) > 11_000 * scale
-    assert _hue_pixels(walk, style.RIGHT) > 11_000 * scale
+    assert _hue_pixels(walk, style.LEFT) > 14_500 * scale
+    assert _hue_pixels(walk, style.RIGHT) > 14_500 * scale
     assert _hue_pixels(phase, style.INVARIANT) > 2_000 * scale
     assert _hue_pixels(phase, style.ACTUAL, 6.0) > 2_000 * scale
 

@@ -44,9 +44,9 @@ def _eye(footholds: np.ndarray) -> rrb.EyeControls3D:
     x0, x1 = float(feet[:, 0].min()), float(feet[:, 0].max())
     span = max(x1 - x0, 0.5)
     y, z = float(feet[:, 1].mean()), float(feet[:, 2].mean())
-    return rrb.EyeControls3D(position=[x1 + 0.25 * span, y - 0.75 * span - 0.2,
-                                       z + 0.35 * span + 0.5],
-                             look_target=[x0 + 0.55 * span, y, z + 0.2],
+    return rrb.EyeControls3D(position=[x1 + 0.2 * span, y - 0.62 * span - 0.2,
+                                       z + 0.25 * span + 0.45],
+                             look_target=[x0 + 0.6 * span, y, z + 0.3],
                              eye_up=[0.0, 0.0, 1.0])
 
 
