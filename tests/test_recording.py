@@ -368,3 +368,29 @@ def test_screenshot_without_xvfb_names_what_is_missing(recording: Path, tmp_path
     monkeypatch.setenv("PATH", str(tmp_path))
     with pytest.raises(ScreenshotError, match="xvfb-run not found: install xvfb"):
         screenshot(recording, tmp_path / "x.png")
+
+
+def test_other_per_tick_result_arrays_get_a_view_by_name(short_walk) -> None:
+    """A per-tick numeric SimResult array the recording does not know gets its own view."""
+    import dataclasses
+
+    from phasewalk.recording.series import log_series
+    from phasewalk.sim.result import SimResult
+
+    @dataclasses.dataclass(frozen=True, slots=True)
+    class Extended(SimResult):
+        cop_excess: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 2)))
+
+    r = short_walk.result
+    excess = np.column_stack([np.linspace(0, 3, len(r.t)), np.linspace(0, -1, len(r.t))])
+    ext = Extended(**{f.name: getattr(r, f.name) for f in dataclasses.fields(r)},
+                   cop_excess=excess)
+    rec = rr.RecordingStream("test")
+    rec.memory_recording()
+    limits = ContactLimits.from_foot(short_walk.biped.foot)
+    groups = {g.key: g for g in log_series(rec, ext, limits, short_walk.biped.joint_lower,
+                                           short_walk.biped.joint_upper, 373.0)}
+    lo, hi = groups["extra_cop_excess"].range
+    after = excess[r.t > groups["extra_cop_excess"].start]
+    assert lo <= after.min() and hi >= after.max()
+    assert "SimResult.cop_excess" in groups["extra_cop_excess"].title

@@ -17,6 +17,7 @@ key                lines                                          unit
 ``tick``           controller time per tick (QP data + solve)     ms
 ``residual``       the QP's tracking residual                     m/s², rad/s²
 ``bundle``         the CoM's region: 0 in B(ε), 1 in R, 2 outside  –
+``extra_<name>``   any other per-tick numeric ``SimResult`` array  its field's
 =================  =============================================  ==============
 
 Contact use, from the ankle torques τ and the force f with the sole's limits
@@ -34,6 +35,7 @@ the transient.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -133,6 +135,32 @@ def _log_limit(rec: rr.RecordingStream, key: str, t: np.ndarray, levels: dict[st
                                        widths=[1.0]), static=True)
 
 
+_KNOWN = frozenset({"t", "step", "stance", "q", "v", "y", "dy", "p_ref", "tau", "force",
+                    "margins", "solve_time", "bundle", "active", "residual", "command_margins"})
+"""SimResult arrays logged above; any other per-tick numeric array gets a view of its own."""
+
+
+def _log_extras(rec: rr.RecordingStream, r: SimResult, times: rr.TimeColumn, t1: float
+                ) -> list[SeriesGroup]:
+    """One view per per-tick numeric SimResult array not logged otherwise, by field name."""
+    groups = []
+    t = np.asarray(r.t, dtype=float)
+    for f in dataclasses.fields(r):
+        value = getattr(r, f.name)
+        if f.name in _KNOWN or not isinstance(value, np.ndarray) or value.dtype.kind not in "fiu":
+            continue
+        if value.ndim not in (1, 2) or len(value) != len(t) or len(t) == 0:
+            continue
+        data = value.astype(float).reshape(len(t), -1)
+        key = f"extra_{f.name}"
+        _log_lines(rec, key, times, {f"{f.name}_{j}" if data.shape[1] > 1 else f.name: col
+                                     for j, col in enumerate(data.T)}, "")
+        groups.append(SeriesGroup(key, f"{f.name} (SimResult.{f.name})",
+                                  _range(data.ravel(), np.repeat(t, data.shape[1]), t1 + 1e-9,
+                                         1e-9), t1))
+    return groups
+
+
 def log_series(rec: rr.RecordingStream, result: SimResult, limits: ContactLimits,
                joint_lower: np.ndarray, joint_upper: np.ndarray, weight: float,
                use: np.ndarray | None = None) -> list[SeriesGroup]:
@@ -206,6 +234,7 @@ def log_series(rec: rr.RecordingStream, result: SimResult, limits: ContactLimits
     if len(r.residual) == len(t):
         _log_lines(rec, "residual", times, {"QP tracking residual": r.residual}, "m/s²")
         add("residual", "QP tracking residual [m/s², rad/s²]", np.asarray(r.residual), 1e-3)
+    groups += _log_extras(rec, r, times, t1)
     _log_lines(rec, "bundle", times, {"region (0 B, 1 R, 2 outside)": r.bundle.astype(float)},
                "")
     groups.append(SeriesGroup("bundle", "CoM region: 0 in B(ε), 1 in R, 2 outside",
