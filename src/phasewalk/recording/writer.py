@@ -115,6 +115,25 @@ def _rows(obj: object, prefix: str = "", depth: int = 0) -> list[str]:
     return rows
 
 
+_WALK_KNOWN = frozenset({"problem", "biped", "plan", "nominal", "result", "replans"})
+
+
+def _walk_rows(walk: Walk) -> str:
+    """Rows for scalar and dataclass fields a ``Walk`` holds beyond the known ones (e.g. a
+    stability report), prefixed ``walk.``."""
+    rows = []
+    for f in dataclasses.fields(walk):
+        if f.name in _WALK_KNOWN:
+            continue
+        value = getattr(walk, f.name)
+        cell = _cell(value)
+        if cell is not None:
+            rows.append(f"| walk.{f.name} | {cell} |")
+        elif dataclasses.is_dataclass(value):
+            rows += _rows(value, f"walk.{f.name}.", 1)
+    return "".join("\n" + r for r in rows)
+
+
 def summary_markdown(summary: object) -> str:
     """The summary's table, then every scalar field of the dataclass (and of dataclasses it
     holds) by name, so fields added to ``Summary`` show without changes here."""
@@ -306,8 +325,8 @@ def record_walk(walk: Walk, path: str | os.PathLike[str], robot_every: int = 1) 
                           (walk.biped.foot.length, walk.biped.foot.width))
     scene = Scene(footholds, com_path, swing, sagittal, lateral,
                   _replanned(plan, walk.replans, walk.problem.robustness))
-    summary = (summary_markdown(summarize(walk)) + "\n\n" + events_markdown(r)
-               if len(r.t) else None)
+    summary = (summary_markdown(summarize(walk)) + _walk_rows(walk) + "\n\n"
+               + events_markdown(r) if len(r.t) else None)
     return write_recording(path, r, scene, walk.biped, r.v[:, :3], name=walk.problem.name,
                            com_offset=walk.nominal.com_offset,
                            friction=walk.problem.control.friction, robot_every=robot_every,
