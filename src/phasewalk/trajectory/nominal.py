@@ -53,6 +53,7 @@ from phasewalk.planner import Plan, pipm
 from phasewalk.problem import HipReference, Stance, Trajectory
 from phasewalk.trajectory.algorithm2 import (
     REACH_PHASES,
+    SOLE_PHASES,
     Algorithm2,
     SolverChoice,
     StepSolution,
@@ -60,6 +61,7 @@ from phasewalk.trajectory.algorithm2 import (
     algorithm2,
 )
 from phasewalk.trajectory.bezier import bezier_derivatives
+from phasewalk.trajectory.sole import SoleGround, sole_heights_fixed_point
 from phasewalk.trajectory.curves import (
     CLEARANCE_WINDOW,
     swing_control_points,
@@ -154,6 +156,9 @@ class NominalTrajectory:
             (p_H + δ, ṗ_H).
         outputs: Function ``outputs``: input ``t`` [s]; outputs ``p`` (9), ``dp`` (9),
             ``ddp`` (9): p(t), ṗ(t), p̈(t) in the order of Eq. 20 for the step containing t.
+        ground: Sagittal position and height (x, z) of the footholds whose patches make the
+            ground (``physics.ground``) [m] (N×2): those of the plan first generated; a re-plan
+            moves footholds, not the ground.
     """
 
     plan: Plan
@@ -161,6 +166,7 @@ class NominalTrajectory:
     settings: Trajectory
     com_offset: np.ndarray
     outputs: ca.Function = field(repr=False)
+    ground: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)), repr=False)
 
     @property
     def landing_instants(self) -> tuple[float, ...]:
@@ -302,8 +308,8 @@ def partial_clearance(lift_off_time: float, t_start: float, t_end: float, lift_t
 def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, start: int,
          lift: np.ndarray, lift_v: np.ndarray, trunk0: np.ndarray, trunk_v: np.ndarray,
          touchdown: Touchdown,
-         solver: SolverChoice, first_lift: tuple[float, float] | None = None
-         ) -> list[StepRecord]:
+         solver: SolverChoice, first_lift: tuple[float, float] | None = None,
+         ground: np.ndarray | None = None) -> list[StepRecord]:
     """Algorithm 2 from plan step ``start`` on; ``first_lift`` = (ζ_{k−1} [s], lift-off
     terrain height [m]) when the first step starts mid-swing (see :func:`partial_clearance`)."""
     records: list[StepRecord] = []
@@ -332,16 +338,37 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
         _precheck(biped, s.index, s.stance, sw, landing, s.foot, settings)
         prev = warm.get(s.stance)
         cold = np.r_[0.0, 0.0, -settings.min_touchdown_speed, np.full(3, clear + 0.05)]
-        try:  # warm start from the last step of the same stance ...
-            sol, raw = a2.solve(p, settings, cold if prev is None else prev["x"],
-                                touchdown=touchdown, step=s.index,
-                                lam_x0=None if prev is None else prev["lam_x"],
-                                lam_g0=None if prev is None else prev["lam_g"])
-        except TrajectoryError:
-            if prev is None:
-                raise
-            # ... whose active set may not be this step's (an SQP can stall on it): cold
-            sol, raw = a2.solve(p, settings, cold, touchdown=touchdown, step=s.index)
+        solved: dict[str, object] = {}
+
+        def solve(heights: np.ndarray | None, a2: Algorithm2 = a2, p: np.ndarray = p,
+                  prev: dict[str, np.ndarray] | None = prev, cold: np.ndarray = cold,
+                  index: int = s.index) -> np.ndarray:
+            if heights is not None:
+                p[-len(SOLE_PHASES):] = heights
+            start_x = solved["raw"]["x"] if "raw" in solved else None  # type: ignore[index]
+            last = solved.get("raw", prev)
+            try:  # warm start from the last solve or the last step of the same stance ...
+                sol, raw = a2.solve(p, settings, cold if last is None else
+                                    (start_x if start_x is not None else last["x"]),
+                                    touchdown=touchdown, step=index,
+                                    lam_x0=None if last is None else last["lam_x"],
+                                    lam_g0=None if last is None else last["lam_g"])
+            except TrajectoryError:
+                if last is None:
+                    raise
+                # ... whose active set may not be this step's (an SQP can stall on it): cold
+                sol, raw = a2.solve(p, settings, cold, touchdown=touchdown, step=index)
+            solved["sol"], solved["raw"] = sol, raw
+            return sol.touchdown_velocity
+
+        sole = SoleGround.of(_ground(plan) if ground is None else ground, biped.foot.length,
+                             settings.sole_clearance, lift, lift_v, landing, s.duration)
+        if sole is None:
+            solve(None)
+        else:  # the swing without the sole rows first: a start an SQP can continue from
+            guess = solve(np.full(len(SOLE_PHASES), -1e3))
+            sole_heights_fixed_point(sole, solve, guess)
+        sol, raw = solved["sol"], solved["raw"]  # type: ignore[assignment]
         warm[s.stance] = raw
         swing, trunk, tp = _step_curves(s.t_start, s.t_end, settings.upright_fraction, lift,
                                         lift_v, trunk0, trunk_v, landing, sol)
@@ -356,6 +383,12 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
         lift, lift_v = np.array(s.foot), rec.post_swing_velocity.copy()
         trunk0, trunk_v = np.zeros(3), rec.post_trunk_rate.copy()
     return records
+
+
+def _ground(plan: Plan) -> np.ndarray:
+    """(x, z) of a plan's footholds and its final landing [m] (N×2)."""
+    feet = [s.foot for s in plan.steps] + [plan.next_foot]
+    return np.array([(f[0], f[2]) for f in feet], dtype=float)
 
 
 def _precheck(biped: Biped, index: int, stance: Stance, switch: np.ndarray, landing: np.ndarray,
@@ -421,7 +454,7 @@ def generate(plan: Plan, biped: Biped, settings: Trajectory, *,
     records = _run(plan, biped, settings, offset, 0, initial_swing_foot(plan), zero, zero,
                    zero, touchdown, solver)
     return NominalTrajectory(plan, tuple(records), settings, offset,
-                             _outputs_function(records))
+                             _outputs_function(records), _ground(plan))
 
 
 def regenerate(nominal: NominalTrajectory, new_plan: Plan, biped: Biped, *,
@@ -470,8 +503,9 @@ def regenerate(nominal: NominalTrajectory, new_plan: Plan, biped: Biped, *,
     lift_off = ((kept[-1].t_end, float(kept[-1].stance_ankle[2])) if kept
                 else (nominal.steps[0].t_start, 0.0))
     offset = nominal.com_offset
+    ground = nominal.ground if len(nominal.ground) else _ground(nominal.plan)
     records = kept + _run(new_plan, biped, settings, offset, 0, p[6:9], dp[6:9], p[3:6],
-                          dp[3:6], touchdown, solver, first_lift=lift_off)
+                          dp[3:6], touchdown, solver, first_lift=lift_off, ground=ground)
     return NominalTrajectory(new_plan, tuple(records), settings, offset,
-                             _outputs_function(records))
+                             _outputs_function(records), ground)
 
