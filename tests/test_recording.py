@@ -289,7 +289,7 @@ def test_headless_screenshot_shows_both_legs_and_the_phase_curves(recording: Pat
 
 @pytest.mark.slow
 def test_push_recovery_recording_stays_under_10_mb(tmp_path: Path) -> None:
-    """The whole Section 7.3 walk, every tick posed, records to at most 10 MB (5.7 MB measured)."""
+    """The whole Section 7.3 walk, every tick posed, records to at most 10 MB (5.8 MB measured)."""
     walk = run_walk(load_problem(PROBLEMS / "push_recovery.toml"))
     path = record_walk(walk, tmp_path / "push.rrd")
     assert path.stat().st_size <= 10e6

@@ -153,7 +153,7 @@ def _log_axes(rec: rr.RecordingStream, root: str, box: PlotBox, names: tuple[str
     left = 0.09 * (x1 - x0)
     pts = [[x, v0 - below] for x in xt] + [[x0 - left, v] for v in vt]
     labels = [f"{round(x, 6) + 0.0:g}" for x in xt] + [f"{round(v, 6) + 0.0:g}" for v in vt]
-    pts += [[(x0 + x1) / 2, v0 - 3.3 * below], [x0 - left, v1 + 1.6 * below]]
+    pts += [[(x0 + x1) / 2, v0 - 3.3 * below], [x0 - 1.3 * left, v1 + 1.9 * below]]
     labels += [names[0], names[1]]
     rec.log(f"{root}/axes/labels", rr.Points2D(pts, labels=labels, radii=[-0.01],
                                                colors=[style.AXIS], show_labels=True),
