@@ -92,14 +92,15 @@ class Scene:
 
 
 def _cell(value: object) -> str | None:
-    """A table cell for a scalar or a tuple of scalars; None for anything else."""
+    """A table cell for a scalar or a (nested) tuple of scalars; None for anything else."""
     if isinstance(value, bool | str):
         return str(value)
     if isinstance(value, int | float | np.integer | np.floating):
         return f"{float(value):.4g}" if isinstance(value, float | np.floating) else str(value)
-    if isinstance(value, tuple) and value and all(isinstance(v, int | float | np.integer
-                                                             | np.floating) for v in value):
-        return "(" + ", ".join(_cell(v) or "" for v in value) + ")"
+    if isinstance(value, tuple):  # scalars, or tuples of them (e.g. one per re-plan)
+        cells = [_cell(v) for v in value]
+        if all(c is not None for c in cells):
+            return "(" + ", ".join(c for c in cells if c is not None) + ")"
     return None
 
 
