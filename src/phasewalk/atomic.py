@@ -14,7 +14,7 @@ from pathlib import Path
 
 from phasewalk.exceptions import PhasewalkError
 
-__all__ = ["atomic_path", "write_text_atomic"]
+__all__ = ["atomic_path", "check_writable", "write_text_atomic"]
 
 
 @contextmanager
@@ -51,3 +51,25 @@ def write_text_atomic(target: str | os.PathLike[str], text: str,
     """Write ``text`` (UTF-8) to ``target`` atomically."""
     with atomic_path(target, what) as tmp:
         tmp.write_text(text, encoding="utf-8")
+
+
+def check_writable(path: Path, option: str) -> None:
+    """Fail now, not after long work, when an output file cannot be written at ``path``.
+
+    Args:
+        path: The output file; its folder is created if needed.
+        option: How the error names it (e.g. ``"--out"``).
+
+    Raises:
+        PhasewalkError: If ``path`` is a folder or its folder cannot hold a new file.
+    """
+    if path.exists() and not path.is_file():
+        raise PhasewalkError(f"{option} {str(path)!r}: exists and is not a file"
+                             + (" (give a file name)" if path.is_dir() else ""))
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        os.close(fd)
+        os.unlink(tmp)
+    except OSError as e:
+        raise PhasewalkError(f"{option} {str(path)!r}: cannot be written ({e.strerror})") from None

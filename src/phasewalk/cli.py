@@ -21,14 +21,13 @@ import os
 import shutil
 import subprocess
 import sys
-import tempfile
 import textwrap
 import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from phasewalk.atomic import write_text_atomic
+from phasewalk.atomic import check_writable, write_text_atomic
 from phasewalk.exceptions import PhasewalkError
 
 if TYPE_CHECKING:
@@ -197,7 +196,7 @@ def _bench(args: argparse.Namespace) -> int:
                              f"(suites: {', '.join(known)})")
     before = load_previous(args.compare) if args.compare else None  # checked before the run
     if args.json:
-        _writable_file(Path(args.json), "--json")
+        check_writable(Path(args.json), "--json")
     rows = run(quick=args.quick, progress=_say, only=only)
     print(table(rows))
     if before is not None:
@@ -238,21 +237,9 @@ def _writable(path: Path) -> None:
     """Fail before a long run, not after it, when the recording cannot be written."""
     if path.suffix != ".rrd":
         raise PhasewalkError(f"--out {str(path)!r}: must end in .rrd")
-    _writable_file(path, "--out")
+    check_writable(path, "--out")
 
 
-def _writable_file(path: Path, option: str) -> None:
-    """Fail now, not after the work, when an output file cannot be written there."""
-    if path.is_dir():
-        raise PhasewalkError(f"{option} {str(path)!r}: is a folder, give a file name")
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        os.close(fd)
-        os.unlink(tmp)
-    except OSError as e:
-        raise PhasewalkError(f"{option} {str(path)!r}: cannot be written ({e.strerror})") \
-            from None
 
 
 def _sim(args: argparse.Namespace) -> int:

@@ -61,7 +61,7 @@ def portraits(plan: Plan, robustness: Robustness, samples: int = 60, since: floa
 
     Args:
         plan: The plan.
-        robustness: ε, τ_max and ζ̄ of the bundles.
+        robustness: ε, τ_max, the disturbance bound d_max and ζ̄ of the bundles.
         samples: Points per step.
         since: Leave out what the plan has before this time [s] (a re-plan's start).
 
@@ -69,7 +69,9 @@ def portraits(plan: Plan, robustness: Robustness, samples: int = 60, since: floa
         Sagittal and lateral portraits, and the CoM path (n, 3) [m].
     """
     eps = robustness.epsilon
-    u_max = robustness.tau_max / (plan.mass * plan.gravity)
+    # R's width uses the authority left after the worst disturbance (planner.bundles: ū − w̄)
+    u_max = ((robustness.tau_max - robustness.disturbance_max)
+             / (plan.mass * plan.gravity))
     sag, lat, b_sag, r_sag, b_lat, path = ([] for _ in range(6))
     for s in plan.steps:
         if s.t_end <= since:

@@ -16,11 +16,11 @@ from __future__ import annotations
 
 import argparse
 import os
-import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
 
+from phasewalk.atomic import check_writable
 from phasewalk.bundled import bundled_problem
 from phasewalk.exceptions import PhasewalkError
 from phasewalk.problem import Problem, load_problem, problem_to_dict
@@ -91,17 +91,6 @@ def push_config(args: argparse.Namespace) -> PushMapConfig:
                          _choices(args.directions, Direction, "directions"), args.max, args.tol)
 
 
-def _writable(path: Path, option: str) -> None:
-    """Fail now, not after the sweep, when an output file cannot be written."""
-    if path.exists() and not path.is_file():
-        raise PhasewalkError(f"{option} {str(path)!r}: exists and is not a file")
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        os.close(fd)
-        os.unlink(tmp)
-    except OSError as e:
-        raise PhasewalkError(f"{option} {str(path)!r}: cannot be written ({e.strerror})") from None
 
 
 def _check_workers(args: argparse.Namespace) -> None:
@@ -149,8 +138,8 @@ def sweep(args: argparse.Namespace, progress: Callable[[str], None]) -> tuple[st
 
         out = Path(args.out or f"runs/push_map_{problem.name}{'_quick' if args.quick else ''}"
                    ".json")
-        _writable(out, "--out")
-        _writable(out.with_suffix(".rrd"), "--out (its .rrd plots)")
+        check_writable(out, "--out")
+        check_writable(out.with_suffix(".rrd"), "--out (its .rrd plots)")
         store = RunStore.open(out, {"sweep": "push",
                                     "problem": problem_to_dict(problem.replace(push=None)),
                                     "config": config.to_dict()}, _PUSH_GROWABLE)
@@ -184,7 +173,7 @@ def sweep(args: argparse.Namespace, progress: Callable[[str], None]) -> tuple[st
     tag = "replan" if args.replan else "noreplan"
     out = Path(args.out or f"runs/terrain_{problem.name}_{tag}_seed{args.seed}"
                f"{'_quick' if args.quick else ''}.json")
-    _writable(out, "--out")
+    check_writable(out, "--out")
     store = RunStore.open(out, {"sweep": "terrain", "problem": problem_to_dict(problem),
                                 "config": config_t.to_dict()}, ("config.runs",))
     have = sum(1 for i in range(config_t.runs) if f"run{i:04d}" in store.records)
