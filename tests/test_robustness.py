@@ -161,7 +161,7 @@ def test_sweep_cli_rejects_unknown_strategy(capsys):
 def test_resume_refuses_another_problem_naming_the_setting(tmp_path):
     """A results file of one problem is not resumed with an edited problem: the message names
     the first differing key, steps counted from 1."""
-    base = load_problem("problems/uneven_terrain.toml")
+    base = load_problem(PROBLEMS / "uneven_terrain.toml")
     meta = {"sweep": "terrain", "problem": problem_to_dict(base), "config": {"runs": 1}}
     path = tmp_path / "t.json"
     RunStore.open(path, meta).save()
