@@ -25,6 +25,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from phasewalk.planner.bundles import sagittal_bundles
 from phasewalk.planner.keyframes import Plan
 from phasewalk.problem import Robustness
 from phasewalk.recording import style
@@ -69,9 +70,9 @@ def portraits(plan: Plan, robustness: Robustness, samples: int = 60, since: floa
         Sagittal and lateral portraits, and the CoM path (n, 3) [m].
     """
     eps = robustness.epsilon
-    # R's width uses the authority left after the worst disturbance (planner.bundles: ū − w̄)
-    u_max = ((robustness.tau_max - robustness.disturbance_max)
-             / (plan.mass * plan.gravity))
+    weight = plan.mass * plan.gravity
+    u_max, w_max = robustness.tau_max / weight, robustness.disturbance_max / weight
+    bundles = sagittal_bundles().map(samples)  # ρ(x) from its one home, per sample
     sag, lat, b_sag, r_sag, b_lat, path = ([] for _ in range(6))
     for s in plan.steps:
         if s.t_end <= since:
@@ -83,8 +84,8 @@ def portraits(plan: Plan, robustness: Robustness, samples: int = 60, since: floa
         path.append(pv[:, :3])
         sag.append(np.column_stack([x, xd]))
         lat.append(np.column_stack([y, yd]))
-        rho = eps + 2 * s.omega**2 * u_max * np.clip(np.minimum(robustness.recovery_phase,
-                                                                s.switch_state[0] - x), 0, None)
+        rho = np.asarray(bundles(x, xd, s.foot[0], s.omega, s.apex_velocity, s.switch_state[0],
+                                 eps, u_max, robustness.recovery_phase, w_max)[2]).ravel()
         b_sag += [np.column_stack([x, np.sqrt(np.maximum(xd**2 - eps, 0))]),
                   np.column_stack([x, np.sqrt(xd**2 + eps)])]
         # Where ρ > ẋ² the lower boundary of R is ẋ = 0 (R reaches down to standing still);
