@@ -73,6 +73,7 @@ from phasewalk.model.ik import leg_geometry
 from phasewalk.trajectory.bezier import bezier
 from phasewalk.trajectory.curves import (
     CLEARANCE_WINDOW,
+    SWING_ADVANCE,
     SWING_DEGREE,
     clearance_matrix_symbolic,
     smoothness_matrix,
@@ -103,13 +104,13 @@ SOLE_RAMP = 0.2
 """Fraction of the swing at each end over which the sole's clearance margin ramps up [-]."""
 SOLE_REACH_MARGIN = 0.005
 """How far beyond the sole's toe and heel the terrain profile is dilated [m]."""
-_NO_TERRAIN = {"sole_heights": np.full(len(SOLE_PHASES), -1e3)}
+_NO_TERRAIN = {"sole_heights": np.full(len(SOLE_PHASES), -1e3), "swing_advance": SWING_ADVANCE}
 
 PARAMETERS: tuple[tuple[str, int], ...] = (
     ("com_position", 3), ("com_velocity", 3), ("next_com_velocity", 3), ("stance_ankle", 3),
     ("landing", 3), ("lift_off", 3), ("lift_off_velocity", 3), ("duration", 1),
     ("clear_height", 1), ("hip_samples", 3 * len(REACH_PHASES)), ("clearance_window", 2),
-    ("touchdown_slope", 1), ("sole_heights", len(SOLE_PHASES)),
+    ("touchdown_slope", 1), ("swing_advance", 3), ("sole_heights", len(SOLE_PHASES)),
 )
 """Names and sizes of the NLP parameter vector p, in order: the hip's pre-impact position
 p_CoM,k(ζ_k⁻) − δ [m] (δ = ``NominalTrajectory.com_offset``), ṗ_CoM,k(ζ_k⁻) [m/s],
@@ -117,8 +118,10 @@ p_CoM,k(ζ_k⁻) − δ [m] (δ = ``NominalTrajectory.com_offset``), ṗ_CoM,k(�
 lift-off ankle [m], ṽ_Sw,k−1 [m/s], T [s], max terrain height + clearance [m], the
 nominal hip p_CoM,k − δ at the phases ``REACH_PHASES`` [m] (3 each), the clearance window
 (s_a, s_b) in phase [-] (default ``CLEARANCE_WINDOW``), the landing slope bound σ [-]
-(``Trajectory.max_touchdown_slope``), the heights h_j the ankle must keep at ``SOLE_PHASES``
-for the sole to clear the ground [m] (default −1000: no ground)."""
+(``Trajectory.max_touchdown_slope``), the horizontal fractions of the swing's P_2, P_3, P_4
+between P_1 and P_5 [-] (default ``SWING_ADVANCE``, see :mod:`phasewalk.trajectory.curves`;
+last but one), the heights h_j the ankle must keep at ``SOLE_PHASES``
+for the sole to clear the ground [m] (default −1000: no ground; last)."""
 
 _N_X = 6
 _STATIONARITY_TOL = 1e-8  # [∇f units] KKT certificate of a replacement solver's output
@@ -381,7 +384,7 @@ def _build(biped: Biped, stance: Stance, solver: str, options: dict[str, Any]) -
     post = j_new @ v_plus
     err = post[0:3] - named["next_com_velocity"]
     ctrl = swing_control_points(named["lift_off"], named["lift_off_velocity"], named["landing"],
-                                v_td, heights, named["duration"])
+                                v_td, heights, named["duration"], named["swing_advance"])
     z = ctrl[2, :].T
     window = named["clearance_window"]
     hull = clearance_matrix_symbolic(window[0], window[1]) @ z - named["clear_height"]

@@ -8,8 +8,12 @@ Swing ankle p_Sw,k: degree 6, control points P_0..P_6 (columns of a 3×7 matrix)
   with the previous step's post-impact swing velocity ṽ_Sw,k−1 (constraint (iii));
 * P_6 = p_foot,k+1 (constraint (iv)), P_5 = P_6 − v_td T/6 with v_td the pre-impact touchdown
   velocity that Algorithm 2 chooses (ż_td < 0 so that the guard fires);
-* P_2, P_3, P_4: horizontally evenly spaced between P_1 and P_5; their heights are free (the
-  NLP places them) so that the middle part s ∈ [s_a, 1 − s_a] (``CLEARANCE_WINDOW``) clears
+* P_2, P_3, P_4: horizontally at the fractions a = (a_2, a_3, a_4) of the way from P_1 to P_5
+  (``SWING_ADVANCE`` = (1/4, 1/2, 3/4), evenly spaced, unless the step's swing needs another
+  shape: a = (0, 1/2, 1) lifts the foot before it advances and lowers it after it has arrived,
+  for a toe that must clear a riser just after lift-off or a heel a drop's edge just before
+  touchdown, see :mod:`phasewalk.trajectory.nominal`); their heights are free (the NLP places
+  them) so that the middle part s ∈ [s_a, 1 − s_a] (``CLEARANCE_WINDOW``) clears
   the highest terrain the swing passes over by ``clearance``. The bound is applied to the
   control points of the restricted curve (convex hull), so it holds on the whole middle part.
   The window [s_a, s_b] is an NLP parameter (:func:`clearance_matrix_symbolic`): a swing
@@ -33,6 +37,7 @@ from phasewalk.trajectory.bezier import bernstein, subdivision_matrix
 
 __all__ = [
     "CLEARANCE_WINDOW",
+    "SWING_ADVANCE",
     "SWING_DEGREE",
     "TRUNK_DEGREE",
     "clearance_matrix",
@@ -44,13 +49,16 @@ __all__ = [
 ]
 
 SWING_DEGREE = 6
+SWING_ADVANCE = (0.25, 0.5, 0.75)
+"""Default horizontal fractions of P_2, P_3, P_4 between P_1 and P_5 (evenly spaced) [-]."""
 TRUNK_DEGREE = 5
 CLEARANCE_WINDOW = (0.25, 0.75)
 """The middle part of the swing, in phase s, where the ankle must clear the terrain."""
 
 
 def swing_control_points(lift_off: Any, lift_off_velocity: Any, landing: Any,
-                         touchdown_velocity: Any, heights: Any, duration: Any) -> Any:
+                         touchdown_velocity: Any, heights: Any, duration: Any,
+                         advance: Any = SWING_ADVANCE) -> Any:
     """The 3×7 control points of p_Sw,k (see the module docstring).
 
     Args:
@@ -60,6 +68,7 @@ def swing_control_points(lift_off: Any, lift_off_velocity: Any, landing: Any,
         touchdown_velocity: Pre-impact swing velocity at ζ_k [m/s] (3).
         heights: Heights of P_2, P_3, P_4 [m] (3).
         duration: T = ζ_k − ζ_{k−1} [s].
+        advance: Horizontal fractions a of P_2, P_3, P_4 between P_1 and P_5 [-] (3).
 
     Returns:
         A casadi matrix (DM for numeric inputs, else SX/MX) [m].
@@ -71,7 +80,7 @@ def swing_control_points(lift_off: Any, lift_off_velocity: Any, landing: Any,
     p5 = p6 - ca.vertcat(*[touchdown_velocity[i] for i in range(3)]) * duration / n
     inner = []
     for j in range(1, 4):
-        xy = p1[:2] + j / 4 * (p5[:2] - p1[:2])
+        xy = p1[:2] + advance[j - 1] * (p5[:2] - p1[:2])
         inner.append(ca.vertcat(xy, heights[j - 1]))
     return ca.horzcat(p0, p1, *inner, p5, p6)
 

@@ -51,6 +51,7 @@ from phasewalk.model.posture import com_offset as model_com_offset
 from phasewalk.planner import Plan, StepPlan, pipm
 from phasewalk.problem import HipReference, Stance, Trajectory
 from phasewalk.trajectory.algorithm2 import (
+    PARAMETERS,
     REACH_PHASES,
     SOLE_PHASES,
     Algorithm2,
@@ -60,7 +61,7 @@ from phasewalk.trajectory.algorithm2 import (
     algorithm2,
 )
 from phasewalk.trajectory.curves import CLEARANCE_WINDOW
-from phasewalk.trajectory.sole import SoleGround, sole_heights_fixed_point
+from phasewalk.trajectory.sole import SoleGround, solve_over_ground
 from phasewalk.trajectory.step_outputs import (
     STEP_REFERENCE,
     WINDOW_EDGE,
@@ -76,6 +77,16 @@ __all__ = ["STEP_REFERENCE", "WINDOW_EDGE", "NominalTrajectory", "StepRecord", "
 
 _LOG = logging.getLogger(__name__)
 _REACH_SAMPLES = 11
+
+
+def _entries(name: str) -> slice:
+    """The entries of Algorithm 2's parameter vector p named ``name``."""
+    names = [n for n, _ in PARAMETERS]
+    i = sum(n for _, n in PARAMETERS[:names.index(name)])
+    return slice(i, i + PARAMETERS[names.index(name)][1])
+
+
+_ADVANCE, _SLOPE = _entries("swing_advance"), _entries("touchdown_slope")
 
 @dataclass(frozen=True, slots=True)
 class StepRecord:
@@ -279,10 +290,10 @@ def _next_com_velocity(plan: Plan, i: int) -> np.ndarray:
 
 def _step_curves(s_start: float, s_end: float, lam: float, lift: np.ndarray,
                  lift_v: np.ndarray, trunk0: np.ndarray, trunk_v: np.ndarray, landing: np.ndarray,
-                 sol: StepSolution) -> tuple[np.ndarray, np.ndarray, float]:
+                 sol: StepSolution, advance: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     dur = s_end - s_start
     swing, trunk = curve_points()(lift, lift_v, landing, sol.touchdown_velocity, sol.heights,
-                                   dur, trunk0, trunk_v, lam * dur)
+                                   dur, trunk0, trunk_v, lam * dur, advance)
     return np.array(swing), np.array(trunk), s_start + lam * dur
 
 
@@ -409,13 +420,16 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
                              settings.sole_clearance, lift, lift_v, landing, s.duration)
         if sole is None:
             solve(None)
-        else:  # the swing without the sole rows first: a start an SQP can continue from
-            first_guess = solve(np.full(len(SOLE_PHASES), -1e3))
-            sole_heights_fixed_point(sole, solve, first_guess)
+        else:  # the even swing shape, else one that lifts first (see phasewalk.trajectory.sole)
+            def configure(advance: tuple[float, float, float], slope: float,
+                          p: np.ndarray = p) -> None:
+                p[_ADVANCE], p[_SLOPE] = advance, slope
+                solved.pop("raw", None)  # warm start from the step's usual start
+            solve_over_ground(sole, solve, configure, settings.max_touchdown_slope, cold[:3])
         sol, raw = solved["sol"], solved["raw"]  # type: ignore[assignment]
         warm[s.stance] = raw
         swing, trunk, tp = _step_curves(s.t_start, s.t_end, settings.upright_fraction, lift,
-                                        lift_v, trunk0, trunk_v, landing, sol)
+                                        lift_v, trunk0, trunk_v, landing, sol, p[_ADVANCE])
         rec = StepRecord(s.index, s.stance, s.t_start, s.t_end, tp, np.array(s.foot), landing,
                          swing, trunk, sol.touchdown_velocity, target, sol.post_velocity,
                          sol.residual, sol.impulse, sol.q, sol.v_minus, sol.v_plus, touchdown,

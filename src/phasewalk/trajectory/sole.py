@@ -17,20 +17,42 @@ h_j are those it was solved with (:func:`sole_heights_fixed_point`).
 
 On level ground (every patch the swing passes at one height) there is nothing to add — the
 ankle clearance is the sole's — and :meth:`SoleGround.of` returns None.
+
+Swing shape. The swing's inner control points sit horizontally at the fractions
+``SWING_ADVANCE`` (evenly spaced) of the way from P_1 to P_5. Over a riser just ahead of the
+lift-off foot that shape cannot be met: the toe, L/2 ahead of the ankle, reaches a riser 0.15 m
+ahead (half the foothold spacing) at s ≈ 0.1, when a degree-6 curve leaving the ground with
+zero vertical speed has risen by a few centimetres, not the riser's up to 0.3 m (measured: 30
+of the ±0.15 m sweep's 100 terrains refused so, "sole clearance at s = 0.12 … = −0.068 m").
+:func:`solve_over_ground` therefore tries the shapes of ``SWING_SHAPES`` in order: the even
+one first (a step it solves keeps its swing), then ``LIFT_FIRST`` = (0, 1/2, 1), P_2 above P_1
+and P_4 above P_5, which lifts the foot before it advances and lowers it once it has arrived
+(the clearance rows themselves are unchanged: the toe still clears the terrain).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
+from phasewalk.exceptions import TrajectoryError
 from phasewalk.trajectory.algorithm2 import SOLE_PHASES, SOLE_RAMP, SOLE_REACH_MARGIN
 from phasewalk.trajectory.bezier import bezier
-from phasewalk.trajectory.curves import swing_control_points
+from phasewalk.trajectory.curves import SWING_ADVANCE, swing_control_points
 
-__all__ = ["MAX_PASSES", "SoleGround", "ground_patches", "sole_heights_fixed_point"]
+__all__ = ["LIFT_FIRST", "MAX_PASSES", "STEEP_SLOPE", "SWING_SHAPES", "SoleGround", "ground_patches",
+           "sole_heights_fixed_point", "solve_over_ground"]
+
+LIFT_FIRST = (0.0, 0.5, 1.0)
+"""Swing shape that lifts before it advances and lowers after it arrives (fractions of P_2,
+P_3, P_4 between P_1 and P_5) [-]."""
+STEEP_SLOPE = 0.5
+"""Landing slope bound σ [-] of :func:`solve_over_ground`'s second start."""
+SWING_SHAPES = (SWING_ADVANCE, LIFT_FIRST)
+"""The swing shapes :func:`solve_over_ground` tries over uneven ground, in order."""
 
 MAX_PASSES = 4
 """Largest number of Algorithm 2 solves per step for the sole heights' fixed point."""
@@ -58,6 +80,7 @@ class SoleGround:
         lift_velocity: Swing velocity at lift-off [m/s] (3).
         landing: Landing foothold [m] (3).
         duration: Swing duration T [s].
+        advance: Horizontal fractions of the swing's P_2, P_3, P_4 between P_1 and P_5 [-].
     """
 
     patches: np.ndarray
@@ -67,6 +90,7 @@ class SoleGround:
     lift_velocity: np.ndarray
     landing: np.ndarray
     duration: float
+    advance: tuple[float, float, float] = SWING_ADVANCE
 
     @classmethod
     def of(cls, ground: np.ndarray, sole_length: float, clearance: float,
@@ -87,7 +111,7 @@ class SoleGround:
         """x_Sw(s_j) at ``SOLE_PHASES`` for a touchdown velocity [m]."""
         ctrl = np.array(swing_control_points(self.lift, self.lift_velocity, self.landing,
                                              np.asarray(touchdown_velocity, float),
-                                             np.zeros(3), self.duration))
+                                             np.zeros(3), self.duration, self.advance))
         return np.array([float(bezier(ctrl, s)[0]) for s in SOLE_PHASES])
 
     def heights(self, touchdown_velocity: np.ndarray) -> np.ndarray:
@@ -127,3 +151,52 @@ def sole_heights_fixed_point(sole: SoleGround, solve: Callable[[np.ndarray], np.
             return h, n
         h = h_new
     return h, MAX_PASSES  # pragma: no cover - the loop returns
+
+
+def solve_over_ground(sole: SoleGround, solve: Callable[[np.ndarray], np.ndarray],
+                      configure: Callable[[tuple[float, float, float], float], None],
+                      slope: float, naive: np.ndarray) -> tuple[float, float, float]:
+    """Algorithm 2 over uneven ground: for each swing shape of ``SWING_SHAPES`` in turn, the
+    sole heights' fixed point started from the touchdown velocity of the swing without the
+    sole rows (a start an SQP can continue from), else from ``naive`` with the landing slope
+    bound tightened to ``STEEP_SLOPE``; the first that solves is kept.
+
+    The second start matters before a drop: the swing without the sole rows may land fast
+    forward (measured 1.98 m/s), so its ankle is still behind the drop's edge late in the
+    swing, and the heights of that swing ask the sole to stay above the higher patch until just
+    before touchdown, which no swing meets; the NLP, which sees the heights as fixed, keeps
+    choosing that fast touchdown. With the horizontal touchdown speed bounded by
+    ``STEEP_SLOPE`` × the vertical (a stricter landing-slope row: the foot lands more steeply)
+    the ankle arrives early and the fixed point converges.
+
+    Args:
+        sole: The swing's sole ground.
+        solve: Solves Algorithm 2 for given heights h (−1000: no ground) with the shape and
+            slope bound last configured; returns its touchdown velocity; raises
+            ``TrajectoryError`` if it fails.
+        configure: Sets the swing shape and the landing slope bound σ the next solves use.
+        slope: The settings' σ (``Trajectory.max_touchdown_slope``) [-].
+        naive: The second start's touchdown velocity [m/s] (3), e.g. straight down.
+
+    Returns:
+        The shape solved with.
+
+    Raises:
+        TrajectoryError: The even shape's failure if no shape solves (the shapes tried named).
+    """
+    first: TrajectoryError | None = None
+    for advance in SWING_SHAPES:
+        shaped = dataclasses.replace(sole, advance=advance)
+        for steep in (False, True):
+            configure(advance, min(slope, STEEP_SLOPE) if steep else slope)
+            try:
+                guess = np.asarray(naive, dtype=float) if steep else \
+                    solve(np.full(len(SOLE_PHASES), -1e3))
+                sole_heights_fixed_point(shaped, solve, guess)
+                return advance
+            except TrajectoryError as e:
+                first = e if first is None else first
+    assert first is not None
+    raise TrajectoryError(first.solver, first.status,
+                          f"{first.detail} (swing shapes tried: {list(SWING_SHAPES)}, each also "
+                          f"with the landing slope σ ≤ {STEEP_SLOPE:g})") from None

@@ -98,8 +98,10 @@ def curve_points() -> ca.Function:
     a = [ca.SX.sym(n, 3) for n in ("lift", "lift_v", "landing", "v_td", "heights")]
     dur, t0, tv, tp = ca.SX.sym("T"), ca.SX.sym("trunk0", 3), ca.SX.sym("trunk_v", 3), \
         ca.SX.sym("Tp")
-    return ca.Function("curve_points", [*a, dur, t0, tv, tp],
-                       [swing_control_points(*a, dur), trunk_control_points(t0, tv, tp)])
+    advance = ca.SX.sym("advance", 3)
+    return ca.Function("curve_points", [*a, dur, t0, tv, tp, advance],
+                       [swing_control_points(*a, dur, advance),
+                        trunk_control_points(t0, tv, tp)])
 
 
 def ik_check(biped: Biped, stance: Stance, n: int) -> ca.Function:
