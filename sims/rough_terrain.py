@@ -25,7 +25,8 @@ from pathlib import Path
 import numpy as np
 
 from phasewalk.problem import InitialError, Problem, load_problem, problem_to_dict
-from phasewalk.robustness.runs import RunSpec, RunStore, execute
+from phasewalk.robustness.pool import execute
+from phasewalk.robustness.runs import RunSpec, RunStore
 from phasewalk.robustness.terrain_sweep import terrain_stats
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -81,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
                                                                   overrides)),
                      base.base_dir, True, None) for i in runs]
     execute(specs, store)
-    stats = terrain_stats([store.records[s.key] for s in specs])
+    stats = terrain_stats([store.records.get(s.key) or store.lost[s.key] for s in specs])
     print(stats.table())
     return 0
 

@@ -161,3 +161,29 @@ def test_reach_binding_terrain_within_reach_by_model_ik(uneven_problem: Problem,
             assert lo - 1e-6 <= d <= hi + 1e-6
             longest = max(longest, d)
     assert longest == pytest.approx(hi, abs=1e-4)  # the reach binds somewhere
+
+
+def test_trailing_leg_binding_terrain_within_reach_by_model_ik(uneven_problem: Problem,
+                                                               biped: Biped) -> None:
+    """Foothold 4 low (−0.05 m) and foothold 5 high (0.2 m): at ζ_4 the trailing leg reaches
+    back down to foothold 4 and its reach row binds; by the model's IK (knee angle → leg
+    length) it is within reach less the margin, at the bound to 1e-4 m."""
+    steps = list(uneven_problem.steps)
+    steps[3] = dataclasses.replace(steps[3], terrain_height=-0.05)
+    steps[4] = dataclasses.replace(steps[4], terrain_height=0.2)
+    problem = uneven_problem.replace(steps=tuple(steps))
+    tp = terrain_plan(problem, biped)
+    assert tp.optimization is not None
+    assert any(r.startswith("step 4: the trailing leg at the switch ζ_4 would span")
+               for r in tp.optimization.reasons)
+    reach = leg_reach(biped, problem.trajectory, 0.49)
+    delta = np.asarray(reach.com_offset)
+    hi = reach.reach_max - problem.planner.reach_margin
+    s = tp.plan.steps[3]  # step 4: right stance on foothold 4, landing on foothold 5
+    landing = tp.plan.steps[4].foot
+    stance_foot = np.array([s.foot[0], -0.1, s.foot[2]])
+    out = np.r_[np.array(s.switch_state[:3]) - delta, np.zeros(3),
+                np.array([landing[0], 0.1, landing[2]])]
+    q, _ = biped.solve_inverse_kinematics(s.stance, out, np.zeros(9), stance_foot)
+    trailing = np.sqrt(2 * 0.35**2 * (1 + np.cos(q[9 + KNEE])))  # the right (stance) knee
+    assert trailing == pytest.approx(hi, abs=1e-4)

@@ -55,15 +55,16 @@ def test_even_swing_alone_is_refused_by_the_sole_rows(riser, monkeypatch) -> Non
 
 
 def test_lift_first_swing_clears_every_sole_corner(riser) -> None:
-    """The swing that lifts first walks the terrain: the sole's box (toe and heel) stays above
+    """A swing that lifts first walks the terrain: the sole's box (toe and heel) stays above
     the MuJoCo terrain boxes sampled every 2 ms (within 1 mm at lift-off and touchdown), the
     step whose riser the even swing cannot clear uses it, and steps on level ground keep the
     even swing."""
     problem, biped, plan = riser
     nom = generate(plan, biped, problem.trajectory)
     shapes = [tuple(np.asarray(r.parameters)[_entries("swing_advance")]) for r in nom.steps]
-    assert shapes[5] == sole_module.LIFT_FIRST
+    assert shapes[5] != SWING_ADVANCE and shapes[5][0] == 0.0  # step 6 lifts first
     assert shapes[0] == SWING_ADVANCE
+    assert all(sh in sole_module.SWING_SHAPES for sh in shapes)
     feet = np.array([s.foot for s in plan.steps] + [plan.next_foot])
     boxes = terrain_boxes(feet)
     half = biped.foot.length / 2
@@ -74,10 +75,12 @@ def test_lift_first_swing_clears_every_sole_corner(riser) -> None:
             ground = max(z for a, b, z in boxes if b > ankle[0] - half and a < ankle[0] + half)
             worst = min(worst, ankle[2] - ground)
     assert worst > -1e-3
-    # the swing control points stored are the lift-first curve's: P_2 above P_1, P_4 above P_5
-    ctrl = np.asarray(nom.steps[5].swing_control)
-    assert ctrl[0, 2] == pytest.approx(ctrl[0, 1], abs=1e-12)
-    assert ctrl[0, 4] == pytest.approx(ctrl[0, 5], abs=1e-12)
+    # the swing control points stored are the chosen shape's: P_j.x = P_1.x + a_j (P_5.x − P_1.x)
+    for r, shape in zip(nom.steps, shapes, strict=True):
+        ctrl = np.asarray(r.swing_control)
+        for j, a in enumerate(shape):
+            assert ctrl[0, 2 + j] == pytest.approx(ctrl[0, 1] + a * (ctrl[0, 5] - ctrl[0, 1]),
+                                                   abs=1e-12)
 
 
 def test_steep_landing_start_bounds_the_horizontal_touchdown(riser) -> None:

@@ -61,7 +61,7 @@ from phasewalk.trajectory.algorithm2 import (
     algorithm2,
 )
 from phasewalk.trajectory.curves import CLEARANCE_WINDOW
-from phasewalk.trajectory.sole import SoleGround, solve_over_ground
+from phasewalk.trajectory.sole import SoleGround, peak_vertical_acceleration, solve_over_ground
 from phasewalk.trajectory.step_outputs import (
     STEP_REFERENCE,
     WINDOW_EDGE,
@@ -418,23 +418,39 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
 
         sole = SoleGround.of(_ground(plan) if ground is None else ground, biped.foot.length,
                              settings.sole_clearance, lift, lift_v, landing, s.duration)
+
+        def record(s: StepPlan = s, p: np.ndarray = p, lift: np.ndarray = lift,
+                   lift_v: np.ndarray = lift_v, trunk0: np.ndarray = trunk0,
+                   trunk_v: np.ndarray = trunk_v, landing: np.ndarray = landing,
+                   target: np.ndarray = target) -> tuple[float, dict[str, object]]:
+            """The step's record from the last solve, its swing's peak vertical acceleration
+            [m/s²] and a snapshot; raises UnreachableError if a pose along it is out of the
+            legs' reach or joint limits."""
+            sol: StepSolution = solved["sol"]  # type: ignore[assignment]
+            swing, trunk, tp = _step_curves(s.t_start, s.t_end, settings.upright_fraction,
+                                            lift, lift_v, trunk0, trunk_v, landing, sol,
+                                            p[_ADVANCE])
+            rec = StepRecord(s.index, s.stance, s.t_start, s.t_end, tp, np.array(s.foot),
+                             landing, swing, trunk, sol.touchdown_velocity, target,
+                             sol.post_velocity, sol.residual, sol.impulse, sol.q, sol.v_minus,
+                             sol.v_plus, touchdown, sol.status, offset, p.copy(), s)
+            _check_reach(biped, rec)
+            solved["rec"] = rec
+            return peak_vertical_acceleration(swing, s.duration), dict(solved)
+
         if sole is None:
             solve(None)
-        else:  # the even swing shape, else one that lifts first (see phasewalk.trajectory.sole)
+            record()
+        else:  # the even swing shape, else others (see phasewalk.trajectory.sole)
             def configure(advance: tuple[float, float, float], slope: float,
                           p: np.ndarray = p) -> None:
                 p[_ADVANCE], p[_SLOPE] = advance, slope
                 solved.pop("raw", None)  # warm start from the step's usual start
-            solve_over_ground(sole, solve, configure, settings.max_touchdown_slope, cold[:3])
-        sol, raw = solved["sol"], solved["raw"]  # type: ignore[assignment]
-        warm[s.stance] = raw
-        swing, trunk, tp = _step_curves(s.t_start, s.t_end, settings.upright_fraction, lift,
-                                        lift_v, trunk0, trunk_v, landing, sol, p[_ADVANCE])
-        rec = StepRecord(s.index, s.stance, s.t_start, s.t_end, tp, np.array(s.foot), landing,
-                         swing, trunk, sol.touchdown_velocity, target, sol.post_velocity,
-                         sol.residual, sol.impulse, sol.q, sol.v_minus, sol.v_plus, touchdown,
-                         sol.status, offset, p, s)
-        _check_reach(biped, rec)
+            solve_over_ground(sole, solve, configure, settings.max_touchdown_slope, cold[:3],
+                              record, solved.update)
+        rec: StepRecord = solved["rec"]  # type: ignore[assignment]
+        sol = solved["sol"]  # type: ignore[assignment]
+        warm[s.stance] = solved["raw"]  # type: ignore[assignment]
         _LOG.debug("step %d: residual %.3g m/s (%s, %d iterations)", s.index, sol.residual,
                    sol.status, sol.iterations)
         records.append(rec)

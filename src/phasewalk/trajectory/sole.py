@@ -25,9 +25,11 @@ ahead (half the foothold spacing) at s ≈ 0.1, when a degree-6 curve leaving th
 zero vertical speed has risen by a few centimetres, not the riser's up to 0.3 m (measured: 30
 of the ±0.15 m sweep's 100 terrains refused so, "sole clearance at s = 0.12 … = −0.068 m").
 :func:`solve_over_ground` therefore tries the shapes of ``SWING_SHAPES`` in order: the even
-one first (a step it solves keeps its swing), then ``LIFT_FIRST`` = (0, 1/2, 1), P_2 above P_1
-and P_4 above P_5, which lifts the foot before it advances and lowers it once it has arrived
-(the clearance rows themselves are unchanged: the toe still clears the terrain).
+one first (a step it solves keeps its swing), then P_2 above P_1 (the foot lifts before it
+advances), P_4 above P_5 (it lowers once it has arrived: a heel over a drop's edge just before
+touchdown) and ``LIFT_FIRST`` = (0, 1/2, 1), both. A shape whose swing leaves the joint limits
+(the caller's check) counts as failed. The clearance rows themselves are unchanged: the toe
+still clears the terrain.
 """
 
 from __future__ import annotations
@@ -35,24 +37,31 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 import dataclasses
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from phasewalk.exceptions import TrajectoryError
+from phasewalk.exceptions import TrajectoryError, UnreachableError
 from phasewalk.trajectory.algorithm2 import SOLE_PHASES, SOLE_RAMP, SOLE_REACH_MARGIN
 from phasewalk.trajectory.bezier import bezier
 from phasewalk.trajectory.curves import SWING_ADVANCE, swing_control_points
 
-__all__ = ["LIFT_FIRST", "MAX_PASSES", "STEEP_SLOPE", "SWING_SHAPES", "SoleGround", "ground_patches",
-           "sole_heights_fixed_point", "solve_over_ground"]
+__all__ = ["LIFT_FIRST", "MAX_PASSES", "STEEP_SLOPE", "SWING_ACCELERATION_OK", "SWING_SHAPES", "SoleGround", "ground_patches",
+           "peak_vertical_acceleration", "sole_heights_fixed_point", "solve_over_ground"]
 
 LIFT_FIRST = (0.0, 0.5, 1.0)
 """Swing shape that lifts before it advances and lowers after it arrives (fractions of P_2,
 P_3, P_4 between P_1 and P_5) [-]."""
 STEEP_SLOPE = 0.5
 """Landing slope bound σ [-] of :func:`solve_over_ground`'s second start."""
-SWING_SHAPES = (SWING_ADVANCE, LIFT_FIRST)
-"""The swing shapes :func:`solve_over_ground` tries over uneven ground, in order."""
+SWING_ACCELERATION_OK = 60.0
+"""[m/s²] A swing whose peak vertical acceleration (its control polygon's bound) is at most this
+is kept without trying further shapes."""
+SWING_SHAPES = (SWING_ADVANCE, (0.0, 0.5, 0.75), (0.25, 0.5, 1.0), LIFT_FIRST, (0.0, 0.0, 0.75),
+                (0.25, 1.0, 1.0))
+"""The swing shapes :func:`solve_over_ground` tries over uneven ground, in order: the even one,
+one that only lifts first (a riser after lift-off), one that only lowers last (a drop's edge
+before touchdown), and ``LIFT_FIRST`` (both)."""
 
 MAX_PASSES = 4
 """Largest number of Algorithm 2 solves per step for the sole heights' fixed point."""
@@ -155,11 +164,16 @@ def sole_heights_fixed_point(sole: SoleGround, solve: Callable[[np.ndarray], np.
 
 def solve_over_ground(sole: SoleGround, solve: Callable[[np.ndarray], np.ndarray],
                       configure: Callable[[tuple[float, float, float], float], None],
-                      slope: float, naive: np.ndarray) -> tuple[float, float, float]:
+                      slope: float, naive: np.ndarray,
+                      check: Callable[[], tuple[float, Any]], restore: Callable[[Any], None]
+                      ) -> tuple[float, float, float]:
     """Algorithm 2 over uneven ground: for each swing shape of ``SWING_SHAPES`` in turn, the
     sole heights' fixed point started from the touchdown velocity of the swing without the
     sole rows (a start an SQP can continue from), else from ``naive`` with the landing slope
-    bound tightened to ``STEEP_SLOPE``; the first that solves is kept.
+    bound tightened to ``STEEP_SLOPE``. The first that solves is kept if its swing's peak
+    vertical acceleration is at most ``SWING_ACCELERATION_OK``; else every shape is tried and
+    the solved one with the smallest peak kept (an even swing that must stay above a drop's
+    edge until late plunges at up to 160 m/s², saturating the hip and knee torques).
 
     The second start matters before a drop: the swing without the sole rows may land fast
     forward (measured 1.98 m/s), so its ankle is still behind the drop's edge late in the
@@ -177,6 +191,11 @@ def solve_over_ground(sole: SoleGround, solve: Callable[[np.ndarray], np.ndarray
         configure: Sets the swing shape and the landing slope bound σ the next solves use.
         slope: The settings' σ (``Trajectory.max_touchdown_slope``) [-].
         naive: The second start's touchdown velocity [m/s] (3), e.g. straight down.
+        check: Accepts the last solve, returning its swing's peak vertical acceleration
+            [m/s²] and a snapshot of it, or raises ``UnreachableError`` (a pose along the
+            swing out of the legs' reach or joint limits: a swing that lifts early may fold
+            the hip past its limit), and the next candidate is tried.
+        restore: Makes a snapshot's solve the last one again.
 
     Returns:
         The shape solved with.
@@ -184,7 +203,8 @@ def solve_over_ground(sole: SoleGround, solve: Callable[[np.ndarray], np.ndarray
     Raises:
         TrajectoryError: The even shape's failure if no shape solves (the shapes tried named).
     """
-    first: TrajectoryError | None = None
+    first: TrajectoryError | UnreachableError | None = None
+    best: tuple[float, tuple[float, float, float], Any] | None = None
     for advance in SWING_SHAPES:
         shaped = dataclasses.replace(sole, advance=advance)
         for steep in (False, True):
@@ -193,10 +213,33 @@ def solve_over_ground(sole: SoleGround, solve: Callable[[np.ndarray], np.ndarray
                 guess = np.asarray(naive, dtype=float) if steep else \
                     solve(np.full(len(SOLE_PHASES), -1e3))
                 sole_heights_fixed_point(shaped, solve, guess)
-                return advance
-            except TrajectoryError as e:
+                peak, snapshot = check()
+            except (TrajectoryError, UnreachableError) as e:
                 first = e if first is None else first
-    assert first is not None
-    raise TrajectoryError(first.solver, first.status,
-                          f"{first.detail} (swing shapes tried: {list(SWING_SHAPES)}, each also "
-                          f"with the landing slope σ ≤ {STEEP_SLOPE:g})") from None
+                continue
+            if peak <= SWING_ACCELERATION_OK:
+                return advance
+            if best is None or peak < best[0]:
+                best = (peak, advance, snapshot)
+            break  # the steep start only for a shape that did not solve
+    if best is not None:
+        restore(best[2])
+        return best[1]
+    tried = (f" (swing shapes tried: {list(SWING_SHAPES)}, each also with the landing slope "
+             f"σ ≤ {STEEP_SLOPE:g})")
+    if isinstance(first, TrajectoryError):
+        raise TrajectoryError(first.solver, first.status, first.detail + tried) from None
+    raise UnreachableError(f"{first}{tried}") from None
+
+
+def peak_vertical_acceleration(control: np.ndarray, duration: float) -> float:
+    """Bound on |z̈| of a swing: the largest |second difference| of its control heights times
+    n(n − 1)/T² (the curve's second derivative is a Bézier curve of those points) [m/s²].
+
+    Args:
+        control: The swing's 3×(n+1) control points [m].
+        duration: T [s].
+    """
+    z = np.asarray(control, dtype=float)[2]
+    n = z.size - 1
+    return float(np.max(np.abs(np.diff(z, 2))) * n * (n - 1) / duration**2)
