@@ -88,12 +88,12 @@ def test_switch_poses_within_reach_by_model_ik(uneven_problem: Problem, biped: B
             assert d <= reach.reach_max - margin + 5e-3  # δ taken at the mean height
 
 
-@pytest.mark.parametrize("jump_max, bound", [(0.02, 0.03), (None, 0.06)])
+@pytest.mark.parametrize("jump_max, bound", [(None, 0.03), (0.05, 0.06)])
 def test_a2_residual_bounded_and_below_unoptimized(uneven_problem: Problem, biped: Biped,
                                                    jump_max: float | None,
                                                    bound: float) -> None:
-    """(A2) on uneven_terrain: ≤ 0.03 m/s on every step with zdot_jump_max = 0.02 (≤ 0.06
-    with the default 0.05), against up to ~0.2 m/s for the verbatim keyframes."""
+    """(A2) on uneven_terrain: ≤ 0.03 m/s on every step at the defaults (zdot_jump_max =
+    0.02; ≤ 0.06 with 0.05), against up to ~0.2 m/s for the verbatim keyframes."""
     problem = uneven_problem if jump_max is None else uneven_problem.replace(
         planner=dataclasses.replace(uneven_problem.planner, zdot_jump_max=jump_max))
     optimized = terrain_plan(problem, biped).plan

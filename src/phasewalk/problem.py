@@ -316,9 +316,9 @@ class Planner:
         zdot_jump_max: Largest planned jump of ż at a switch (where the CoM surface changes
             slope) that the optimization leaves for the impact to meet [m/s]; Algorithm 2's
             (A2) residual ends up about this much (0.02 gives ≤ 0.026 m/s on every step of
-            ``uneven_terrain``, but pulls its CoM lower and the ``enforced`` walk from small
-            errors then leaves a hip roll limit; at 0.03 it walks but its lateral error is
-            still 4 cm after the second step; 0.05 keeps it under 1.2 cm).
+            ``uneven_terrain``, 0.05 up to 0.056; with the swings shaped over the terrain
+            (``trajectory.sole``) the ``enforced`` walk from small errors keeps its hip error
+            under 1.2 cm after the second step at either).
         swing_headroom: Smallest height of the swing leg's hip joint, at mid-step, above the
             height the swing ankle must clear there (the highest of the three footholds plus
             ``trajectory.clearance``) [m]; with less, the swing knee folds and the swing foot
@@ -343,7 +343,7 @@ class Planner:
     switch_fraction_max: float = _f(0.8, doc="latest switch, fraction of the step",
                                     gt=0.0, lt=1.0)
     reach_margin: float = _f(0.02, unit="m", doc="margin from the legs' reach", ge=0.0, le=0.2)
-    zdot_jump_max: float = _f(0.05, unit="m/s", doc="largest planned ż jump at a switch",
+    zdot_jump_max: float = _f(0.02, unit="m/s", doc="largest planned ż jump at a switch",
                               ge=0.0, le=5.0)
     swing_headroom: float = _f(0.33, unit="m", doc="swing hip height above the clearance",
                                ge=0.0, le=2.0)

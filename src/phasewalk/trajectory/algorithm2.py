@@ -409,9 +409,12 @@ def default_options(solver: str) -> dict[str, Any]:
                 "ipopt.tol": 1e-12, "ipopt.acceptable_tol": 1e-10,
                 "ipopt.bound_relax_factor": 0.0}
     if solver == "sqpmethod":
+        # error_on_fail False: a QP qrqp cannot finish (measured on a drop's swing) lets the
+        # SQP go on from its iterate instead of raising; success is still the SQP's own
         return {"qpsol": "qrqp", "print_time": False, "print_header": False,
                 "print_iteration": False, "print_status": False, "qpsol_options": {"print_iter": False,
-                                                            "print_header": False}}
+                                                            "print_header": False,
+                                                            "error_on_fail": False}}
     return {"print_time": False}
 
 
