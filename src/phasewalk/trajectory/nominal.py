@@ -67,6 +67,7 @@ from phasewalk.trajectory.step_outputs import (
     WINDOW_EDGE,
     com_samples,
     curve_points,
+    ik_check,
     step_outputs,
     step_samples,
     unreachable_samples,
@@ -77,6 +78,11 @@ __all__ = ["STEP_REFERENCE", "WINDOW_EDGE", "NominalTrajectory", "StepRecord", "
 
 _LOG = logging.getLogger(__name__)
 _REACH_SAMPLES = 11
+_MARGIN_SAMPLES = 41
+SWING_JOINT_MARGIN = 0.2
+"""[rad] Over uneven ground a swing shape whose nominal comes nearer than this to a leg joint's
+limit is kept only if no other shape solves (a lifted foot folds the hip toward its −1.8 rad
+pitch limit, which tracking errors then cross)."""
 
 
 def _entries(name: str) -> slice:
@@ -315,6 +321,18 @@ def _check_reach(biped: Biped, rec: StepRecord) -> None:
                                    f"{e}") from None
 
 
+def _joint_margin(biped: Biped, rec: StepRecord) -> float:
+    """Smallest distance of a leg joint from its limits along the step (``_MARGIN_SAMPLES``
+    samples of the nominal's IK) [rad or m]."""
+    ts = np.linspace(rec.t_start, rec.t_end, _MARGIN_SAMPLES)
+    p, dp, _ = (np.asarray(o) for o in step_samples(_MARGIN_SAMPLES)(ts[None, :],
+                                                                     rec.reference))
+    out = np.asarray(ik_check(biped, rec.stance, _MARGIN_SAMPLES)(p, dp, rec.stance_ankle))
+    q = out.reshape(48, -1)[6:12]
+    lo, hi = np.asarray(biped.joint_lower)[:, None], np.asarray(biped.joint_upper)[:, None]
+    return float(np.min(np.minimum(q - lo, hi - q)))
+
+
 def _outputs_function(records: Sequence[StepRecord]) -> ca.Function:
     t = ca.SX.sym("t")
     out = list(step_outputs()(t, ca.DM(records[-1].reference)))
@@ -436,7 +454,10 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
                              sol.v_plus, touchdown, sol.status, offset, p.copy(), s)
             _check_reach(biped, rec)
             solved["rec"] = rec
-            return peak_vertical_acceleration(swing, s.duration), dict(solved)
+            peak = peak_vertical_acceleration(swing, s.duration)
+            if _joint_margin(biped, rec) < SWING_JOINT_MARGIN:
+                peak += 1e3  # a swing near a joint limit only if no other shape solves
+            return peak, dict(solved)
 
         if sole is None:
             solve(None)
