@@ -185,18 +185,21 @@ def test_cli_sim_engine_mujoco(tmp_path: Path, problems_dir: Path,
     assert out.is_file() and out.stat().st_size > 0
 
 
-def test_push_walk_replans_and_completes_under_mujoco(problems_dir: Path) -> None:
+@pytest.mark.parametrize("latency", [0.0, None])
+def test_push_walk_replans_and_completes_under_mujoco(problems_dir: Path,
+                                                      latency: float | None) -> None:
     """`push_recovery` (enforced, small errors, +0.2 m/s at x = 0.7 m) under MuJoCo re-plans
     once by keyframe, as under Pinocchio, and walks every step on the moved foothold (whose
-    ground, and so the sole clearance of the regenerated swing, stays where it was)."""
+    ground, and so the sole clearance of the regenerated swing, stays where it was): with
+    the re-plan in effect at once and at the default 10 ms latency (the moved foot landed
+    15.9 mm off there while the regenerated swing started at the detection)."""
     from phasewalk.sim.summary import summarize
     from phasewalk.sim.walk import run_walk
 
     pr = load_problem(problems_dir / "push_recovery.toml")
     pr = pr.replace(physics=dataclasses.replace(pr.physics, engine=EngineKind.MUJOCO))
-    # The re-plan at the instant of detection, as these bounds were measured (issue 15's
-    # default latency of 10 ms leaves the moved foothold 15.9 mm off under MuJoCo).
-    pr = pr.replace(replanning=dataclasses.replace(pr.replanning, latency=0.0))
+    if latency is not None:
+        pr = pr.replace(replanning=dataclasses.replace(pr.replanning, latency=latency))
     walk = run_walk(pr)
     assert len(walk.replans) == 1 and walk.result.outcome.completed
     s = summarize(walk)

@@ -178,3 +178,28 @@ def test_sole_ground_is_off_on_level_ground_and_exact_on_steps() -> None:
     toe = x + 0.1 + SOLE_REACH_MARGIN  # the dilation grows further by the sample spacing
     assert np.all(h[toe > 0.15] == 0.1) and np.all(h[toe + 0.1 < 0.15] == 0.0)
     assert set(np.unique(h)) <= {0.0, 0.1} and np.all(np.diff(h) >= 0.0)
+
+
+def test_replanned_swing_starts_where_the_references_in_effect_are(problems_dir: Path) -> None:
+    """`push_recovery` at the default 10 ms re-plan latency (Pinocchio): the regenerated
+    swing starts from the references in effect when it takes over, so the swing reference
+    has no jump there (its second difference over the adoption ticks stays at the curve's
+    own ~0.1 mm; a re-plan started at the detection jumped 5 mm), and the re-planned foot 4
+    lands within issue 13's 1 cm (13.9 mm before)."""
+    from phasewalk.sim.result import EventKind
+    from phasewalk.sim.summary import summarize
+    from phasewalk.sim.walk import run_walk
+
+    pr = load_problem(problems_dir / "push_recovery.toml")
+    assert pr.replanning.latency == pytest.approx(0.01)
+    walk = run_walk(pr)
+    r = walk.result
+    assert len(walk.replans) == 1 and r.outcome.completed
+    adopted = next(e.time for e in r.events if e.kind is EventKind.REPLAN)
+    assert adopted == pytest.approx(walk.replans[0].time + 0.01)
+    i = int(np.searchsorted(r.t, adopted - 1e-9))
+    swing = np.asarray(r.p_ref)[i - 3:i + 4, 6:9]
+    assert np.abs(np.diff(swing, 2, axis=0)).max() < 3e-4
+    s = summarize(walk, stability=False)
+    assert s.landings[2].foothold_error < 0.01
+    assert max(landing.foothold_error for landing in s.landings) < 0.01

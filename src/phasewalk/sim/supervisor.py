@@ -36,7 +36,11 @@ new numbers. The references take effect in simulated time ``replanning.latency``
 detection (``latency_model = "fixed"``, an assumed computer: the whole horizon at once) or after
 the measured wall time of the first part (``"measured"``), the rest of the horizon when its
 own wall time has passed too (at the latest when the walk enters a step it covers). Until
-then the references in effect run. A re-plan whose step k
+then the references in effect run, and under the fixed latency the re-plan's first step starts
+at the instant it takes effect (on its own CoM flow, :func:`_from_adoption`): the regenerated
+swing and trunk curves start from the references in effect then, so p has no jump at the
+hand-over (started at the detection, the swing reference jumped 5 mm at a 10 ms latency and
+`push_recovery`'s moved foot landed 14–16 mm off its foothold; issue 13). A re-plan whose step k
 has already ended (its foot landed) when it would take effect is dropped: it would move a
 foot that is down; the walk goes on with the plan in effect (a REPLAN_FAILED event says so,
 with the numbers). Every re-plan (:class:`ReplanRecord`) keeps its detection time, the
@@ -255,6 +259,9 @@ class Replanner:
         else:
             start = np.r_[p_ref[0:3] + self.nominal.com_offset, dp_ref[0:3] + self._jump]
         self._jump = None
+        # The references in effect run until the re-plan takes effect (fixed latency): its
+        # outputs start there, from them (module docstring).
+        adopt = state.t + (r.latency if r.latency_model is LatencyModel.FIXED else 0.0)
         a2 = self.solvers.algorithm2
         auto = r.strategy is ReplanStrategy.AUTO
         judged = auto or r.adoption is Adoption.PREDICTED
@@ -269,6 +276,7 @@ class Replanner:
             try:
                 result = solver.solve(self.plan, self.problem.planner, settings, state.t,
                                       start, step=k, swing_foot=p_ref[6:9])
+                result = dataclasses.replace(result, plan=_from_adoption(result.plan, adopt))
                 first = regenerate(self.nominal, result.plan, self.biped, from_step=k,
                                    solver=a2, steps=n_first)
             except PhasewalkError as e:
@@ -437,3 +445,19 @@ class Replanner:
                     dv = self._prev_dv
             self._prev_dv = dv
         self._prev_v = v_hip.copy()
+
+
+def _from_adoption(plan: Plan, t: float) -> Plan:
+    """``plan`` with its first step starting at t [s] (the instant its references take
+    effect), on its own CoM flow: the CoM plan is unchanged, and the trajectory regenerated
+    from it starts the swing and trunk curves from the references in effect at t, so p has no
+    jump when they take over. A t outside the first step's window leaves the plan as it is."""
+    first = plan.steps[0]
+    if not first.t_start < t < first.t_end:
+        return plan
+    p, v, _ = plan.com_at(t)
+    steps = (dataclasses.replace(first, t_start=t, start_state=tuple(float(x) for x in
+                                                                     np.r_[p, v])),
+             *plan.steps[1:])
+    return dataclasses.replace(plan, steps=steps)
+
