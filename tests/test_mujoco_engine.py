@@ -92,9 +92,9 @@ def _massless_feet_urdf(tmp_path: Path) -> Path:
 @pytest.mark.parametrize("stance", list(Stance))
 def test_stance_ankle_moment_sign_and_frame(tmp_path: Path, stance: Stance) -> None:
     """With the stance foot held (its six velocities constrained to 0 in MuJoCo's KKT system),
-    the engine's mapping τ_j = −a_j·τ_ankle on the ankle hinges gives the accelerations of
-    Pinocchio's stance dynamics under the same (τ, τ_ankle). The held foot's mass does not
-    move; the swing foot's free ankle hinges would decouple its rotation from the shank, so
+    the engine's stance-ankle couple (MuJoCo's τ_j = −a_j·τ_ankle on the ankle hinges)
+    gives the accelerations of Pinocchio's stance dynamics under the same (τ, τ_ankle). The
+    held foot's mass does not move; the swing foot's free ankle hinges would decouple its rotation from the shank, so
     its mass is made negligible (1e-11 kg) here and the Pinocchio side has massless feet."""
     reference = load_biped(_massless_feet_urdf(tmp_path))
     rng = np.random.default_rng(3)
@@ -120,8 +120,12 @@ def test_stance_ankle_moment_sign_and_frame(tmp_path: Path, stance: Stance) -> N
         mujoco.mj_forward(m, d)
         mujoco.mj_jacBody(m, d, jac[:3], jac[3:], engine.foot_body[stance])
         mujoco.mj_fullM(m, d, full)
-        engine._apply(tau, tau_ankle)  # the engine's own input mapping (swing servo off)
+        engine._hold(tau, tau_ankle)  # the engine's own inputs (swing servo off) ...
+        engine._servo(stance.other)
         gen = d.qfrc_applied.copy()
+        for b in range(m.nbody):  # ... as MuJoCo maps body wrenches to generalized forces
+            mujoco.mj_applyFT(m, d, d.xfrc_applied[b, :3].copy(), d.xfrc_applied[b, 3:].copy(),
+                              d.xipos[b].copy(), b, gen)
         # J̇ v of the held foot (point and rotation), from MuJoCo's Jacobian derivative
         jdot = np.zeros((6, m.nv))
         mujoco.mj_jacDot(m, d, jdot[:3], jdot[3:], d.xpos[engine.foot_body[stance]],
@@ -205,3 +209,58 @@ def test_push_walk_replans_and_completes_under_mujoco(problems_dir: Path,
     s = summarize(walk)
     assert max(landing.foothold_error for landing in s.landings) < 0.01
     assert s.rms_settled[0] <= 0.02
+
+
+def _contact_wrench(engine: MujocoEngine, stance: Stance) -> tuple[np.ndarray, np.ndarray]:
+    """The ground's wrench on a sole about its ankle point, contact by contact
+    (``mj_contactForce`` in each contact frame, rotated to the world)."""
+    m, d = engine.model, engine.data
+    g, ankle = engine.sole[stance], d.site_xpos[engine.site[stance]]
+    force, moment, cf = np.zeros(3), np.zeros(3), np.zeros(6)
+    for i in range(d.ncon):
+        c = d.contact[i]
+        if g not in (c.geom1, c.geom2) or c.efc_address < 0:
+            continue
+        mujoco.mj_contactForce(m, d, i, cf)
+        f = c.frame.reshape(3, 3).T @ cf[:3] * (-1.0 if c.geom1 == g else 1.0)
+        force += f
+        moment += np.cross(c.pos - ankle, f)
+    return force, moment
+
+
+@pytest.mark.parametrize("elliptic", [True, False])
+def test_ground_wrench_is_the_sum_of_the_contact_forces(problems_dir: Path,
+                                                        elliptic: bool) -> None:
+    """The engine's measured stance wrench (the foot's external wrench from
+    ``mj_rnePostConstraint`` less its own ankle couple, after a constraint solve) equals the
+    contact forces summed one by one, for both friction cones, in states where the sole is
+    loaded and rocking."""
+    from phasewalk.planner import plan
+    from phasewalk.sim.reference import StepReference
+    from phasewalk.sim.simulator import initial_state
+    from phasewalk.trajectory import generate
+
+    pr = load_problem(problems_dir / "flat_terrain.toml")
+    biped = load_biped()
+    pl = plan(pr)
+    nominal = generate(pl, biped, pr.trajectory)
+    q, v = initial_state(biped, pr, pl, StepReference(nominal, pl))
+    first = pl.steps[0]
+    feet = np.array([s.foot for s in pl.steps] + [pl.next_foot])
+    eng = MujocoEngine(biped, feet, MjcfOptions(elliptic=elliptic))
+    eng.reset(first.t_start, q, v, first.stance, np.asarray(first.foot))
+    rng = np.random.default_rng(5)
+    checked = 0
+    for k in range(20):
+        tau, tau_ankle = rng.uniform(-20, 20, 6), rng.uniform(-5, 5, 3)
+        if k == 0:  # after the reset: the state's own solve
+            force, moment = eng.ground_wrench(tau, tau_ankle)
+        else:  # the state's forces under the inputs held, as each physics step solves them
+            mujoco.mj_forward(eng.model, eng.data)
+            force, moment = eng._solved_wrench()
+        ref_f, ref_m = _contact_wrench(eng, first.stance)
+        assert np.abs(force - ref_f).max() < 1e-9 * max(1.0, np.abs(ref_f).max())
+        assert np.abs(moment - ref_m).max() < 1e-9 * max(1.0, np.abs(ref_m).max())
+        checked += ref_f[2] > 50.0
+        eng.advance(tau, tau_ankle, eng.t + 1e-3, 0.0)
+    assert checked >= 10  # the sole carried the robot in most of them

@@ -18,19 +18,22 @@ Inputs. Every physics step (``sim_step``) the engine writes generalized forces:
   the foot's world rotation, small-angle form; ω_foot its angular velocity), τ_j = a_j·T. The
   defaults k_p = 10 N·m/rad, k_d = 0.1 N·m·s/rad hold the 0.3 kg foot within a few mrad.
 
-The axes a_j are taken after ``mj_step1`` of the same step, so the world-frame moment is held
-exactly over the control period, as the Pinocchio engine holds it.
+Both ankle moments go in as the couples they are (``xfrc_applied``: +T on the foot, −T on
+the shank), which MuJoCo maps to exactly τ_j = a_j·T with the axes of each step, so the
+world-frame moment is held exactly over the control period, as the Pinocchio engine holds it.
 
 Events. A touchdown is the swing sole's first contact with the terrain (found by the collision
-pass at the start of a physics step, so to within one step) after it has left the ground and risen ``GUARD_ARM`` above both the ground it lifted off and the landing foothold's
-height (a lift-off foot that scuffs its own patch is not landing); the impact is MuJoCo's own
-(it resolves over the contact time constant), so :meth:`MujocoEngine.land` only swaps the
-stance. A stance foot tilted more than ``max_foot_tilt`` from level has tipped over its edge,
-one moved more than ``max_foot_slip`` from where it landed has slipped: both end the run.
+pass at the start of a physics step, so to within one step) after it has left the ground and
+risen ``GUARD_ARM`` above both the ground it lifted off and the landing foothold's height (a
+lift-off foot that scuffs its own patch is not landing); the impact is MuJoCo's own (it
+resolves over the contact time constant), so :meth:`MujocoEngine.land` only swaps the stance.
+A stance foot tilted more than ``max_foot_tilt`` from level has tipped over its edge, one
+moved more than ``max_foot_slip`` from where it landed has slipped: both end the run.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import mujoco
@@ -61,11 +64,6 @@ class MujocoSettings:
     swing_kd: float = 0.1
     max_foot_tilt: float = 0.3
     max_foot_slip: float = 0.03
-
-
-def _rotvec_small(r: np.ndarray) -> np.ndarray:
-    """sin θ · axis of a rotation matrix (the rotation vector for small θ)."""
-    return 0.5 * np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
 
 
 class MujocoEngine:
@@ -101,6 +99,7 @@ class MujocoEngine:
         self.ankle_qpos = {s: np.array([m.jnt_qposadr[j] for j in self.ankle_joint[s]])
                            for s in Stance}
         self.foot_body = {s: m.body(BipedFrame.ankle(s).value).id for s in Stance}
+        self.shank_body = {s: int(m.body_parentid[self.foot_body[s]]) for s in Stance}
         self.sole = {s: m.geom(f"{BipedFrame.ankle(s).value}_sole").id for s in Stance}
         self.site = {s: m.site(BipedFrame.ankle(s).value).id for s in Stance}
         self.stance = Stance.LEFT
@@ -108,8 +107,15 @@ class MujocoEngine:
         self.anchor = np.zeros(3)
         self.lift_height = 0.0
         self._vel6 = np.zeros(6)
-        self._cf = np.zeros(6)
-        self._fresh = True
+        self._current = True  # the kinematics, collisions and constraints are the state's
+        self._touch: bool | None = None  # the swing sole's contact in them, once looked up
+        self._wrench: tuple[np.ndarray, np.ndarray] | None = None
+        # views into MjData (its buffers stay put) and per-side ids, read every physics step
+        d = self.data
+        self._qfrc, self._xfrc = d.qfrc_applied, d.xfrc_applied
+        self._xmat, self._cvel, self._sites = d.xmat, d.cvel, d.site_xpos
+        self._ids = {s: (self.foot_body[s], self.shank_body[s], self.sole[s], self.site[s],
+                         int(m.body_rootid[self.foot_body[s]])) for s in Stance}
 
     # -- state ---------------------------------------------------------------------------
     @property
@@ -154,13 +160,13 @@ class MujocoEngine:
         self.armed = False
         self.anchor = np.array(anchor, float)
         self.lift_height = float(d.site_xpos[self.site[stance.other]][2])
-        self._fresh = True
+        self._current, self._touch, self._wrench = True, None, None
 
     def set_velocity(self, v: np.ndarray) -> None:
         """See :meth:`~phasewalk.sim.engine.Engine.set_velocity` (ankle rates unchanged)."""
         self.data.qvel[self.dof_idx] = v
         mujoco.mj_forward(self.model, self.data)
-        self._fresh = True
+        self._current, self._touch, self._wrench = True, None, None
 
     def ankle(self, side: Stance) -> tuple[np.ndarray, np.ndarray]:
         """World position [m] and velocity [m/s] of one ankle point (the sole's centre)."""
@@ -173,57 +179,81 @@ class MujocoEngine:
         return self.data.xmat[self.foot_body[side]].reshape(3, 3).copy()
 
     # -- stepping ------------------------------------------------------------------------
-    def _apply(self, tau: np.ndarray, tau_ankle: np.ndarray) -> None:
-        m, d, s = self.model, self.data, self.settings
-        d.qfrc_applied[:] = 0.0
-        d.qfrc_applied[self.leg_dofs] = tau
-        stance, swing = self.stance, self.stance.other
-        axes = d.xaxis[self.ankle_joint[stance]]
-        d.qfrc_applied[self.ankle_dof[stance]] = -axes @ tau_ankle
-        body = self.foot_body[swing]
-        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, body, self._vel6, 0)
-        moment = (-s.swing_kp * _rotvec_small(d.xmat[body].reshape(3, 3))
-                  - s.swing_kd * self._vel6[:3])
-        d.qfrc_applied[self.ankle_dof[swing]] = d.xaxis[self.ankle_joint[swing]] @ moment
+    def _hold(self, tau: np.ndarray, tau_ankle: np.ndarray) -> None:
+        """The inputs held over a control period: τ on the leg hinges, and the stance-ankle
+        moment as the couple it is (−T on the shank, +T on the foot, T = −τ_ankle, world
+        frame), which MuJoCo maps to τ_j = a_j·T on the ankle hinges with the axes of each
+        step (the shank-side and foot-side terms of every joint above the ankle cancel)."""
+        self._qfrc[self.leg_dofs] = tau
+        foot, shank = self._ids[self.stance][:2]
+        self._xfrc[foot, 3:] = -tau_ankle
+        self._xfrc[shank, 3:] = tau_ankle
+
+    def _servo(self, swing: Stance) -> None:
+        """The swing-ankle servo's couple for this step's state (module docstring)."""
+        s = self.settings
+        foot, shank = self._ids[swing][:2]
+        r, w = self._xmat[foot], self._cvel[foot]  # cvel[:3]: the foot's world angular rate
+        kp, kd = 0.5 * s.swing_kp, s.swing_kd  # T = −k_p sinθ·axis − k_d ω
+        r0, r1, r2, r3, _, r5, r6, r7, _ = r.tolist()
+        w0, w1, w2 = w[:3].tolist()
+        mx = -kp * (r7 - r5) - kd * w0
+        my = -kp * (r2 - r6) - kd * w1
+        mz = -kp * (r3 - r1) - kd * w2
+        self._xfrc[foot, 3:] = (mx, my, mz)
+        self._xfrc[shank, 3:] = (-mx, -my, -mz)
 
     def _touching(self, side: Stance) -> bool:
-        d, g = self.data, self.sole[side]
-        for i in range(d.ncon):
-            c = d.contact[i]
-            if c.geom1 == g or c.geom2 == g:
-                return True
-        return False
+        d = self.data  # (plain lists: numpy's per-call cost dominates for a few contacts)
+        return d.ncon > 0 and self._ids[side][2] in d.contact.geom.ravel().tolist()
 
     def advance(self, tau: np.ndarray, tau_ankle: np.ndarray, until: float,
                 landing_height: float) -> bool:
         """Physics steps to ``until``; stops at the start of the step whose collision pass
-        first finds the swing sole on the terrain (armed as in the module docstring)."""
+        first finds the swing sole on the terrain (armed as in the module docstring).
+
+        Per step: ``mj_step1`` (kinematics, collisions, constraints of the state; skipped when
+        they are current), the touchdown check, the swing servo, ``mj_step2``. After the last
+        step the contact wrench its solve found is kept (what :meth:`ground_wrench` reports:
+        the forces of the interval's last 0.5 ms step), then ``mj_step1`` of the end state
+        gives its collisions — a contact that began in the last step is this tick's
+        touchdown, not the next interval's first, which would log a tick of the old stance at
+        the touchdown instant — and the next interval's first step reuses them."""
         m, d = self.model, self.data
-        tau = np.asarray(tau, float)
-        tau_ankle = np.asarray(tau_ankle, float)
+        self._hold(tau, tau_ankle)
         swing = self.stance.other
-        while d.time < until - 1e-9:
-            mujoco.mj_step1(m, d)  # kinematics, collisions and constraints of this state
-            touching = self._touching(swing)
-            if self.armed and touching:
-                self._fresh = False  # the contact forces of this state are not solved yet
-                return True
-            clear = d.site_xpos[self.site[swing]][2] - max(landing_height, self.lift_height)
-            if not touching and clear > GUARD_ARM:
-                self.armed = True
-            self._apply(tau, tau_ankle)
-            mujoco.mj_step2(m, d)
-            self._fresh = True
-            if self.armed and d.time >= until - 1e-9:
-                # the interval's end state: a contact that began in its last step is this
-                # tick's touchdown (not the next interval's first, which would log a tick of
-                # the old stance at the touchdown instant)
-                mujoco.mj_kinematics(m, d)
-                mujoco.mj_collision(m, d)
-                self._fresh = False
-                if self._touching(swing):
+        height = self._sites[self._ids[swing][3]]
+        floor = max(landing_height, self.lift_height) + GUARD_ARM
+        end = until - 1e-9
+        stepped = False
+        while d.time < end:
+            if not self._current:
+                mujoco.mj_step1(m, d)
+                self._current = True
+            if self.armed:
+                if self._swing_touching(swing):
+                    self._wrench = None  # this state's forces are not solved yet
                     return True
+            elif height[2] > floor and not self._swing_touching(swing):
+                self.armed = True
+            self._servo(swing)
+            mujoco.mj_step2(m, d)
+            self._current, self._touch, stepped = False, None, True
+        if stepped:
+            self._wrench = self._solved_wrench()
+            mujoco.mj_step1(m, d)
+            self._current = True
+        if self.armed and self._swing_touching(swing):
+            self._wrench = None
+            return True
         return False
+
+    def _swing_touching(self, swing: Stance) -> bool:
+        """Whether the swing sole touches the terrain in the current collisions (kept until
+        the state changes)."""
+        if self._touch is None:
+            self._touch = self._touching(swing)
+        return self._touch
 
     def land(self) -> Landing:
         """MuJoCo resolves the impact itself: only the stance swaps."""
@@ -233,45 +263,46 @@ class MujocoEngine:
         self.lift_height = float(self.ankle(self.stance)[0][2])  # the new swing foot
         self.stance = landing
         self.armed = False
+        self._touch = None  # the other sole swings now
         self.anchor = ankle.copy()
         return Landing(v, v.copy(), np.zeros(3), ankle)
 
     def ground_wrench(self, tau: np.ndarray, tau_ankle: np.ndarray
                       ) -> tuple[np.ndarray, np.ndarray]:
-        """The measured contact wrench on the stance sole, about its ankle point."""
+        """The measured contact wrench on the stance foot, about its ankle point: that of the
+        last physics step's solve (:meth:`advance`), or, after a touchdown, a reset or a
+        velocity change, the current state's under the inputs held up to it."""
+        if self._wrench is None:
+            mujoco.mj_forward(self.model, self.data)
+            self._current = True
+            self._wrench = self._solved_wrench()
+        force, moment = self._wrench
+        return force.copy(), moment.copy()
+
+    def _solved_wrench(self) -> tuple[np.ndarray, np.ndarray]:
+        """The stance foot's contact wrench from the last constraint solve, about its ankle
+        point: ``mj_rnePostConstraint`` sums the contact forces into the foot's external
+        wrench, less the ankle couple the engine itself applies there."""
         m, d = self.model, self.data
-        if not self._fresh:
-            mujoco.mj_forward(m, d)  # solve this state's contact forces under the last inputs
-            self._fresh = True
-        g = self.sole[self.stance]
-        ankle = d.site_xpos[self.site[self.stance]]
-        forces, arms = [], []
-        for i in range(d.ncon):
-            c = d.contact[i]
-            if c.geom1 != g and c.geom2 != g:
-                continue
-            mujoco.mj_contactForce(m, d, i, self._cf)
-            f = c.frame.reshape(3, 3).T @ self._cf[:3]
-            # the force acts on geom2 along the normal from geom1
-            forces.append(-f if c.geom1 == g else f)
-            arms.append(c.pos - ankle)
-        if not forces:
-            return np.zeros(3), np.zeros(3)
-        f, a = np.array(forces), np.array(arms)
-        moment = np.array([(a[:, 1] * f[:, 2] - a[:, 2] * f[:, 1]).sum(),
-                           (a[:, 2] * f[:, 0] - a[:, 0] * f[:, 2]).sum(),
-                           (a[:, 0] * f[:, 1] - a[:, 1] * f[:, 0]).sum()])
-        return f.sum(axis=0), moment
+        foot, _, _, site, root = self._ids[self.stance]
+        mujoco.mj_rnePostConstraint(m, d)
+        # (moment about the tree's CoM, force), world frame; the arm from the ankle to there
+        mx, my, mz, fx, fy, fz = d.cfrc_ext[foot].tolist()
+        ax, ay, az = (d.subtree_com[root] - self._sites[site]).tolist()
+        tx, ty, tz = self._xfrc[foot, 3:].tolist()
+        return (np.array([fx, fy, fz]),
+                np.array([mx - tx + ay * fz - az * fy, my - ty + az * fx - ax * fz,
+                          mz - tz + ax * fy - ay * fx]))
 
     def failure(self) -> str:
         """A stance foot tipped over its edge or slipped (module docstring)."""
         s = self.settings
-        r = self.foot_rotation(self.stance)
-        tilt = float(np.arccos(np.clip(r[2, 2], -1.0, 1.0)))
+        foot, _, _, site, _ = self._ids[self.stance]
+        tilt = math.acos(max(-1.0, min(1.0, float(self._xmat[foot][8]))))
         if tilt > s.max_foot_tilt:
             return f"stance foot tips over its edge (sole tilted {tilt:.3f} rad)"
-        pos, _ = self.ankle(self.stance)
-        slip = float(np.hypot(*(pos[:2] - self.anchor[:2])))
+        x, y, _ = self._sites[site].tolist()
+        slip = math.hypot(x - float(self.anchor[0]), y - float(self.anchor[1]))
         if slip > s.max_foot_slip:
             return f"stance foot slips ({slip:.3f} m from where it landed)"
         return ""
