@@ -3,7 +3,8 @@
 Runs flat_terrain, uneven_terrain and push_recovery (keyframe re-plan, no re-planning,
 CoM-surface over two steps) under the Pinocchio and the MuJoCo engine and prints one line per
 run: outcome, hip RMS after the first landing, worst foothold error, re-plans (taken effect /
-failed, declined or dropped), ticks with the commanded wrench outside the sole.
+failed, declined or dropped), ticks with the commanded wrench outside the sole, the measured
+centre of pressure against the commanded one and the ticks it sat at the sole's edge.
 """
 
 from __future__ import annotations
@@ -40,7 +41,9 @@ def main() -> None:
             print(f"{name} [{variant.name}] {engine.value}: {out}; hip RMS after T_1 "
                   f"{1e3 * s.rms_settled[0]:.1f} mm; footholds <= {feet:.1f} mm; re-plans "
                   f"{s.replans[0]} (failed {s.replans[1]}); sole exceeded on "
-                  f"{s.sole_outside[0]} ticks", flush=True)
+                  f"{s.sole_outside[0]} ticks; measured CoP vs commanded RMS x/y "
+                  f"{1e3 * s.cop_gap[0]:.1f}/{1e3 * s.cop_gap[1]:.1f} mm, at the sole's edge "
+                  f"on {s.cop_at_edge} ticks", flush=True)
 
 
 if __name__ == "__main__":

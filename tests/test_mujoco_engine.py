@@ -164,6 +164,15 @@ def test_flat_walk_completes_under_mujoco(problems_dir: Path) -> None:
     s = summarize(walk)
     assert max(landing.foothold_error for landing in s.landings) < 0.01
     assert s.rms_settled[0] <= 0.02
+    # the measured ground moment is stored: it gives the loop's (measured) CoP margins, and
+    # the real foot's CoP is not the commanded one
+    fz = r.force[:, 2]
+    on = fz > 1.0
+    half = walk.biped.foot.length / 2
+    np.testing.assert_allclose(r.margins[on, 2], half - np.abs(r.ground_moment[on, 1]) / fz[on],
+                               atol=1e-9)
+    assert 1e-4 < s.cop_gap[0] < 0.02
+    assert "CoP measured vs commanded" in s.table()
 
 
 def test_cli_sim_engine_mujoco(tmp_path: Path, problems_dir: Path,

@@ -132,6 +132,10 @@ def test_summary_reports_commanded_wrench_outside_the_sole(problems_dir: Path) -
     assert s.sole_outside[1] == len(r.t) and s.sole_outside[0] > 0
     assert s.sole_excess[0] == pytest.approx(max(0.0, cop_x.max() - half), abs=1e-9)
     assert "outside the sole" in s.table()
+    # the ideal foot passes the commanded ankle torques and the QP's force to the ground
+    np.testing.assert_allclose(r.ground_moment, r.tau[:, 6:9], atol=1e-12)
+    np.testing.assert_allclose(r.command_force, r.force, rtol=1e-6, atol=1e-6)
+    assert max(s.cop_gap) < 1e-6
 
 
 def test_mujoco_foot_tips_under_the_paper_assumption(problems_dir: Path) -> None:

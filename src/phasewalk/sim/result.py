@@ -85,6 +85,8 @@ class TickLog:
     active: list[np.ndarray] = field(default_factory=list)
     residual: list[float] = field(default_factory=list)
     command_margins: list[np.ndarray] = field(default_factory=list)
+    ground_moment: list[np.ndarray] = field(default_factory=list)
+    command_force: list[np.ndarray] = field(default_factory=list)
 
     def freeze(self) -> dict[str, np.ndarray]:
         """The lists as arrays (empty lists become empty arrays)."""
@@ -126,6 +128,11 @@ class SimResult:
             true sole: < 0 where it asks for a CoP or ankle torque the sole cannot produce,
             shape (T, 5).
         engine: Name of the physics engine that ran (``pinocchio`` or ``mujoco``).
+        ground_moment: Ground moment on the stance foot about its ankle point, world frame
+            [N·m], shape (T, 3): τ_ankle itself for the ideal foot, the measured contact
+            wrench's under MuJoCo (with ``force``, the measured centre of pressure).
+        command_force: The controller's commanded ground force f [N], shape (T, 3) (with
+            ``tau[:, 6:9]``, the commanded centre of pressure).
     """
 
     t: np.ndarray
@@ -149,6 +156,8 @@ class SimResult:
     residual: np.ndarray = field(default_factory=lambda: np.zeros(0))
     command_margins: np.ndarray = field(default_factory=lambda: np.zeros((0, 5)))
     engine: str = "pinocchio"
+    ground_moment: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    command_force: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     reset_map: Callable[[float, np.ndarray], np.ndarray] | None = field(default=None,
                                                                       repr=False)
 

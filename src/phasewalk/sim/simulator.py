@@ -206,6 +206,8 @@ class _Run:
             commanded = contact_margins(self.contact, tau_ankle, np.asarray(sol.force))
             self._record(st, step, sol, p, tau, tau_ankle, force, margins, solve_time)
             self.log.command_margins.append(commanded)
+            self.log.ground_moment.append(np.array(moment, dtype=float))
+            self.log.command_force.append(np.array(sol.force, dtype=float))
             reason = self._failure(st, step, margins)
             if reason:
                 return self._fail(st, reason)
@@ -361,4 +363,5 @@ class _Run:
             impacts=tuple(self.impacts), outcome=outcome, wall_time=wall,
             active=shaped("active", 6).astype(bool), residual=arr["residual"],
             command_margins=shaped("command_margins", 5), engine=self.engine.name,
+            ground_moment=shaped("ground_moment", 3), command_force=shaped("command_force", 3),
             reset_map=OutputResetMap(self.biped, self.reset_data))

@@ -15,8 +15,10 @@ from phasewalk.sim.result import EventKind
 from phasewalk.sim.walk import Walk
 from phasewalk.trajectory.residual import a2_residuals
 
-__all__ = ["GROUPS", "StepLanding", "Summary", "summarize"]
+__all__ = ["GROUPS", "LOADED", "StepLanding", "Summary", "centre_of_pressure", "summarize"]
 
+LOADED = 0.1
+"""Fraction of the robot's weight both normal forces carry at the ticks whose CoPs are compared."""
 GROUPS = (("hip", slice(0, 3), "m"), ("trunk", slice(3, 6), "rad"), ("swing", slice(6, 9), "m"))
 """Output groups of Eq. 20: name, rows of y, unit."""
 
@@ -80,6 +82,13 @@ class Summary:
         sole_excess: Worst excess beyond the sole: CoP x [m], CoP y [m], yaw [N·m] (0 where
             never outside).
         torque_saturated: Ticks with a hip or knee torque at its limit (within 0.1 %).
+        cop_gap: The measured centre of pressure (the engine's ground wrench,
+            ``SimResult.ground_moment``) against the commanded one (τ_ankle and the QP's f):
+            RMS of the difference in x and y, and its largest norm [m], over the ticks where
+            both normal forces carry at least ``LOADED`` of the robot's weight (0 under the
+            ideal foot, which passes τ_ankle to the ground; NaN without such ticks).
+        cop_at_edge: Ticks at which the measured centre of pressure is within 1 mm of the
+            true sole's edge or beyond it.
         stability: The run's stability certificate (Eq. 19 on its impacts, with a verdict;
             ``stability.as_dict()`` gives the scalars to log), or None when not computed.
     """
@@ -113,6 +122,8 @@ class Summary:
     sole_outside: tuple[int, int] = (0, 0)
     sole_excess: tuple[float, float, float] = (0.0, 0.0, 0.0)
     torque_saturated: int = 0
+    cop_gap: tuple[float, float, float] = (float("nan"),) * 3
+    cop_at_edge: int = 0
     stability: StabilityReport | None = None
 
     def table(self) -> str:
@@ -136,6 +147,10 @@ class Summary:
         lines.append(f"sole: commanded CoP/ankle torques outside the sole on {out} of {n} ticks "
                      f"({100.0 * out / max(n, 1):.1f} %); worst excess CoP x "
                      f"{1e3 * ex[0]:.1f} mm, CoP y {1e3 * ex[1]:.1f} mm, yaw {ex[2]:.2f} N·m")
+        gx, gy, gmax = self.cop_gap
+        lines.append(f"CoP measured vs commanded: RMS x {1e3 * gx:.1f} mm, y {1e3 * gy:.1f} mm, "
+                     f"worst {1e3 * gmax:.1f} mm; measured CoP at the sole's edge (within 1 mm) "
+                     f"on {self.cop_at_edge} ticks")
         lines.append(f"joint torque saturation: {self.torque_saturated} ticks "
                      f"({100.0 * self.torque_saturated / max(n, 1):.1f} %); engine {self.engine}")
         lat = "-" if np.isnan(self.replan_latency) else f"{1e3 * self.replan_latency:.2f} ms"
@@ -241,4 +256,30 @@ def _sole_report(walk: Walk) -> dict[str, object]:
     limit = walk.biped.torque_limit
     sat = int(np.count_nonzero(np.any(np.abs(r.tau[:, :6]) >= limit * (1 - 1e-3), axis=1))) \
         if n else 0
-    return {"sole_outside": (outside, n), "sole_excess": excess, "torque_saturated": sat}
+    return {"sole_outside": (outside, n), "sole_excess": excess, "torque_saturated": sat,
+            **_cop_report(walk)}
+
+
+def centre_of_pressure(moment: np.ndarray, force: np.ndarray) -> np.ndarray:
+    """CoP − ankle point (x, y) per tick [m] (n, 2) from the moment about the ankle and the
+    force, world frame (``contact_limits``: (−τ_y / f_z, τ_x / f_z)); NaN where f_z ≤ 0."""
+    fz = np.where(force[:, 2] > 0.0, force[:, 2], np.nan)
+    return np.column_stack([-moment[:, 1] / fz, moment[:, 0] / fz])
+
+
+def _cop_report(walk: Walk) -> dict[str, object]:
+    """The measured CoP against the commanded one (:attr:`Summary.cop_gap`)."""
+    r = walk.result
+    n = len(r.t)
+    edge = int(np.count_nonzero(np.min(r.margins[:, 2:4], axis=1) < 1e-3)) if n else 0
+    if len(r.ground_moment) != n or len(r.command_force) != n or n == 0:
+        return {"cop_at_edge": edge}
+    loaded = LOADED * walk.biped.mass * 9.81
+    ok = (r.force[:, 2] > loaded) & (r.command_force[:, 2] > loaded)
+    if not ok.any():
+        return {"cop_at_edge": edge}
+    gap = (centre_of_pressure(r.ground_moment[ok], r.force[ok])
+           - centre_of_pressure(r.tau[ok, 6:9], r.command_force[ok]))
+    rms = np.sqrt(np.mean(gap**2, axis=0))
+    return {"cop_gap": (float(rms[0]), float(rms[1]), float(np.linalg.norm(gap, axis=1).max())),
+            "cop_at_edge": edge}
