@@ -24,6 +24,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
@@ -40,6 +41,9 @@ from phasewalk.exceptions import ControlError
 from phasewalk.model.biped import Biped
 from phasewalk.model.layout import ACTUATED
 from phasewalk.problem import ContactModel, Control, Stance
+
+if TYPE_CHECKING:
+    from phasewalk.control.tick import CondensedQP, OneCallTick
 
 __all__ = ["Controller", "QPSolution", "TorqueQP", "build_qp_data", "group_index"]
 
@@ -301,14 +305,26 @@ def group_index(group: ContactGroup) -> int:
 
 
 class Controller:
-    """The tracking controller: one :class:`TorqueQP` per stance foot, built on first use.
+    """The tracking controller: one QP per stance foot, built on first use.
+
+    By default each stance solves the condensed QP (:class:`~phasewalk.control.tick.CondensedQP`:
+    9 variables, no equalities, same solution as :class:`TorqueQP`) with its symbolic data.
+    ``qp_data`` replaces a stance's Function, and its signature picks the solver:
+
+    - a condensed data Function (:func:`~phasewalk.control.condensed.build_condensed_data` or its
+      generated twin): :class:`~phasewalk.control.tick.CondensedQP`;
+    - a one-call tick ``pw_tick_<stance>`` (:mod:`phasewalk.tickgen`):
+      :class:`~phasewalk.control.tick.OneCallTick`;
+    - the full QP's data (:func:`build_qp_data` or its twin): :class:`TorqueQP` (24 variables,
+      15 equalities, ProxSuite).
 
     Args:
         biped: The robot.
         control: Gains, contact model, friction and regularization.
-        torque_limit: Override of the hip/knee torque bounds [N·m] (6); None for the model's.
-        qp_data: Replacement QP-data Functions per stance (e.g. generated twins, see
-            :class:`TorqueQP`); None builds the symbolic ones.
+        torque_limit: Override of the hip/knee torque bounds [N·m] (6); None for the model's
+            (a one-call tick carries the bounds it was generated with).
+        qp_data: Replacement Functions per stance (see above); None builds the symbolic
+            condensed data.
     """
 
     __slots__ = ("_qp_data", "_qps", "biped", "control", "torque_limit")
@@ -320,13 +336,22 @@ class Controller:
         self.control = control
         self.torque_limit = torque_limit
         self._qp_data = dict(qp_data) if qp_data is not None else {}
-        self._qps: dict[Stance, TorqueQP] = {}
+        self._qps: dict[Stance, TorqueQP | CondensedQP | OneCallTick] = {}
 
-    def qp(self, stance: Stance) -> TorqueQP:
-        """The QP of one stance foot."""
+    def qp(self, stance: Stance) -> TorqueQP | CondensedQP | OneCallTick:
+        """The QP of one stance foot (``solve``, ``set_support``, ``row_groups``)."""
         if stance not in self._qps:
-            self._qps[stance] = TorqueQP(self.biped, self.control, stance, self.torque_limit,
-                                         data=self._qp_data.get(stance))
+            from phasewalk.control.tick import CondensedQP, OneCallTick, is_condensed_data, is_tick
+
+            fn = self._qp_data.get(stance)
+            if fn is None or is_condensed_data(fn):
+                self._qps[stance] = CondensedQP(self.biped, self.control, stance,
+                                                self.torque_limit, data=fn)
+            elif is_tick(fn):
+                self._qps[stance] = OneCallTick(self.biped, self.control, stance, fn)
+            else:
+                self._qps[stance] = TorqueQP(self.biped, self.control, stance,
+                                             self.torque_limit, data=fn)
         return self._qps[stance]
 
     def __call__(self, stance: Stance, q: np.ndarray, v: np.ndarray, p: np.ndarray,
