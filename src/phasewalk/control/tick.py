@@ -35,8 +35,9 @@ TICK_OUTPUTS = ("x", "y", "dy", "residual", "lam", "status", "iterations")
 """Outputs of a one-call tick Function ``pw_tick_<stance>``."""
 
 TICK_STATUS = {0: "PW_QP_SOLVED", 1: "PW_QP_NOT_CONVEX", 2: "PW_QP_INFEASIBLE",
-               3: "PW_QP_MAX_ITER", 4: "PW_QP_BAD_SIZE"}
-"""Status codes of ``pw_qp_solve`` / ``pw_tick`` (``c/pw_qp.h``)."""
+               3: "PW_QP_MAX_ITER", 4: "PW_QP_BAD_SIZE", 5: "PW_TICK_DATA_FAILED",
+               6: "PW_TICK_BAD_STANCE", 7: "PW_TICK_BAD_INPUT"}
+"""Return codes of ``pw_qp_solve`` and ``pw_tick`` (``c/pw_qp.h``, ``c/pw_tick.h``)."""
 
 
 def commanded_contact(biped: Biped, control: Control) -> ContactLimits | None:
@@ -241,7 +242,7 @@ class OneCallTick(_Base):
         out = self._out
         status = int(out["status"][0])
         if status != 0:
-            raise ControlError("pw_qp", TICK_STATUS.get(status, f"code {status}"),
+            raise ControlError("pw_tick", TICK_STATUS.get(status, f"code {status}"),
                                f"{self.stance.value} stance, "
                                f"{int(out['iterations'][0])} iterations")
         return QPSolution(out["x"].copy(), out["y"].copy(), out["dy"].copy(),
