@@ -47,7 +47,10 @@ def _compare(solver: object, ref: TorqueQP, cases: list[tuple[np.ndarray, ...]]
         solver.set_support(support)  # type: ignore[attr-defined]
         ref.set_support(support)
         got = solver.solve(q, v, p, dp, ddp)  # type: ignore[attr-defined]
-        want = ref.solve(q, v, p, dp, ddp)
+        try:
+            want = ref.solve(q, v, p, dp, ddp)
+        except ControlError:  # ProxSuite's warm start from a far-off case can report the
+            want = ref.solve(q, v, p, dp, ddp)  # wrench-cone QP infeasible; cold retry
         assert np.abs(got.x - want.x).max() < TOL
         np.testing.assert_allclose(got.y, want.y, atol=1e-12)
         np.testing.assert_allclose(got.dy, want.dy, atol=1e-12)

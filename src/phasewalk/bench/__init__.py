@@ -12,7 +12,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
-from phasewalk.bench import codegen, control, model, planner, replan, sweep, trajectory
+from phasewalk.bench import codegen, control, model, planner, replan, sweep, tick, trajectory
 from phasewalk.bench.core import Row, Timing, time_call
 
 __all__ = ["NOTES", "SUITES", "Row", "Timing", "run", "time_call"]
@@ -24,11 +24,13 @@ SUITES: list[tuple[str, Callable[[bool], list[Row]]]] = [
     ("trajectory", trajectory.suite),
     ("control", control.suite),
     ("codegen", codegen.suite),
+    ("tick", tick.suite),
     ("sweep", sweep.suite),
 ]
 
 NOTES: dict[str, str] = {
     "codegen": "the first run compiles its C library at -O3 (~30 s), cached afterwards",
+    "tick": "records 0.5 s of the flat walk and compiles the C tick (~1 min first time)",
     "sweep": "starts a local process pool and a local Dask cluster, ~20 s",
 }
 """What a suite's progress line adds (why it may take long)."""

@@ -58,10 +58,9 @@ static double slack(int n, int m, const double* C, const double* l, const double
   return (k % 2 == 0) ? cx - l[i] : u[i] - cx;
 }
 
-/* Householder QR of D = J' N (n x q): Q (n x n, explicit) and R (upper q x q in D's place). */
+/* Householder QR of D = J' N (n x q) = Q [R; 0]: R (upper q x q) in D's place, and JQ <- JQ Q
+ * (the caller passes JQ = J, and gets J Q without forming Q). */
 static void qr(int n, int q, double* D, double* Q) {
-  for (int j = 0; j < n; ++j)
-    for (int i = 0; i < n; ++i) Q[i + j * N_] = (i == j) ? 1.0 : 0.0;
   for (int k = 0; k < q; ++k) {
     double norm = 0.0;
     for (int i = k; i < n; ++i) norm += D[i + k * N_] * D[i + k * N_];
@@ -93,7 +92,7 @@ static void qr(int n, int q, double* D, double* Q) {
 int pw_qp_solve(int n, int m, const double* H, const double* g, const double* C,
                 const double* l, const double* u, double* x, double* lam, int* iter,
                 int max_iter) {
-  double L[N_ * N_], J[N_ * N_], D[N_ * N_], Q[N_ * N_], JQ[N_ * N_];
+  double L[N_ * N_], J[N_ * N_], D[N_ * N_], JQ[N_ * N_];
   double np[N_], d[N_], z[N_], r[N_], ua[N_];
   int active[N_];
   int q = 0;
@@ -155,13 +154,8 @@ int pw_qp_solve(int n, int m, const double* H, const double* g, const double* C,
           D[k + a * N_] = s;
         }
       }
-      qr(n, q, D, Q);
-      for (int i = 0; i < n; ++i)
-        for (int j = 0; j < n; ++j) {
-          double s = 0.0;
-          for (int k = i; k < n; ++k) s += J[i + k * N_] * Q[k + j * N_];
-          JQ[i + j * N_] = s;
-        }
+      for (int j = 0; j < n * N_; ++j) JQ[j] = J[j];
+      qr(n, q, D, JQ);
       for (int j = 0; j < n; ++j) {  /* d = (J Q)' n_p */
         double s = 0.0;
         for (int i = 0; i < n; ++i) s += JQ[i + j * N_] * np[i];

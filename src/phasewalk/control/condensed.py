@@ -59,6 +59,79 @@ def contact_rows_affine(contact: ContactLimits) -> tuple[np.ndarray, np.ndarray,
     return c_zero, c_full - c_zero, lower, contact_upper(groups)
 
 
+PRUNE_SAMPLES = 8
+"""Random states at which :func:`_pruned` evaluates a Jacobian's entries."""
+
+
+def _pruned(biped: Biped, q: ca.SX, expr: ca.SX) -> ca.SX:
+    """``expr`` (a function of q) with its entries that are constant 0 or 1 replaced by the
+    constant: the Jacobians of the floating base carry identities and many zeros that the
+    symbolic kinematics does not see (e.g. ∂p_H/∂q = [I 0]). An entry counts as constant
+    when it equals it to 1e-14 at ``PRUNE_SAMPLES`` random configurations (base within ±1 m
+    and ±1 rad, joints within their limits); an analytic function that is not constant is
+    nonzero there with probability 1. The solves below then skip those entries.
+    """
+    f = ca.Function("pruned", [q], [ca.densify(expr)])
+    rng = np.random.default_rng(0)
+    zero = np.ones(expr.shape, bool)
+    one = np.ones(expr.shape, bool)
+    for _ in range(PRUNE_SAMPLES):
+        qs = np.concatenate([rng.uniform(-1.0, 1.0, 6),
+                             rng.uniform(biped.joint_lower, biped.joint_upper)])
+        val = np.array(f(qs))
+        zero &= np.abs(val) < 1e-14
+        one &= np.abs(val - 1.0) < 1e-14
+    out = ca.SX(expr)
+    for i, j in zip(*np.nonzero(zero | one), strict=True):
+        out[int(i), int(j)] = 1.0 if one[i, j] else 0.0
+    return ca.sparsify(out)
+
+
+def _sparse_solve(a_mat: ca.SX, b_mat: ca.SX) -> ca.SX:
+    """A⁻¹ B for a square SX A, using its structure: rows with a single unknown left are
+    solved by division (the identity rows of the floating base), the rest splits into the
+    connected blocks of its sparsity (each leg), each solved densely (``casadi.solve``)."""
+    n = a_mat.size1()
+    pattern = np.array(ca.DM(a_mat.sparsity(), 1)) != 0
+    x: list[ca.SX | None] = [None] * n
+    rows_left = set(range(n))
+    rhs = [b_mat[i, :] for i in range(n)]
+    progress = True
+    while progress:  # singleton rows
+        progress = False
+        for i in sorted(rows_left):
+            unknown = [j for j in np.flatnonzero(pattern[i]) if x[j] is None]
+            if len(unknown) == 1:
+                j = int(unknown[0])
+                known = sum((a_mat[i, k] * x[k] for k in np.flatnonzero(pattern[i])
+                             if x[k] is not None), ca.SX.zeros(1, b_mat.size2()))
+                x[j] = (rhs[i] - known) / a_mat[i, j]
+                rows_left.discard(i)
+                progress = True
+    cols_left = [j for j in range(n) if x[j] is None]
+    while cols_left:  # connected blocks of the rest
+        block_c, block_r = {cols_left[0]}, set()
+        grown = True
+        while grown:
+            grown = False
+            for i in rows_left - block_r:
+                if any(pattern[i, j] for j in block_c):
+                    block_r.add(i)
+                    new = {int(j) for j in np.flatnonzero(pattern[i]) if x[j] is None}
+                    grown = grown or not new <= block_c
+                    block_c |= new
+        rs, cs = sorted(block_r), sorted(block_c)
+        sub_b = ca.vertcat(*[rhs[i] - sum((a_mat[i, k] * x[k] for k in np.flatnonzero(pattern[i])
+                                           if x[k] is not None),
+                                          ca.SX.zeros(1, b_mat.size2())) for i in rs])
+        sol = ca.solve(a_mat[rs, cs], sub_b)
+        for t, j in enumerate(cs):
+            x[j] = sol[t, :]
+        rows_left -= block_r
+        cols_left = [j for j in range(n) if x[j] is None]
+    return ca.vertcat(*x)
+
+
 def build_condensed_data(biped: Biped, stance: Stance, torque_limit: np.ndarray,
                          contact: ContactLimits | None) -> ca.Function:
     """``cqp_data_<stance>(q, v, p, dp, ddp, kp, kd, reg, support) -> (H, g, C, l, u, x0, N,
@@ -90,16 +163,17 @@ def build_condensed_data(biped: Biped, stance: Stance, torque_limit: np.ndarray,
     target = ddp - kp * y - kd * dy - jdr
 
     # v̇ = v0 + V a from K v̇ = (−J̇_p v, a).
+    jp, jr, jw = (_pruned(biped, q, e) for e in (jp, jr, jw))
     k_mat = ca.vertcat(jp, jr)
     rhs = ca.horzcat(ca.vertcat(-jdp, ca.SX.zeros(9)),
                      ca.vertcat(ca.SX.zeros(3, 9), ca.SX.eye(9)))
-    vsol = ca.solve(k_mat, rhs)
+    vsol = _sparse_solve(k_mat, rhs)
     vdot0, vdot_a = vsol[:, 0], vsol[:, 1:]
     # B u = M v̇ + h: base rows give (τ_ankle, f), joint rows then τ.
     gen0, gen_a = m @ vdot0 + h, m @ vdot_a
     base = slice(0, 6)
     b_base = ca.horzcat(jw[:, base].T, jp[:, base].T)
-    wsol = ca.solve(b_base, ca.horzcat(gen0[base, :], gen_a[base, :]))
+    wsol = _sparse_solve(b_base, ca.horzcat(gen0[base, :], gen_a[base, :]))
     jw_act, jp_act = jw[:, ACTUATED].T, jp[:, ACTUATED].T
     tau_all = ca.horzcat(gen0[ACTUATED, :], gen_a[ACTUATED, :]) \
         - jw_act @ wsol[:3, :] - jp_act @ wsol[3:, :]
