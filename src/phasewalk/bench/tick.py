@@ -9,8 +9,10 @@ All rows run on the same recorded states (every tick of the flat walk's first
   generated data + ProxSuite; targets 15 µs / 25 µs median;
 - the same tick called from C by the standalone program (``make`` in a temporary folder; the
   program times itself), target 5 µs median;
-- the simulator's wall time per simulated second for the uneven walk with the generated tick,
-  beside today's (generated QP data + ProxSuite), target 0.1 s;
+- the simulator's wall time per simulated second for the uneven walk with the generated tick
+  and the generated RK4 steps (:func:`phasewalk.sim.dynamics.build_rk4_step`) on the Pinocchio
+  engine, beside today's (generated QP data + ProxSuite, Pinocchio's RK4 from Python), target
+  0.1 s;
 - TSID's tick, when its environment exists (``scripts/setup_tsid.sh``); otherwise the suite
   says so on stderr.
 """
@@ -132,32 +134,42 @@ def _c_rows(biped: Biped, problem: Problem, states: RecordedStates,
     return rows
 
 
-def _sim_row(runs: int) -> Row:
-    problem = load_problem(bundled_problem("uneven_terrain.toml"))
-    biped = load_biped(problem.urdf_path())
+def _sim_rows(runs: int) -> list[Row]:
     from phasewalk.planner import plan
     from phasewalk.sim import simulate
+    from phasewalk.sim.dynamics import build_rk4_step
+    from phasewalk.sim.engine import PinocchioEngine
     from phasewalk.trajectory import generate
 
+    problem = load_problem(bundled_problem("uneven_terrain.toml"))
+    biped = load_biped(problem.urdf_path())
     nominal = generate(plan(problem), biped, problem.trajectory)
     contact = commanded_contact(biped, problem.control)
-    lib = cached_library([build_qp_data(biped, s, biped.torque_limit, contact) for s in Stance],
+    lib = cached_library([*(build_qp_data(biped, s, biped.torque_limit, contact)
+                            for s in Stance), *(build_rk4_step(biped, s) for s in Stance)],
                          "phasewalk_tick_sim")
-    variants = {"tick": generated_ticks(biped, problem.control),
-                "today": {s: lib.load(f"qp_data_{s.value}") for s in Stance}}
+    ticks = generated_ticks(biped, problem.control)
+    today = {s: lib.load(f"qp_data_{s.value}") for s in Stance}
+    steps = {s: lib.load(f"rk4_{s.value}") for s in Stance}
+    sim = problem.simulation
+    variants = {"tick+steps": (ticks, steps), "tick": (ticks, None), "today": (today, None)}
     out: dict[str, Timing] = {}
-    for key, qp_data in variants.items():
+    for key, (qp_data, step_fns) in variants.items():
         samples = []
         for _ in range(runs):
             controller = Controller(biped, problem.control, qp_data=qp_data)
+            engine = PinocchioEngine(biped, sim.sim_step, sim.touchdown_tolerance, steps=step_fns)
             t0 = time.perf_counter()
-            res = simulate(problem, nominal, biped=biped, controller=controller)
+            res = simulate(problem, nominal, biped=biped, controller=controller, engine=engine)
             samples.append((time.perf_counter() - t0) / max(res.t[-1] - res.t[0], 1e-9))
         out[key] = Timing.of(samples)
-    return Row(f"simulator wall time per simulated second, uneven walk ({res.t[-1]:.2f} s), "
-               "Pinocchio engine: generated one-call tick", out["tick"],
-               "today: generated QP data + ProxSuite", out["today"],
-               "<= 0.1 s (10x faster than real time)", 0.1)
+    figure = (f"simulator wall time per simulated second, uneven walk ({res.t[-1]:.2f} s), "
+              "Pinocchio engine: generated one-call tick + generated RK4 steps")
+    target = "<= 0.1 s (10x faster than real time)"
+    return [Row(figure, out["tick+steps"], "today: generated QP data + ProxSuite, Pinocchio "
+                "RK4 from Python", out["today"], target, 0.1),
+            Row(figure, out["tick+steps"], "generated tick, Pinocchio RK4 from Python",
+                out["tick"], target, 0.1)]
 
 
 def _tsid_rows(states: RecordedStates) -> list[Row]:
@@ -180,6 +192,6 @@ def suite(quick: bool) -> list[Row]:
     rounds = 3 if quick else 10
     rows, fast = _python_rows(biped, problem, states, rounds)
     rows += _c_rows(biped, problem, states, fast, 20 if quick else 100)
-    rows.append(_sim_row(1 if quick else 3))
+    rows += _sim_rows(1 if quick else 3)
     return rows + _tsid_rows(states)
 

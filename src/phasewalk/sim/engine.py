@@ -23,9 +23,11 @@ by a constraint (:class:`~phasewalk.sim.dynamics.StanceDynamics`, RK4), the touc
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Protocol
 
+import casadi as ca
 import numpy as np
 
 from phasewalk.model.biped import Biped
@@ -112,14 +114,17 @@ class PinocchioEngine:
         biped: The robot.
         sim_step: RK4 step [s].
         touchdown_tolerance: Bound on the located touchdown time error [s].
+        steps: RK4 step Functions per stance (:func:`~phasewalk.sim.dynamics.build_rk4_step`,
+            e.g. generated); None for Pinocchio's numeric algorithms.
     """
 
     name = "pinocchio"
     rigid_contact = True
 
-    def __init__(self, biped: Biped, sim_step: float, touchdown_tolerance: float) -> None:
+    def __init__(self, biped: Biped, sim_step: float, touchdown_tolerance: float,
+                 steps: Mapping[Stance, ca.Function] | None = None) -> None:
         self.biped = biped
-        self.dyn = StanceDynamics(biped)
+        self.dyn = StanceDynamics(biped, steps=steps)
         self.h = sim_step
         self.tolerance = touchdown_tolerance
         self.t = 0.0
@@ -127,6 +132,9 @@ class PinocchioEngine:
         self.v = np.zeros(12)
         self.stance = Stance.LEFT
         self.armed = False
+        self._first: tuple | None = None
+        """With step Functions: the first sub-step :meth:`ground_wrench` computed, with the
+        state and inputs it is for (:meth:`advance` starts from it instead of recomputing)."""
 
     def reset(self, t: float, q: np.ndarray, v: np.ndarray, stance: Stance,
               anchor: np.ndarray) -> None:
@@ -139,11 +147,16 @@ class PinocchioEngine:
     def advance(self, tau: np.ndarray, tau_ankle: np.ndarray, until: float,
                 landing_height: float) -> bool:
         """RK4 sub-steps to ``until``; the guard of Section 5.1 located to the tolerance."""
-        swing = self.stance.other
+        first, self._first = self._first, None
         while self.t < until - 1e-12:
             dt = min(self.h, until - self.t)
-            q1, v1, _ = self.dyn.rk4(self.q, self.v, tau, tau_ankle, dt)
-            pos, vel = self.dyn.ankle(swing, q1, v1)
+            if (first is not None and dt == self.h and first[0] is self.q and first[1] is self.v
+                    and np.array_equal(first[2], tau) and np.array_equal(first[3], tau_ankle)):
+                out = first[4]
+                q1, v1, pos, vel = out["q1"], out["v1"], out["swing_pos"], out["swing_vel"]
+            else:
+                q1, v1, pos, vel = self.dyn.step_with_guard(self.q, self.v, tau, tau_ankle, dt)
+            first = None
             height = pos[2] - landing_height
             if self.armed and height <= 0.0 and vel[2] < 0.0:
                 s, q1, v1 = locate_touchdown(self.dyn, self.q, self.v, tau, tau_ankle, dt,
@@ -171,7 +184,12 @@ class PinocchioEngine:
     def ground_wrench(self, tau: np.ndarray, tau_ankle: np.ndarray
                       ) -> tuple[np.ndarray, np.ndarray]:
         """The constraint force of the stance dynamics and τ_ankle itself (the ideal foot
-        passes the ankle torque to the ground unchanged)."""
+        passes the ankle torque to the ground unchanged). With step Functions the force comes
+        from the first RK4 sub-step, kept for :meth:`advance`."""
+        if self.dyn.steps is not None:
+            out = self.dyn.step_all(self.q, self.v, tau, tau_ankle, self.h)
+            self._first = (self.q, self.v, np.array(tau, float), np.array(tau_ankle, float), out)
+            return out["force"], np.array(tau_ankle, float)
         _, force = self.dyn(self.q, self.v, tau, tau_ankle)
         return force, np.array(tau_ankle, float)
 

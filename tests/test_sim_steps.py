@@ -1,0 +1,73 @@
+"""The simulator's RK4 step as one CasADi Function (symbolic and generated) against Pinocchio."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from model_fixtures import random_states
+from phasewalk.bundled import bundled_problem
+from phasewalk.codegen import c_compiler
+from phasewalk.model import Biped, load_biped
+from phasewalk.planner import plan
+from phasewalk.problem import Stance, load_problem
+from phasewalk.sim import StanceDynamics, simulate
+from phasewalk.sim.dynamics import build_rk4_step
+from phasewalk.sim.engine import PinocchioEngine
+from phasewalk.trajectory import generate
+
+
+@pytest.fixture(scope="module")
+def robot() -> Biped:
+    """The bundled biped."""
+    return load_biped()
+
+
+@pytest.fixture(scope="module")
+def steps(robot: Biped) -> dict:
+    """The symbolic step Functions per stance."""
+    return {s: build_rk4_step(robot, s) for s in Stance}
+
+
+@pytest.mark.parametrize("stance", list(Stance))
+def test_rk4_step_function_equals_pinocchio_rk4(robot: Biped, steps: dict,
+                                                stance: Stance) -> None:
+    """One RK4 step, the force, the acceleration and the swing ankle equal Pinocchio's (the
+    numeric CRBA/RNEA/forwardDynamics path) to 1e-9 on random states and inputs."""
+    rng = np.random.default_rng(7)
+    pin_dyn, fn_dyn = StanceDynamics(robot), StanceDynamics(robot, steps=steps)
+    for q, v in random_states(robot, 8, seed=3):
+        tau, tau_ankle = rng.uniform(-60, 60, 6), rng.uniform(-20, 20, 3)
+        anchor = rng.uniform(-0.2, 0.2, 3)
+        for d in (pin_dyn, fn_dyn):
+            d.set_stance(stance, anchor)
+        for a, b in zip(pin_dyn.rk4(q, v, tau, tau_ankle, 5e-4),
+                        fn_dyn.rk4(q, v, tau, tau_ankle, 5e-4), strict=True):
+            np.testing.assert_allclose(b, a, rtol=0, atol=1e-9)
+        for a, b in zip(pin_dyn.step_with_guard(q, v, tau, tau_ankle, 5e-4),
+                        fn_dyn.step_with_guard(q, v, tau, tau_ankle, 5e-4), strict=True):
+            np.testing.assert_allclose(b, a, rtol=0, atol=1e-9)
+        for a, b in zip(pin_dyn(q, v, tau, tau_ankle), fn_dyn(q, v, tau, tau_ankle),
+                        strict=True):
+            np.testing.assert_allclose(b, a, rtol=0, atol=1e-9)
+
+
+@pytest.mark.skipif(c_compiler() is None, reason="no C compiler (gcc or $CC)")
+def test_walk_on_generated_steps_matches_pinocchio_engine(robot: Biped, steps: dict) -> None:
+    """The flat walk's first 0.6 s (one touchdown) on the generated steps (with the force
+    of the first sub-step reused by advance) matches the Pinocchio engine to 1e-6."""
+    from phasewalk.bench.codegen import cached_library
+
+    lib = cached_library(list(steps.values()), "phasewalk_rk4")
+    gen = {s: lib.load(f"rk4_{s.value}") for s in Stance}
+    problem = load_problem(bundled_problem("flat_terrain.toml"))
+    nominal = generate(plan(problem), robot, problem.trajectory)
+    sim = problem.simulation
+    runs = [simulate(problem, nominal, biped=robot, duration=0.6,
+                     engine=PinocchioEngine(robot, sim.sim_step, sim.touchdown_tolerance,
+                                            steps=s)) for s in (None, gen)]
+    assert runs[0].outcome.completed and runs[1].outcome.completed
+    assert sum(e.kind.name == "TOUCHDOWN" for e in runs[0].events) >= 1
+    np.testing.assert_allclose(runs[1].t, runs[0].t, atol=1e-9)
+    for name in ("q", "v", "tau", "force"):
+        np.testing.assert_allclose(getattr(runs[1], name), getattr(runs[0], name), atol=1e-6)
