@@ -125,10 +125,10 @@ def _c_rows(biped: Biped, problem: Problem, states: RecordedStates,
             subprocess.run(["make", "-s", "-C", str(folder)], check=True, capture_output=True)
             out = subprocess.run([str(folder / "pw_tick_demo"), "states.txt", str(rounds)],
                                  cwd=folder, capture_output=True, text=True, check=True).stdout
-        words = out.strip().splitlines()[-1].split()  # timing ticks N median_us M p99_us P
-        n, med, p99 = int(words[2]), float(words[4]) * 1e-6, float(words[6]) * 1e-6
+        words = out.strip().splitlines()[-1].split()  # timing ticks N median_us M p99_us P ...
+        n, med, p99, q1, q3 = int(words[2]), *(float(words[i]) * 1e-6 for i in (4, 6, 8, 10))
         rows.append(Row(f"control tick called from C (pw_tick_demo), {model.value}, same states",
-                        Timing(med, med, med, n, p99, None),
+                        Timing(med, q1, q3, n, p99, None),
                         "the same generated tick called from Python", fast[model],
                         "<= 5 µs", 5e-6))
     return rows
@@ -172,15 +172,38 @@ def _sim_rows(runs: int) -> list[Row]:
                 out["tick"], target, 0.1)]
 
 
-def _tsid_rows(states: RecordedStates) -> list[Row]:
+def _tsid_rows(biped: Biped, problem: Problem, states: RecordedStates,
+               fast: dict[ContactModel, Timing], rounds: int) -> list[Row]:
     exe = tsid_python()
     if exe is None:
-        print("bench tick: TSID is not set up (scripts/setup_tsid.sh); no TSID rows",
-              file=sys.stderr)
+        print("bench tick: TSID is not set up (scripts/setup_tsid.sh, or PHASEWALK_TSID_VENV); "
+              "no TSID rows", file=sys.stderr)
         return []
-    print(f"bench tick: TSID environment found at {exe.parent.parent}, but its tick driver is "
-          "not part of this suite yet; no TSID rows", file=sys.stderr)
-    return []
+    contact = commanded_contact(biped, dataclasses.replace(
+        problem.control, contact_model=ContactModel.ENFORCED))
+    assert contact is not None
+    driver = Path(__file__).with_name("tsid_peer.py")
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        path = write_states(states, Path(tmp) / "states.txt")
+        for mode, model in (("point", ContactModel.ASSUMED), ("sole", ContactModel.ENFORCED)):
+            proc = subprocess.run([str(exe), str(driver), str(problem.urdf_path()), str(path),
+                                   str(rounds), mode, repr(contact.half_length),
+                                   repr(contact.half_width), repr(contact.friction)],
+                                  capture_output=True, text=True, check=False)
+            lines = proc.stdout.strip().splitlines()
+            if proc.returncode != 0 or not lines or not lines[-1].startswith("timing"):
+                last = (proc.stderr.strip().splitlines() or ["(no output)"])[-1]
+                print(f"bench tick: the TSID peer ({mode}) failed: {last}", file=sys.stderr)
+                continue
+            words = lines[-1].split()
+            med, p99, q1, q3 = (float(words[i]) * 1e-6 for i in (4, 6, 8, 10))
+            label = "point contact" if mode == "point" else "6D sole contact (friction, CoP)"
+            rows.append(Row(f"TSID tick from Python ({label}, eiquadprog), same states",
+                            Timing(med, q1, q3, int(words[2]), p99, None),
+                            f"phasewalk's generated tick from Python, {model.value}",
+                            fast[model]))
+    return rows
 
 
 def suite(quick: bool) -> list[Row]:
@@ -193,5 +216,5 @@ def suite(quick: bool) -> list[Row]:
     rows, fast = _python_rows(biped, problem, states, rounds)
     rows += _c_rows(biped, problem, states, fast, 20 if quick else 100)
     rows += _sim_rows(1 if quick else 3)
-    return rows + _tsid_rows(states)
+    return rows + _tsid_rows(biped, problem, states, fast, 1 if quick else 3)
 

@@ -5,7 +5,7 @@
  *           then per tick "stance q[12] v[12] p[9] dp[9] ddp[9] support"
  *   ROUNDS  timing rounds over all states (default 20)
  * Prints one line per tick: "tick <i> stance <s> status <c> tau <6> tau_ankle <3> force <3>"
- * (%.17g), then "timing ticks <n> median_us <m> p99_us <p>". Exit code: 0, or the first
+ * (%.17g), then "timing ticks <n> median_us <m> p99_us <p> q1_us <a> q3_us <b>". Exit code: 0, or the first
  * tick's nonzero status, or 64 for a bad file. */
 #define _POSIX_C_SOURCE 199309L
 #include <stdio.h>
@@ -90,8 +90,8 @@ int main(int argc, char** argv) {
       t[r * n + k] = now_us() - t0;
     }
   qsort(t, (size_t)total, sizeof(double), cmp);
-  printf("timing ticks %d median_us %.3f p99_us %.3f\n", total, t[total / 2],
-         t[(int)(0.99 * (total - 1))]);
+  printf("timing ticks %d median_us %.3f p99_us %.3f q1_us %.3f q3_us %.3f\n", total,
+         t[total / 2], t[(int)(0.99 * (total - 1))], t[total / 4], t[(3 * total) / 4]);
   free(t); free(in); free(stance);
   return first_bad;
 }
