@@ -166,3 +166,51 @@ def test_condensed_qp_uses_the_commanded_sole(biped: Biped) -> None:
     case = _cases(biped, Stance.LEFT, 6, seed=5)
     _compare(CondensedQP(biped, narrow, Stance.LEFT, eps=1e-12),
              _reference(biped, narrow, Stance.LEFT), case)
+
+
+@needs_cc
+def test_tick_with_references_equals_step_reference(biped: Biped, ticks: dict) -> None:
+    """The one-call tick's own references (step θ at t, extended linearly outside the step's
+    window) equal StepReference's to 1e-12, and its solution the tick on those references."""
+    from phasewalk.bundled import bundled_problem
+    from phasewalk.planner import plan
+    from phasewalk.problem import load_problem
+    from phasewalk.sim.reference import StepReference
+    from phasewalk.trajectory import generate
+
+    problem = load_problem(bundled_problem("flat_terrain.toml"))
+    nominal = generate(plan(problem), biped, problem.trajectory)
+    reference = StepReference(nominal, nominal.plan)
+    controller = Controller(biped, problem.control, qp_data=ticks[ContactModel.ASSUMED])
+    for step in nominal.plan.steps[:3]:
+        rec = next(r for r in nominal.steps if r.index == step.index)
+        tick = controller.qp(step.stance)
+        for t in (step.t_start - 0.02, step.t_start, 0.5 * (step.t_start + step.t_end),
+                  step.t_end - 1e-12, step.t_end + 0.03):
+            want = reference(step, t)
+            sol, *got = tick.solve_at(rec.q, rec.v_minus, t, reference.parameters(step.index),
+                                      step.t_start, step.t_end)
+            for a, b in zip(got, want, strict=True):
+                np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+            np.testing.assert_array_equal(sol.x, tick.solve(rec.q, rec.v_minus, *want).x)
+
+
+@needs_cc
+def test_walk_on_the_one_call_tick_matches_the_condensed_qp(biped: Biped, ticks: dict) -> None:
+    """The flat walk's first 0.6 s with the one-call tick (references in the call) matches
+    the default controller (symbolic condensed data + ProxSuite) to 1e-6."""
+    from phasewalk.bundled import bundled_problem
+    from phasewalk.planner import plan
+    from phasewalk.problem import load_problem
+    from phasewalk.sim import simulate
+    from phasewalk.trajectory import generate
+
+    problem = load_problem(bundled_problem("flat_terrain.toml"))
+    nominal = generate(plan(problem), biped, problem.trajectory)
+    gen = Controller(biped, problem.control, qp_data=ticks[problem.control.contact_model])
+    runs = [simulate(problem, nominal, biped=biped, duration=0.6, controller=c)
+            for c in (Controller(biped, problem.control), gen)]
+    assert all(r.outcome.completed for r in runs)
+    np.testing.assert_allclose(runs[1].t, runs[0].t, atol=1e-9)
+    for name in ("q", "v", "tau", "p_ref"):
+        np.testing.assert_allclose(getattr(runs[1], name), getattr(runs[0], name), atol=1e-6)

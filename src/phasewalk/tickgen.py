@@ -4,7 +4,8 @@
 problem's controller (``c/pw_tick.h`` documents the API):
 
 - ``pw_tick_data.c/.h`` — CasADi's C of the condensed QP data per stance
-  (:func:`phasewalk.control.condensed.build_condensed_data`);
+  (:func:`phasewalk.control.condensed.build_condensed_data`) and of the step references
+  (:func:`phasewalk.trajectory.step_outputs`);
 - ``pw_tick_config.h`` — the inequality row count and workspace sizes;
 - ``pw_qp.c/.h`` — the Goldfarb–Idnani dual active-set solver, ``pw_tick.c/.h`` — the tick;
 - ``main.c`` and a ``Makefile``: ``make`` builds ``pw_tick_demo`` with gcc only; ``./pw_tick_demo
@@ -35,6 +36,7 @@ from phasewalk.control.condensed import build_condensed_data
 from phasewalk.control.tick import commanded_contact, row_groups
 from phasewalk.model.biped import Biped
 from phasewalk.problem import Control, Problem, Stance
+from phasewalk.trajectory import WINDOW_EDGE, step_outputs
 
 __all__ = ["RecordedStates", "compile_tick", "generated_ticks", "read_states", "record_states",
            "write_states", "write_tick"]
@@ -64,15 +66,17 @@ def write_tick(biped: Biped, control: Control, out_dir: str | os.PathLike[str],
     limit = biped.torque_limit if torque_limit is None else np.asarray(torque_limit, float)
     contact = commanded_contact(biped, control)
     data = [build_condensed_data(biped, s, limit, contact) for s in Stance]
+    reference = step_outputs()
     try:
         cg = ca.CodeGenerator("pw_tick_data.c", {"with_header": True})
-        for f in data:
+        for f in (*data, reference):
             cg.add(f)
         cg.generate(str(out) + os.sep)
     except RuntimeError as e:
         raise CodegenError(f"casadi could not generate the tick data: {e}") from None
     rows = len(row_groups(contact))
-    sizes = {k: max(getattr(f, f"sz_{k}")() for f in data) for k in ("arg", "res", "iw", "w")}
+    sizes = {k: max(getattr(f, f"sz_{k}")() for f in (*data, reference))
+             for k in ("arg", "res", "iw", "w")}
     limits = ", ".join(f"{x:g}" for x in limit)
     sole = ("none (assumed model: torque rows only)" if contact is None else
             f"half length {contact.half_length:g} m, half width {contact.half_width:g} m, "
@@ -84,6 +88,8 @@ def write_tick(biped: Biped, control: Control, out_dir: str | os.PathLike[str],
         "#ifndef PW_TICK_CONFIG_H\n#define PW_TICK_CONFIG_H\n"
         f"#define PW_TICK_ROWS {rows}  /* inequality rows: 6 torque rows + contact rows */\n"
         f"#define PW_TICK_CONTACT_MODEL \"{control.contact_model.value}\"\n"
+        f"#define PW_TICK_N_THETA {reference.size1_in(1)}  /* step reference parameters */\n"
+        f"#define PW_TICK_EDGE {WINDOW_EDGE!r}  /* a step's window ends this far inside [s] */\n"
         + "".join(f"#define PW_TICK_SZ_{k.upper()} {v}\n" for k, v in sizes.items())
         + "#endif\n")
     for name in _SOURCES:

@@ -74,6 +74,23 @@ typedef struct {
  * (do not apply its torques). */
 int pw_tick(int stance, const pw_tick_input* in, pw_tick_output* out, pw_tick_work* work);
 
+typedef struct {
+  double t;                        /* time [s] */
+  double t_start;                  /* the step's window [zeta_{k-1}, zeta_k) [s] */
+  double t_end;
+  double theta[PW_TICK_N_THETA];   /* the step's reference parameters (the record's
+                                      `reference` of phasewalk.trajectory, read by its
+                                      step_outputs Function) */
+} pw_tick_reference;
+
+/* The tick with its references: p, dp, ddp of the step at ref->t (phasewalk.sim.reference:
+ * inside [t_start, t_end - PW_TICK_EDGE] the step's curves; outside, continued linearly from
+ * the nearer window edge with ddp = 0), written into in->p, in->dp, in->ddp, then pw_tick.
+ * Returns pw_tick's code, PW_TICK_BAD_INPUT for a non-finite time, window or theta, or
+ * PW_TICK_DATA_FAILED if the reference evaluation fails. */
+int pw_tick_at(int stance, const pw_tick_reference* ref, pw_tick_input* in,
+               pw_tick_output* out, pw_tick_work* work);
+
 #ifdef __cplusplus
 }
 #endif

@@ -359,6 +359,19 @@ class Controller:
         """Solve the torque QP of ``stance`` (raises ControlError on failure)."""
         return self.qp(stance).solve(q, v, p, dp, ddp)
 
+    def tick_at(self, stance: Stance, q: np.ndarray, v: np.ndarray, t: float,
+                theta: np.ndarray, t_start: float, t_end: float
+                ) -> tuple[QPSolution, np.ndarray, np.ndarray, np.ndarray] | None:
+        """The tick with its references in the same native call (a one-call tick only): step
+        θ's outputs at t in [t_start, t_end), see
+        :meth:`~phasewalk.control.tick.OneCallTick.solve_at`; None for other solvers.
+
+        Raises:
+            ControlError: On failure.
+        """
+        solve_at = getattr(self.qp(stance), "solve_at", None)
+        return None if solve_at is None else solve_at(q, v, t, theta, t_start, t_end)
+
     def load_transfer(self, stance: Stance, since_touchdown: float) -> None:
         """The load transfer at touchdown (``control.load_transfer_time`` T_lt > 0): for a time
         τ after the landing foot's first contact, the enforced sole polygon of the new stance is

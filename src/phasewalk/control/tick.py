@@ -31,7 +31,7 @@ __all__ = ["TICK_OUTPUTS", "TICK_STATUS", "CondensedQP", "OneCallTick", "command
 ACTIVE_DUAL = 1e-9
 """|multiplier| above which an inequality row counts as active [-]."""
 
-TICK_OUTPUTS = ("x", "y", "dy", "residual", "lam", "status", "iterations")
+TICK_OUTPUTS = ("x", "y", "dy", "residual", "lam", "status", "iterations", "p", "dp", "ddp")
 """Outputs of a one-call tick Function ``pw_tick_<stance>``."""
 
 TICK_STATUS = {0: "PW_QP_SOLVED", 1: "PW_QP_NOT_CONVEX", 2: "PW_QP_INFEASIBLE",
@@ -71,11 +71,13 @@ class _Inputs:
 
     __slots__ = ("arrays",)
 
-    def __init__(self, control: Control) -> None:
+    def __init__(self, control: Control, n_theta: int = 0) -> None:
         self.arrays = {"q": np.zeros(12), "v": np.zeros(12), "p": np.zeros(9),
                        "dp": np.zeros(9), "ddp": np.zeros(9), "kp": gain_vector(control.kp),
                        "kd": gain_vector(control.kd),
-                       "reg": np.array([control.regularization]), "support": np.ones(1)}
+                       "reg": np.array([control.regularization]), "support": np.ones(1),
+                       "t": np.zeros(1), "theta": np.zeros(n_theta), "window": np.zeros(2),
+                       "from_reference": np.zeros(1)}
 
     def bind(self, buf: object, fn: ca.Function) -> None:
         for i, name in enumerate(fn.name_in()):
@@ -219,9 +221,11 @@ class OneCallTick(_Base):
                                f"{tick.name()} has {tick.size1_out('lam')} inequality rows, "
                                f"contact model {control.contact_model.value!r} has {n_in}")
         self.tick = tick
+        self._inputs = _Inputs(control, tick.size1_in("theta"))
         self._out = {"x": np.zeros(N_VARS), "y": np.zeros(9), "dy": np.zeros(9),
                      "residual": np.zeros(1), "lam": np.zeros(n_in), "status": np.zeros(1),
-                     "iterations": np.zeros(1)}
+                     "iterations": np.zeros(1), "p": np.zeros(9), "dp": np.zeros(9),
+                     "ddp": np.zeros(9)}
         self._buf, self._eval = tick.buffer()
         self._inputs.bind(self._buf, tick)
         for i, name in enumerate(TICK_OUTPUTS):
@@ -238,6 +242,34 @@ class OneCallTick(_Base):
             ControlError: With the solver's status (``TICK_STATUS``) when it fails.
         """
         self._inputs.fill(q, v, p, dp, ddp)
+        self._inputs.arrays["from_reference"][0] = 0.0
+        return self._run()
+
+    def solve_at(self, q: np.ndarray, v: np.ndarray, t: float, theta: np.ndarray,
+                 t_start: float, t_end: float
+                 ) -> tuple[QPSolution, np.ndarray, np.ndarray, np.ndarray]:
+        """One tick with its references evaluated in the same call: step θ's outputs at t in
+        the window [t_start, t_end) (extended linearly outside it, as
+        :class:`~phasewalk.sim.reference.StepReference` does).
+
+        Returns:
+            The solution and the references (p, ṗ, p̈) used.
+
+        Raises:
+            ControlError: With the solver's status when it fails.
+        """
+        a = self._inputs.arrays
+        a["q"][:] = q
+        a["v"][:] = v
+        a["t"][0] = t
+        a["theta"][:] = theta
+        a["window"][0], a["window"][1] = t_start, t_end
+        a["from_reference"][0] = 1.0
+        sol = self._run()
+        out = self._out
+        return sol, out["p"].copy(), out["dp"].copy(), out["ddp"].copy()
+
+    def _run(self) -> QPSolution:
         self._eval()
         out = self._out
         status = int(out["status"][0])

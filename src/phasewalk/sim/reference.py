@@ -103,6 +103,13 @@ class StepReference:
         self._eval()
         return self._out[0].copy(), self._out[1].copy(), self._out[2].copy()
 
+    def parameters(self, index: int) -> np.ndarray | None:
+        """θ_k of step ``index`` for :func:`~phasewalk.trajectory.step_outputs` (a
+        NominalTrajectory's record), or None (another reference, or no record yet)."""
+        if self._theta is None:
+            return None
+        return self._theta.get(index)
+
     def has_step(self, index: int) -> bool:
         """Whether step ``index`` has references (a partially regenerated trajectory's later
         steps do not, until they are completed)."""

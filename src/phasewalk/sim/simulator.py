@@ -189,13 +189,20 @@ class _Run:
             self._supervise(st)
             step = self.plan.steps[st.index]
             self._maybe_push(st)
-            p, dp, ddp = self.reference(step, st.t)
+            fused = self._fused_tick(step, st.stance)
+            if fused is None:
+                p, dp, ddp = self.reference(step, st.t)
             t0 = time.perf_counter()
             transfer = getattr(self.policy, "load_transfer", None)
             if transfer is not None:
                 transfer(st.stance, st.t - self.last_touchdown)
             try:
-                sol = self.policy(st.stance, st.q, st.v, p, dp, ddp)
+                if fused is None:
+                    sol = self.policy(st.stance, st.q, st.v, p, dp, ddp)
+                else:  # references, QP data and solve in one native call (timed as one)
+                    sol, p, dp, ddp = fused(st.stance, st.q, st.v, st.t,
+                                            self.reference.parameters(step.index),
+                                            step.t_start, step.t_end)
             except ControlError as e:
                 self.events.append(Event(st.t, EventKind.SOLVER_FAILURE, str(e), step.index))
                 return self._fail(st, f"solver failure: {e.status}")
@@ -215,6 +222,17 @@ class _Run:
             if touched and st.index >= len(self.plan.steps):
                 st.index = len(self.plan.steps) - 1
                 return Outcome(True, "", st.t, st.steps_taken)
+
+    def _fused_tick(self, step: StepPlan, stance: Stance) -> Any:
+        """The policy's ``tick_at`` when it evaluates this step's references itself (a
+        one-call tick on a step-parametrized reference), else None."""
+        tick_at = getattr(self.policy, "tick_at", None)
+        if tick_at is None or self.reference.parameters(step.index) is None:
+            return None
+        qp = getattr(self.policy, "qp", None)
+        if qp is None or not hasattr(qp(stance), "solve_at"):
+            return None
+        return tick_at
 
     def _integrate(self, st: _State, step: StepPlan, tau: np.ndarray, tau_ankle: np.ndarray,
                    until: float, h: float) -> bool:
