@@ -199,6 +199,9 @@ def _tsid_rows(biped: Biped, problem: Problem, states: RecordedStates,
             words = lines[-1].split()
             med, p99, q1, q3 = (float(words[i]) * 1e-6 for i in (4, 6, 8, 10))
             label = "point contact" if mode == "point" else "6D sole contact (friction, CoP)"
+            if words[12] != "0":
+                print(f"bench tick: TSID ({mode}) did not solve {words[12]} of {words[2]} "
+                      "ticks", file=sys.stderr)
             rows.append(Row(f"TSID tick from Python ({label}, eiquadprog), same states",
                             Timing(med, q1, q3, int(words[2]), p99, None),
                             f"phasewalk's generated tick from Python, {model.value}",

@@ -12,7 +12,8 @@ position part), trunk orientation (its rotation part), swing-ankle position
 (``TaskSE3Equality``, position) — with the same K_P, K_D and reference p, ṗ, p̈, and the
 stance foot as a ``ContactPoint`` (3D, friction cone) or a ``Contact6d`` (the 0.2 m × 0.1 m
 sole's four corners, friction and CoP). It times ``computeProblemData`` + ``solve`` (eiquadprog,
-``SolverHQuadProgFast``) per tick and prints ``timing ticks N median_us M p99_us P``.
+``SolverHQuadProgFast``) per tick and prints ``timing ticks N median_us M p99_us P q1_us A
+q3_us B failed F`` (F: ticks whose QP TSID did not solve).
 
 phasewalk's floating base is a composite joint (x, y, z, yaw, pitch, roll); the conversion to
 TSID's free flyer is exact: position and rotation of the trunk frame, and its body-frame
@@ -56,6 +57,7 @@ def main(argv: list[str]) -> int:
     model = robot.model()
     ankles = {0: "left_ankle", 1: "right_ankle"}
     samples = []
+    failed = 0
     for r in range(rounds + 1):
         for row in body:
             stance = int(row[0])
@@ -112,10 +114,12 @@ def main(argv: list[str]) -> int:
             form.getActuatorForces(sol)
             if r:
                 samples.append(time.perf_counter() - t1)
+                failed += sol.status != 0
     xs = np.sort(np.array(samples))
     print(f"timing ticks {len(xs)} median_us {1e6 * np.median(xs):.3f} "
           f"p99_us {1e6 * xs[int(0.99 * (len(xs) - 1))]:.3f} "
-          f"q1_us {1e6 * xs[len(xs) // 4]:.3f} q3_us {1e6 * xs[(3 * len(xs)) // 4]:.3f}")
+          f"q1_us {1e6 * xs[len(xs) // 4]:.3f} q3_us {1e6 * xs[(3 * len(xs)) // 4]:.3f} "
+          f"failed {failed}")
     return 0
 
 
