@@ -8,8 +8,8 @@ import subprocess
 
 import numpy as np
 import pytest
-
 from model_fixtures import biped, walking_outputs  # noqa: F401 - fixture
+
 from phasewalk.codegen import c_compiler
 from phasewalk.control import Controller, TorqueQP
 from phasewalk.control.tick import CondensedQP, OneCallTick

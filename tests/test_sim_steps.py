@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from model_fixtures import random_states
+
 from phasewalk.bundled import bundled_problem
 from phasewalk.codegen import c_compiler
 from phasewalk.model import Biped, load_biped

@@ -19,9 +19,9 @@ from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
-import pinocchio as pin
 
 from phasewalk.model.layout import ACTUATED, BipedFrame
+from phasewalk.model.numeric import NumericModel
 from phasewalk.model.outputs import output_expressions
 from phasewalk.problem import Stance
 
@@ -93,7 +93,8 @@ def build_decoupling(biped: Biped, stance: Stance) -> ca.Function:
 def pinocchio_stance_dynamics(biped: Biped, stance: Stance, q: np.ndarray, v: np.ndarray,
                               tau: np.ndarray, tau_ankle: np.ndarray
                               ) -> tuple[np.ndarray, np.ndarray]:
-    """The stance-constrained forward dynamics from Pinocchio's numeric algorithms.
+    """The stance-constrained forward dynamics from Pinocchio's numeric algorithms
+    (:meth:`phasewalk.model.numeric.NumericModel.stance_dynamics`).
 
     Args:
         biped: The robot.
@@ -106,19 +107,4 @@ def pinocchio_stance_dynamics(biped: Biped, stance: Stance, q: np.ndarray, v: np
     Returns:
         v̇ [m/s², rad/s²] (12) and the ground force on the stance ankle, world frame [N] (3).
     """
-    model = biped.model
-    data = model.createData()
-    fid = biped.frame_id(BipedFrame.ankle(stance))
-    pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
-    pin.computeJointJacobians(model, data, q)
-    pin.updateFramePlacements(model, data)
-    jac = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
-    drift = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED).linear
-    mass = pin.crba(model, data, q)
-    mass = np.triu(mass) + np.triu(mass, 1).T
-    h = pin.nonLinearEffects(model, data, q, v)
-    gen = -h + jac[3:, :].T @ np.asarray(tau_ankle, dtype=float)
-    gen[ACTUATED] += np.asarray(tau, dtype=float)
-    kkt = np.block([[mass, -jac[:3, :].T], [jac[:3, :], np.zeros((3, 3))]])
-    sol = np.linalg.solve(kkt, np.concatenate([gen, -drift]))
-    return sol[:12], sol[12:]
+    return NumericModel(biped).stance_dynamics(stance, q, v, tau, tau_ankle)

@@ -15,9 +15,9 @@ from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
-import pinocchio as pin
 
 from phasewalk.model.layout import BipedFrame
+from phasewalk.model.numeric import NumericModel
 from phasewalk.problem import Stance
 
 if TYPE_CHECKING:
@@ -51,14 +51,10 @@ def build_impact_map(biped: Biped, landing: Stance) -> ca.Function:
 
 def pinocchio_impact(biped: Biped, landing: Stance, q: np.ndarray, v_minus: np.ndarray
                      ) -> tuple[np.ndarray, np.ndarray]:
-    """The same impact from Pinocchio's numeric ``impulseDynamics`` (restitution 0).
+    """The same impact from Pinocchio's numeric ``impulseDynamics`` (restitution 0;
+    :meth:`phasewalk.model.numeric.NumericModel.impact`).
 
     Returns:
         v⁺ [m/s, rad/s] (12) and the impulse on the landing ankle, world frame [N·s] (3).
     """
-    model = biped.model
-    data = model.createData()
-    fid = biped.frame_id(BipedFrame.ankle(landing))
-    jac = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[:3, :]
-    v_plus = pin.impulseDynamics(model, data, q, v_minus, jac, 0.0, 0.0)
-    return np.array(v_plus), np.array(data.impulse_c)
+    return NumericModel(biped).impact(landing, q, v_minus)

@@ -13,7 +13,8 @@ the error is O(h⁴) per step, so the terms do practically no work and the energ
 
 M, h, J_p and J̇_p v come from Pinocchio's numeric ``computeAllTerms`` and frame Jacobian /
 classical acceleration, and the KKT system is solved by Pinocchio's contact
-``forwardDynamics``, with one workspace reused across calls.
+``forwardDynamics`` (:meth:`phasewalk.model.numeric.NumericModel.stance_dynamics`, the one home
+of the numeric assembly), with one workspace reused across calls.
 
 :func:`build_rk4_step` is the same RK4 step (Baumgarte terms included) as one CasADi Function
 of the symbolic model, with the swing ankle's position and velocity at the step's end for the
@@ -28,11 +29,11 @@ from collections.abc import Mapping
 
 import casadi as ca
 import numpy as np
-import pinocchio as pin
 
 from phasewalk.exceptions import SimulationError
 from phasewalk.model.biped import Biped
 from phasewalk.model.layout import ACTUATED, BipedFrame
+from phasewalk.model.numeric import NumericModel
 from phasewalk.problem import Stance
 
 __all__ = ["BAUMGARTE", "StanceDynamics", "build_rk4_step"]
@@ -45,11 +46,12 @@ def build_rk4_step(biped: Biped, stance: Stance) -> ca.Function:
     """``rk4_<stance>(q, v, tau[6], tau_ankle[3], anchor[3], dt, alpha, beta) -> (q1, v1,
     vdot, force, swing_pos, swing_vel)``: one RK4 step of :meth:`StanceDynamics.rk4` [s, 1/s],
     the acceleration and ground force at its start [m/s², rad/s²; N] and the swing ankle's
-    world position [m] and velocity [m/s] at its end. The stance KKT system is solved by its Schur complement on M (Cholesky).
+    world position [m] and velocity [m/s] at its end. The stance KKT system is solved by its
+    Schur complement on M (Cholesky).
     """
     q, v = biped.symbols()
     tau, tau_ankle = ca.SX.sym("tau", 6), ca.SX.sym("tau_ankle", 3)
-    anchor, dt = ca.SX.sym("anchor", 3), ca.SX.sym("dt")
+    anchor = ca.SX.sym("anchor", 3)
     alpha, beta = ca.SX.sym("alpha"), ca.SX.sym("beta")
     m = biped.mass_matrix()(q)
     h = biped.nonlinear_effects()(q, v)
@@ -62,8 +64,8 @@ def build_rk4_step(biped: Biped, stance: Stance) -> ca.Function:
     sol = ca.solve(chol, ca.solve(chol.T, ca.horzcat(gen - h, jp.T)))
     lam = ca.solve(jp @ sol[:, 1:], -drift - jp @ sol[:, 0])
     vdot = sol[:, 0] + sol[:, 1:] @ lam
-    dyn = ca.Function(f"stance_accel_{stance.value}", [q, v, tau, tau_ankle, anchor, alpha, beta],
-                      [vdot, lam], {"cse": True})
+    dyn = ca.Function(f"stance_accel_{stance.value}",
+                      [q, v, tau, tau_ankle, anchor, alpha, beta], [vdot, lam], {"cse": True})
     qm, vm = ca.MX.sym("q", 12), ca.MX.sym("v", 12)
     um, uam = ca.MX.sym("tau", 6), ca.MX.sym("tau_ankle", 3)
     am, dtm = ca.MX.sym("anchor", 3), ca.MX.sym("dt")
@@ -103,7 +105,7 @@ class StanceDynamics:
             each; None uses Pinocchio's numeric algorithms.
     """
 
-    __slots__ = ("_ankle", "_bufs", "_data", "_gen", "_io", "_model", "_zero", "alpha",
+    __slots__ = ("_bufs", "_io", "_numeric", "alpha",
                  "anchor", "beta", "biped", "stance", "steps")
 
     def __init__(self, biped: Biped, alpha: float = BAUMGARTE, beta: float = BAUMGARTE,
@@ -113,7 +115,8 @@ class StanceDynamics:
         self._io = {"q": np.zeros(12), "v": np.zeros(12), "tau": np.zeros(6),
                     "tau_ankle": np.zeros(3), "anchor": np.zeros(3), "dt": np.zeros(1),
                     "alpha": np.array([alpha]), "beta": np.array([beta]),
-                    "q1": np.zeros(12), "v1": np.zeros(12), "vdot": np.zeros(12), "force": np.zeros(3),
+                    "q1": np.zeros(12), "v1": np.zeros(12), "vdot": np.zeros(12),
+                    "force": np.zeros(3),
                     "swing_pos": np.zeros(3), "swing_vel": np.zeros(3)}
         if self.steps is not None:
             for stance, fn in self.steps.items():
@@ -126,11 +129,7 @@ class StanceDynamics:
         self.biped = biped
         self.alpha = alpha
         self.beta = beta
-        self._model = biped.model
-        self._data = biped.model.createData()
-        self._zero = np.zeros(biped.nv)
-        self._gen = np.zeros(biped.nv)
-        self._ankle = {s: biped.frame_id(BipedFrame.ankle(s)) for s in Stance}
+        self._numeric = NumericModel(biped)
         self.stance = Stance.LEFT
         self.anchor = np.zeros(3)
 
@@ -185,21 +184,8 @@ class StanceDynamics:
         if self.steps is not None:
             io = self._step(q, v, tau, tau_ankle, 0.0)
             return io["vdot"].copy(), io["force"].copy()
-        model, data = self._model, self._data
-        fid = self._ankle[self.stance]
-        pin.computeAllTerms(model, data, q, v)  # M, h and the joint Jacobians
-        pin.forwardKinematics(model, data, q, v, self._zero)  # accelerations at v̇ = 0
-        jac = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
-        acc = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED).linear
-        pos = pin.updateFramePlacement(model, data, fid).translation
-        jp = jac[:3]
-        gen = self._gen
-        gen[:] = jac[3:].T @ tau_ankle
-        gen[ACTUATED] += tau
-        drift = acc + 2.0 * self.alpha * (jp @ v) + self.beta ** 2 * (pos - self.anchor)
-        # Pinocchio's KKT: M v̇ + h = gen + J_pᵀ λ, J_p v̇ = −drift; λ = the ground force.
-        vdot = pin.forwardDynamics(model, data, gen, jp, drift, 0.0)
-        return np.array(vdot), np.array(data.lambda_c)
+        return self._numeric.stance_dynamics(self.stance, q, v, tau, tau_ankle, self.anchor,
+                                             self.alpha, self.beta)
 
     def rk4(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, tau_ankle: np.ndarray,
             step: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -225,15 +211,8 @@ class StanceDynamics:
 
     def energy(self, q: np.ndarray, v: np.ndarray) -> float:
         """Total mechanical energy ½ vᵀM v + potential [J]."""
-        model, data = self._model, self._data
-        kinetic = pin.computeKineticEnergy(model, data, q, v)
-        return float(kinetic + pin.computePotentialEnergy(model, data, q))
+        return self._numeric.energy(q, v)
 
     def ankle(self, side: Stance, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """World position [m] and linear velocity [m/s] of one ankle."""
-        model, data = self._model, self._data
-        fid = self._ankle[side]
-        pin.forwardKinematics(model, data, q, v)
-        pos = np.array(pin.updateFramePlacement(model, data, fid).translation)
-        vel = np.array(pin.getFrameVelocity(model, data, fid, pin.LOCAL_WORLD_ALIGNED).linear)
-        return pos, vel
+        return self._numeric.ankle(side, q, v)
