@@ -38,7 +38,7 @@ from phasewalk.control import Controller, TorqueQP
 from phasewalk.control.condensed import build_condensed_data
 from phasewalk.control.qp import build_qp_data
 from phasewalk.control.tick import CondensedQP, commanded_contact
-from phasewalk.model import Biped, load_biped
+from phasewalk.model import Biped, default_urdf, load_biped
 from phasewalk.problem import ContactModel, Problem, Stance, load_problem
 from phasewalk.tickgen import RecordedStates, generated_ticks, record_states, write_states
 
@@ -105,7 +105,7 @@ def _python_rows(biped: Biped, problem: Problem, states: RecordedStates, rounds:
         rows += [Row(figure, t_one, "today: generated 24-variable QP data + warm ProxSuite",
                      t_today, f"<= {target * 1e6:g} µs", target),
                  Row(figure, t_one, "generated condensed QP data + warm ProxSuite (9 variables)",
-                     t_cond, f"<= {target * 1e6:g} µs", target)]
+                     t_cond)]
     return rows, fast
 
 
@@ -169,7 +169,7 @@ def _sim_rows(runs: int) -> list[Row]:
     return [Row(figure, out["tick+steps"], "today: generated QP data + ProxSuite, Pinocchio "
                 "RK4 from Python", out["today"], target, 0.1),
             Row(figure, out["tick+steps"], "generated tick, Pinocchio RK4 from Python",
-                out["tick"], target, 0.1)]
+                out["tick"])]
 
 
 def _tsid_rows(biped: Biped, problem: Problem, states: RecordedStates,
@@ -187,7 +187,8 @@ def _tsid_rows(biped: Biped, problem: Problem, states: RecordedStates,
     with tempfile.TemporaryDirectory() as tmp:
         path = write_states(states, Path(tmp) / "states.txt")
         for mode, model in (("point", ContactModel.ASSUMED), ("sole", ContactModel.ENFORCED)):
-            proc = subprocess.run([str(exe), str(driver), str(problem.urdf_path()), str(path),
+            urdf = problem.urdf_path() or default_urdf()
+            proc = subprocess.run([str(exe), str(driver), str(urdf), str(path),
                                    str(rounds), mode, repr(contact.half_length),
                                    repr(contact.half_width), repr(contact.friction)],
                                   capture_output=True, text=True, check=False)

@@ -327,7 +327,7 @@ class Controller:
             condensed data.
     """
 
-    __slots__ = ("_qp_data", "_qps", "biped", "control", "torque_limit")
+    __slots__ = ("_qp_data", "_qps", "_sides", "biped", "control", "torque_limit")
 
     def __init__(self, biped: Biped, control: Control,
                  torque_limit: np.ndarray | None = None,
@@ -337,9 +337,13 @@ class Controller:
         self.torque_limit = torque_limit
         self._qp_data = dict(qp_data) if qp_data is not None else {}
         self._qps: dict[Stance, TorqueQP | CondensedQP | OneCallTick] = {}
+        self._sides: list[TorqueQP | CondensedQP | OneCallTick | None] = [None, None]
 
     def qp(self, stance: Stance) -> TorqueQP | CondensedQP | OneCallTick:
         """The QP of one stance foot (``solve``, ``set_support``, ``row_groups``)."""
+        qp = self._sides[0 if stance is Stance.LEFT else 1]
+        if qp is not None:
+            return qp
         if stance not in self._qps:
             from phasewalk.control.tick import CondensedQP, OneCallTick, is_condensed_data, is_tick
 
@@ -352,6 +356,7 @@ class Controller:
             else:
                 self._qps[stance] = TorqueQP(self.biped, self.control, stance,
                                              self.torque_limit, data=fn)
+        self._sides[0 if stance is Stance.LEFT else 1] = self._qps[stance]
         return self._qps[stance]
 
     def __call__(self, stance: Stance, q: np.ndarray, v: np.ndarray, p: np.ndarray,

@@ -163,7 +163,11 @@ class _Run:
         self.impacts: list[ImpactRecord] = []
         self.reset_data: list[tuple[float, StepPlan, StepPlan, np.ndarray, StepReference]] = []
         self.violated = dict.fromkeys(MARGIN_NAMES, False)
+        self.any_violated = False
         self.push_pending = problem.push is not None
+        self.fused: list[Any] = [False, False]
+        """Per stance (left, right): the policy's ``tick_at`` if its QP evaluates references
+        itself, None if not, False until asked."""
         self.lower = biped.joint_lower - limits.joint_tolerance
         self.upper = biped.joint_upper + limits.joint_tolerance
 
@@ -226,11 +230,15 @@ class _Run:
     def _fused_tick(self, step: StepPlan, stance: Stance) -> Any:
         """The policy's ``tick_at`` when it evaluates this step's references itself (a
         one-call tick on a step-parametrized reference), else None."""
-        tick_at = getattr(self.policy, "tick_at", None)
+        side = 0 if stance is Stance.LEFT else 1
+        tick_at = self.fused[side]
+        if tick_at is False:  # not decided yet for this stance
+            tick_at = getattr(self.policy, "tick_at", None)
+            qp = getattr(self.policy, "qp", None)
+            if tick_at is not None and (qp is None or not hasattr(qp(stance), "solve_at")):
+                tick_at = None
+            self.fused[side] = tick_at
         if tick_at is None or self.reference.parameters(step.index) is None:
-            return None
-        qp = getattr(self.policy, "qp", None)
-        if qp is None or not hasattr(qp(stance), "solve_at"):
             return None
         return tick_at
 
@@ -340,15 +348,17 @@ class _Run:
         if abs(q[ROLL]) > self.limits.max_trunk_tilt or abs(q[PITCH]) > self.limits.max_trunk_tilt:
             return "trunk tilted past its limit"
         joints = q[ACTUATED]
-        bad = np.flatnonzero((joints < self.lower) | (joints > self.upper))
-        if bad.size:
-            names = [self.biped.model.names[int(j) + 2] for j in bad]
+        outside = (joints < self.lower) | (joints > self.upper)
+        if outside.any():
+            names = [self.biped.model.names[int(j) + 2] for j in np.flatnonzero(outside)]
             return f"joint limit exceeded: {', '.join(names)}"
         if not self.engine.rigid_contact:
             return self.engine.failure()
         tol = self.limits.contact_tolerance
         if margins[1] < -tol:
             return _VIOLATION_TEXT["normal_force"]
+        if margins.min() >= -tol and not self.any_violated:  # nothing to report or clear
+            return ""
         for name, m in zip(MARGIN_NAMES, margins, strict=True):
             bad_now = m < -tol
             if bad_now and self.enforced:
@@ -358,6 +368,7 @@ class _Run:
                                          f"{_VIOLATION_TEXT[name]} (margin {m:.4g})",
                                          step.index, {name: float(m)}))
             self.violated[name] = bad_now
+        self.any_violated = any(self.violated.values())
         return ""
 
     def _fail(self, st: _State, reason: str) -> Outcome:
