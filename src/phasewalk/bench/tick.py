@@ -1,7 +1,8 @@
 """``phasewalk bench`` suite ``tick``: the control tick on recorded states, and the C tick.
 
-All rows run on the same recorded states (every tick of the flat walk's first
-``_RECORD`` s, :func:`phasewalk.tickgen.record_states`), each call timed on its own:
+All rows run on the same recorded states (every tick of the flat walk's first ``_RECORD`` s
+under ``enforced`` from 2 cm / 0.05 m/s initial errors, :func:`phasewalk.tickgen.record_states`),
+each call timed on its own:
 
 - the one-call generated tick from Python (``pw_tick``: condensed QP data + Goldfarb–Idnani in
   C) under ``assumed`` and ``enforced``, beside today's tick (generated 24-variable QP data +
@@ -39,7 +40,7 @@ from phasewalk.control.condensed import build_condensed_data
 from phasewalk.control.qp import build_qp_data
 from phasewalk.control.tick import CondensedQP, commanded_contact
 from phasewalk.model import Biped, default_urdf, load_biped
-from phasewalk.problem import ContactModel, Problem, Stance, load_problem
+from phasewalk.problem import ContactModel, InitialError, Problem, Stance, load_problem
 from phasewalk.tickgen import RecordedStates, generated_ticks, record_states, write_states
 
 __all__ = ["suite", "tsid_python"]
@@ -80,8 +81,8 @@ def _solver(qps: dict[Stance, object]) -> object:
 
 
 def _python_rows(biped: Biped, problem: Problem, states: RecordedStates, rounds: int
-                 ) -> tuple[list[Row], dict[ContactModel, Timing]]:
-    rows, fast = [], {}
+                 ) -> tuple[list[Row], dict[ContactModel, Timing], dict[ContactModel, str]]:
+    rows, fast, figures = [], {}, {}
     for model, target in ((ContactModel.ASSUMED, 15e-6), (ContactModel.ENFORCED, 25e-6)):
         control = dataclasses.replace(problem.control, contact_model=model)
         contact = commanded_contact(biped, control)
@@ -102,11 +103,12 @@ def _python_rows(biped: Biped, problem: Problem, states: RecordedStates, rounds:
         fast[model] = t_one
         figure = (f"control tick from Python, {model.value}, {len(states)} recorded flat-walk "
                   "states: one generated call (condensed QP data + Goldfarb-Idnani in C)")
+        figures[model] = figure
         rows += [Row(figure, t_one, "today: generated 24-variable QP data + warm ProxSuite",
                      t_today, f"<= {target * 1e6:g} µs", target),
                  Row(figure, t_one, "generated condensed QP data + warm ProxSuite (9 variables)",
                      t_cond)]
-    return rows, fast
+    return rows, fast, figures
 
 
 def _c_rows(biped: Biped, problem: Problem, states: RecordedStates,
@@ -173,7 +175,8 @@ def _sim_rows(runs: int) -> list[Row]:
 
 
 def _tsid_rows(biped: Biped, problem: Problem, states: RecordedStates,
-               fast: dict[ContactModel, Timing], rounds: int) -> list[Row]:
+               fast: dict[ContactModel, Timing], figures: dict[ContactModel, str],
+               rounds: int) -> list[Row]:
     exe = tsid_python()
     if exe is None:
         print("bench tick: TSID is not set up (scripts/setup_tsid.sh, or PHASEWALK_TSID_VENV); "
@@ -203,10 +206,9 @@ def _tsid_rows(biped: Biped, problem: Problem, states: RecordedStates,
             if words[12] != "0":
                 print(f"bench tick: TSID ({mode}) did not solve {words[12]} of {words[2]} "
                       "ticks", file=sys.stderr)
-            rows.append(Row(f"TSID tick from Python ({label}, eiquadprog), same states",
-                            Timing(med, q1, q3, int(words[2]), p99, None),
-                            f"phasewalk's generated tick from Python, {model.value}",
-                            fast[model]))
+            rows.append(Row(figures[model], fast[model],
+                            f"TSID 1.10 tick from Python ({label}, eiquadprog; own environment)",
+                            Timing(med, q1, q3, int(words[2]), p99, None)))
     return rows
 
 
@@ -214,11 +216,15 @@ def suite(quick: bool) -> list[Row]:
     """Tick rows on recorded states (``quick``: fewer rounds, one simulation)."""
     problem = load_problem(bundled_problem("flat_terrain.toml"))
     biped = load_biped(problem.urdf_path())
-    record = dataclasses.replace(problem.control, contact_model=ContactModel.ENFORCED)
-    states = record_states(problem.replace(control=record), biped, _RECORD)
+    # The enforced flat walk from small initial errors (from Section 7's it fails at 0.16 s):
+    # the sole's rows bind on every tick.
+    record = problem.replace(
+        control=dataclasses.replace(problem.control, contact_model=ContactModel.ENFORCED),
+        initial_error=InitialError((-0.02, -0.02, -0.02), (-0.05, -0.05, -0.05)))
+    states = record_states(record, biped, _RECORD)
     rounds = 3 if quick else 10
-    rows, fast = _python_rows(biped, problem, states, rounds)
+    rows, fast, figures = _python_rows(biped, problem, states, rounds)
     rows += _c_rows(biped, problem, states, fast, 20 if quick else 100)
     rows += _sim_rows(1 if quick else 3)
-    return rows + _tsid_rows(biped, problem, states, fast, 1 if quick else 3)
+    return rows + _tsid_rows(biped, problem, states, fast, figures, 1 if quick else 3)
 

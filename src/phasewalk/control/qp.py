@@ -1,4 +1,8 @@
-r"""The tracking law of Section 5.2 as a torque QP, solved by ProxSuite every control tick.
+r"""The tracking law of Section 5.2 as a torque QP, and the :class:`Controller`.
+
+:class:`TorqueQP` is the QP in its full 24 variables, solved by ProxSuite; the controller by
+default solves the same QP condensed onto its 9 free directions
+(:mod:`phasewalk.control.condensed`, :mod:`phasewalk.control.tick`), the same solution.
 
 Decision variables x = (v̇ [12], τ [6], τ_ankle [3], f [3]) (see
 :mod:`phasewalk.control.linearization`). The QP is
