@@ -21,6 +21,7 @@ each call timed on its own:
 from __future__ import annotations
 
 import dataclasses
+import gc
 import os
 import shutil
 import subprocess
@@ -58,17 +59,27 @@ def tsid_python() -> Path | None:
     return exe if exe.exists() else None
 
 
+def _us(seconds: float | None) -> str:
+    return "-" if seconds is None else f"{seconds * 1e6:.1f} µs"
+
+
 def _time_states(solve: object, states: RecordedStates, rounds: int) -> Timing:
     """Each call on its own, every recorded state, ``rounds`` times (first round untimed)."""
     stances = [Stance.LEFT if s == 0 else Stance.RIGHT for s in states.stance]
     samples = []
-    for r in range(rounds + 1):
-        for i, stance in enumerate(stances):
-            args = (states.q[i], states.v[i], states.p[i], states.dp[i], states.ddp[i])
-            t0 = time.perf_counter()
-            solve(stance, states.support[i], *args)  # type: ignore[operator]
-            if r:
-                samples.append(time.perf_counter() - t0)
+    enabled = gc.isenabled()
+    gc.disable()  # as bench.core.time_call
+    try:
+        for r in range(rounds + 1):
+            for i, stance in enumerate(stances):
+                args = (states.q[i], states.v[i], states.p[i], states.dp[i], states.ddp[i])
+                t0 = time.perf_counter()
+                solve(stance, states.support[i], *args)  # type: ignore[operator]
+                if r:
+                    samples.append(time.perf_counter() - t0)
+    finally:
+        if enabled:
+            gc.enable()
     return Timing.of(samples)
 
 
@@ -104,10 +115,10 @@ def _python_rows(biped: Biped, problem: Problem, states: RecordedStates, rounds:
         figure = (f"control tick from Python, {model.value}, {len(states)} recorded flat-walk "
                   "states: one generated call (condensed QP data + Goldfarb-Idnani in C)")
         figures[model] = figure
-        rows += [Row(figure, t_one, "today: generated 24-variable QP data + warm ProxSuite",
-                     t_today, f"<= {target * 1e6:g} µs", target),
-                 Row(figure, t_one, "generated condensed QP data + warm ProxSuite (9 variables)",
-                     t_cond)]
+        rows += [Row(figure, t_one, "today: generated 24-variable QP data + warm ProxSuite "
+                     f"(p99 {_us(t_today.p99)})", t_today, f"<= {target * 1e6:g} µs", target),
+                 Row(figure, t_one, "generated condensed QP data + warm ProxSuite (9 variables; "
+                     f"p99 {_us(t_cond.p99)})", t_cond)]
     return rows, fast, figures
 
 
@@ -207,8 +218,8 @@ def _tsid_rows(biped: Biped, problem: Problem, states: RecordedStates,
                 print(f"bench tick: TSID ({mode}) did not solve {words[12]} of {words[2]} "
                       "ticks", file=sys.stderr)
             rows.append(Row(figures[model], fast[model],
-                            f"TSID 1.10 tick from Python ({label}, eiquadprog; own environment)",
-                            Timing(med, q1, q3, int(words[2]), p99, None)))
+                            f"TSID 1.10 tick from Python ({label}, eiquadprog; own environment; "
+                            f"p99 {_us(p99)})", Timing(med, q1, q3, int(words[2]), p99, None)))
     return rows
 
 
@@ -223,8 +234,10 @@ def suite(quick: bool) -> list[Row]:
         initial_error=InitialError((-0.02, -0.02, -0.02), (-0.05, -0.05, -0.05)))
     states = record_states(record, biped, _RECORD)
     rounds = 3 if quick else 10
-    rows, fast, figures = _python_rows(biped, problem, states, rounds)
+    python, fast, figures = _python_rows(biped, problem, states, rounds)
+    peers = _tsid_rows(biped, problem, states, fast, figures, 1 if quick else 3)
+    rows = [r for model in ContactModel for r in (*python, *peers)
+            if r.figure == figures[model]]  # each figure's baselines together
     rows += _c_rows(biped, problem, states, fast, 20 if quick else 100)
-    rows += _sim_rows(1 if quick else 3)
-    return rows + _tsid_rows(biped, problem, states, fast, figures, 1 if quick else 3)
+    return rows + _sim_rows(1 if quick else 3)
 
