@@ -455,7 +455,7 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
             _check_reach(biped, rec)
             solved["rec"] = rec
             peak = peak_vertical_acceleration(swing, s.duration)
-            if _joint_margin(biped, rec) < SWING_JOINT_MARGIN:
+            if guesses is None and _joint_margin(biped, rec) < SWING_JOINT_MARGIN:
                 peak += 1e3  # a swing near a joint limit only if no other shape solves
             return peak, dict(solved)
 
@@ -468,7 +468,7 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
                 p[_ADVANCE], p[_SLOPE] = advance, slope
                 solved.pop("raw", None)  # warm start from the step's usual start
             solve_over_ground(sole, solve, configure, settings.max_touchdown_slope, cold[:3],
-                              record, solved.update)
+                              record, solved.update, search=guesses is None)
         rec: StepRecord = solved["rec"]  # type: ignore[assignment]
         sol = solved["sol"]  # type: ignore[assignment]
         warm[s.stance] = solved["raw"]  # type: ignore[assignment]

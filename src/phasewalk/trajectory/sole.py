@@ -165,8 +165,8 @@ def sole_heights_fixed_point(sole: SoleGround, solve: Callable[[np.ndarray], np.
 def solve_over_ground(sole: SoleGround, solve: Callable[[np.ndarray], np.ndarray],
                       configure: Callable[[tuple[float, float, float], float], None],
                       slope: float, naive: np.ndarray,
-                      check: Callable[[], tuple[float, Any]], restore: Callable[[Any], None]
-                      ) -> tuple[float, float, float]:
+                      check: Callable[[], tuple[float, Any]], restore: Callable[[Any], None],
+                      search: bool = True) -> tuple[float, float, float]:
     """Algorithm 2 over uneven ground: for each swing shape of ``SWING_SHAPES`` in turn, the
     sole heights' fixed point started from the touchdown velocity of the swing without the
     sole rows (a start an SQP can continue from), else from ``naive`` with the landing slope
@@ -196,6 +196,8 @@ def solve_over_ground(sole: SoleGround, solve: Callable[[np.ndarray], np.ndarray
             swing out of the legs' reach or joint limits: a swing that lifts early may fold
             the hip past its limit), and the next candidate is tried.
         restore: Makes a snapshot's solve the last one again.
+        search: False keeps the first shape that solves whatever its peak (a re-plan, whose
+            latency matters more).
 
     Returns:
         The shape solved with.
@@ -217,7 +219,7 @@ def solve_over_ground(sole: SoleGround, solve: Callable[[np.ndarray], np.ndarray
             except (TrajectoryError, UnreachableError) as e:
                 first = e if first is None else first
                 continue
-            if peak <= SWING_ACCELERATION_OK:
+            if not search or peak <= SWING_ACCELERATION_OK:
                 return advance
             if best is None or peak < best[0]:
                 best = (peak, advance, snapshot)
