@@ -79,10 +79,14 @@ __all__ = ["STEP_REFERENCE", "WINDOW_EDGE", "NominalTrajectory", "StepRecord", "
 _LOG = logging.getLogger(__name__)
 _REACH_SAMPLES = 11
 _MARGIN_SAMPLES = 41
-SWING_JOINT_MARGIN = 0.2
-"""[rad] Over uneven ground a swing shape whose nominal comes nearer than this to a leg joint's
-limit is kept only if no other shape solves (a lifted foot folds the hip toward its −1.8 rad
-pitch limit, which tracking errors then cross)."""
+SHAPE_SEARCH = True
+"""Whether a swing over uneven ground whose first solving shape plunges searches every shape
+for the gentlest (see :func:`phasewalk.trajectory.sole.solve_over_ground`): on
+``uneven_terrain`` it halves the enforced walk's hip error (29 → 12 mm)."""
+SWING_JOINT_MARGIN = 0.0
+"""[rad] In the shape search, a shape whose nominal comes nearer than this to a leg joint's
+limit is kept only if no other solves. 0 (off): 0.2 rad was measured worse (±0.15 m sweep 77 %,
+rough terrains 25 against 28 of the same 33 walks)."""
 
 
 def _entries(name: str) -> slice:
@@ -412,6 +416,7 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
         if guess is not None:  # the old solution of the same step (a re-plan changes little)
             prev = {"x": guess, "lam_x": None, "lam_g": None}
         solved: dict[str, object] = {}
+        search = SHAPE_SEARCH and guesses is None  # never in a re-plan (latency)
 
         def solve(heights: np.ndarray | None, a2: Algorithm2 = a2, p: np.ndarray = p,
                   prev: dict[str, np.ndarray] | None = prev, cold: np.ndarray = cold,
@@ -455,7 +460,7 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
             _check_reach(biped, rec)
             solved["rec"] = rec
             peak = peak_vertical_acceleration(swing, s.duration)
-            if guesses is None and _joint_margin(biped, rec) < SWING_JOINT_MARGIN:
+            if search and _joint_margin(biped, rec) < SWING_JOINT_MARGIN:  # off: see its doc
                 peak += 1e3  # a swing near a joint limit only if no other shape solves
             return peak, dict(solved)
 
@@ -468,7 +473,7 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
                 p[_ADVANCE], p[_SLOPE] = advance, slope
                 solved.pop("raw", None)  # warm start from the step's usual start
             solve_over_ground(sole, solve, configure, settings.max_touchdown_slope, cold[:3],
-                              record, solved.update, search=guesses is None)
+                              record, solved.update, search=search)
         rec: StepRecord = solved["rec"]  # type: ignore[assignment]
         sol = solved["sol"]  # type: ignore[assignment]
         warm[s.stance] = solved["raw"]  # type: ignore[assignment]
