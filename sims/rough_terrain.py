@@ -3,7 +3,8 @@
 Run i with seed s draws, from ``numpy.random.default_rng([s, i])``, a rise or drop uniform in
 [−0.2, 0.2] m from each foothold to the next (heights clipped to ±0.25 m; the first foothold
 at 0) and an apex velocity uniform in [0.35, 0.5] m/s per keyframe; everything else is
-``problems/push_recovery.toml`` without its push and with the keyframe optimization on
+``problems/push_recovery.toml`` without its push, with the keyframe optimization on and the
+swings shaped over the terrain (``trajectory.shaped_swings``)
 (footholds 0.3 m apart, desired CoM height 0.49 m, ``enforced`` contact, 2 cm / 0.05 m/s
 initial errors, keyframe re-planning). The runs
 go through the terrain sweep's machinery (:mod:`phasewalk.robustness.runs`: worker processes,
@@ -49,7 +50,8 @@ def rough_problem(base: Problem, seed: int, index: int, optimize: bool,
                                       apex_velocity=round(float(v), 4), com_height=0.49)
                   for s, h, v in zip(base.steps, heights, speeds, strict=True))
     settings = dataclasses.replace(base.planner, optimize_keyframes=optimize, **(planner or {}))
-    return base.replace(name=f"rough{index}", steps=steps, push=None, planner=settings)
+    return base.replace(name=f"rough{index}", steps=steps, push=None, planner=settings,
+                        trajectory=dataclasses.replace(base.trajectory, shaped_swings=True))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -26,7 +26,7 @@ def rough():
 @pytest.mark.parametrize("index", range(20))
 def test_terrains_are_written_as_described(rough, index: int) -> None:
     """Rises and drops ≤ 0.2 m, heights in ±0.25 m (first 0), apex velocities in 0.35–0.5 m/s,
-    desired CoM height 0.49 m, no push, the optimization on, enforced contact."""
+    desired CoM height 0.49 m, no push, the optimization on, shaped swings, enforced contact."""
     base = load_problem(ROOT / "problems" / "push_recovery.toml")
     p = rough.rough_problem(base, 0, index, True)
     h = np.array([s.terrain_height for s in p.steps])
@@ -35,4 +35,5 @@ def test_terrains_are_written_as_described(rough, index: int) -> None:
     assert np.all((v >= 0.35 - 1e-4) & (v <= 0.5 + 1e-4))
     assert all(s.com_height == 0.49 for s in p.steps) and p.push is None
     assert p.planner.optimize_keyframes and p.control.contact_model is ContactModel.ENFORCED
+    assert p.trajectory.shaped_swings
     assert not rough.rough_problem(base, 0, index, False).planner.optimize_keyframes

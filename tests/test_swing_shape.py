@@ -8,6 +8,7 @@ every sole corner above the terrain (an independent profile: the MuJoCo engine's
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -46,12 +47,13 @@ def test_the_riser_is_steep(riser) -> None:
     assert heights[5] - heights[4] == pytest.approx(0.239, abs=1e-3)
 
 
-def test_even_swing_alone_is_refused_by_the_sole_rows(riser, monkeypatch) -> None:
-    """With only the evenly spaced swing Algorithm 2 cannot keep the sole above the riser."""
+def test_even_swing_alone_is_refused_by_the_sole_rows(riser) -> None:
+    """With only the evenly spaced swing (``trajectory.shaped_swings = false``) Algorithm 2
+    cannot keep the sole above the riser."""
     problem, biped, plan = riser
-    monkeypatch.setattr(sole_module, "SWING_SHAPES", (SWING_ADVANCE,))
+    even = dataclasses.replace(problem.trajectory, shaped_swings=False)
     with pytest.raises(TrajectoryError, match="sole clearance"):
-        generate(plan, biped, problem.trajectory)
+        generate(plan, biped, even)
 
 
 def test_lift_first_swing_clears_every_sole_corner(riser) -> None:

@@ -467,6 +467,9 @@ class Trajectory:
             ``physics.ground``) the level sole's box stays through the whole swing, its toe
             and heel corners included [m]; the margin ramps from 0 at lift-off and touchdown
             to this over the first and last 20 % of the swing.
+        shaped_swings: Over uneven ground, choose each swing's shape (lift before advancing,
+            lower after arriving, see ``trajectory.sole``) instead of the evenly spaced one
+            alone.
     """
 
     clearance: float = _f(0.05, unit="m", ge=0.0, le=0.5)
@@ -478,6 +481,7 @@ class Trajectory:
     hip_reference: HipReference = _f(HipReference.COM_OFFSET)
     max_touchdown_speed: float = _f(1.0, unit="m/s", gt=0.0, le=5.0)
     sole_clearance: float = _f(0.01, unit="m", ge=0.0, le=0.2)
+    shaped_swings: bool = _f(True)
 
     def __post_init__(self) -> None:
         _validate(self)

@@ -61,7 +61,12 @@ from phasewalk.trajectory.algorithm2 import (
     algorithm2,
 )
 from phasewalk.trajectory.curves import CLEARANCE_WINDOW
-from phasewalk.trajectory.sole import SoleGround, peak_vertical_acceleration, solve_over_ground
+from phasewalk.trajectory.sole import (
+    SWING_SHAPES,
+    SoleGround,
+    peak_vertical_acceleration,
+    solve_over_ground,
+)
 from phasewalk.trajectory.step_outputs import (
     STEP_REFERENCE,
     WINDOW_EDGE,
@@ -416,7 +421,7 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
         if guess is not None:  # the old solution of the same step (a re-plan changes little)
             prev = {"x": guess, "lam_x": None, "lam_g": None}
         solved: dict[str, object] = {}
-        search = SHAPE_SEARCH and guesses is None  # never in a re-plan (latency)
+        search = SHAPE_SEARCH and guesses is None and settings.shaped_swings  # not in a re-plan
 
         def solve(heights: np.ndarray | None, a2: Algorithm2 = a2, p: np.ndarray = p,
                   prev: dict[str, np.ndarray] | None = prev, cold: np.ndarray = cold,
@@ -473,7 +478,8 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
                 p[_ADVANCE], p[_SLOPE] = advance, slope
                 solved.pop("raw", None)  # warm start from the step's usual start
             solve_over_ground(sole, solve, configure, settings.max_touchdown_slope, cold[:3],
-                              record, solved.update, search=search)
+                              record, solved.update, search=search,
+                              shapes=SWING_SHAPES if settings.shaped_swings else SWING_SHAPES[:1])
         rec: StepRecord = solved["rec"]  # type: ignore[assignment]
         sol = solved["sol"]  # type: ignore[assignment]
         warm[s.stance] = solved["raw"]  # type: ignore[assignment]

@@ -166,7 +166,9 @@ def solve_over_ground(sole: SoleGround, solve: Callable[[np.ndarray], np.ndarray
                       configure: Callable[[tuple[float, float, float], float], None],
                       slope: float, naive: np.ndarray,
                       check: Callable[[], tuple[float, Any]], restore: Callable[[Any], None],
-                      search: bool = True) -> tuple[float, float, float]:
+                      search: bool = True,
+                      shapes: tuple[tuple[float, float, float], ...] | None = None
+                      ) -> tuple[float, float, float]:
     """Algorithm 2 over uneven ground: for each swing shape of ``SWING_SHAPES`` in turn, the
     sole heights' fixed point started from the touchdown velocity of the swing without the
     sole rows (a start an SQP can continue from), else from ``naive`` with the landing slope
@@ -198,6 +200,7 @@ def solve_over_ground(sole: SoleGround, solve: Callable[[np.ndarray], np.ndarray
         restore: Makes a snapshot's solve the last one again.
         search: False keeps the first shape that solves whatever its peak (a re-plan, whose
             latency matters more).
+        shapes: The shapes to try; None for ``SWING_SHAPES``.
 
     Returns:
         The shape solved with.
@@ -207,7 +210,8 @@ def solve_over_ground(sole: SoleGround, solve: Callable[[np.ndarray], np.ndarray
     """
     first: TrajectoryError | UnreachableError | None = None
     best: tuple[float, tuple[float, float, float], Any] | None = None
-    for advance in SWING_SHAPES:
+    shapes = SWING_SHAPES if shapes is None else shapes
+    for advance in shapes:
         shaped = dataclasses.replace(sole, advance=advance)
         for steep in (False, True):
             configure(advance, min(slope, STEEP_SLOPE) if steep else slope)
@@ -227,7 +231,7 @@ def solve_over_ground(sole: SoleGround, solve: Callable[[np.ndarray], np.ndarray
     if best is not None:
         restore(best[2])
         return best[1]
-    tried = (f" (swing shapes tried: {list(SWING_SHAPES)}, each also with the landing slope "
+    tried = (f" (swing shapes tried: {list(shapes)}, each also with the landing slope "
              f"σ ≤ {STEEP_SLOPE:g})")
     if isinstance(first, TrajectoryError):
         raise TrajectoryError(first.solver, first.status, first.detail + tried) from None
