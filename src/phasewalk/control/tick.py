@@ -176,13 +176,21 @@ class CondensedQP(_Base):
         self._eval()
         out = self._out
         c_mat = out["Ct"].T
-        if self._initialized:
+        warm = self._initialized
+        if warm:
             self.qp.update(H=out["H"], g=out["g"], C=c_mat, l=out["l"], u=out["u"])
         else:
             self.qp.init(out["H"], out["g"], None, None, c_mat, out["l"], out["u"])
             self._initialized = True
         self.qp.solve()
         info = self.qp.results.info
+        if warm and info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
+            # A warm start from the previous tick's primal-dual point can stall when the active
+            # set changes (measured: 1996 iterations at a dual residual of 1.9e-9 against
+            # eps_abs 1e-10 in a pushed walk, where a cold start solves in 11): retry cold once.
+            self.qp.init(out["H"], out["g"], None, None, c_mat, out["l"], out["u"])
+            self.qp.solve()
+            info = self.qp.results.info
         if info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
             self._initialized = False
             raise ControlError("proxqp", info.status.name,
