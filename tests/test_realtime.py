@@ -198,3 +198,98 @@ def test_auto_strategy_chooses_by_predicted_prospects(case) -> None:
     assert reply is not None and len(sup.replans) == 1
     assert "chosen:" in reply.text and "com_surface (H = 1): it takes a joint" in reply.text
     assert sup.last_prospects[1].better_than(sup.last_prospects[0])
+
+
+def test_sole_ankle_x_is_the_swing_curve_at_the_sole_phases() -> None:
+    """The sole heights' x_Sw(s_j) (one product with a matrix read off the curve once) equals
+    the swing Bézier curve evaluated at each of ``SOLE_PHASES`` (1e-12 m)."""
+    from phasewalk.trajectory.algorithm2 import SOLE_PHASES
+    from phasewalk.trajectory.bezier import bezier
+    from phasewalk.trajectory.curves import swing_control_points
+    from phasewalk.trajectory.sole import SoleGround
+
+    ground = np.array([[0.0, 0.0], [0.3, 0.1], [0.6, 0.05], [0.9, 0.14]])
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        lift = np.r_[rng.uniform(0.2, 0.4), rng.uniform(-0.1, 0.1), 0.1]
+        lift_v, v_td = rng.uniform(-1.0, 1.0, 3), rng.uniform(-1.0, 1.0, 3)
+        land = np.r_[rng.uniform(0.7, 0.9), rng.uniform(-0.1, 0.1), 0.14]
+        dur = rng.uniform(0.05, 0.5)
+        sole = SoleGround.of(ground, 0.2, 0.01, lift, lift_v, land, dur)
+        assert sole is not None
+        ctrl = np.array(swing_control_points(lift, lift_v, land, v_td, np.zeros(3), dur))
+        want = [float(bezier(ctrl, s)[0]) for s in SOLE_PHASES]
+        np.testing.assert_allclose(sole.ankle_x(v_td), want, atol=1e-12)
+
+
+def test_replanned_steps_start_from_the_old_solution_and_reach_the_cold_fixed_point(
+        case, monkeypatch) -> None:
+    """A re-plan's steps start Algorithm 2 from the old solution of the same step (one solve
+    when the sole heights do not change); they reach what the cold path (a solve without the
+    sole rows, then the fixed point) reaches: touchdown velocities and curves to 1e-7, the
+    same sole heights, and those heights are the solution's own (the fixed point holds)."""
+    import sys
+
+    from phasewalk.trajectory.algorithm2 import SOLE_PHASES
+    from phasewalk.trajectory.sole import SoleGround
+
+    problem, biped, p, nom = case
+    t, state = pushed_state(p, problem.push)
+    res = solve_replan(p, problem.planner, problem.replanning, t, state, step=3,
+                       swing_foot=nom.at(t)[0][6:9])
+    fast = regenerate(nom, res.plan, biped, from_step=3, steps=2)
+    module = sys.modules["phasewalk.trajectory.regenerate"]
+    monkeypatch.setattr(module, "_guesses", lambda nominal: {})
+    cold = regenerate(nom, res.plan, biped, from_step=3, steps=2)
+    n = len(SOLE_PHASES)
+    for a, b in zip(fast.steps[-2:], cold.steps[-2:], strict=True):
+        assert a.index == b.index
+        np.testing.assert_allclose(a.touchdown_velocity, b.touchdown_velocity, atol=1e-7)
+        np.testing.assert_allclose(a.swing_control, b.swing_control, atol=1e-7)
+        np.testing.assert_array_equal(a.parameters[-n:], b.parameters[-n:])
+    rec = fast.steps[-1]  # step 4, from its lift-off: its sole ground, its own heights
+    plan_step = next(s for s in res.plan.steps if s.index == rec.index)
+    prev = fast.steps[-2]
+    sole = SoleGround.of(fast.ground, biped.foot.length, problem.trajectory.sole_clearance,
+                         prev.stance_ankle, prev.post_swing_velocity, rec.landing,
+                         plan_step.duration)
+    assert sole is not None
+    np.testing.assert_array_equal(sole.heights(rec.touchdown_velocity), rec.parameters[-n:])
+
+
+def test_replanner_warm_up_leaves_no_warm_start(case) -> None:
+    """The supervisor's dry re-plan before the loop does not leak into the walk: its solver's
+    first re-plan is a cold solve (same iterations and cost as a fresh solver's), the next
+    one is warm (fewer iterations), and ``forget`` makes the one after cold again."""
+    from phasewalk.planner import ReplanSolver
+    from phasewalk.sim.supervisor import Replanner
+
+    problem, biped, p, nom = case
+    r = problem.replanning
+    sup = Replanner(problem, biped, p, nom)
+    (solver,) = sup._solvers.values()
+    assert not solver.has_warm_start
+    t, state = pushed_state(p, problem.push)
+    args = (p, problem.planner, r, t, state)
+    swing = nom.at(t)[0][6:9]
+    cold = ReplanSolver(r.horizon, r.strategy, problem.planner.gravity).solve(
+        *args, step=3, swing_foot=swing)
+    first = solver.solve(*args, step=3, swing_foot=swing)
+    assert (first.iterations, first.cost) == (cold.iterations, cold.cost)
+    warm = solver.solve(*args, step=3, swing_foot=swing)
+    assert solver.has_warm_start and warm.iterations < cold.iterations
+    solver.forget()
+    again = solver.solve(*args, step=3, swing_foot=swing)
+    assert (again.iterations, again.cost) == (cold.iterations, cold.cost)
+
+
+def test_collector_is_paused_inside_the_loop_only() -> None:
+    """``collector_paused`` turns Python's cyclic collector off for the loop and back on."""
+    import gc
+
+    from phasewalk.sim.walk import collector_paused
+
+    assert gc.isenabled()
+    with collector_paused():
+        assert not gc.isenabled()
+    assert gc.isenabled()

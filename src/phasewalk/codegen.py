@@ -45,6 +45,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "MANIFEST",
+    "QP_MAX_ITER",
     "Build",
     "CodegenError",
     "GeneratedLibrary",
@@ -337,19 +338,28 @@ int main(void) {{
     return makefile
 
 
+QP_MAX_ITER = 50
+"""Active-set iterations of a generated SQP's ``qrqp`` sub-problem (Algorithm 2: 6 variables,
+43 rows; the re-planning NLP: a few more); a sub-problem that needs more belongs to a solve
+that is failing anyway (measured: the successful warm-started solves of the re-plan bench
+need far fewer, and outcomes and solutions are unchanged)."""
+
+
 def algorithm2_sqp_options() -> dict[str, Any]:
     """``sqpmethod`` options of the generated Algorithm 2 solver.
 
     Exact Hessian of the Lagrangian, ``qrqp`` sub-problems, tight tolerances (IPOPT's run at
     ``tol`` 1e-12): from the naive touchdown x0 it reaches IPOPT's optimum in 1–5 iterations on
     every step of the bundled plans. Failures are not raised (generated code cannot): the
-    caller certifies the solution (:func:`certify`).
+    caller certifies the solution (:func:`certify`). Each ``qrqp`` sub-problem stops after
+    ``QP_MAX_ITER`` active-set iterations (qrqp's default 1000 let a stalling SQP spend
+    100 ms per iteration, 2 s per failed solve, on hard re-planned swings).
     """
     return {"qpsol": "qrqp", "print_time": False, "print_header": False,
             "print_iteration": False, "print_status": False, "error_on_fail": False,
             "max_iter": 100, "tol_pr": 1e-12, "tol_du": 1e-10,
             "qpsol_options": {"print_iter": False, "print_header": False, "print_info": False,
-                              "error_on_fail": False}}
+                              "error_on_fail": False, "max_iter": QP_MAX_ITER}}
 
 
 @dataclass(frozen=True, slots=True)

@@ -36,7 +36,8 @@ from phasewalk.problem import Problem, load_problem
 from phasewalk.sim import simulate
 from phasewalk.sim.prospects import predict
 from phasewalk.sim.reference import StepReference
-from phasewalk.sim.walk import FIRST_STEPS, Replanner, Solvers, prepared_controller
+from phasewalk.sim.walk import (FIRST_STEPS, Replanner, Solvers, collector_paused,
+                                prepared_controller)
 from phasewalk.trajectory import NominalTrajectory, complete, generate, regenerate
 
 __all__ = ["suite"]
@@ -86,37 +87,41 @@ def _replan_samples(problem: Problem, biped: Biped, nominal: NominalTrajectory,
     s3 = next(s for s in nominal.plan.steps if s.index == 3)
     n_first = r.horizon + 3 if adoption else FIRST_STEPS
     out: dict[str, list[float]] = {k: [] for k in ("first", "rest", "first_cpu", "rest_cpu")}
-    for _ in range(rounds):
-        for t, start in _events(problem, nominal):
-            p_ref, dp_ref, _ = nominal.step_reference(3, t)
-            swing = p_ref[6:9]
-            q, v = biped.solve_inverse_kinematics(s3.stance, p_ref, dp_ref, np.asarray(s3.foot))
-            v = v.copy()
-            v[0:3] += start[3:6] - dp_ref[0:3]
-            t0, c0 = time.perf_counter(), time.thread_time()
-            try:  # the Replanner's path (sim/walk.py, Replanner._replan)
-                solver = ReplanSolver(r.horizon, r.strategy, problem.planner.gravity,
-                                      solvers.replan)
-                res = solver.solve(nominal.plan, problem.planner, r, t, start, step=3,
-                                   swing_foot=swing)
-                first = regenerate(nominal, res.plan, biped, from_step=3,
-                                   solver=solvers.algorithm2, steps=n_first)
-                new_ref = StepReference(first, res.plan)
-                if adoption:  # as Replanner._adopt
-                    args = (3, t, q, v, r.horizon + 2, nominal.com_offset)
-                    for pl, ref in ((nominal.plan, old_ref), (res.plan, new_ref)):
-                        predict(biped, problem.control, pl, ref, *args)
-                        predict(biped, problem.control, pl, ref, *args, rollout=False,
-                                error=False)
-                t1, c1 = time.perf_counter(), time.thread_time()
-                full = complete(first, biped, solver=solvers.algorithm2, previous=nominal)
-                StepReference(full, res.plan)
-                t2, c2 = time.perf_counter(), time.thread_time()
-            except Exception:  # noqa: BLE001 - an infeasible re-plan is not a latency sample
-                continue
-            for key, v in (("first", t1 - t0), ("rest", t2 - t1), ("first_cpu", c1 - c0),
-                           ("rest_cpu", c2 - c1)):
-                out[key].append(v)
+    # One untimed event first: the supervisor runs this path once before its loop starts
+    # (Replanner._warm_up), so its first re-plan does not pay for first calls either.
+    events = _events(problem, nominal)
+    for i, (t, start) in enumerate([events[0], *events * rounds]):
+        p_ref, dp_ref, _ = nominal.step_reference(3, t)
+        swing = p_ref[6:9]
+        q, v = biped.solve_inverse_kinematics(s3.stance, p_ref, dp_ref, np.asarray(s3.foot))
+        v = v.copy()
+        v[0:3] += start[3:6] - dp_ref[0:3]
+        t0, c0 = time.perf_counter(), time.thread_time()
+        try:  # the Replanner's path (sim/walk.py, Replanner._replan)
+            solver = ReplanSolver(r.horizon, r.strategy, problem.planner.gravity,
+                                  solvers.replan)
+            res = solver.solve(nominal.plan, problem.planner, r, t, start, step=3,
+                               swing_foot=swing)
+            first = regenerate(nominal, res.plan, biped, from_step=3,
+                               solver=solvers.algorithm2, steps=n_first)
+            new_ref = StepReference(first, res.plan)
+            if adoption:  # as Replanner._adopt
+                args = (3, t, q, v, r.horizon + 2, nominal.com_offset)
+                for pl, ref in ((nominal.plan, old_ref), (res.plan, new_ref)):
+                    predict(biped, problem.control, pl, ref, *args)
+                    predict(biped, problem.control, pl, ref, *args, rollout=False,
+                            error=False)
+            t1, c1 = time.perf_counter(), time.thread_time()
+            full = complete(first, biped, solver=solvers.algorithm2, previous=nominal)
+            StepReference(full, res.plan)
+            t2, c2 = time.perf_counter(), time.thread_time()
+        except Exception:  # noqa: BLE001 - an infeasible re-plan is not a latency sample
+            continue
+        if i == 0:
+            continue
+        for key, v in (("first", t1 - t0), ("rest", t2 - t1), ("first_cpu", c1 - c0),
+                       ("rest_cpu", c2 - c1)):
+            out[key].append(v)
     return out
 
 
@@ -149,8 +154,9 @@ def _loop_rows(problem: Problem, biped: Biped, solvers: Solvers) -> list[Row]:
             cpu_sup.append(time.thread_time() - c0)
         return out
 
-    res = simulate(problem, nominal, plan=p, biped=biped, supervisor=supervisor,
-                   controller=policy)
+    with collector_paused():  # as run_walk
+        res = simulate(problem, nominal, plan=p, biped=biped, supervisor=supervisor,
+                       controller=policy)
     what = f"{len(res.t)} ticks, {'completed' if res.outcome.completed else 'FAILED'}, " \
            f"{len(sup.replans)} re-plan"
     wall, cpu = Timing.of(policy.wall), Timing.of(policy.cpu)

@@ -124,6 +124,16 @@ class ReplanSolver:
         self.solver_name = solver.name() if self.replacement else str(solver)
         self._warm: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
+    @property
+    def has_warm_start(self) -> bool:
+        """Whether the next :meth:`solve` starts from this object's last solution."""
+        return self._warm is not None
+
+    def forget(self) -> None:
+        """Drop the stored warm start: the next :meth:`solve` starts from the keyframes (e.g.
+        after a warm-up solve before a control loop)."""
+        self._warm = None
+
     def solve(self, nominal: Plan, planner: Planner, replanning: Replanning, t: float,
               state: np.ndarray | tuple[float, ...], *, step: int | None = None,
               weights: ReplanWeights | None = None, warm_start: bool = True,

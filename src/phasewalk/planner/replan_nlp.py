@@ -291,8 +291,10 @@ def _solver_options(solver: str) -> dict[str, object]:
     else:
         opts = {"qpsol": "qrqp", "print_time": False, "print_header": False,
                 "print_iteration": False, "print_status": False,
+                # qrqp's default of 1000 active-set iterations per sub-problem lets a
+                # stalling SQP take tens of ms per iteration (as phasewalk.codegen.QP_MAX_ITER)
                 "qpsol_options": {"print_iter": False, "print_header": False,
-                                  "print_info": False, "error_on_fail": False},
+                                  "print_info": False, "error_on_fail": False, "max_iter": 50},
                 "tol_pr": 1e-11, "tol_du": 1e-9, "max_iter": 100, "error_on_fail": False}
     # Trial points off the feasible region can make an orbital energy negative (NaN square
     # roots); the line search rejects them, so CasADi's warning about each one is noise.

@@ -216,6 +216,47 @@ class Replanner:
                     r.horizon, r.strategy, g, self.solvers.replan)}
             for stance in Stance:
                 algorithm2(self.biped, stance, self.solvers.algorithm2)
+            self._warm_up()
+
+    def _warm_up(self) -> None:
+        """One dry re-plan of the undisturbed nominal in the middle of its second step, on
+        the path :meth:`_replan` takes (NLP, plan, Algorithm 2, references, the adoption
+        check's predictions, the rest of the horizon): every Function those build on first
+        use exists, and every solver (a generated twin's code and work memory) has run once,
+        before the loop starts (measured: the first call of a generated re-planning NLP took
+        66 ms, later ones 1 ms). The solvers' warm starts are dropped after it, so the walk's
+        first re-plan starts as without it; a failing warm-up is only logged."""
+        nominal, r = self.nominal, self.problem.replanning
+        rec = nominal.steps[min(1, len(nominal.steps) - 1)]
+        t = 0.5 * (rec.t_start + rec.t_end)
+        p, dp, _ = nominal.step_reference(rec.index, t)
+        start = nominal.com_state(p[0:3], dp[0:3])
+        judged = r.strategy is ReplanStrategy.AUTO or r.adoption is Adoption.PREDICTED
+        h_max = max(h for _, h in self._solvers)
+        n_first = max(FIRST_STEPS, h_max + 3 if judged else 0)
+        a2 = self.solvers.algorithm2
+        for (strategy, h), solver in self._solvers.items():
+            settings = dataclasses.replace(r, strategy=strategy, horizon=h)
+            try:
+                result = solver.solve(self.plan, self.problem.planner, settings, t, start,
+                                      step=rec.index, swing_foot=p[6:9])
+                first = regenerate(nominal, result.plan, self.biped, from_step=rec.index,
+                                   solver=a2, steps=n_first)
+                ref = StepReference(first, result.plan)
+                if judged:
+                    q, v = self.biped.solve_inverse_kinematics(rec.stance, p, dp,
+                                                               rec.stance_ankle)
+                    args = (rec.index, t, q, v, h_max + 2, nominal.com_offset)
+                    for pl, rf in ((self.plan, StepReference(nominal, self.plan)),
+                                   (result.plan, ref)):
+                        predict(self.biped, self.problem.control, pl, rf, *args)
+                        predict(self.biped, self.problem.control, pl, rf, *args,
+                                rollout=False, error=False)
+                complete(first, self.biped, solver=a2, previous=nominal)
+            except PhasewalkError as e:
+                _LOG.debug("warm-up re-plan (%s, H = %d) failed: %s", strategy.value, h, e)
+            finally:
+                solver.forget()
 
     def __call__(self, state: TickState) -> Retarget | None:
         """Classify the measured CoM state; re-plan after a disturbance that left R; hand

@@ -9,8 +9,10 @@ loop.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
-from collections.abc import Callable, Mapping
+import gc
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -27,8 +29,8 @@ from phasewalk.sim.supervisor import FIRST_STEPS, ReplanRecord, Replanner, Solve
 from phasewalk.trajectory import NominalTrajectory, generate
 from phasewalk.trajectory.reach import terrain_plan
 
-__all__ = ["FIRST_STEPS", "ReplanRecord", "Replanner", "Solvers", "Walk", "prepared_controller",
-           "run_walk"]
+__all__ = ["FIRST_STEPS", "ReplanRecord", "Replanner", "Solvers", "Walk", "collector_paused",
+           "prepared_controller", "run_walk"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -91,8 +93,9 @@ def run_walk(problem: Problem, *, replan_on: bool | None = None, biped: Biped | 
     sup = Replanner(problem, biped, nominal_plan, nominal, enabled=on, solvers=solvers)
     controller = prepared_controller(biped, problem, nominal, solvers.qp_data)
     watched = sup if progress is None else _Progress(sup, progress, nominal_plan.t_end)
-    result = simulate(problem, nominal, plan=nominal_plan, biped=biped, supervisor=watched,
-                      duration=duration, controller=controller)
+    with collector_paused():
+        result = simulate(problem, nominal, plan=nominal_plan, biped=biped, supervisor=watched,
+                          duration=duration, controller=controller)
     bundle = _align(result.t, np.asarray(sup.times), np.asarray(sup.regions))
     # A re-plan's second hand-over (the rest of its horizon) is not a new re-plan: its time is
     # the record's rest_time.
@@ -121,6 +124,24 @@ def prepared_controller(biped: Biped, problem: Problem, nominal: NominalTrajecto
         p, dp, ddp = reference(step, rec.t_end - 1e-3)
         controller.qp(stance).solve(rec.q, rec.v_minus, p, dp, ddp)
     return controller
+
+
+@contextlib.contextmanager
+def collector_paused() -> Iterator[None]:
+    """Python's cyclic garbage collector off while a control loop runs (on again after it).
+
+    Objects without reference cycles are freed as before; a collection pass landing inside a
+    tick cost that tick 40–180 µs (generation 0) or 1.6 ms (generation 1), measured in the
+    Section 7.3 walk, where the tick budget is 200 µs. A loop creates little cyclic garbage,
+    which the first collection after it frees.
+    """
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
 
 
 def _align(t: np.ndarray, times: np.ndarray, regions: np.ndarray) -> np.ndarray:

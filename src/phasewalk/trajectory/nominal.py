@@ -351,7 +351,12 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
     """Algorithm 2 for plan steps ``start`` ≤ i < ``stop`` (None: to the end); ``first_lift``
     = (ζ_{k−1} [s], lift-off terrain height [m]) when the first step starts mid-swing (see
     :func:`partial_clearance`); ``guesses``: start points x0 by step index (a re-plan's old
-    solutions), else the last step of the same stance's solution, else the naive touchdown."""
+    solutions), else the last step of the same stance's solution, else the naive touchdown.
+    A step with a guess starts its sole heights' fixed point from the guess's touchdown
+    velocity, without the solve without the sole rows a cold step needs first: one solve
+    when the heights do not change (the re-plan path; measured: the old solution is a start
+    the generated SQP continues from, while its old multipliers, from a swing that started at
+    lift-off, made it stall or take 100 ms)."""
     records: list[StepRecord] = []
     warm: dict[Stance, dict[str, np.ndarray]] = {}
     end = len(plan.steps) if stop is None else min(stop, len(plan.steps))
@@ -409,6 +414,8 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
                              settings.sole_clearance, lift, lift_v, landing, s.duration)
         if sole is None:
             solve(None)
+        elif guess is not None:
+            sole_heights_fixed_point(sole, solve, guess[:3])
         else:  # the swing without the sole rows first: a start an SQP can continue from
             first_guess = solve(np.full(len(SOLE_PHASES), -1e3))
             sole_heights_fixed_point(sole, solve, first_guess)

@@ -21,9 +21,11 @@ ankle clearance is the sole's — and :meth:`SoleGround.of` returns None.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+import casadi as ca
 import numpy as np
 
 from phasewalk.trajectory.algorithm2 import SOLE_PHASES, SOLE_RAMP, SOLE_REACH_MARGIN
@@ -36,6 +38,19 @@ MAX_PASSES = 4
 """Largest number of Algorithm 2 solves per step for the sole heights' fixed point."""
 
 _RAMP = np.array([min(1.0, s / SOLE_RAMP, (1.0 - s) / SOLE_RAMP) for s in SOLE_PHASES])
+
+
+@functools.cache
+def _ankle_x_matrix() -> np.ndarray:
+    """M (24×4) with x_Sw(s_j) = M (x_lift, T ẋ_lift, x_landing, T v_td,x) at ``SOLE_PHASES``:
+    the swing curve's x is linear in those (its control points are), so M is read off the
+    curve at unit inputs once, and the sole heights of a swing cost one small product (24
+    curve evaluations cost ~0.5 ms, a casadi call from Python ~50 µs)."""
+    lift, lift_v, land, v_td = (ca.SX.sym(n, 3) for n in ("lift", "lift_v", "landing", "v_td"))
+    ctrl = swing_control_points(lift, lift_v, land, v_td, ca.SX.zeros(3), 1.0)
+    x = ca.vertcat(*[bezier(ctrl, s)[0] for s in SOLE_PHASES])
+    inputs = ca.vertcat(lift[0], lift_v[0], land[0], v_td[0])
+    return np.array(ca.evalf(ca.jacobian(x, inputs)))
 
 
 def ground_patches(ground: np.ndarray) -> np.ndarray:
@@ -85,10 +100,10 @@ class SoleGround:
 
     def ankle_x(self, touchdown_velocity: np.ndarray) -> np.ndarray:
         """x_Sw(s_j) at ``SOLE_PHASES`` for a touchdown velocity [m]."""
-        ctrl = np.array(swing_control_points(self.lift, self.lift_velocity, self.landing,
-                                             np.asarray(touchdown_velocity, float),
-                                             np.zeros(3), self.duration))
-        return np.array([float(bezier(ctrl, s)[0]) for s in SOLE_PHASES])
+        t = self.duration
+        return _ankle_x_matrix() @ np.array([self.lift[0], t * self.lift_velocity[0],
+                                             self.landing[0],
+                                             t * float(touchdown_velocity[0])])
 
     def heights(self, touchdown_velocity: np.ndarray) -> np.ndarray:
         """h_j = D(x(s_j)) + c w(s_j) [m], one per ``SOLE_PHASES``; the dilation of sample j
