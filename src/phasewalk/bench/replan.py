@@ -32,13 +32,13 @@ from phasewalk.control import QPSolution
 from phasewalk.model import Biped, load_biped
 from phasewalk.planner import ReplanSolver, plan, pushed_state
 from phasewalk.planner.automaton import Automaton, classifier
-from phasewalk.problem import Problem, load_problem
+from phasewalk.problem import Problem, Stance, load_problem
 from phasewalk.sim import simulate
 from phasewalk.sim.prospects import predict
 from phasewalk.sim.reference import StepReference
 from phasewalk.sim.walk import (FIRST_STEPS, Replanner, Solvers, collector_paused,
                                 prepared_controller)
-from phasewalk.trajectory import NominalTrajectory, complete, generate, regenerate
+from phasewalk.trajectory import NominalTrajectory, algorithm2, complete, generate, regenerate
 
 __all__ = ["suite"]
 
@@ -86,6 +86,7 @@ def _replan_samples(problem: Problem, biped: Biped, nominal: NominalTrajectory,
     old_ref = StepReference(nominal, nominal.plan)
     s3 = next(s for s in nominal.plan.steps if s.index == 3)
     n_first = r.horizon + 3 if adoption else FIRST_STEPS
+    a2 = {st: algorithm2(biped, st, solvers.algorithm2) for st in Stance}  # as the Replanner
     out: dict[str, list[float]] = {k: [] for k in ("first", "rest", "first_cpu", "rest_cpu")}
     # One untimed event first: the supervisor runs this path once before its loop starts
     # (Replanner._warm_up), so its first re-plan does not pay for first calls either.
@@ -102,8 +103,8 @@ def _replan_samples(problem: Problem, biped: Biped, nominal: NominalTrajectory,
                                   solvers.replan)
             res = solver.solve(nominal.plan, problem.planner, r, t, start, step=3,
                                swing_foot=swing)
-            first = regenerate(nominal, res.plan, biped, from_step=3,
-                               solver=solvers.algorithm2, steps=n_first)
+            first = regenerate(nominal, res.plan, biped, from_step=3, solver=a2,
+                               steps=n_first)
             new_ref = StepReference(first, res.plan)
             if adoption:  # as Replanner._adopt
                 args = (3, t, q, v, r.horizon + 2, nominal.com_offset)
@@ -112,7 +113,7 @@ def _replan_samples(problem: Problem, biped: Biped, nominal: NominalTrajectory,
                     predict(biped, problem.control, pl, ref, *args, rollout=False,
                             error=False)
             t1, c1 = time.perf_counter(), time.thread_time()
-            full = complete(first, biped, solver=solvers.algorithm2, previous=nominal)
+            full = complete(first, biped, solver=a2, previous=nominal)
             StepReference(full, res.plan)
             t2, c2 = time.perf_counter(), time.thread_time()
         except Exception:  # noqa: BLE001 - an infeasible re-plan is not a latency sample

@@ -91,6 +91,7 @@ from phasewalk.sim.prospects import JOINT_SCALE, Prospect, predict
 from phasewalk.sim.reference import Retarget, StepReference, TickState
 from phasewalk.sim.result import Event, EventKind
 from phasewalk.trajectory import NominalTrajectory, algorithm2, complete, regenerate
+from phasewalk.trajectory.algorithm2 import Algorithm2
 
 __all__ = ["AUTO_CANDIDATES", "FIRST_STEPS", "TORQUE_VETO", "ReplanRecord", "Replanner", "Solvers"]
 
@@ -194,6 +195,7 @@ class Replanner:
     replans: list[ReplanRecord] = field(default_factory=list)
     tick_times: list[float] = field(default_factory=list)
     _solvers: dict[tuple[ReplanStrategy, int], ReplanSolver] = field(default_factory=dict)
+    _algorithm2: dict[Stance, Algorithm2] = field(default_factory=dict)
     compute_time: float = 0.0
     last_prospects: tuple[Prospect, Prospect] | None = None
     last_choice: str = ""
@@ -214,8 +216,8 @@ class Replanner:
             else:
                 self._solvers = {(r.strategy, r.horizon): ReplanSolver(
                     r.horizon, r.strategy, g, self.solvers.replan)}
-            for stance in Stance:
-                algorithm2(self.biped, stance, self.solvers.algorithm2)
+            self._algorithm2 = {stance: algorithm2(self.biped, stance, self.solvers.algorithm2)
+                                for stance in Stance}
             self._warm_up()
 
     def _warm_up(self) -> None:
@@ -234,7 +236,7 @@ class Replanner:
         judged = r.strategy is ReplanStrategy.AUTO or r.adoption is Adoption.PREDICTED
         h_max = max(h for _, h in self._solvers)
         n_first = max(FIRST_STEPS, h_max + 3 if judged else 0)
-        a2 = self.solvers.algorithm2
+        a2 = self._algorithm2
         for (strategy, h), solver in self._solvers.items():
             settings = dataclasses.replace(r, strategy=strategy, horizon=h)
             try:
@@ -296,7 +298,7 @@ class Replanner:
         else:
             start = np.r_[p_ref[0:3] + self.nominal.com_offset, dp_ref[0:3] + self._jump]
         self._jump = None
-        a2 = self.solvers.algorithm2
+        a2 = self._algorithm2
         auto = r.strategy is ReplanStrategy.AUTO
         judged = auto or r.adoption is Adoption.PREDICTED
         # what the robot needs before its second landing, and what the adoption check looks

@@ -84,8 +84,10 @@ __all__ = ["KNEE_MARGIN", "LIFT_OFF_TOLERANCE", "PARAMETERS", "REACH_PHASES", "S
            "Algorithm2", "SolverChoice", "StepSolution", "Touchdown", "algorithm2",
            "default_options"]
 
-SolverChoice: TypeAlias = str | ca.Function | Mapping[Stance, ca.Function]
-"""An ``nlpsol`` plugin name, a solver Function (e.g. a generated twin), or one per stance."""
+SolverChoice: TypeAlias = "str | ca.Function | Mapping[Stance, ca.Function | Algorithm2]"
+"""An ``nlpsol`` plugin name, a solver Function (e.g. a generated twin), or one per stance;
+per stance also a prepared :class:`Algorithm2` (what a control loop's supervisor holds, so a
+re-plan pairs nothing)."""
 
 LIFT_OFF_TOLERANCE = 1e-3
 """ϵ: how fast the lifting (old stance) ankle may move down right after the impact [m/s]."""
@@ -423,11 +425,18 @@ def algorithm2(biped: Biped, stance: Stance, solver: SolverChoice = "ipopt",
         stance: Stance foot of the step (the landing foot is ``stance.other``).
         solver: ``nlpsol`` plugin name; or a solver Function of the same signature (e.g. a
             generated twin, see :meth:`Algorithm2.with_solver`), or a mapping from stance to
-            such Functions (``options`` is then ignored).
+            such Functions or to prepared :class:`Algorithm2` objects, returned as they are
+            (``options`` is then ignored).
         options: Solver options; None for :func:`default_options`.
     """
     if isinstance(solver, Mapping):
         solver = solver[stance]
+    if isinstance(solver, Algorithm2):
+        if solver.stance is not stance:
+            raise TrajectoryError(solver.solver_name, "incompatible",
+                                  f"an Algorithm 2 of the {solver.stance.value} stance given "
+                                  f"for the {stance.value} stance")
+        return solver
     if isinstance(solver, ca.Function):
         base = algorithm2(biped, stance)
         cert = biped.cached(f"algorithm2_kkt_{stance.value}",
