@@ -8,11 +8,13 @@ Rows, each measured beside its baseline in the same run:
 * detection → references, on the path the run-time supervisor takes
   (:meth:`phasewalk.sim.walk.Replanner`: the NLP from a cold start, the plan, Algorithm 2 for the
   re-planned step and the next, their ``StepReference``), over a set of pushes of step 3
-  (+x 0.15–0.3 m/s at 30–90 % of the step), with the generated solvers beside IPOPT; and the
-  rest of the horizon (:func:`~phasewalk.trajectory.complete`) after it;
+  (+x 0.15–0.3 m/s at 30–90 % of the step), with the generated solvers beside IPOPT, after one
+  untimed event (the supervisor's warm-up before its loop); and the rest of the horizon
+  (:func:`~phasewalk.trajectory.complete`) after it;
 * the control tick in the loop: the controller's and the supervisor's time per tick over the
-  Section 7.3 walk with its re-plan, generated QP data, as wall time and as the thread's CPU
-  time (the machine's other processes preempt a wall-clock tick; CPU time does not count that).
+  Section 7.3 walk with its re-plan, generated QP data, the cyclic garbage collector paused as
+  in ``run_walk``, as wall time and as the thread's CPU time (the machine's other processes
+  preempt a wall-clock tick; CPU time does not count that).
 
 The generated solvers are compiled once into the user's cache (``bench.codegen.cached_library``).
 """

@@ -247,7 +247,9 @@ class NominalTrajectory:
     def com_state(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """The CoM state (x, y, z, ẋ, ẏ, ż) the plan is compared with: (p_H + δ, ṗ_H)
         from the floating-base coordinates q[0:3], v[0:3]."""
-        return np.r_[np.asarray(q[0:3], float) + self.com_offset, np.asarray(v[0:3], float)]
+        # np.concatenate, not np.r_ (which costs ~10 µs of index parsing on every tick)
+        return np.concatenate((np.asarray(q[0:3], float) + self.com_offset,
+                               np.asarray(v[0:3], float)))
 
     @property
     def residuals(self) -> tuple[float, ...]:
