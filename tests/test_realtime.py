@@ -114,9 +114,11 @@ def test_measured_latency_is_the_wall_time_and_the_keys_parse(case, tmp_path) ->
     if rec.applied:  # took effect once this machine's wall time had passed
         (event,) = walk.result.events_of(EventKind.REPLAN)
         assert ready - 1e-12 <= event.time <= ready + measured.simulation.control_period
-    else:  # the foot landed first (a loaded machine): dropped at the landing
+    else:  # the foot landed before the first tick at or after ``ready`` (a loaded
+        # machine; references change only at ticks): dropped at the landing
         (event,) = walk.result.events_of(EventKind.REPLAN_FAILED)
-        assert "dropped" in event.text and event.time < ready
+        assert "dropped" in event.text
+        assert event.time < ready + measured.simulation.control_period
     assert dataclasses.replace(measured.replanning, latency=0.0).latency == 0.0
 
 
