@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 PROBLEM = Path(__file__).resolve().parents[1] / "problems" / "push_recovery.toml"
-VARIANTS = ("off", "predicted", "always", "detection", "auto", "auto_detection")
+VARIANTS = ("off", "predicted", "always", "detection", "auto", "auto_detection", "best")
 
 
 def pushes(n: int, seed: int) -> list[dict[str, float]]:
@@ -52,6 +52,10 @@ def walk(job: tuple[dict[str, float], str]) -> dict[str, object]:
     from phasewalk.sim.walk import run_walk
 
     push, variant = job
+    from phasewalk.sim import adoption
+    # "best" (calibration): the best candidate, not compared with the plan in effect; the
+    # worker process runs other variants too, so the rule is set for every job
+    adoption.DEFAULT_RULE = adoption.AdoptionRule(compare=variant != "best")
     pr = load_problem(PROBLEM)
     pr = pr.replace(push=Push((push["dx"], push["dy"], 0.0), at_time=push["time"]))
     if variant == "always":
@@ -63,11 +67,32 @@ def walk(job: tuple[dict[str, float], str]) -> dict[str, object]:
         pr = pr.replace(replanning=dataclasses.replace(pr.replanning,
                                                        strategy=ReplanStrategy.AUTO))
     w = run_walk(pr, replan_on=variant != "off")
-    ev = w.result.events
-    return {**push, "variant": variant, "completed": bool(w.result.outcome.completed),
-            "reason": w.result.outcome.reason,
+    ev, out = w.result.events, w.result.outcome
+    fail = [e for e in ev if e.kind is EventKind.FAILURE]
+    return {**push, "variant": variant, "completed": bool(out.completed),
+            "reason": out.reason, "failure": failure_class(out.reason) if fail else "",
+            "fail_step": fail[0].step if fail else 0,
+            "fail_after": out.time - push["time"] if fail else float("nan"),
             "replans": len(w.result.events_of(EventKind.REPLAN)),
-            "declined": sum(1 for e in ev if e.data.get("declined", 0.0) == 1.0)}
+            "declined": sum(1 for e in ev if e.data.get("declined", 0.0) == 1.0),
+            "replan_failed": [e.text for e in w.result.events_of(EventKind.REPLAN_FAILED)],
+            "replan_text": [e.text for e in w.result.events_of(EventKind.REPLAN)],
+            "replan_data": [e.data for e in w.result.events_of(EventKind.REPLAN)]}
+
+
+FAILURE_CLASSES = (("hip roll", "hip-roll joint limit"), ("knee", "knee joint limit"),
+                   ("hip pitch", "hip-pitch joint limit"), ("joint limit", "other joint limit"),
+                   ("hip too low", "hip too low"), ("trunk", "trunk tilt"),
+                   ("tip", "sole tipping (CoP)"), ("pressure", "sole tipping (CoP)"),
+                   ("yaws", "foot yaws"), ("slip", "slip (friction)"), ("friction", "slip (friction)"),
+                   ("normal force", "foot lifts (normal force)"),
+                   ("touchdown", "no touchdown (reach)"), ("solver", "controller QP failure"))
+
+
+def failure_class(reason: str) -> str:
+    """The failure's class (which limit ended the walk) from the simulator's reason."""
+    low = reason.lower().replace("_", " ")
+    return next((c for key, c in FAILURE_CLASSES if key in low), reason)
 
 
 def main() -> int:
@@ -102,7 +127,68 @@ def main() -> int:
                   and r["completed"]]
         print(f"{v} vs off: {len(better)} survived only with re-planning, {len(worse)} only "
               "without")
+    for v in variants:
+        print(classify([r for r in rows if r["variant"] == v], v))
     return 0
+
+
+def replan_outcome(row: dict[str, object]) -> str:
+    """What re-planning did for one walk: adopted, declined, none found (and why), none."""
+    if row["variant"] == "off":
+        return "off"
+    if row["replans"]:
+        return "adopted"
+    if row["declined"]:
+        return "declined by the adoption check"
+    texts = " ".join(str(t) for t in row["replan_failed"])  # type: ignore[attr-defined]
+    for key, what in (("does not pass over", "backward: CoM does not pass over the stance foot"),
+                      ("must be > 0", "backward: CoM does not pass over the stance foot"),
+                      ("wrong side", "a lateral foot on the wrong side of the line"),
+                      ("Infeasible", "re-planning NLP infeasible"),
+                      ("Invalid_Number", "re-planning NLP failed (invalid number)"),
+                      ("hip_roll", "new poses beyond a hip-roll limit"),
+                      ("leg length", "new poses beyond the leg's reach"),
+                      ("clearance", "Algorithm 2: swing clearance infeasible"),
+                      ("dropped", "dropped: the foot landed before the latency passed")):
+        if key in texts:
+            return f"none found: {what}"
+    return "none attempted (inside R)" if not texts else "none found: other"
+
+
+def push_kind(row: dict[str, object]) -> str:
+    """forward, backward, or lateral towards / away from the stance foot (the larger
+    component; odd steps are left stances on the bundled walk)."""
+    dx, dy = float(row["dx"]), float(row["dy"])  # type: ignore[arg-type]
+    if abs(dx) >= abs(dy):
+        return "forward" if dx > 0 else "backward"
+    side = 1.0 if int(row["step"]) % 2 else -1.0  # type: ignore[call-overload]
+    return "lateral, towards the stance foot" if dy * side > 0 else "lateral, away from it"
+
+
+def classify(rows: list[dict[str, object]], variant: str) -> str:
+    """The failures of one variant: which limit ended the walk, how many steps and seconds
+    after the push, and what re-planning did (a markdown table)."""
+    bad = [r for r in rows if not r["completed"]]
+    lines = [f"\n{variant}: {len(bad)} of {len(rows)} walks fall", "",
+             "| failure | walks | push (dominant component) | steps after the push's | "
+             "s after the push (min-max) | re-planning |", "|---|---|---|---|---|---|"]
+    for cls in sorted({str(r["failure"]) for r in bad}):
+        these = [r for r in bad if r["failure"] == cls]
+        steps = sorted({int(r["fail_step"]) - int(r["step"]) for r in these})  # type: ignore
+        after = [float(r["fail_after"]) for r in these]  # type: ignore[arg-type]
+        outcomes: dict[str, int] = {}
+        for r in these:
+            o = replan_outcome(r)
+            outcomes[o] = outcomes.get(o, 0) + 1
+        kinds: dict[str, int] = {}
+        for r in these:
+            kinds[push_kind(r)] = kinds.get(push_kind(r), 0) + 1
+        lines.append(f"| {cls} | {len(these)} | "
+                     + ", ".join(f"{n}x {k}" for k, n in sorted(kinds.items()))
+                     + f" | {', '.join(map(str, steps))} | "
+                     f"{min(after):.2f}-{max(after):.2f} | "
+                     + "; ".join(f"{n}x {o}" for o, n in sorted(outcomes.items())) + " |")
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":

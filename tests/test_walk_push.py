@@ -237,12 +237,16 @@ def test_second_detection_after_an_early_landing_replans_step_k(problem: Problem
     """Issue 13, item 6: after a first re-plan and an early touchdown of foot 4 (10 ms before
     the planned ζ_3), a second disturbance in step 4 re-plans step 4 from its own reference
     (it used to fail: 'step 4 has stance right in the new plan but left in the nominal').
-    States are the Pinocchio model's, from the analytic IK of the tracked references."""
+    States are the Pinocchio model's, from the analytic IK of the tracked references. Every
+    re-plan is adopted (the keyframe NLP's): with the adoption check the first re-plan keeps
+    the footholds and re-places the lateral feet (issue 21), after which this second push's
+    re-plans need foot 5 3 mm beyond the leg's reach."""
     from phasewalk.model import load_biped
     from phasewalk.sim.reference import Retarget, TickState
     from phasewalk.sim.walk import Replanner
 
     pr = _latency(problem, 0.0)
+    pr = pr.replace(replanning=dataclasses.replace(pr.replanning, adoption=Adoption.ALWAYS))
     biped = load_biped(pr.urdf_path())
     p = plan(pr)
     sup = Replanner(pr, biped, p, generate(p, biped, pr.trajectory))

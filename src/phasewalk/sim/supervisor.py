@@ -46,7 +46,11 @@ an event.
 Adoption (``replanning.adoption``). With ``"predicted"`` (the default) a computed re-plan is
 adopted only when it is predicted to do better on the full-order robot than the plan in effect
 (:mod:`phasewalk.sim.prospects`, from the measured state, over the steps it changes and the
-next two); a declined re-plan is an event with both predictions. ``"always"`` adopts every
+next two; the rule is :mod:`phasewalk.sim.adoption`'s); a declined re-plan is an event with
+both predictions. The candidates weighed (:mod:`phasewalk.sim.candidates`) are the configured
+NLPs' re-plans, and, when judged, the same with their lateral feet re-placed from the disturbed
+lateral state (:mod:`phasewalk.planner.recapture`) and the plan in effect's footholds re-timed
+through the disturbed state with lateral capture. ``"always"`` adopts every
 re-plan (the paper's supervisor). The re-plan starts from the nominal CoM plus the detected
 jump, or from the measured CoM state (``replanning.start = "measured"``).
 
@@ -77,7 +81,7 @@ from phasewalk.exceptions import PhasewalkError
 from phasewalk.model.biped import Biped
 from phasewalk.planner.automaton import Automaton, Classification, Region
 from phasewalk.planner.keyframes import Plan
-from phasewalk.planner.replan import ReplanResult, ReplanSolver
+from phasewalk.planner.replan import ReplanSolver
 from phasewalk.problem import (
     Adoption,
     LatencyModel,
@@ -87,22 +91,20 @@ from phasewalk.problem import (
     ReplanTrigger,
     Stance,
 )
-from phasewalk.sim.prospects import JOINT_SCALE, Prospect, predict
+from phasewalk.sim import adoption
+from phasewalk.sim.adoption import AdoptionRule
+from phasewalk.sim.candidates import Candidate, candidates
+from phasewalk.sim.prospects import Prospect, predict
 from phasewalk.sim.reference import Retarget, StepReference, TickState
 from phasewalk.sim.result import Event, EventKind
 from phasewalk.trajectory import NominalTrajectory, algorithm2, complete, regenerate
 
-__all__ = ["AUTO_CANDIDATES", "FIRST_STEPS", "TORQUE_VETO", "ReplanRecord", "Replanner", "Solvers"]
+__all__ = ["AUTO_CANDIDATES", "FIRST_STEPS", "ReplanRecord", "Replanner", "Solvers"]
 
 _LOG = logging.getLogger(__name__)
 AUTO_CANDIDATES = ((ReplanStrategy.KEYFRAME, 1), (ReplanStrategy.COM_SURFACE, 1),
                    (ReplanStrategy.COM_SURFACE, 2))
 """(strategy, H) the supervisor chooses among under ``replanning.strategy = "auto"``."""
-TORQUE_VETO = 5.0
-"""A re-plan whose references alone demand more than this many times a hip/knee joint's
-torque limit (and more than the plan in effect's) is declined: chosen between two measured
-re-plans, one whose walk failed (its references 1,140 N·m beyond a limit) and one whose walk
-completed (447 N·m beyond); the limits are 150 and 250 N·m (README)."""
 FIRST_STEPS = 2
 """Steps regenerated before a re-plan's first references are ready: the re-planned one and
 the next."""
@@ -197,6 +199,8 @@ class Replanner:
     compute_time: float = 0.0
     last_prospects: tuple[Prospect, Prospect] | None = None
     last_choice: str = ""
+    last_data: dict[str, float] = field(default_factory=dict)
+    rule: AdoptionRule = field(default_factory=lambda: adoption.DEFAULT_RULE)
     _pending: _Pending | None = None
     _prev_v: np.ndarray | None = None
     _prev_dv: np.ndarray | None = None
@@ -262,19 +266,17 @@ class Replanner:
         # at (the steps a re-plan changes and the next two)
         h_max = max(h for _, h in self._solvers)
         n_first = max(FIRST_STEPS, h_max + 3 if judged else 0)
-        found: list[tuple[ReplanResult, NominalTrajectory, StepReference]] = []
+        found: list[tuple[Candidate, NominalTrajectory, StepReference]] = []
         errors = []
-        for (strategy, h), solver in self._solvers.items():
-            settings = dataclasses.replace(r, strategy=strategy, horizon=h)
+        for cand in candidates(self._solvers, self.plan, self.problem.planner, r, state.t,
+                               start, k, p_ref[6:9], judged, errors):
             try:
-                result = solver.solve(self.plan, self.problem.planner, settings, state.t,
-                                      start, step=k, swing_foot=p_ref[6:9])
-                first = regenerate(self.nominal, result.plan, self.biped, from_step=k,
+                first = regenerate(self.nominal, cand.plan, self.biped, from_step=k,
                                    solver=a2, steps=n_first)
             except PhasewalkError as e:
-                errors.append(f"{strategy.value} (H = {h}): {e}" if auto else str(e))
+                errors.append(f"{cand.name}: {e}" if judged else str(e))
                 continue
-            found.append((result, first, StepReference(first, result.plan)))
+            found.append((cand, first, StepReference(first, cand.plan)))
         if not found:
             self.events.append(Event(state.t, EventKind.REPLAN_FAILED,
                                      "re-plan failed, keeping the previous plan: "
@@ -305,73 +307,66 @@ class Replanner:
         ready_full = state.t + ready
         record = ReplanRecord(state.t, k, latency, wall_first, wall_rest, result.cost,
                               result.plan)
-        text = (f"{result.strategy.value} re-plan (H = {result.horizon}) of step {k} detected "
+        what = (f"{result.strategy.value} re-plan (H = {result.horizon})" if result.horizon
+                else "re-plan keeping the footholds")
+        text = (f"{what} of step {k} detected "
                 f"at t = {state.t:.4f} s: σ = {c.sigma:.4g} m²/s², ρ = {c.rho:.4g}; latency "
                 f"{1e3 * latency:.2f} ms ({r.latency_model.value}); wall time "
                 f"{1e3 * wall_first:.2f} ms to steps {k}-{first.steps[-1].index}, "
                 f"{1e3 * wall_rest:.2f} ms for the rest")
-        if auto and self.last_choice:
+        if judged and self.last_choice:
             text += f"; chosen: {self.last_choice}"
         data = {"latency": latency, "wall_first": wall_first, "wall_rest": wall_rest,
-                "detected": state.t, "cost": result.cost, "sigma": c.sigma, "rho": c.rho}
+                "detected": state.t, "cost": result.cost, "sigma": c.sigma, "rho": c.rho,
+                **(self.last_data if judged else {})}
         return _Pending(record, Retarget(result.plan, first_ref, text, data),
                         Retarget(result.plan, full_ref, text, data), first, full,
                         Automaton.from_plan(result.plan, self.problem.robustness),
                         state.t + latency, ready_full)
 
     def _adopt(self, state: TickState,
-               found: list[tuple[ReplanResult, NominalTrajectory, StepReference]],
+               found: list[tuple[Candidate, NominalTrajectory, StepReference]],
                horizon: int) -> int | None:
         """The re-plan to adopt (its index in ``found``), or None (``replanning.adoption =
-        "predicted"``, and ``strategy = "auto"``): each plan's prospects from the measured
-        state (:mod:`phasewalk.sim.prospects`) over the steps the re-plans change and the next
-        two (where they rejoin the plan, and where a disturbance the feet did not catch
-        shows). A re-plan is out when its references alone demand more than ``TORQUE_VETO``
-        times a hip/knee torque limit (and more than the plan in effect's), when it takes a
-        joint closer than ``JOINT_SCALE`` (0.1 rad) to its limit while the plan in effect does
-        not come as close, or when its own prospect is not clean (its CoM leaves the legs'
-        reach within the window and a joint comes within ``JOINT_SCALE`` of its limit: no
-        better bet than the plan in effect); of the others the best (the CoM, flowing over its feet, stays within
-        the legs' reach longest, then the margins' score) is adopted if it beats the plan in
-        effect the same way. A declined re-plan is an event with the predictions."""
+        "predicted"``, and ``strategy = "auto"``): each candidate's prospects and the plan in
+        effect's from the measured state (:mod:`phasewalk.sim.prospects`) over the steps the
+        re-plans change and the next two (where they rejoin the plan, and where a disturbance
+        the feet did not catch shows); the candidates :attr:`rule` vetoes are out, the best of
+        the others (longer within reach, then the higher score) is adopted if :attr:`rule`
+        says it beats the plan in effect (:mod:`phasewalk.sim.adoption`). A declined re-plan is
+        an event with both predictions; an adopted one's numbers go into its event."""
         args = (state.step, state.t, state.q, state.v, horizon + 2, self.nominal.com_offset)
         ctl, old_ref = self.problem.control, StepReference(self.nominal, self.plan)
         keep = predict(self.biped, ctl, self.plan, old_ref, *args)
         keep_d = predict(self.biped, ctl, self.plan, old_ref, *args, rollout=False, error=False)
-        best, reasons = None, []
-        for i, (result, _, ref) in enumerate(found):
-            name = f"{result.strategy.value} (H = {result.horizon})"
-            new = predict(self.biped, ctl, result.plan, ref, *args)
-            new_d = predict(self.biped, ctl, result.plan, ref, *args, rollout=False,
+        best, reasons, rule = None, [], self.rule
+        for i, (cand, _, ref) in enumerate(found):
+            new = predict(self.biped, ctl, cand.plan, ref, *args)
+            new_d = predict(self.biped, ctl, cand.plan, ref, *args, rollout=False,
                             error=False)
-            if new_d.torque_ratio > max(TORQUE_VETO, keep_d.torque_ratio):
-                reasons.append(f"{name}: its references demand {new_d.torque_ratio:.1f} times "
-                               f"a joint's torque limit (the plan in effect's "
-                               f"{keep_d.torque_ratio:.2f})")
-            elif new.joint_margin < min(keep.joint_margin, JOINT_SCALE):
-                reasons.append(f"{name}: it takes a joint within {new.joint_margin:.3f} rad "
-                               f"of its limit (the plan in effect: {keep.joint_margin:.3f} rad)")
-            elif np.isfinite(new.reach) and new.joint_margin < JOINT_SCALE:
-                reasons.append(f"{name}: its predicted CoM leaves the legs' reach after "
-                               f"{new.reach:.3f} s with a joint {new.joint_margin:.3f} rad from "
-                               "its limit (no clean prospect to switch to)")
-            elif not new.better_than(keep):
-                reasons.append(f"{name}: predicted {new.text()} against {keep.text()} for the "
-                               "plan in effect")
+            why = rule.veto(new, new_d, keep, keep_d)
+            if why is not None:
+                reasons.append(f"{cand.name}: {why}")
             elif best is None or new.better_than(best[1]):
+                if best is not None:
+                    reasons.append(f"{found[best[0]][0].name}: predicted {best[1].text()}")
                 best = (i, new)
-        if best is not None:
-            self.last_prospects = (keep, best[1])
-            r = found[best[0]][0]
-            self.last_choice = (f"{r.strategy.value} (H = {r.horizon}), {best[1].text()}"
+            else:
+                reasons.append(f"{cand.name}: predicted {new.text()}")
+        self.last_prospects = (keep, best[1] if best is not None else new)
+        if best is not None and rule.adopt(best[1], keep):
+            self.last_choice = (f"{found[best[0]][0].name}, {best[1].text()} (the plan in "
+                                f"effect: {keep.text()})"
                                 + (f"; not {'; '.join(reasons)}" if reasons else ""))
+            self.last_data = _prospect_data(best[1], keep)
             return best[0]
-        self.last_prospects = (keep, new)
+        if best is not None:
+            reasons.insert(0, f"{found[best[0]][0].name}: predicted {best[1].text()} against "
+                              f"{keep.text()} for the plan in effect")
+        new = best[1] if best is not None else new
         self.events.append(Event(state.t, EventKind.REPLAN_FAILED,
                                  f"re-plan of step {state.step} declined: {'; '.join(reasons)}",
-                                 state.step, {"declined": 1.0, "score_new": new.score,
-                                              "score_keep": keep.score, "reach_new": new.reach,
-                                              "reach_keep": keep.reach}))
+                                 state.step, {"declined": 1.0, **_prospect_data(new, keep)}))
         return None
 
     def _deliver(self, state: TickState) -> Retarget | None:
@@ -437,3 +432,10 @@ class Replanner:
                     dv = self._prev_dv
             self._prev_dv = dv
         self._prev_v = v_hip.copy()
+
+
+def _prospect_data(new: Prospect, keep: Prospect) -> dict[str, float]:
+    """The numbers of an adoption decision (event data)."""
+    return {"score_new": new.score, "score_keep": keep.score, "reach_new": new.reach,
+            "reach_keep": keep.reach, "joint_new": new.joint_margin,
+            "joint_keep": keep.joint_margin}

@@ -1,0 +1,87 @@
+r"""When a candidate re-plan is adopted over the plan in effect (``replanning.adoption =
+"predicted"``), from both plans' predicted prospects (:mod:`phasewalk.sim.prospects`).
+
+Two kinds of test, both on the prospects predicted from the measured state:
+
+* vetoes (:meth:`AdoptionRule.veto`), each a reason with its numbers: the candidate's references
+  alone demand more than ``torque_veto`` times a hip/knee torque limit (and more than the plan
+  in effect's); it takes a joint within ``joint_scale`` of its limit while the plan in effect
+  does not come as close; its own predicted CoM leaves the legs' reach with a joint within
+  ``joint_scale`` of its limit (no clean prospect to switch to);
+* the comparison (:meth:`AdoptionRule.adopt`): of the candidates that pass, the best (longer
+  within reach, then the higher score) is adopted when its predicted CoM stays within the
+  legs' reach at least ``reach_gain`` longer than the plan in effect's, or as long (both over the
+  whole window) with a score higher by ``score_gain``.
+
+The thresholds were calibrated on measured outcomes (README, *Adopting a re-plan only when it
+is predicted to do better*): a seeded set of random pushes other than the one the README's
+survival table is measured on, walked with re-planning off and with every best candidate
+adopted (``AdoptionRule(compare=False)``), each adopted re-plan labelled by whether its walk
+survived where the walk without re-planning did not, or the other way round.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from phasewalk.sim.prospects import JOINT_SCALE, Prospect
+
+__all__ = ["DEFAULT_RULE", "AdoptionRule"]
+
+
+@dataclass(frozen=True, slots=True)
+class AdoptionRule:
+    """Thresholds of the adoption check (module docstring).
+
+    Attributes:
+        torque_veto: Largest |τ| / τ_max of a hip/knee joint a candidate's references alone may
+            demand (beyond the plan in effect's) [-].
+        joint_scale: Joint-limit margin below which a candidate is vetoed [rad].
+        reach_gain: How much longer the candidate's predicted CoM must stay within the legs'
+            reach than the plan in effect's [s].
+        score_gain: How much higher its score must be when both stay within reach [-].
+        compare: False: adopt the best candidate that passes the vetoes without comparing it
+            with the plan in effect (for calibration only).
+    """
+
+    torque_veto: float = 5.0
+    joint_scale: float = JOINT_SCALE
+    reach_gain: float = 0.05
+    score_gain: float = 0.0
+    compare: bool = True
+
+    def veto(self, new: Prospect, new_refs: Prospect, keep: Prospect, keep_refs: Prospect
+             ) -> str | None:
+        """Why a candidate is out (None: it is not).
+
+        Args:
+            new: The candidate's prospect (CoM rolled out, tracking error included).
+            new_refs: Its references alone (``rollout=False, error=False``).
+            keep: The plan in effect's prospect.
+            keep_refs: The plan in effect's references alone.
+        """
+        if new_refs.torque_ratio > max(self.torque_veto, keep_refs.torque_ratio):
+            return (f"its references demand {new_refs.torque_ratio:.1f} times a joint's torque "
+                    f"limit (the plan in effect's {keep_refs.torque_ratio:.2f})")
+        if new.joint_margin < min(keep.joint_margin, self.joint_scale):
+            return (f"it takes a joint within {new.joint_margin:.3f} rad of its limit (the plan "
+                    f"in effect: {keep.joint_margin:.3f} rad)")
+        if np.isfinite(new.reach) and new.joint_margin < self.joint_scale:
+            return (f"its predicted CoM leaves the legs' reach after {new.reach:.3f} s with a "
+                    f"joint {new.joint_margin:.3f} rad from its limit (no clean prospect to "
+                    "switch to)")
+        return None
+
+    def adopt(self, new: Prospect, keep: Prospect) -> bool:
+        """Whether the best candidate ``new`` is adopted over the plan in effect ``keep``."""
+        if not self.compare:
+            return True
+        if np.isfinite(new.reach) or np.isfinite(keep.reach):
+            return bool(new.reach >= keep.reach + self.reach_gain)
+        return new.score > keep.score + self.score_gain
+
+
+DEFAULT_RULE = AdoptionRule()
+"""The rule a :class:`~phasewalk.sim.supervisor.Replanner` uses unless given another."""

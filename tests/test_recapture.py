@@ -1,0 +1,85 @@
+"""Lateral capture (planner/recapture.py) against an independent integration of the PIPM."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from phasewalk.exceptions import PlanningError
+from phasewalk.planner import plan
+from phasewalk.planner.recapture import lateral_flow, recapture_lateral
+from phasewalk.problem import load_problem
+
+PROBLEM = Path(__file__).resolve().parents[1] / "problems" / "push_recovery.toml"
+
+
+@pytest.fixture(scope="module")
+def nominal():
+    return plan(load_problem(PROBLEM))
+
+
+def _integrate(y0: float, yd0: float, foot: float, omega: float, duration: float) -> np.ndarray:
+    """ÿ = ω² (y − y_foot) by scipy (not the closed form)."""
+    sol = solve_ivp(lambda _, s: [s[1], omega**2 * (s[0] - foot)], (0.0, duration),
+                    [y0, yd0], rtol=1e-11, atol=1e-13)
+    return sol.y[:, -1]
+
+
+def test_lateral_flow_matches_integration():
+    a, b = lateral_flow(4.3, 0.37)
+    s = a @ np.array([0.03, -0.2]) + b * 0.11
+    np.testing.assert_allclose(s, _integrate(0.03, -0.2, 0.11, 4.3, 0.37), atol=1e-9)
+
+
+def test_no_push_keeps_the_plan(nominal):
+    s3 = nominal.steps[2]
+    t = 0.5 * (s3.t_start + s3.t_end)
+    p, v, _ = nominal.com_at(t)
+    new = recapture_lateral(nominal, nominal, 3, t, (p[1], v[1]), 0.05, 0.5)
+    for a, b in zip(new.steps, nominal.steps, strict=True):
+        assert a.foot[1] == pytest.approx(b.foot[1], abs=1e-9)
+        assert a.switch_state[4] == pytest.approx(b.switch_state[4], abs=1e-9)
+
+
+def test_push_away_from_the_stance_foot_is_caught(nominal):
+    """A −0.3 m/s lateral push in a left stance: the new feet bring the CoM, integrated by
+    scipy from the pushed state over them, back onto the plan's lateral orbit within two
+    steps, while Algorithm 1's rule (the plan in effect's feet) lets it run away."""
+    s3 = nominal.steps[2]
+    t = 0.5 * (s3.t_start + s3.t_end)
+    p, v, _ = nominal.com_at(t)
+    pushed = (p[1], v[1] - 0.3)
+    new = recapture_lateral(nominal, nominal, 3, t, pushed, 0.05, 0.5)
+    assert all(0.05 - 1e-9 <= (1 if b.stance.value == "left" else -1) * (b.foot[1] - a.foot[1])
+               <= 0.5 + 1e-9 for a, b in zip(new.steps, new.steps[1:]))
+
+    def walk(pl):
+        s = np.array(pushed, float)
+        out = []
+        for st in pl.steps[2:]:
+            t0 = t if st.index == 3 else st.t_start
+            s = _integrate(s[0], s[1], st.foot[1], st.omega, st.t_end - t0)
+            out.append(s)
+        return np.array(out)
+
+    caught, kept = walk(new), walk(nominal)
+    goal = np.array([[s.switch_state[1], s.switch_state[4]] for s in nominal.steps[2:]])
+    # from the switch into step 6 on, the new feet's CoM is on the orbit (y within 1 cm,
+    # ẏ within 0.03 m/s); the old feet's is off by more than 0.2 m
+    assert np.max(np.abs(caught[2:, 0] - goal[2:, 0])) < 0.01
+    assert np.max(np.abs(caught[2:, 1] - goal[2:, 1])) < 0.03
+    assert np.max(np.abs(kept[2:, 0] - goal[2:, 0])) > 0.2
+    # the plan's own states are the integrated ones
+    for st, s in zip(new.steps[2:], caught, strict=True):
+        assert st.switch_state[1] == pytest.approx(s[0], abs=1e-7)
+        assert st.switch_state[4] == pytest.approx(s[1], abs=1e-7)
+    pos, vel, _ = new.com_at(t)
+    assert (pos[1], vel[1]) == pytest.approx(pushed, abs=1e-9)
+
+
+def test_bad_step_names_it(nominal):
+    with pytest.raises(PlanningError, match="step 42"):
+        recapture_lateral(nominal, nominal, 42, 1.0, (0.0, 0.0), 0.05, 0.5)
