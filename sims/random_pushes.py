@@ -84,7 +84,8 @@ FAILURE_CLASSES = (("hip roll", "hip-roll joint limit"), ("knee", "knee joint li
                    ("hip pitch", "hip-pitch joint limit"), ("joint limit", "other joint limit"),
                    ("hip too low", "hip too low"), ("trunk", "trunk tilt"),
                    ("tip", "sole tipping (CoP)"), ("pressure", "sole tipping (CoP)"),
-                   ("yaws", "foot yaws"), ("slip", "slip (friction)"), ("friction", "slip (friction)"),
+                   ("yaws", "foot yaws"), ("slip", "slip (friction)"),
+                   ("friction", "slip (friction)"),
                    ("normal force", "foot lifts (normal force)"),
                    ("touchdown", "no touchdown (reach)"), ("solver", "controller QP failure"))
 

@@ -54,7 +54,7 @@ def test_push_away_from_the_stance_foot_is_caught(nominal):
     pushed = (p[1], v[1] - 0.3)
     new = recapture_lateral(nominal, nominal, 3, t, pushed, 0.05, 0.5)
     assert all(0.05 - 1e-9 <= (1 if b.stance.value == "left" else -1) * (b.foot[1] - a.foot[1])
-               <= 0.5 + 1e-9 for a, b in zip(new.steps, new.steps[1:]))
+               <= 0.5 + 1e-9 for a, b in zip(new.steps, new.steps[1:], strict=False))
 
     def walk(pl):
         s = np.array(pushed, float)

@@ -13,6 +13,13 @@ Phases. Step k runs from the sagittal CoM position x₀ at ζ_{k−1} to its swi
 x = x₀ + (i + ½)/n · (x_s − x₀) (``Push.at_x``: the first control tick with the CoM estimate
 p_H + δ past it).
 
+Started bisection (``push_map(..., start=other_map)``): to compare a strategy with another
+(re-planning off) at a fraction of the simulations, each cell's first probe is the other map's
+limit L of that cell. Survived at L: L + tol is tried, and ``max`` if that survives too, then
+the bracket is halved as above. Failed at L: L − tol is tried, and the bracket [0, L − tol]
+is halved if that fails too. A cell as good as the other one costs two probes, and the
+comparison (at least as good within one grid step, how much better) is exact on the grid.
+
 Survival. Each probe simulates until the end of step k + 2 (two steps after the pushed one, or
 the plan's last landing): survived means no failure until then.
 
@@ -268,9 +275,13 @@ class _Bisection:
     probe: int | None = None
     probes: list[tuple[float, bool, str]] = field(default_factory=list)
     lost: bool = False
+    start: int | None = None
+    _stage: int = 0
 
     def __post_init__(self) -> None:
-        self.probe = self.top
+        self.probe = self.top if self.start is None else min(max(self.start, 1), self.top)
+        if self.probe == self.top:  # the plain bisection
+            self._stage = 2
 
     def key(self, m: int) -> str:
         return (f"{self.strategy.value}|k{self.step}|x{self.at_x:.4f}|{self.direction.value}"
@@ -284,9 +295,19 @@ class _Bisection:
             return
         self.probes.append((round(m * tol, 10), record.survived, record.reason))
         if record.survived:
-            self.lo = m
+            self.lo = max(self.lo, m)
         else:
-            self.hi = m
+            self.hi = m if self.hi is None else min(self.hi, m)
+        if self.start is not None and self._stage < 2 and m < self.top:
+            # a started bisection (module docstring): the start, then one grid step past it
+            # in the direction it went, then ``max`` if it survived that too
+            self._stage += 1
+            if self.hi is None:
+                self.probe = m + 1 if self._stage == 1 else self.top
+                return
+            if self._stage == 1 and self.lo == 0 and m > 1:
+                self.probe = m - 1
+                return
         if self.hi is None or self.hi - self.lo <= 1:
             self.probe = None
         else:
@@ -302,7 +323,8 @@ class _Bisection:
 def push_map(problem: Problem, config: PushMapConfig = PushMapConfig(), *,
              store: RunStore | None = None, workers: int | None = None,
              cluster: str | None = None, pool: Pool | None = None,
-             progress: Callable[[int, int, RunRecord], None] | None = None) -> PushMap:
+             progress: Callable[[int, int, RunRecord], None] | None = None,
+             start: PushMap | None = None) -> PushMap:
     """Measure a push map (module docstring).
 
     Args:
@@ -315,6 +337,8 @@ def push_map(problem: Problem, config: PushMapConfig = PushMapConfig(), *,
         pool: An open :class:`~phasewalk.robustness.pool.Pool` to run on instead of
             ``workers`` and ``cluster`` (left open).
         progress: Called after each probe with (probes done, upper bound of probes, record).
+        start: A measured map (e.g. re-planning off) whose cell limits are each cell's first
+            probe (module docstring), or None.
 
     Raises:
         PhasewalkError: If the problem cannot be planned or has no step of ``config.steps``.
@@ -333,7 +357,13 @@ def push_map(problem: Problem, config: PushMapConfig = PushMapConfig(), *,
             for d in config.directions:
                 for sign in (1, -1):
                     for st in config.strategies:
-                        cells.append(_Bisection(k, ph, x, d, sign, st, top))
+                        first = None
+                        if start is not None:
+                            ref = next((c for c in start.cells if c.step == k
+                                        and abs(c.at_x - x) < 1e-6 and c.direction is d
+                                        and c.sign == sign), None)
+                            first = None if ref is None else int(round(ref.limit / config.tol))
+                        cells.append(_Bisection(k, ph, x, d, sign, st, top, start=first))
     per_cell = 1 + max(1, (top - 1).bit_length())
     total = len(cells) * per_cell
     done = 0
