@@ -163,7 +163,11 @@ class _Run:
         self.impacts: list[ImpactRecord] = []
         self.reset_data: list[tuple[float, StepPlan, StepPlan, np.ndarray, StepReference]] = []
         self.violated = dict.fromkeys(MARGIN_NAMES, False)
+        self.any_violated = False
         self.push_pending = problem.push is not None
+        self.fused: list[Any] = [False, False]
+        """Per stance (left, right): the policy's ``tick_at`` if its QP evaluates references
+        itself, None if not, False until asked."""
         self.lower = biped.joint_lower - limits.joint_tolerance
         self.upper = biped.joint_upper + limits.joint_tolerance
 
@@ -189,13 +193,20 @@ class _Run:
             self._supervise(st)
             step = self.plan.steps[st.index]
             self._maybe_push(st)
-            p, dp, ddp = self.reference(step, st.t)
+            fused = self._fused_tick(step, st.stance)
+            if fused is None:
+                p, dp, ddp = self.reference(step, st.t)
             t0 = time.perf_counter()
             transfer = getattr(self.policy, "load_transfer", None)
             if transfer is not None:
                 transfer(st.stance, st.t - self.last_touchdown)
             try:
-                sol = self.policy(st.stance, st.q, st.v, p, dp, ddp)
+                if fused is None:
+                    sol = self.policy(st.stance, st.q, st.v, p, dp, ddp)
+                else:  # references, QP data and solve in one native call (timed as one)
+                    sol, p, dp, ddp = fused(st.stance, st.q, st.v, st.t,
+                                            self.reference.parameters(step.index),
+                                            step.t_start, step.t_end)
             except ControlError as e:
                 self.events.append(Event(st.t, EventKind.SOLVER_FAILURE, str(e), step.index))
                 return self._fail(st, f"solver failure: {e.status}")
@@ -206,6 +217,8 @@ class _Run:
             commanded = contact_margins(self.contact, tau_ankle, np.asarray(sol.force))
             self._record(st, step, sol, p, tau, tau_ankle, force, margins, solve_time)
             self.log.command_margins.append(commanded)
+            self.log.ground_moment.append(np.array(moment, dtype=float))
+            self.log.command_force.append(np.array(sol.force, dtype=float))
             reason = self._failure(st, step, margins)
             if reason:
                 return self._fail(st, reason)
@@ -215,6 +228,21 @@ class _Run:
             if touched and st.index >= len(self.plan.steps):
                 st.index = len(self.plan.steps) - 1
                 return Outcome(True, "", st.t, st.steps_taken)
+
+    def _fused_tick(self, step: StepPlan, stance: Stance) -> Any:
+        """The policy's ``tick_at`` when it evaluates this step's references itself (a
+        one-call tick on a step-parametrized reference), else None."""
+        side = 0 if stance is Stance.LEFT else 1
+        tick_at = self.fused[side]
+        if tick_at is False:  # not decided yet for this stance
+            tick_at = getattr(self.policy, "tick_at", None)
+            qp = getattr(self.policy, "qp", None)
+            if tick_at is not None and (qp is None or not hasattr(qp(stance), "solve_at")):
+                tick_at = None
+            self.fused[side] = tick_at
+        if tick_at is None or self.reference.parameters(step.index) is None:
+            return None
+        return tick_at
 
     def _integrate(self, st: _State, step: StepPlan, tau: np.ndarray, tau_ankle: np.ndarray,
                    until: float, h: float) -> bool:
@@ -322,15 +350,17 @@ class _Run:
         if abs(q[ROLL]) > self.limits.max_trunk_tilt or abs(q[PITCH]) > self.limits.max_trunk_tilt:
             return "trunk tilted past its limit"
         joints = q[ACTUATED]
-        bad = np.flatnonzero((joints < self.lower) | (joints > self.upper))
-        if bad.size:
-            names = [self.biped.model.names[int(j) + 2] for j in bad]
+        outside = (joints < self.lower) | (joints > self.upper)
+        if outside.any():
+            names = [self.biped.model.names[int(j) + 2] for j in np.flatnonzero(outside)]
             return f"joint limit exceeded: {', '.join(names)}"
         if not self.engine.rigid_contact:
             return self.engine.failure()
         tol = self.limits.contact_tolerance
         if margins[1] < -tol:
             return _VIOLATION_TEXT["normal_force"]
+        if margins.min() >= -tol and not self.any_violated:  # nothing to report or clear
+            return ""
         for name, m in zip(MARGIN_NAMES, margins, strict=True):
             bad_now = m < -tol
             if bad_now and self.enforced:
@@ -340,6 +370,7 @@ class _Run:
                                          f"{_VIOLATION_TEXT[name]} (margin {m:.4g})",
                                          step.index, {name: float(m)}))
             self.violated[name] = bad_now
+        self.any_violated = any(self.violated.values())
         return ""
 
     def _fail(self, st: _State, reason: str) -> Outcome:
@@ -361,4 +392,5 @@ class _Run:
             impacts=tuple(self.impacts), outcome=outcome, wall_time=wall,
             active=shaped("active", 6).astype(bool), residual=arr["residual"],
             command_margins=shaped("command_margins", 5), engine=self.engine.name,
+            ground_moment=shaped("ground_moment", 3), command_force=shaped("command_force", 3),
             reset_map=OutputResetMap(self.biped, self.reset_data))
