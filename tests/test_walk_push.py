@@ -23,8 +23,9 @@ fails with both): the window is 0.02 m/s wide. The test uses its middle, 0.245 m
 with re-planning the lateral footholds are re-searched and the walk completes all 7 steps.
 
 These runs use the default latency model (re-plans take effect 10 ms after detection) and
-adoption check (``replanning.adoption = "predicted"``), except the lateral contrast, which runs
-the paper's supervisor (``adoption = "always"``). With a latency longer than the 74 ms
+adoption check (``replanning.adoption = "predicted"``); the lateral contrast runs with both
+the paper's supervisor (``adoption = "always"``: the NLP's re-plan) and the default (a
+lateral-capture re-plan, issue 21). With a latency longer than the 74 ms
 between the detection and the landing of foot 4 the re-plan is dropped and the walk is the
 walk without re-planning; with 20 ms the references change at detection + 20 ms and not before.
 """
@@ -147,9 +148,10 @@ def test_lateral_push_survived_only_with_replanning(problem: Problem,
                                                     strategy: ReplanStrategy) -> None:
     """At x = 0.7 m a +0.245 m/s lateral jump fails without re-planning and completes with it
     (the lateral footholds re-searched)."""
-    # adoption "always" (the paper's supervisor): with the default adoption check this re-plan
-    # is declined (measured after the sole-clearance rows: predicted CoM out of reach after
-    # 1.57 s with a joint 0.080 rad from its limit) and the walk fails as without re-planning
+    # adoption "always" (the paper's supervisor, the NLP's own lateral feet): with the default
+    # adoption check the NLP's re-plan is vetoed (predicted CoM out of reach after 1.57 s with
+    # a joint 0.072 rad from its limit) and a lateral-capture candidate is adopted instead
+    # (test_lateral_contrast_with_the_default_adoption_adopts_lateral_capture)
     pushed = _with(_lateral(problem, LATERAL_CONTRAST), strategy)
     pushed = pushed.replace(replanning=dataclasses.replace(pushed.replanning,
                                                            adoption=Adoption.ALWAYS))
@@ -160,6 +162,19 @@ def test_lateral_push_survived_only_with_replanning(problem: Problem,
     new = {s.index: s.foot for s in on.replans[0].plan.steps}
     old = {s.index: s.foot for s in plan(problem).steps}
     assert max(abs(new[k][1] - old[k][1]) for k in new if k > 3) > 0.01
+
+
+def test_lateral_contrast_with_the_default_adoption_adopts_lateral_capture(
+        problem: Problem) -> None:
+    """Issue 21: with the default adoption check the lateral contrast's re-plan is the NLP's
+    with its lateral feet re-placed from the pushed lateral state (planner/recapture.py), and
+    the walk completes (without re-planning it falls: the test above)."""
+    pushed = _with(_lateral(problem, LATERAL_CONTRAST), ReplanStrategy.KEYFRAME)
+    on = run_walk(pushed, replan_on=True)
+    assert on.result.outcome.completed and len(on.replans) == 1
+    (event,) = on.result.events_of(EventKind.REPLAN)
+    assert "chosen: keyframe (H = 1) + lateral capture" in event.text
+    assert event.data["reach_new"] > event.data["reach_keep"] + 0.05
 
 
 def test_lateral_push_below_the_contrast_is_survived_without_replanning(
