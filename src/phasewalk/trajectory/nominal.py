@@ -273,7 +273,9 @@ class NominalTrajectory:
     def com_state(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """The CoM state (x, y, z, ẋ, ẏ, ż) the plan is compared with: (p_H + δ, ṗ_H)
         from the floating-base coordinates q[0:3], v[0:3]."""
-        return np.r_[np.asarray(q[0:3], float) + self.com_offset, np.asarray(v[0:3], float)]
+        # np.concatenate, not np.r_ (which costs ~10 µs of index parsing on every tick)
+        return np.concatenate((np.asarray(q[0:3], float) + self.com_offset,
+                               np.asarray(v[0:3], float)))
 
     @property
     def residuals(self) -> tuple[float, ...]:
@@ -389,7 +391,12 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
     """Algorithm 2 for plan steps ``start`` ≤ i < ``stop`` (None: to the end); ``first_lift``
     = (ζ_{k−1} [s], lift-off terrain height [m]) when the first step starts mid-swing (see
     :func:`partial_clearance`); ``guesses``: start points x0 by step index (a re-plan's old
-    solutions), else the last step of the same stance's solution, else the naive touchdown."""
+    solutions), else the last step of the same stance's solution, else the naive touchdown.
+    A step with a guess starts its sole heights' fixed point from the guess's touchdown
+    velocity, without the solve without the sole rows a cold step needs first: one solve
+    when the heights do not change (the re-plan path; measured: the old solution is a start
+    the generated SQP continues from, while its old multipliers, from a swing that started at
+    lift-off, made it stall or take 100 ms)."""
     records: list[StepRecord] = []
     warm: dict[Stance, dict[str, np.ndarray]] = {}
     end = len(plan.steps) if stop is None else min(stop, len(plan.steps))
@@ -479,7 +486,8 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
                 solved.pop("raw", None)  # warm start from the step's usual start
             solve_over_ground(sole, solve, configure, settings.max_touchdown_slope, cold[:3],
                               record, solved.update, search=search,
-                              shapes=SWING_SHAPES if settings.shaped_swings else SWING_SHAPES[:1])
+                              shapes=SWING_SHAPES if settings.shaped_swings else SWING_SHAPES[:1],
+                              start=None if guess is None else guess[:3])
         rec: StepRecord = solved["rec"]  # type: ignore[assignment]
         sol = solved["sol"]  # type: ignore[assignment]
         warm[s.stance] = solved["raw"]  # type: ignore[assignment]

@@ -34,11 +34,13 @@ still clears the terrain.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+import functools
 import dataclasses
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import casadi as ca
 import numpy as np
 
 from phasewalk.exceptions import TrajectoryError, UnreachableError
@@ -67,6 +69,19 @@ MAX_PASSES = 4
 """Largest number of Algorithm 2 solves per step for the sole heights' fixed point."""
 
 _RAMP = np.array([min(1.0, s / SOLE_RAMP, (1.0 - s) / SOLE_RAMP) for s in SOLE_PHASES])
+
+
+@functools.cache
+def _ankle_x_matrix(advance: tuple[float, ...] = SWING_ADVANCE) -> np.ndarray:
+    """M (24×4) with x_Sw(s_j) = M (x_lift, T ẋ_lift, x_landing, T v_td,x) at ``SOLE_PHASES``:
+    the swing curve's x is linear in those (its control points are), so M is read off the
+    curve at unit inputs once per swing shape ``advance``, and the sole heights of a swing cost
+    one small product (24 curve evaluations cost ~0.5 ms, a casadi call from Python ~50 µs)."""
+    lift, lift_v, land, v_td = (ca.SX.sym(n, 3) for n in ("lift", "lift_v", "landing", "v_td"))
+    ctrl = swing_control_points(lift, lift_v, land, v_td, ca.SX.zeros(3), 1.0, advance)
+    x = ca.vertcat(*[bezier(ctrl, s)[0] for s in SOLE_PHASES])
+    inputs = ca.vertcat(lift[0], lift_v[0], land[0], v_td[0])
+    return np.array(ca.evalf(ca.jacobian(x, inputs)))
 
 
 def ground_patches(ground: np.ndarray) -> np.ndarray:
@@ -118,10 +133,10 @@ class SoleGround:
 
     def ankle_x(self, touchdown_velocity: np.ndarray) -> np.ndarray:
         """x_Sw(s_j) at ``SOLE_PHASES`` for a touchdown velocity [m]."""
-        ctrl = np.array(swing_control_points(self.lift, self.lift_velocity, self.landing,
-                                             np.asarray(touchdown_velocity, float),
-                                             np.zeros(3), self.duration, self.advance))
-        return np.array([float(bezier(ctrl, s)[0]) for s in SOLE_PHASES])
+        t = self.duration
+        return _ankle_x_matrix(tuple(float(a) for a in self.advance)) @ np.array(
+            [self.lift[0], t * self.lift_velocity[0], self.landing[0],
+             t * float(touchdown_velocity[0])])
 
     def heights(self, touchdown_velocity: np.ndarray) -> np.ndarray:
         """h_j = D(x(s_j)) + c w(s_j) [m], one per ``SOLE_PHASES``; the dilation of sample j
@@ -167,8 +182,8 @@ def solve_over_ground(sole: SoleGround, solve: Callable[[np.ndarray], np.ndarray
                       slope: float, naive: np.ndarray,
                       check: Callable[[], tuple[float, Any]], restore: Callable[[Any], None],
                       search: bool = True,
-                      shapes: tuple[tuple[float, float, float], ...] | None = None
-                      ) -> tuple[float, float, float]:
+                      shapes: tuple[tuple[float, float, float], ...] | None = None,
+                      start: np.ndarray | None = None) -> tuple[float, float, float]:
     """Algorithm 2 over uneven ground: for each swing shape of ``SWING_SHAPES`` in turn, the
     sole heights' fixed point started from the touchdown velocity of the swing without the
     sole rows (a start an SQP can continue from), else from ``naive`` with the landing slope
@@ -201,6 +216,8 @@ def solve_over_ground(sole: SoleGround, solve: Callable[[np.ndarray], np.ndarray
         search: False keeps the first shape that solves whatever its peak (a re-plan, whose
             latency matters more).
         shapes: The shapes to try; None for ``SWING_SHAPES``.
+        start: A touchdown velocity to start the first shape's fixed point from instead of the
+            swing without the sole rows (a re-plan's old solution: one solve fewer).
 
     Returns:
         The shape solved with.
@@ -216,8 +233,12 @@ def solve_over_ground(sole: SoleGround, solve: Callable[[np.ndarray], np.ndarray
         for steep in (False, True):
             configure(advance, min(slope, STEEP_SLOPE) if steep else slope)
             try:
-                guess = np.asarray(naive, dtype=float) if steep else \
-                    solve(np.full(len(SOLE_PHASES), -1e3))
+                if steep:
+                    guess = np.asarray(naive, dtype=float)
+                elif start is not None and advance == shapes[0]:
+                    guess = np.asarray(start, dtype=float)
+                else:
+                    guess = solve(np.full(len(SOLE_PHASES), -1e3))
                 sole_heights_fixed_point(shaped, solve, guess)
                 peak, snapshot = check()
             except (TrajectoryError, UnreachableError) as e:
