@@ -3,7 +3,8 @@
 Run i with seed s draws, from ``numpy.random.default_rng([s, i])``, a rise or drop uniform in
 [−0.2, 0.2] m from each foothold to the next (heights clipped to ±0.25 m; the first foothold
 at 0) and an apex velocity uniform in [0.35, 0.5] m/s per keyframe; everything else is
-``problems/push_recovery.toml`` without its push and with the keyframe optimization on
+``problems/push_recovery.toml`` without its push, with the keyframe optimization on and the
+swings shaped over the terrain (``trajectory.shaped_swings``)
 (footholds 0.3 m apart, desired CoM height 0.49 m, ``enforced`` contact, 2 cm / 0.05 m/s
 initial errors, keyframe re-planning). The runs
 go through the terrain sweep's machinery (:mod:`phasewalk.robustness.runs`: worker processes,
@@ -25,7 +26,8 @@ from pathlib import Path
 import numpy as np
 
 from phasewalk.problem import InitialError, Problem, load_problem, problem_to_dict
-from phasewalk.robustness.runs import RunSpec, RunStore, execute
+from phasewalk.robustness.pool import execute
+from phasewalk.robustness.runs import RunSpec, RunStore
 from phasewalk.robustness.terrain_sweep import terrain_stats
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -48,7 +50,8 @@ def rough_problem(base: Problem, seed: int, index: int, optimize: bool,
                                       apex_velocity=round(float(v), 4), com_height=0.49)
                   for s, h, v in zip(base.steps, heights, speeds, strict=True))
     settings = dataclasses.replace(base.planner, optimize_keyframes=optimize, **(planner or {}))
-    return base.replace(name=f"rough{index}", steps=steps, push=None, planner=settings)
+    return base.replace(name=f"rough{index}", steps=steps, push=None, planner=settings,
+                        trajectory=dataclasses.replace(base.trajectory, shaped_swings=True))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -81,7 +84,7 @@ def main(argv: list[str] | None = None) -> int:
                                                                   overrides)),
                      base.base_dir, True, None) for i in runs]
     execute(specs, store)
-    stats = terrain_stats([store.records[s.key] for s in specs])
+    stats = terrain_stats([store.records.get(s.key) or store.lost[s.key] for s in specs])
     print(stats.table())
     return 0
 

@@ -51,6 +51,7 @@ from phasewalk.model.posture import com_offset as model_com_offset
 from phasewalk.planner import Plan, StepPlan, pipm
 from phasewalk.problem import HipReference, Stance, Trajectory
 from phasewalk.trajectory.algorithm2 import (
+    PARAMETERS,
     REACH_PHASES,
     SOLE_PHASES,
     Algorithm2,
@@ -60,12 +61,18 @@ from phasewalk.trajectory.algorithm2 import (
     algorithm2,
 )
 from phasewalk.trajectory.curves import CLEARANCE_WINDOW
-from phasewalk.trajectory.sole import SoleGround, sole_heights_fixed_point
+from phasewalk.trajectory.sole import (
+    SWING_SHAPES,
+    SoleGround,
+    peak_vertical_acceleration,
+    solve_over_ground,
+)
 from phasewalk.trajectory.step_outputs import (
     STEP_REFERENCE,
     WINDOW_EDGE,
     com_samples,
     curve_points,
+    ik_check,
     step_outputs,
     step_samples,
     unreachable_samples,
@@ -76,6 +83,25 @@ __all__ = ["STEP_REFERENCE", "WINDOW_EDGE", "NominalTrajectory", "StepRecord", "
 
 _LOG = logging.getLogger(__name__)
 _REACH_SAMPLES = 11
+_MARGIN_SAMPLES = 41
+SHAPE_SEARCH = True
+"""Whether a swing over uneven ground whose first solving shape plunges searches every shape
+for the gentlest (see :func:`phasewalk.trajectory.sole.solve_over_ground`): on
+``uneven_terrain`` it halves the enforced walk's hip error (29 → 12 mm)."""
+SWING_JOINT_MARGIN = 0.0
+"""[rad] In the shape search, a shape whose nominal comes nearer than this to a leg joint's
+limit is kept only if no other solves. 0 (off): 0.2 rad was measured worse (±0.15 m sweep 77 %,
+rough terrains 25 against 28 of the same 33 walks)."""
+
+
+def _entries(name: str) -> slice:
+    """The entries of Algorithm 2's parameter vector p named ``name``."""
+    names = [n for n, _ in PARAMETERS]
+    i = sum(n for _, n in PARAMETERS[:names.index(name)])
+    return slice(i, i + PARAMETERS[names.index(name)][1])
+
+
+_ADVANCE, _SLOPE = _entries("swing_advance"), _entries("touchdown_slope")
 
 @dataclass(frozen=True, slots=True)
 class StepRecord:
@@ -281,10 +307,10 @@ def _next_com_velocity(plan: Plan, i: int) -> np.ndarray:
 
 def _step_curves(s_start: float, s_end: float, lam: float, lift: np.ndarray,
                  lift_v: np.ndarray, trunk0: np.ndarray, trunk_v: np.ndarray, landing: np.ndarray,
-                 sol: StepSolution) -> tuple[np.ndarray, np.ndarray, float]:
+                 sol: StepSolution, advance: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     dur = s_end - s_start
     swing, trunk = curve_points()(lift, lift_v, landing, sol.touchdown_velocity, sol.heights,
-                                   dur, trunk0, trunk_v, lam * dur)
+                                   dur, trunk0, trunk_v, lam * dur, advance)
     return np.array(swing), np.array(trunk), s_start + lam * dur
 
 
@@ -304,6 +330,18 @@ def _check_reach(biped: Biped, rec: StepRecord) -> None:
             raise UnreachableError(f"step {rec.index} at t = {t:.4f} s (ζ_{rec.index - 1} = "
                                    f"{rec.t_start:.4f}, ζ_{rec.index} = {rec.t_end:.4f} s): "
                                    f"{e}") from None
+
+
+def _joint_margin(biped: Biped, rec: StepRecord) -> float:
+    """Smallest distance of a leg joint from its limits along the step (``_MARGIN_SAMPLES``
+    samples of the nominal's IK) [rad or m]."""
+    ts = np.linspace(rec.t_start, rec.t_end, _MARGIN_SAMPLES)
+    p, dp, _ = (np.asarray(o) for o in step_samples(_MARGIN_SAMPLES)(ts[None, :],
+                                                                     rec.reference))
+    out = np.asarray(ik_check(biped, rec.stance, _MARGIN_SAMPLES)(p, dp, rec.stance_ankle))
+    q = out.reshape(48, -1)[6:12]
+    lo, hi = np.asarray(biped.joint_lower)[:, None], np.asarray(biped.joint_upper)[:, None]
+    return float(np.min(np.minimum(q - lo, hi - q)))
 
 
 def _outputs_function(records: Sequence[StepRecord]) -> ca.Function:
@@ -390,6 +428,7 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
         if guess is not None:  # the old solution of the same step (a re-plan changes little)
             prev = {"x": guess, "lam_x": None, "lam_g": None}
         solved: dict[str, object] = {}
+        search = SHAPE_SEARCH and guesses is None and settings.shaped_swings  # not in a re-plan
 
         def solve(heights: np.ndarray | None, a2: Algorithm2 = a2, p: np.ndarray = p,
                   prev: dict[str, np.ndarray] | None = prev, cold: np.ndarray = cold,
@@ -414,22 +453,44 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
 
         sole = SoleGround.of(_ground(plan) if ground is None else ground, biped.foot.length,
                              settings.sole_clearance, lift, lift_v, landing, s.duration)
+
+        def record(s: StepPlan = s, p: np.ndarray = p, lift: np.ndarray = lift,
+                   lift_v: np.ndarray = lift_v, trunk0: np.ndarray = trunk0,
+                   trunk_v: np.ndarray = trunk_v, landing: np.ndarray = landing,
+                   target: np.ndarray = target) -> tuple[float, dict[str, object]]:
+            """The step's record from the last solve, its swing's peak vertical acceleration
+            [m/s²] and a snapshot; raises UnreachableError if a pose along it is out of the
+            legs' reach or joint limits."""
+            sol: StepSolution = solved["sol"]  # type: ignore[assignment]
+            swing, trunk, tp = _step_curves(s.t_start, s.t_end, settings.upright_fraction,
+                                            lift, lift_v, trunk0, trunk_v, landing, sol,
+                                            p[_ADVANCE])
+            rec = StepRecord(s.index, s.stance, s.t_start, s.t_end, tp, np.array(s.foot),
+                             landing, swing, trunk, sol.touchdown_velocity, target,
+                             sol.post_velocity, sol.residual, sol.impulse, sol.q, sol.v_minus,
+                             sol.v_plus, touchdown, sol.status, offset, p.copy(), s)
+            _check_reach(biped, rec)
+            solved["rec"] = rec
+            peak = peak_vertical_acceleration(swing, s.duration)
+            if search and _joint_margin(biped, rec) < SWING_JOINT_MARGIN:  # off: see its doc
+                peak += 1e3  # a swing near a joint limit only if no other shape solves
+            return peak, dict(solved)
+
         if sole is None:
             solve(None)
-        elif guess is not None:
-            sole_heights_fixed_point(sole, solve, guess[:3])
-        else:  # the swing without the sole rows first: a start an SQP can continue from
-            first_guess = solve(np.full(len(SOLE_PHASES), -1e3))
-            sole_heights_fixed_point(sole, solve, first_guess)
-        sol, raw = solved["sol"], solved["raw"]  # type: ignore[assignment]
-        warm[s.stance] = raw
-        swing, trunk, tp = _step_curves(s.t_start, s.t_end, settings.upright_fraction, lift,
-                                        lift_v, trunk0, trunk_v, landing, sol)
-        rec = StepRecord(s.index, s.stance, s.t_start, s.t_end, tp, np.array(s.foot), landing,
-                         swing, trunk, sol.touchdown_velocity, target, sol.post_velocity,
-                         sol.residual, sol.impulse, sol.q, sol.v_minus, sol.v_plus, touchdown,
-                         sol.status, offset, p, s)
-        _check_reach(biped, rec)
+            record()
+        else:  # the even swing shape, else others (see phasewalk.trajectory.sole)
+            def configure(advance: tuple[float, float, float], slope: float,
+                          p: np.ndarray = p) -> None:
+                p[_ADVANCE], p[_SLOPE] = advance, slope
+                solved.pop("raw", None)  # warm start from the step's usual start
+            solve_over_ground(sole, solve, configure, settings.max_touchdown_slope, cold[:3],
+                              record, solved.update, search=search,
+                              shapes=SWING_SHAPES if settings.shaped_swings else SWING_SHAPES[:1],
+                              start=None if guess is None else guess[:3])
+        rec: StepRecord = solved["rec"]  # type: ignore[assignment]
+        sol = solved["sol"]  # type: ignore[assignment]
+        warm[s.stance] = solved["raw"]  # type: ignore[assignment]
         _LOG.debug("step %d: residual %.3g m/s (%s, %d iterations)", s.index, sol.residual,
                    sol.status, sol.iterations)
         records.append(rec)

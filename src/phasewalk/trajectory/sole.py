@@ -17,22 +17,53 @@ h_j are those it was solved with (:func:`sole_heights_fixed_point`).
 
 On level ground (every patch the swing passes at one height) there is nothing to add — the
 ankle clearance is the sole's — and :meth:`SoleGround.of` returns None.
+
+Swing shape. The swing's inner control points sit horizontally at the fractions
+``SWING_ADVANCE`` (evenly spaced) of the way from P_1 to P_5. Over a riser just ahead of the
+lift-off foot that shape cannot be met: the toe, L/2 ahead of the ankle, reaches a riser 0.15 m
+ahead (half the foothold spacing) at s ≈ 0.1, when a degree-6 curve leaving the ground with
+zero vertical speed has risen by a few centimetres, not the riser's up to 0.3 m (measured: 30
+of the ±0.15 m sweep's 100 terrains refused so, "sole clearance at s = 0.12 … = −0.068 m").
+:func:`solve_over_ground` therefore tries the shapes of ``SWING_SHAPES`` in order: the even
+one first (a step it solves keeps its swing), then P_2 above P_1 (the foot lifts before it
+advances), P_4 above P_5 (it lowers once it has arrived: a heel over a drop's edge just before
+touchdown) and ``LIFT_FIRST`` = (0, 1/2, 1), both. A shape whose swing leaves the joint limits
+(the caller's check) counts as failed. The clearance rows themselves are unchanged: the toe
+still clears the terrain.
 """
 
 from __future__ import annotations
 
 import functools
+import dataclasses
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
 
+from phasewalk.exceptions import TrajectoryError, UnreachableError
 from phasewalk.trajectory.algorithm2 import SOLE_PHASES, SOLE_RAMP, SOLE_REACH_MARGIN
 from phasewalk.trajectory.bezier import bezier
-from phasewalk.trajectory.curves import swing_control_points
+from phasewalk.trajectory.curves import SWING_ADVANCE, swing_control_points
 
-__all__ = ["MAX_PASSES", "SoleGround", "ground_patches", "sole_heights_fixed_point"]
+__all__ = ["LIFT_FIRST", "MAX_PASSES", "STEEP_SLOPE", "SWING_ACCELERATION_OK", "SWING_SHAPES", "SoleGround", "ground_patches",
+           "peak_vertical_acceleration", "sole_heights_fixed_point", "solve_over_ground"]
+
+LIFT_FIRST = (0.0, 0.5, 1.0)
+"""Swing shape that lifts before it advances and lowers after it arrives (fractions of P_2,
+P_3, P_4 between P_1 and P_5) [-]."""
+STEEP_SLOPE = 0.5
+"""Landing slope bound σ [-] of :func:`solve_over_ground`'s second start."""
+SWING_ACCELERATION_OK = 60.0
+"""[m/s²] A swing whose peak vertical acceleration (its control polygon's bound) is at most this
+is kept without trying further shapes."""
+SWING_SHAPES = (SWING_ADVANCE, (0.0, 0.5, 0.75), (0.25, 0.5, 1.0), LIFT_FIRST, (0.0, 0.0, 0.75),
+                (0.25, 1.0, 1.0))
+"""The swing shapes :func:`solve_over_ground` tries over uneven ground, in order: the even one,
+one that only lifts first (a riser after lift-off), one that only lowers last (a drop's edge
+before touchdown), and ``LIFT_FIRST`` (both)."""
 
 MAX_PASSES = 4
 """Largest number of Algorithm 2 solves per step for the sole heights' fixed point."""
@@ -41,13 +72,13 @@ _RAMP = np.array([min(1.0, s / SOLE_RAMP, (1.0 - s) / SOLE_RAMP) for s in SOLE_P
 
 
 @functools.cache
-def _ankle_x_matrix() -> np.ndarray:
+def _ankle_x_matrix(advance: tuple[float, ...] = SWING_ADVANCE) -> np.ndarray:
     """M (24×4) with x_Sw(s_j) = M (x_lift, T ẋ_lift, x_landing, T v_td,x) at ``SOLE_PHASES``:
     the swing curve's x is linear in those (its control points are), so M is read off the
-    curve at unit inputs once, and the sole heights of a swing cost one small product (24
-    curve evaluations cost ~0.5 ms, a casadi call from Python ~50 µs)."""
+    curve at unit inputs once per swing shape ``advance``, and the sole heights of a swing cost
+    one small product (24 curve evaluations cost ~0.5 ms, a casadi call from Python ~50 µs)."""
     lift, lift_v, land, v_td = (ca.SX.sym(n, 3) for n in ("lift", "lift_v", "landing", "v_td"))
-    ctrl = swing_control_points(lift, lift_v, land, v_td, ca.SX.zeros(3), 1.0)
+    ctrl = swing_control_points(lift, lift_v, land, v_td, ca.SX.zeros(3), 1.0, advance)
     x = ca.vertcat(*[bezier(ctrl, s)[0] for s in SOLE_PHASES])
     inputs = ca.vertcat(lift[0], lift_v[0], land[0], v_td[0])
     return np.array(ca.evalf(ca.jacobian(x, inputs)))
@@ -73,6 +104,7 @@ class SoleGround:
         lift_velocity: Swing velocity at lift-off [m/s] (3).
         landing: Landing foothold [m] (3).
         duration: Swing duration T [s].
+        advance: Horizontal fractions of the swing's P_2, P_3, P_4 between P_1 and P_5 [-].
     """
 
     patches: np.ndarray
@@ -82,6 +114,7 @@ class SoleGround:
     lift_velocity: np.ndarray
     landing: np.ndarray
     duration: float
+    advance: tuple[float, float, float] = SWING_ADVANCE
 
     @classmethod
     def of(cls, ground: np.ndarray, sole_length: float, clearance: float,
@@ -101,9 +134,9 @@ class SoleGround:
     def ankle_x(self, touchdown_velocity: np.ndarray) -> np.ndarray:
         """x_Sw(s_j) at ``SOLE_PHASES`` for a touchdown velocity [m]."""
         t = self.duration
-        return _ankle_x_matrix() @ np.array([self.lift[0], t * self.lift_velocity[0],
-                                             self.landing[0],
-                                             t * float(touchdown_velocity[0])])
+        return _ankle_x_matrix(tuple(float(a) for a in self.advance)) @ np.array(
+            [self.lift[0], t * self.lift_velocity[0], self.landing[0],
+             t * float(touchdown_velocity[0])])
 
     def heights(self, touchdown_velocity: np.ndarray) -> np.ndarray:
         """h_j = D(x(s_j)) + c w(s_j) [m], one per ``SOLE_PHASES``; the dilation of sample j
@@ -142,3 +175,98 @@ def sole_heights_fixed_point(sole: SoleGround, solve: Callable[[np.ndarray], np.
             return h, n
         h = h_new
     return h, MAX_PASSES  # pragma: no cover - the loop returns
+
+
+def solve_over_ground(sole: SoleGround, solve: Callable[[np.ndarray], np.ndarray],
+                      configure: Callable[[tuple[float, float, float], float], None],
+                      slope: float, naive: np.ndarray,
+                      check: Callable[[], tuple[float, Any]], restore: Callable[[Any], None],
+                      search: bool = True,
+                      shapes: tuple[tuple[float, float, float], ...] | None = None,
+                      start: np.ndarray | None = None) -> tuple[float, float, float]:
+    """Algorithm 2 over uneven ground: for each swing shape of ``SWING_SHAPES`` in turn, the
+    sole heights' fixed point started from the touchdown velocity of the swing without the
+    sole rows (a start an SQP can continue from), else from ``naive`` with the landing slope
+    bound tightened to ``STEEP_SLOPE``. The first that solves is kept if its swing's peak
+    vertical acceleration is at most ``SWING_ACCELERATION_OK``; else every shape is tried and
+    the solved one with the smallest peak kept (an even swing that must stay above a drop's
+    edge until late plunges at up to 160 m/s², saturating the hip and knee torques).
+
+    The second start matters before a drop: the swing without the sole rows may land fast
+    forward (measured 1.98 m/s), so its ankle is still behind the drop's edge late in the
+    swing, and the heights of that swing ask the sole to stay above the higher patch until just
+    before touchdown, which no swing meets; the NLP, which sees the heights as fixed, keeps
+    choosing that fast touchdown. With the horizontal touchdown speed bounded by
+    ``STEEP_SLOPE`` × the vertical (a stricter landing-slope row: the foot lands more steeply)
+    the ankle arrives early and the fixed point converges.
+
+    Args:
+        sole: The swing's sole ground.
+        solve: Solves Algorithm 2 for given heights h (−1000: no ground) with the shape and
+            slope bound last configured; returns its touchdown velocity; raises
+            ``TrajectoryError`` if it fails.
+        configure: Sets the swing shape and the landing slope bound σ the next solves use.
+        slope: The settings' σ (``Trajectory.max_touchdown_slope``) [-].
+        naive: The second start's touchdown velocity [m/s] (3), e.g. straight down.
+        check: Accepts the last solve, returning its swing's peak vertical acceleration
+            [m/s²] and a snapshot of it, or raises ``UnreachableError`` (a pose along the
+            swing out of the legs' reach or joint limits: a swing that lifts early may fold
+            the hip past its limit), and the next candidate is tried.
+        restore: Makes a snapshot's solve the last one again.
+        search: False keeps the first shape that solves whatever its peak (a re-plan, whose
+            latency matters more).
+        shapes: The shapes to try; None for ``SWING_SHAPES``.
+        start: A touchdown velocity to start the first shape's fixed point from instead of the
+            swing without the sole rows (a re-plan's old solution: one solve fewer).
+
+    Returns:
+        The shape solved with.
+
+    Raises:
+        TrajectoryError: The even shape's failure if no shape solves (the shapes tried named).
+    """
+    first: TrajectoryError | UnreachableError | None = None
+    best: tuple[float, tuple[float, float, float], Any] | None = None
+    shapes = SWING_SHAPES if shapes is None else shapes
+    for advance in shapes:
+        shaped = dataclasses.replace(sole, advance=advance)
+        for steep in (False, True):
+            configure(advance, min(slope, STEEP_SLOPE) if steep else slope)
+            try:
+                if steep:
+                    guess = np.asarray(naive, dtype=float)
+                elif start is not None and advance == shapes[0]:
+                    guess = np.asarray(start, dtype=float)
+                else:
+                    guess = solve(np.full(len(SOLE_PHASES), -1e3))
+                sole_heights_fixed_point(shaped, solve, guess)
+                peak, snapshot = check()
+            except (TrajectoryError, UnreachableError) as e:
+                first = e if first is None else first
+                continue
+            if not search or peak <= SWING_ACCELERATION_OK:
+                return advance
+            if best is None or peak < best[0]:
+                best = (peak, advance, snapshot)
+            break  # the steep start only for a shape that did not solve
+    if best is not None:
+        restore(best[2])
+        return best[1]
+    tried = (f" (swing shapes tried: {list(shapes)}, each also with the landing slope "
+             f"σ ≤ {STEEP_SLOPE:g})")
+    if isinstance(first, TrajectoryError):
+        raise TrajectoryError(first.solver, first.status, first.detail + tried) from None
+    raise UnreachableError(f"{first}{tried}") from None
+
+
+def peak_vertical_acceleration(control: np.ndarray, duration: float) -> float:
+    """Bound on |z̈| of a swing: the largest |second difference| of its control heights times
+    n(n − 1)/T² (the curve's second derivative is a Bézier curve of those points) [m/s²].
+
+    Args:
+        control: The swing's 3×(n+1) control points [m].
+        duration: T [s].
+    """
+    z = np.asarray(control, dtype=float)[2]
+    n = z.size - 1
+    return float(np.max(np.abs(np.diff(z, 2))) * n * (n - 1) / duration**2)
