@@ -162,9 +162,18 @@ class CondensedQP(_Base):
         s.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
         self._initialized = False
 
+    def _cold(self, out: dict[str, np.ndarray], c_mat: np.ndarray) -> None:
+        """Re-initialize the ProxSuite QP and solve it without an initial guess."""
+        settings = self.qp.settings
+        settings.initial_guess = proxqp.InitialGuess.NO_INITIAL_GUESS
+        self.qp.init(out["H"], out["g"], None, None, c_mat, out["l"], out["u"])
+        self.qp.solve()
+        settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+
     def solve(self, q: np.ndarray, v: np.ndarray, p: np.ndarray, dp: np.ndarray,
               ddp: np.ndarray) -> QPSolution:
-        """Solve the condensed QP at a state for the nominal outputs p, ṗ, p̈.
+        """Solve the condensed QP at a state for the nominal outputs p, ṗ, p̈ (warm-started
+        from the previous solution; retried from a cold start if that fails).
 
         Returns:
             A :class:`~phasewalk.control.qp.QPSolution` of the full 24 variables.
@@ -176,13 +185,19 @@ class CondensedQP(_Base):
         self._eval()
         out = self._out
         c_mat = out["Ct"].T
-        if self._initialized:
+        warm = self._initialized
+        if warm:
             self.qp.update(H=out["H"], g=out["g"], C=c_mat, l=out["l"], u=out["u"])
         else:
             self.qp.init(out["H"], out["g"], None, None, c_mat, out["l"], out["u"])
             self._initialized = True
         self.qp.solve()
         info = self.qp.results.info
+        if warm and info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
+            # A warm start from the previous tick can stall (measured: the push_recovery walk,
+            # COM_SURFACE over 3 steps, 1000 iterations at 2.71 s where a cold start takes 8).
+            self._cold(out, c_mat)
+            info = self.qp.results.info
         if info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
             self._initialized = False
             raise ControlError("proxqp", info.status.name,
