@@ -194,8 +194,11 @@ class CondensedQP(_Base):
         self.qp.solve()
         info = self.qp.results.info
         if warm and info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
-            # A warm start from the previous tick can stall (measured: the push_recovery walk,
-            # COM_SURFACE over 3 steps, 1000 iterations at 2.71 s where a cold start takes 8).
+            # A warm start from the previous tick's primal-dual point can stall when the active
+            # set changes (measured: 1996 iterations at a dual residual of 1.9e-9 against
+            # eps_abs 1e-10 in the 0.20 m/s lateral push walk, where a cold start solves in 11;
+            # 1000 iterations at 2.71 s of push_recovery with COM_SURFACE over 3 steps, where
+            # a cold start takes 8): retry cold once.
             self._cold(out, c_mat)
             info = self.qp.results.info
         if info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
