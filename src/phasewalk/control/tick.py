@@ -162,9 +162,18 @@ class CondensedQP(_Base):
         s.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
         self._initialized = False
 
+    def _cold(self, out: dict[str, np.ndarray], c_mat: np.ndarray) -> None:
+        """Re-initialize the ProxSuite QP and solve it without an initial guess."""
+        settings = self.qp.settings
+        settings.initial_guess = proxqp.InitialGuess.NO_INITIAL_GUESS
+        self.qp.init(out["H"], out["g"], None, None, c_mat, out["l"], out["u"])
+        self.qp.solve()
+        settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+
     def solve(self, q: np.ndarray, v: np.ndarray, p: np.ndarray, dp: np.ndarray,
               ddp: np.ndarray) -> QPSolution:
-        """Solve the condensed QP at a state for the nominal outputs p, ṗ, p̈.
+        """Solve the condensed QP at a state for the nominal outputs p, ṗ, p̈ (warm-started
+        from the previous solution; retried from a cold start if that fails).
 
         Returns:
             A :class:`~phasewalk.control.qp.QPSolution` of the full 24 variables.
@@ -187,9 +196,10 @@ class CondensedQP(_Base):
         if warm and info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
             # A warm start from the previous tick's primal-dual point can stall when the active
             # set changes (measured: 1996 iterations at a dual residual of 1.9e-9 against
-            # eps_abs 1e-10 in a pushed walk, where a cold start solves in 11): retry cold once.
-            self.qp.init(out["H"], out["g"], None, None, c_mat, out["l"], out["u"])
-            self.qp.solve()
+            # eps_abs 1e-10 in the 0.20 m/s lateral push walk, where a cold start solves in 11;
+            # 1000 iterations at 2.71 s of push_recovery with COM_SURFACE over 3 steps, where
+            # a cold start takes 8): retry cold once.
+            self._cold(out, c_mat)
             info = self.qp.results.info
         if info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
             self._initialized = False
