@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from phasewalk.exceptions import TrajectoryError
+from phasewalk.exceptions import TrajectoryError, UnreachableError
 from phasewalk.model import load_biped
 from phasewalk.problem import load_problem
 from phasewalk.robustness.terrain_sweep import TerrainConfig, random_problem
@@ -48,11 +48,14 @@ def test_the_riser_is_steep(riser) -> None:
 
 
 def test_even_swing_alone_is_refused_by_the_sole_rows(riser) -> None:
-    """With only the evenly spaced swing (``trajectory.shaped_swings = false``) Algorithm 2
-    cannot keep the sole above the riser."""
+    """With only the evenly spaced swing (``trajectory.shaped_swings = false``) the riser is
+    refused: Algorithm 2 cannot keep the sole above it, or (with the terrain-aware ankle
+    window, which lets the even swing's NLP solve) the swing that does folds the left hip
+    pitch past its limit."""
     problem, biped, plan = riser
     even = dataclasses.replace(problem.trajectory, shaped_swings=False)
-    with pytest.raises(TrajectoryError, match="sole clearance"):
+    with pytest.raises((TrajectoryError, UnreachableError),
+                       match="sole clearance|step 6 .*hip_pitch .*outside its limits"):
         generate(plan, biped, even)
 
 

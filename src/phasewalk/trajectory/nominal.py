@@ -406,13 +406,21 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
         sw = np.array(s.switch_state)
         sw[:3] -= offset  # the hip's pre-impact state
         target = _next_com_velocity(plan, i)
-        if i == start and first_lift is not None:
+        partial = i == start and first_lift is not None
+        if partial:
             clear, window = partial_clearance(first_lift[0], s.t_start, s.t_end, first_lift[1],
                                               s.foot[2], landing, float(lift[2]),
                                               settings.clearance)
         else:
             clear, window = max(lift[2], s.foot[2], landing[2]) + settings.clearance, \
                 CLEARANCE_WINDOW
+        start_height = clear + 0.05  # the cold start's swing heights [m]
+        aware = not partial  # a swing re-generated mid-step keeps partial_clearance's rule
+        sole = SoleGround.of(_ground(plan) if ground is None else ground, biped.foot.length,
+                             settings.sole_clearance, lift, lift_v, landing, s.duration,
+                             settings.clearance, window if aware else None)
+        if sole is not None and aware:  # terrain-aware: the sole rows hold the ankle
+            clear = min(lift[2], s.foot[2], landing[2]) + settings.clearance
         a2: Algorithm2 = algorithm2(biped, s.stance, solver)
         p = Algorithm2.parameters(com_position=sw[:3], com_velocity=sw[3:], next_com_velocity=target,
                                   stance_ankle=s.foot, landing=landing, lift_off=lift,
@@ -423,7 +431,7 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
                                   touchdown_slope=settings.max_touchdown_slope)
         _precheck(biped, s.index, s.stance, sw, landing, s.foot, settings)
         prev = warm.get(s.stance)
-        cold = np.r_[0.0, 0.0, -settings.min_touchdown_speed, np.full(3, clear + 0.05)]
+        cold = np.r_[0.0, 0.0, -settings.min_touchdown_speed, np.full(3, start_height)]
         guess = None if guesses is None else guesses.get(s.index)
         if guess is not None:  # the old solution of the same step (a re-plan changes little)
             prev = {"x": guess, "lam_x": None, "lam_g": None}
@@ -450,9 +458,6 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
                 sol, raw = a2.solve(p, settings, cold, touchdown=touchdown, step=index)
             solved["sol"], solved["raw"] = sol, raw
             return sol.touchdown_velocity
-
-        sole = SoleGround.of(_ground(plan) if ground is None else ground, biped.foot.length,
-                             settings.sole_clearance, lift, lift_v, landing, s.duration)
 
         def record(s: StepPlan = s, p: np.ndarray = p, lift: np.ndarray = lift,
                    lift_v: np.ndarray = lift_v, trunk0: np.ndarray = trunk0,

@@ -105,6 +105,10 @@ class SoleGround:
         landing: Landing foothold [m] (3).
         duration: Swing duration T [s].
         advance: Horizontal fractions of the swing's P_2, P_3, P_4 between P_1 and P_5 [-].
+        ankle_clearance: How far the ankle itself stays above the terrain under it inside
+            ``window`` [m] (``Trajectory.clearance``).
+        window: The phases (s_a, s_b) of the ankle's terrain-aware clearance (see
+            :meth:`heights`); None for none.
     """
 
     patches: np.ndarray
@@ -115,12 +119,16 @@ class SoleGround:
     landing: np.ndarray
     duration: float
     advance: tuple[float, float, float] = SWING_ADVANCE
+    ankle_clearance: float = 0.0
+    window: tuple[float, float] | None = None
 
     @classmethod
     def of(cls, ground: np.ndarray, sole_length: float, clearance: float,
            lift: Sequence[float], lift_velocity: Sequence[float], landing: Sequence[float],
-           duration: float) -> SoleGround | None:
-        """The swing's sole ground, or None on level ground under the swing."""
+           duration: float, ankle_clearance: float = 0.0,
+           window: tuple[float, float] | None = None) -> SoleGround | None:
+        """The swing's sole ground, or None on level ground under the swing;
+        ``ankle_clearance`` and ``window`` as the attributes."""
         patches = ground_patches(ground)
         lo = min(float(lift[0]), float(landing[0])) - sole_length
         hi = max(float(lift[0]), float(landing[0])) + sole_length
@@ -129,7 +137,9 @@ class SoleGround:
             return None
         return cls(patches, sole_length / 2 + SOLE_REACH_MARGIN, clearance,
                    np.asarray(lift, float), np.asarray(lift_velocity, float),
-                   np.asarray(landing, float), float(duration))
+                   np.asarray(landing, float), float(duration), SWING_ADVANCE,
+                   float(ankle_clearance), None if window is None else
+                   (float(window[0]), float(window[1])))
 
     def ankle_x(self, touchdown_velocity: np.ndarray) -> np.ndarray:
         """x_Sw(s_j) at ``SOLE_PHASES`` for a touchdown velocity [m]."""
@@ -141,16 +151,36 @@ class SoleGround:
     def heights(self, touchdown_velocity: np.ndarray) -> np.ndarray:
         """h_j = D(x(s_j)) + c w(s_j) [m], one per ``SOLE_PHASES``; the dilation of sample j
         is R plus the ankle's travel to its farther neighbouring sample, so the sole clears
-        the ground between samples too, and only as much as the swing moves there."""
+        the ground between samples too, and only as much as the swing moves there.
+
+        Inside ``window`` (and at the first sample after it, so that its descending end is
+        covered too) h_j is also at least A(x(s_j)) + ``ankle_clearance``, A the highest
+        terrain under the ankle point itself on its way to the neighbouring samples (the
+        dilation of D without the sole's R): the ankle clearance over the terrain actually
+        under the ankle, which replaces the window's one height over the highest foothold
+        on uneven ground (see :mod:`phasewalk.trajectory.nominal`). Between samples the
+        rising ankle may be a few millimetres lower at the window's start (s_a = 0.25, the
+        first sample inside 0.28; measured ≤ 5.5 mm on the rough terrains; the sample before,
+        0.24, as a row made the ``sqpmethod`` solve of the uneven problem's first step stop
+        1.5e-8 m/s from IPOPT's optimum). The sole's own rows hold there as everywhere."""
         x = self.ankle_x(touchdown_velocity)
         step = np.abs(np.diff(x))
         travel = np.maximum(np.r_[step[0], step], np.r_[step, step[-1]])
-        reach = self.reach + travel
+        h = self._highest(x, self.reach + travel) + self.clearance * _RAMP
+        if self.window is None:
+            return h
+        s = np.asarray(SOLE_PHASES)
+        gap = s[1] - s[0]
+        inside = (s > self.window[0] - 1e-12) & (s < self.window[1] + gap + 1e-12)
+        ankle = self._highest(x, travel) + self.ankle_clearance
+        return np.where(inside, np.maximum(h, ankle), h)
+
+    def _highest(self, x: np.ndarray, reach: np.ndarray) -> np.ndarray:
+        """The highest patch overlapping [x_j − reach_j, x_j + reach_j] at each sample [m]."""
         p = self.patches
         over = (p[None, :, 1] > (x - reach)[:, None]) & \
             (p[None, :, 0] < (x + reach)[:, None])
-        d = np.where(over, p[None, :, 2], -np.inf).max(axis=1)
-        return d + self.clearance * _RAMP
+        return np.where(over, p[None, :, 2], -np.inf).max(axis=1)
 
 
 def sole_heights_fixed_point(sole: SoleGround, solve: Callable[[np.ndarray], np.ndarray],
@@ -158,23 +188,44 @@ def sole_heights_fixed_point(sole: SoleGround, solve: Callable[[np.ndarray], np.
     """Re-solve until the required heights of the solution's own swing are those it was solved
     with.
 
+    If that has not happened after ``MAX_PASSES`` solves (the heights are piecewise constant
+    in x, so the iteration can cycle between two swings), up to ``MAX_PASSES`` more solves
+    take the largest heights seen so far, h ← max(h, h(own)), until the solution keeps its
+    own heights (h(own) ≤ h; the sequence only rises through the finitely many patch heights).
+    A swing that still does not keep them is refused rather than kept (measured: rough terrain
+    run 1's step 5 swing, kept after 4 passes, put its sole 0.11 m into a riser).
+
     Args:
         sole: The swing's sole ground.
         solve: Solves Algorithm 2 for given heights h; returns its touchdown velocity.
         first_guess: Touchdown velocity for the first heights [m/s] (3).
 
     Returns:
-        The heights of the last solve and the number of solves; after ``MAX_PASSES`` solves
-        the last one's heights are returned even if its own differ (the 30 mm dilation covers
-        the small x change of a last pass).
+        The heights of the last solve, which its swing keeps, and the number of solves.
+
+    Raises:
+        TrajectoryError: The swing does not keep its own heights after 2 ``MAX_PASSES``
+            solves (the caller tries another shape).
     """
     h = sole.heights(first_guess)
     for n in range(1, MAX_PASSES + 1):
         h_new = sole.heights(solve(h))
-        if n == MAX_PASSES or np.array_equal(h_new, h):
+        if np.array_equal(h_new, h):
             return h, n
-        h = h_new
-    return h, MAX_PASSES  # pragma: no cover - the loop returns
+        if n < MAX_PASSES:
+            h = h_new
+    for n in range(MAX_PASSES + 1, 2 * MAX_PASSES + 1):
+        if np.all(h_new <= h):
+            return h, n - 1
+        h = np.maximum(h, h_new)
+        h_new = sole.heights(solve(h))
+    if np.all(h_new <= h):
+        return h, 2 * MAX_PASSES
+    j = int(np.argmax(h_new - h))
+    raise TrajectoryError("sole heights", "not converged",
+                          f"sole clearance at s = {SOLE_PHASES[j]:.2f}: the swing needs "
+                          f"{h_new[j]:.3f} m there after {2 * MAX_PASSES} solves, was solved "
+                          f"for {h[j]:.3f} m")
 
 
 def solve_over_ground(sole: SoleGround, solve: Callable[[np.ndarray], np.ndarray],
