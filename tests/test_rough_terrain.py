@@ -37,3 +37,35 @@ def test_terrains_are_written_as_described(rough, index: int) -> None:
     assert p.planner.optimize_keyframes and p.control.contact_model is ContactModel.ENFORCED
     assert p.trajectory.shaped_swings
     assert not rough.rough_problem(base, 0, index, False).planner.optimize_keyframes
+
+
+def test_run1_swings_keep_the_sole_and_ankle_clear(rough) -> None:
+    """Run 1 (a 0.18 m drop after a 0.25 m plateau): every swing keeps its sole's box above the
+    MuJoCo terrain boxes (an independent profile) over the whole swing, to 1 mm at lift-off
+    and touchdown, and its steepest swing's peak vertical acceleration stays below 60 m/s²
+    (with the ankle held over the highest foothold until s = 0.75: 131 m/s² on this run;
+    with a sole-height fixed point kept unconverged after 4 passes step 5's sole went 0.106 m
+    into a riser)."""
+    from phasewalk.model import load_biped
+    from phasewalk.sim.mjcf import terrain_boxes
+    from phasewalk.trajectory import generate
+    from phasewalk.trajectory.reach import terrain_plan
+    from phasewalk.trajectory.sole import peak_vertical_acceleration
+
+    base = load_problem(ROOT / "problems" / "push_recovery.toml")
+    problem = rough.rough_problem(base, 0, 1, True)
+    biped = load_biped()
+    plan = terrain_plan(problem, biped).plan
+    nom = generate(plan, biped, problem.trajectory)
+    feet = np.array([s.foot for s in plan.steps] + [plan.next_foot])
+    boxes = terrain_boxes(feet)
+    half = biped.foot.length / 2
+    worst = np.inf
+    for s in plan.steps:
+        for t in np.arange(s.t_start + 0.002, s.t_end - 0.002, 0.002):
+            ankle = nom.at(float(t))[0][6:9]
+            ground = max(z for a, b, z in boxes if b > ankle[0] - half and a < ankle[0] + half)
+            worst = min(worst, ankle[2] - ground)
+    assert worst > -1e-3
+    peaks = [peak_vertical_acceleration(r.swing_control, r.t_end - r.t_start) for r in nom.steps]
+    assert max(peaks) < 60.0
