@@ -11,6 +11,11 @@ Rows, each measured beside its baseline in the same run:
   (+x 0.15–0.3 m/s at 30–90 % of the step), with the generated solvers beside IPOPT, after one
   untimed event (the supervisor's warm-up before its loop); and the rest of the horizon
   (:func:`~phasewalk.trajectory.complete`) after it;
+* detection -> adopted references with the candidates and the adoption check (the default
+  supervisor, ``replanning.adoption = "predicted"``: candidates built, ranked by the reduced
+  model, checked best first until one passes), over lateral and sagittal pushes of step 3 fed
+  to a :class:`~phasewalk.sim.walk.Replanner` tick by tick, beside the single re-plan above
+  (measured in the same run);
 * the control tick in the loop: the controller's and the supervisor's time per tick over the
   Section 7.3 walk with its re-plan, generated QP data, the cyclic garbage collector paused as
   in ``run_walk``, as wall time and as the thread's CPU time (the machine's other processes
@@ -125,6 +130,44 @@ def _replan_samples(problem: Problem, biped: Biped, nominal: NominalTrajectory,
         for key, v in (("first", t1 - t0), ("rest", t2 - t1), ("first_cpu", c1 - c0),
                        ("rest_cpu", c2 - c1)):
             out[key].append(v)
+    return out
+
+
+def _adoption_samples(problem: Problem, biped: Biped, nominal: NominalTrajectory,
+                      solvers: Solvers) -> dict[str, list[float]]:
+    """Wall and thread CPU times [s] of the default supervisor's re-plan (``wall``, ``cpu``:
+    candidates, ranking, Algorithm 2 and predictions of the candidates checked, the chosen
+    one's first references) and the number checked (``checked``) per re-plan event, over
+    pushes of step 3 (±y 0.15–0.3 m/s and +x 0.2–0.3 m/s at 30–90 % of the step), each fed
+    as Pinocchio-IK states of the reference, the last with the jump. Events that end inside
+    R (no re-plan) are not samples."""
+    from phasewalk.sim.reference import TickState
+
+    s3 = next(s for s in nominal.plan.steps if s.index == 3)
+    dt = problem.simulation.control_period
+    jumps = [(0.0, m) for m in (0.15, 0.2, 0.25, 0.3)] + [(0.0, -m) for m in (0.2, 0.3)] + \
+        [(m, 0.0) for m in (0.2, 0.3)]
+    out: dict[str, list[float]] = {"wall": [], "cpu": [], "checked": []}
+    for jx, jy in jumps:
+        for phase in (0.3, 0.5, 0.7, 0.9):
+            sup = Replanner(problem, biped, nominal.plan, nominal, solvers=solvers)
+            t_push = s3.t_start + phase * s3.duration
+            for i in range(4):
+                t = t_push + (i - 3) * dt
+                rp, rdp, _ = nominal.step_reference(3, t)
+                q, v = biped.solve_inverse_kinematics(s3.stance, rp, rdp, np.asarray(s3.foot))
+                v = v.copy()
+                if i == 3:
+                    v[0:2] += (jx, jy)
+                c0 = time.thread_time()
+                sup(TickState(t, q, v, 3, s3.stance))
+                cpu = time.thread_time() - c0
+            if sup.compute_time > 0.0:
+                out["wall"].append(sup.compute_time)
+                out["cpu"].append(cpu)
+                data = [e.data for e in sup.events if e.data and "checked" in e.data]
+                out["checked"].append(data[-1]["checked"] if data else
+                                      sup.last_data.get("checked", float("nan")))
     return out
 
 
@@ -247,6 +290,19 @@ def suite(quick: bool) -> list[Row]:
                      f"default path: NLP + plan + Algorithm 2 x {r.horizon + 3} + 4 "
                      "predictions), generated, thread CPU", Timing.of(ga["first_cpu"]),
                      "without the check (2 steps)", Timing.of(g["first_cpu"]))]
+        ad = _adoption_samples(problem, biped, nominal, gen)
+        checked = np.asarray(ad["checked"], float)
+        what = (f"{len(ad['wall'])} re-plan events, {np.nanmean(checked):.1f} candidates "
+                f"checked on average; single re-plan = NLP + plan + Algorithm 2 x "
+                f"{FIRST_STEPS}")
+        rows += [Row(f"detection -> adopted references with candidates and adoption check "
+                     f"(default supervisor, generated; {what}), wall", Timing.of(ad["wall"]),
+                     "single re-plan, generated, wall", Timing.of(g["first"]),
+                     "<= 10 ms (replanning.latency)", 10e-3),
+                 Row("detection -> adopted references with candidates and adoption check, "
+                     "generated, thread CPU", Timing.of(ad["cpu"]),
+                     "single re-plan, generated, thread CPU", Timing.of(g["first_cpu"]),
+                     "<= 10 ms (replanning.latency)", 10e-3)]
         rows += _loop_rows(problem, biped, gen)
     ip_first = f"detection -> references of the re-planned step and the next, IPOPT ({n} pushes)"
     rows += [Row(ip_first + ", wall", Timing.of(ip["first"]), "", None, "<= 10 ms", 10e-3),

@@ -16,6 +16,11 @@ plan in effect. The candidates, in order:
   the one left when the NLP finds no re-plan.
 
 A candidate that cannot be built is an entry of ``errors`` (the supervisor's event text).
+
+Building a candidate costs an NLP or Algorithm 1 (a few ms); checking it on the full-order
+robot costs Algorithm 2 over the steps it changes and two predictions (tens of ms, issue 15's
+budget is 10 ms). :func:`capture_residual` ranks the candidates first by the reduced model
+alone, so that the supervisor checks them best first and stops at the first that passes.
 """
 
 from __future__ import annotations
@@ -32,7 +37,7 @@ from phasewalk.planner.recapture import capture_replan
 from phasewalk.planner.replan import ReplanSolver
 from phasewalk.problem import Planner, Replanning, ReplanStrategy
 
-__all__ = ["WIDTH_CAPS", "Candidate", "candidates"]
+__all__ = ["WIDTH_CAPS", "Candidate", "candidates", "capture_residual"]
 
 WIDTH_CAPS = (0.5, 0.4, 0.3)
 """Largest step widths the lateral-capture candidates place with [m] (capped by
@@ -109,3 +114,50 @@ def candidates(solvers: Mapping[tuple[ReplanStrategy, int], ReplanSolver], plan:
     else:
         for cap, new in plans:
             yield Candidate(f"{name} (widths ≤ {cap:.2f} m)", new, cost, replanning.strategy, 0)
+
+
+def capture_residual(plan: Plan, reference: Plan, step: int, t: float, com: Sequence[float],
+                     horizon: int) -> float:
+    r"""How far the measured CoM, flowing by the PIPM (Eq. 4) about ``plan``'s feet, ends from
+    ``reference``'s orbit at the switches of steps k .. k + horizon (the reduced model's
+    prediction of whether the feet catch the disturbance; the cheap ranking of the
+    candidates).
+
+    At each switch of a step j that ``reference`` also has, the CoM state relative to the
+    step's own foot is compared with the reference's, (Δ(x − f_x), Δẋ/ω, Δ(y − f_y), Δẏ/ω),
+    and the root mean square over the switches is returned [m].
+
+    Args:
+        plan: The candidate (its steps from k: feet, ω, landing instants).
+        reference: The plan whose orbit is the target (the plan in effect).
+        step: Current step index k.
+        t: Time of the measured state [s] (in step k).
+        com: The measured CoM state (x, y, z, ẋ, ẏ, ż) [m, m/s].
+        horizon: Steps after k to include.
+
+    Raises:
+        PhasewalkError: If step k is not in ``plan``.
+    """
+    c = np.asarray(com, float)
+    x = np.array([c[0], c[1], c[3], c[4]])
+    ref = {s.index: s for s in reference.steps}
+    t0, sq, n = t, 0.0, 0
+    steps = [s for s in plan.steps if step <= s.index <= step + horizon]
+    if not steps or steps[0].index != step:
+        raise PhasewalkError(f"capture_residual: step {step} is not in the plan")
+    for s in steps:
+        w, f = s.omega, s.foot
+        ch, sh = np.cosh(w * (s.t_end - t0)), np.sinh(w * (s.t_end - t0))
+        x = np.array([f[0] + (x[0] - f[0]) * ch + x[2] / w * sh,
+                      f[1] + (x[1] - f[1]) * ch + x[3] / w * sh,
+                      (x[0] - f[0]) * w * sh + x[2] * ch, (x[1] - f[1]) * w * sh + x[3] * ch])
+        t0 = s.t_end
+        r = ref.get(s.index)
+        if r is None:
+            continue
+        e = np.array([(x[0] - f[0]) - (r.switch_state[0] - r.foot[0]),
+                      (x[2] - r.switch_state[3]) / w,
+                      (x[1] - f[1]) - (r.switch_state[1] - r.foot[1]),
+                      (x[3] - r.switch_state[4]) / w])
+        sq, n = sq + float(e @ e), n + 4
+    return float(np.sqrt(sq / n)) if n else float("inf")

@@ -97,7 +97,7 @@ from phasewalk.problem import (
 )
 from phasewalk.sim import adoption
 from phasewalk.sim.adoption import AdoptionRule
-from phasewalk.sim.candidates import Candidate, candidates
+from phasewalk.sim.candidates import Candidate, candidates, capture_residual
 from phasewalk.sim.prospects import Prospect, predict
 from phasewalk.sim.reference import Retarget, StepReference, TickState
 from phasewalk.sim.result import Event, EventKind
@@ -318,31 +318,33 @@ class Replanner:
         # at (the steps a re-plan changes and the next two)
         h_max = max(h for _, h in self._solvers)
         n_first = max(FIRST_STEPS, h_max + 3 if judged else 0)
-        found: list[tuple[Candidate, NominalTrajectory, StepReference]] = []
-        errors = []
-        for cand in candidates(self._solvers, self.plan, self.problem.planner, r, state.t,
-                               start, k, p_ref[6:9], judged, errors):
-            try:
-                cand = dataclasses.replace(cand, plan=_from_adoption(cand.plan, adopt))
-                first = regenerate(self.nominal, cand.plan, self.biped, from_step=k,
-                                   solver=a2, steps=n_first)
-            except PhasewalkError as e:
-                errors.append(f"{cand.name}: {e}" if judged else str(e))
-                continue
-            found.append((cand, first, StepReference(first, cand.plan)))
-        if not found:
+        errors: list[str] = []
+        built = candidates(self._solvers, self.plan, self.problem.planner, r, state.t, start, k,
+                           p_ref[6:9], judged, errors)
+        chosen: tuple[Candidate, NominalTrajectory, StepReference] | None = None
+        if judged:  # every candidate built (cheap), then checked best first (module docstring)
+            com = self.nominal.com_state(state.q, state.v)
+            ranked = sorted(((self._residual(cand, k, state.t, com, h_max + 2), i, cand)
+                             for i, cand in enumerate(built)), key=lambda x: x[:2])
+            if ranked:
+                chosen, tried = self._adopt(state, ranked, h_max, n_first, adopt, errors)
+                if chosen is None and tried:
+                    return None  # declined (an event)
+        else:  # the configured NLP's re-plan (the paper's supervisor)
+            for cand in built:
+                try:
+                    chosen = self._references(cand, k, n_first, adopt)
+                except PhasewalkError as e:
+                    errors.append(str(e))
+                    continue
+                break
+        if chosen is None:
             self.events.append(Event(state.t, EventKind.REPLAN_FAILED,
                                      "re-plan failed, keeping the previous plan: "
                                      + "; ".join(errors), k))
             _LOG.info("re-plan at t = %.4f s failed: %s", state.t, errors)
             return None
-        if judged:
-            chosen = self._adopt(state, found, h_max)
-            if chosen is None:
-                return None
-            result, first, first_ref = found[chosen]
-        else:
-            result, first, first_ref = found[0]
+        result, first, first_ref = chosen
         wall_first = time.perf_counter() - t0
         t1 = time.perf_counter()
         try:
@@ -377,50 +379,116 @@ class Replanner:
                         Automaton.from_plan(result.plan, self.problem.robustness),
                         state.t + latency, ready_full)
 
-    def _adopt(self, state: TickState,
-               found: list[tuple[Candidate, NominalTrajectory, StepReference]],
-               horizon: int) -> int | None:
-        """The re-plan to adopt (its index in ``found``), or None (``replanning.adoption =
-        "predicted"``, and ``strategy = "auto"``): each candidate's prospects and the plan in
-        effect's from the measured state (:mod:`phasewalk.sim.prospects`) over the steps the
-        re-plans change and the next two (where they rejoin the plan, and where a disturbance
-        the feet did not catch shows); the candidates :attr:`rule` vetoes are out, the best of
-        the others (longer within reach, then the higher score) is adopted if :attr:`rule`
-        says it beats the plan in effect (:mod:`phasewalk.sim.adoption`). A declined re-plan is
+    def _chosen(self, found: tuple[Candidate, NominalTrajectory, StepReference], new: Prospect,
+                keep: Prospect, reasons: list[str], rest: list[str], tried: int,
+                total: int) -> tuple[Candidate, NominalTrajectory, StepReference]:
+        """Record the adopted candidate's choice text and numbers; return it."""
+        self.last_prospects = (keep, new)
+        self.last_choice = (f"{found[0].name}, {new.text()} (the plan in effect: {keep.text()})"
+                            + (f"; not {'; '.join(reasons)}" if reasons else "")
+                            + (f"; not checked: {', '.join(rest)}" if rest else ""))
+        self.last_data = {**_prospect_data(new, keep), "checked": float(tried),
+                          "candidates": float(total)}
+        return found
+
+    def _residual(self, cand: Candidate, step: int, t: float, com: np.ndarray,
+                  horizon: int) -> float:
+        """The reduced model's ranking of a candidate (:func:`~phasewalk.sim.candidates.
+        capture_residual` against the plan in effect; inf if it cannot be evaluated) [m]."""
+        try:
+            return capture_residual(cand.plan, self.plan, step, t, com, horizon)
+        except PhasewalkError:
+            return float("inf")
+
+    def _references(self, cand: Candidate, step: int, n_first: int, adopt: float
+                    ) -> tuple[Candidate, NominalTrajectory, StepReference]:
+        """A candidate starting at its adoption instant, with its references over the first
+        ``n_first`` steps (Algorithm 2)."""
+        cand = dataclasses.replace(cand, plan=_from_adoption(cand.plan, adopt))
+        first = regenerate(self.nominal, cand.plan, self.biped, from_step=step,
+                           solver=self._algorithm2, steps=n_first)
+        return cand, first, StepReference(first, cand.plan)
+
+    def _adopt(self, state: TickState, ranked: list[tuple[float, int, Candidate]],
+               horizon: int, n_first: int, adopt: float, errors: list[str]
+               ) -> tuple[tuple[Candidate, NominalTrajectory, StepReference] | None, int]:
+        """The re-plan to adopt with its first references, or None, and how many candidates
+        were checked (``replanning.adoption = "predicted"``, and ``strategy = "auto"``).
+
+        The plan in effect's prospects from the measured state (:mod:`phasewalk.sim.
+        prospects`) over the steps the re-plans change and the next two (where they rejoin
+        the plan, and where a disturbance the feet did not catch shows); then the candidates
+        in the order of the reduced model's ranking (``ranked``: residual, build order,
+        candidate), each with its references (Algorithm 2) and prospects: the first that
+        :attr:`rule` neither vetoes nor finds no better than the plan in effect
+        (:mod:`phasewalk.sim.adoption`) is adopted, and the others are not checked (the
+        check's cost is Algorithm 2 and two predictions per candidate). With ``strategy =
+        "auto"`` the strategies' own re-plans are checked first, all of them, and the best
+        that passes is adopted if it beats the plan in effect (the strategy chosen by the
+        predicted margin, Section 4.2); the lateral-capture candidates follow as above. A declined re-plan is
         an event with both predictions; an adopted one's numbers go into its event."""
         args = (state.step, state.t, state.q, state.v, horizon + 2, self.nominal.com_offset)
         ctl, old_ref = self.problem.control, StepReference(self.nominal, self.plan)
         keep = predict(self.biped, ctl, self.plan, old_ref, *args)
         keep_d = predict(self.biped, ctl, self.plan, old_ref, *args, rollout=False, error=False)
-        best, reasons, rule = None, [], self.rule
-        for i, (cand, _, ref) in enumerate(found):
-            new = predict(self.biped, ctl, cand.plan, ref, *args)
-            new_d = predict(self.biped, ctl, cand.plan, ref, *args, rollout=False,
-                            error=False)
-            why = rule.veto(new, new_d, keep, keep_d)
-            if why is not None:
-                reasons.append(f"{cand.name}: {why}")
-            elif best is None or new.better_than(best[1]):
-                if best is not None:
-                    reasons.append(f"{found[best[0]][0].name}: predicted {best[1].text()}")
-                best = (i, new)
-            else:
+        best: tuple[Candidate, Prospect] | None = None
+        reasons, rule, tried, new = [], self.rule, 0, keep
+        stages = ([[c for _, _, c in ranked if c.horizon and "capture" not in c.name],
+                   [c for _, _, c in ranked if not c.horizon or "capture" in c.name]]
+                  if self.problem.replanning.strategy is ReplanStrategy.AUTO
+                  else [[], [c for _, _, c in ranked]])
+        for exhaustive, stage in zip((True, False), stages, strict=True):
+            stage_best: tuple[Candidate, Prospect, tuple] | None = None
+            for n, cand in enumerate(stage):
+                try:
+                    found = self._references(cand, state.step, n_first, adopt)
+                except PhasewalkError as e:
+                    errors.append(f"{cand.name}: {e}")
+                    continue
+                tried += 1
+                ref = found[2]
+                new = predict(self.biped, ctl, found[0].plan, ref, *args)
+                new_d = predict(self.biped, ctl, found[0].plan, ref, *args, rollout=False,
+                                error=False)
+                why = rule.veto(new, new_d, keep, keep_d)
+                if why is not None:
+                    reasons.append(f"{cand.name}: {why}")
+                    continue
+                if best is None or new.better_than(best[1]):
+                    best = (cand, new)
+                if exhaustive:
+                    if stage_best is None or new.better_than(stage_best[1]):
+                        if stage_best is not None:
+                            reasons.append(f"{stage_best[0].name}: predicted "
+                                           f"{stage_best[1].text()}")
+                        stage_best = (cand, new, found)
+                    else:
+                        reasons.append(f"{cand.name}: predicted {new.text()}")
+                    continue
+                if rule.adopt(new, keep):
+                    rest = [c.name for c in stage[n + 1:]]
+                    return self._chosen(found, new, keep, reasons, rest, tried,
+                                        len(ranked)), tried
                 reasons.append(f"{cand.name}: predicted {new.text()}")
-        self.last_prospects = (keep, best[1] if best is not None else new)
-        if best is not None and rule.adopt(best[1], keep):
-            self.last_choice = (f"{found[best[0]][0].name}, {best[1].text()} (the plan in "
-                                f"effect: {keep.text()})"
-                                + (f"; not {'; '.join(reasons)}" if reasons else ""))
-            self.last_data = _prospect_data(best[1], keep)
-            return best[0]
-        if best is not None:
-            reasons.insert(0, f"{found[best[0]][0].name}: predicted {best[1].text()} against "
-                              f"{keep.text()} for the plan in effect")
+            if stage_best is not None:
+                if rule.adopt(stage_best[1], keep):
+                    rest = [c.name for c in stages[1]]
+                    return self._chosen(stage_best[2], stage_best[1], keep, reasons, rest,
+                                        tried, len(ranked)), tried
+                reasons.append(f"{stage_best[0].name}: predicted {stage_best[1].text()}")
+        if not tried:
+            return None, 0
         new = best[1] if best is not None else new
+        self.last_prospects = (keep, new)
+        if best is not None:
+            reasons.insert(0, f"best {best[0].name}: predicted {new.text()} against "
+                              f"{keep.text()} for the plan in effect")
         self.events.append(Event(state.t, EventKind.REPLAN_FAILED,
                                  f"re-plan of step {state.step} declined: {'; '.join(reasons)}",
-                                 state.step, {"declined": 1.0, **_prospect_data(new, keep)}))
-        return None
+                                 state.step, {"declined": 1.0, **_prospect_data(new, keep),
+                                              "checked": float(tried),
+                                              "candidates": float(len(ranked))}))
+        return None, tried
 
     def _deliver(self, state: TickState) -> Retarget | None:
         """The pending re-plan's references once their time has come (module docstring)."""

@@ -1,0 +1,66 @@
+"""The reduced model's ranking of candidate re-plans (sim/candidates.py) against an independent
+integration of the PIPM."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from phasewalk.exceptions import PhasewalkError
+from phasewalk.planner import plan
+from phasewalk.problem import load_problem
+from phasewalk.sim.candidates import capture_residual
+
+PROBLEM = Path(__file__).resolve().parents[1] / "problems" / "push_recovery.toml"
+
+
+@pytest.fixture(scope="module")
+def nominal():
+    return plan(load_problem(PROBLEM))
+
+
+def _switches(p, step: int, t: float, com: np.ndarray, horizon: int) -> list[np.ndarray]:
+    """(x, y, ẋ, ẏ) at the switches of steps k .. k + H: ẍ = ω² (x − f) by scipy."""
+    x, t0, out = np.array([com[0], com[1], com[3], com[4]]), t, []
+    for s in (s for s in p.steps if step <= s.index <= step + horizon):
+        w, f = s.omega, np.asarray(s.foot[:2])
+        sol = solve_ivp(lambda _, z, w=w, f=f: [z[2], z[3], *(w**2 * (z[:2] - f))],
+                        (t0, s.t_end), x, rtol=1e-11, atol=1e-13)
+        x, t0 = sol.y[:, -1], s.t_end
+        out.append(x)
+    return out
+
+
+def test_the_plans_own_state_has_no_residual(nominal):
+    """The plan's own CoM state flows onto its own switch states (≤ 1e-6 m)."""
+    s = next(s for s in nominal.steps if s.index == 3)
+    t = s.t_start + 0.4 * s.duration
+    p, v, _ = nominal.com_at(t)
+    assert capture_residual(nominal, nominal, 3, t, np.r_[p, v], 2) < 1e-6
+
+
+def test_a_push_residual_matches_integration(nominal):
+    """A +0.25 m/s lateral push's residual equals the root mean square of the integrated
+    switch states' distance to the plan's (relative to each foot, rates over ω), 1e-8 m."""
+    s = next(s for s in nominal.steps if s.index == 3)
+    t = s.t_start + 0.5 * s.duration
+    p, v, _ = nominal.com_at(t)
+    com = np.r_[p, v + [0.05, 0.25, 0.0]]
+    got = capture_residual(nominal, nominal, 3, t, com, 2)
+    steps = [s for s in nominal.steps if 3 <= s.index <= 5]
+    errs = []
+    for st, x in zip(steps, _switches(nominal, 3, t, com, 2), strict=True):
+        ref = np.asarray(st.switch_state)
+        errs += [x[0] - ref[0], (x[2] - ref[3]) / st.omega, x[1] - ref[1],
+                 (x[3] - ref[4]) / st.omega]
+    want = float(np.sqrt(np.mean(np.square(errs))))
+    assert want > 0.01
+    assert got == pytest.approx(want, abs=1e-8)
+
+
+def test_missing_step_names_it(nominal):
+    with pytest.raises(PhasewalkError, match="step 99"):
+        capture_residual(nominal, nominal, 99, 0.0, np.zeros(6), 1)
