@@ -20,7 +20,9 @@ A candidate that cannot be built is an entry of ``errors`` (the supervisor's eve
 Building a candidate costs an NLP or Algorithm 1 (a few ms); checking it on the full-order
 robot costs Algorithm 2 over the steps it changes and two predictions (tens of ms, issue 15's
 budget is 10 ms). :func:`capture_residual` ranks the candidates first by the reduced model
-alone, so that the supervisor checks them best first and stops at the first that passes.
+alone, so that the supervisor checks them best first and stops at the first that passes, and
+:func:`unreachable_landing` drops those whose pre-impact poses the legs cannot reach (what
+Algorithm 2's regeneration would find only after solving the steps before).
 """
 
 from __future__ import annotations
@@ -32,12 +34,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from phasewalk.exceptions import PhasewalkError
+from phasewalk.model import Biped
 from phasewalk.planner.keyframes import Plan
 from phasewalk.planner.recapture import capture_replan
 from phasewalk.planner.replan import ReplanSolver
 from phasewalk.problem import Planner, Replanning, ReplanStrategy
+from phasewalk.trajectory.step_outputs import unreachable_samples
 
-__all__ = ["WIDTH_CAPS", "Candidate", "candidates", "capture_residual"]
+__all__ = ["WIDTH_CAPS", "Candidate", "candidates", "capture_residual", "unreachable_landing"]
 
 WIDTH_CAPS = (0.5, 0.4, 0.3)
 """Largest step widths the lateral-capture candidates place with [m] (capped by
@@ -161,3 +165,32 @@ def capture_residual(plan: Plan, reference: Plan, step: int, t: float, com: Sequ
                       (x[3] - r.switch_state[4]) / w])
         sq, n = sq + float(e @ e), n + 4
     return float(np.sqrt(sq / n)) if n else float("inf")
+
+
+def unreachable_landing(biped: Biped, plan: Plan, step: int, steps: int,
+                        com_offset: Sequence[float], touchdown_speed: float) -> str | None:
+    """Why a candidate's pre-impact pose of one of steps k .. k + steps − 1 is out of the
+    legs' reach (None: every one is reachable): the hip at the step's switch state (CoM − δ),
+    its stance foot and the landing foot, touching down at ``touchdown_speed`` (the check
+    Algorithm 2's regeneration makes before each step's NLP).
+
+    Args:
+        biped: The robot.
+        plan: The candidate.
+        step: Current step index k.
+        steps: How many steps from k to check.
+        com_offset: δ of the hip references [m] (3).
+        touchdown_speed: ``trajectory.min_touchdown_speed`` [m/s].
+    """
+    delta = np.asarray(com_offset, float)
+    idx = [i for i, s in enumerate(plan.steps) if step <= s.index < step + steps]
+    for i in idx:
+        s = plan.steps[i]
+        landing = plan.steps[i + 1].foot if i + 1 < len(plan.steps) else plan.next_foot
+        sw = np.asarray(s.switch_state, float)
+        p = np.r_[sw[:3] - delta, np.zeros(3), landing]
+        dp = np.r_[sw[3:6], np.zeros(3), 0.0, 0.0, -touchdown_speed]
+        if unreachable_samples(biped, s.stance, p[:, None], dp[:, None],
+                               np.asarray(s.foot, float)):
+            return f"step {s.index}'s pre-impact pose is out of the legs' reach"
+    return None

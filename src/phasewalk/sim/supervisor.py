@@ -54,7 +54,13 @@ next two; the rule is :mod:`phasewalk.sim.adoption`'s); a declined re-plan is an
 both predictions. The candidates weighed (:mod:`phasewalk.sim.candidates`) are the configured
 NLPs' re-plans, and, when judged, the same with their lateral feet re-placed from the disturbed
 lateral state (:mod:`phasewalk.planner.recapture`) and the plan in effect's footholds re-timed
-through the disturbed state with lateral capture. ``"always"`` adopts every
+through the disturbed state with lateral capture. All are built (an NLP or Algorithm 1 each);
+those whose pre-impact poses are out of reach are dropped, the rest ranked by the reduced
+model (:func:`~phasewalk.sim.candidates.capture_residual`: how far the measured CoM's PIPM flow
+about their feet ends from the plan's orbit) and checked best first, at most
+:data:`FULL_CHECKS` of them (Algorithm 2 and two predictions each); the first that passes is
+adopted (``strategy = "auto"``: the strategies' own re-plans are all checked first, the best
+adopted if it passes). ``"always"`` adopts every
 re-plan (the paper's supervisor). The re-plan starts from the nominal CoM plus the detected
 jump, or from the measured CoM state (``replanning.start = "measured"``).
 
@@ -97,19 +103,24 @@ from phasewalk.problem import (
 )
 from phasewalk.sim import adoption
 from phasewalk.sim.adoption import AdoptionRule
-from phasewalk.sim.candidates import Candidate, candidates, capture_residual
+from phasewalk.sim.candidates import (Candidate, candidates, capture_residual,
+                                      unreachable_landing)
 from phasewalk.sim.prospects import Prospect, predict
 from phasewalk.sim.reference import Retarget, StepReference, TickState
 from phasewalk.sim.result import Event, EventKind
 from phasewalk.trajectory import NominalTrajectory, algorithm2, complete, regenerate
 from phasewalk.trajectory.algorithm2 import Algorithm2
 
-__all__ = ["AUTO_CANDIDATES", "FIRST_STEPS", "ReplanRecord", "Replanner", "Solvers"]
+__all__ = ["AUTO_CANDIDATES", "FIRST_STEPS", "FULL_CHECKS", "ReplanRecord", "Replanner", "Solvers"]
 
 _LOG = logging.getLogger(__name__)
 AUTO_CANDIDATES = ((ReplanStrategy.KEYFRAME, 1), (ReplanStrategy.COM_SURFACE, 1),
                    (ReplanStrategy.COM_SURFACE, 2))
 """(strategy, H) the supervisor chooses among under ``replanning.strategy = "auto"``."""
+FULL_CHECKS = 2
+"""Candidates (the reduced model's best first) taken through Algorithm 2 and the full-order
+check at a re-plan, besides ``strategy = "auto"``'s own NLPs (each costs Algorithm 2 over
+H + 3 steps, more when its swing fails, and two predictions)."""
 FIRST_STEPS = 2
 """Steps regenerated before a re-plan's first references are ready: the re-planned one and
 the next."""
@@ -324,8 +335,16 @@ class Replanner:
         chosen: tuple[Candidate, NominalTrajectory, StepReference] | None = None
         if judged:  # every candidate built (cheap), then checked best first (module docstring)
             com = self.nominal.com_state(state.q, state.v)
-            ranked = sorted(((self._residual(cand, k, state.t, com, h_max + 2), i, cand)
-                             for i, cand in enumerate(built)), key=lambda x: x[:2])
+            ranked = []
+            for i, cand in enumerate(built):
+                why = unreachable_landing(self.biped, cand.plan, k, n_first,
+                                          self.nominal.com_offset,
+                                          self.problem.trajectory.min_touchdown_speed)
+                if why is not None:
+                    errors.append(f"{cand.name}: {why}")
+                    continue
+                ranked.append((self._residual(cand, k, state.t, com, h_max + 2), i, cand))
+            ranked.sort(key=lambda x: x[:2])
             if ranked:
                 chosen, tried = self._adopt(state, ranked, h_max, n_first, adopt, errors)
                 if chosen is None and tried:
@@ -422,7 +441,8 @@ class Replanner:
         candidate), each with its references (Algorithm 2) and prospects: the first that
         :attr:`rule` neither vetoes nor finds no better than the plan in effect
         (:mod:`phasewalk.sim.adoption`) is adopted, and the others are not checked (the
-        check's cost is Algorithm 2 and two predictions per candidate). With ``strategy =
+        check's cost is Algorithm 2 and two predictions per candidate); at most
+        :data:`FULL_CHECKS` candidates are checked. With ``strategy =
         "auto"`` the strategies' own re-plans are checked first, all of them, and the best
         that passes is adopted if it beats the plan in effect (the strategy chosen by the
         predicted margin, Section 4.2); the lateral-capture candidates follow as above. A declined re-plan is
@@ -440,6 +460,9 @@ class Replanner:
         for exhaustive, stage in zip((True, False), stages, strict=True):
             stage_best: tuple[Candidate, Prospect, tuple] | None = None
             for n, cand in enumerate(stage):
+                if not exhaustive and n >= FULL_CHECKS:
+                    reasons.append(f"not checked: {', '.join(c.name for c in stage[n:])}")
+                    break
                 try:
                     found = self._references(cand, state.step, n_first, adopt)
                 except PhasewalkError as e:
