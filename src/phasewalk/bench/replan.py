@@ -166,8 +166,8 @@ def _adoption_samples(problem: Problem, biped: Biped, nominal: NominalTrajectory
                 out["wall"].append(sup.compute_time)
                 out["cpu"].append(cpu)
                 data = [e.data for e in sup.events if e.data and "checked" in e.data]
-                out["checked"].append(data[-1]["checked"] if data else
-                                      sup.last_data.get("checked", float("nan")))
+                out["checked"].append(data[-1]["checked"] if data else  # 0: none built
+                                      sup.last_data.get("checked", 0.0))
     return out
 
 
@@ -292,7 +292,7 @@ def suite(quick: bool) -> list[Row]:
                      "without the check (2 steps)", Timing.of(g["first_cpu"]))]
         ad = _adoption_samples(problem, biped, nominal, gen)
         checked = np.asarray(ad["checked"], float)
-        what = (f"{len(ad['wall'])} re-plan events, {np.nanmean(checked):.1f} candidates "
+        what = (f"{len(ad['wall'])} re-plan events, {np.mean(checked):.1f} candidates "
                 f"checked on average; single re-plan = NLP + plan + Algorithm 2 x "
                 f"{FIRST_STEPS}")
         rows += [Row(f"detection -> adopted references with candidates and adoption check "
