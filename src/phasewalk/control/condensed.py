@@ -31,6 +31,7 @@ import numpy as np
 
 from phasewalk.control.contact_limits import ContactLimits, contact_rows, contact_upper
 from phasewalk.control.linearization import FORCE, N_VARS, TAU, TAU_ANKLE, VDOT
+from phasewalk.control.tracking import tracking_terms
 from phasewalk.model.biped import Biped
 from phasewalk.model.layout import ACTUATED
 from phasewalk.problem import Stance
@@ -150,20 +151,12 @@ def build_condensed_data(biped: Biped, stance: Stance, torque_limit: np.ndarray,
         torque_limit: τ_max of the six hip/knee joints [N·m] (6).
         contact: Foot limits to enforce as rows (at s = 1), or None (``assumed``).
     """
-    q, v = biped.symbols()
-    p, dp, ddp = ca.SX.sym("p", 9), ca.SX.sym("dp", 9), ca.SX.sym("ddp", 9)
-    kp, kd, reg = ca.SX.sym("kp", 9), ca.SX.sym("kd", 9), ca.SX.sym("reg")
+    t = tracking_terms(biped, stance)
+    q, reg, m, h, jdp, target = t.q, t.reg, t.m, t.h, t.jdp, t.target
     support = ca.SX.sym("support")
-    m = biped.mass_matrix()(q)
-    h = biped.nonlinear_effects()(q, v)
-    jp, jdp, jw = biped.stance_constraint(stance)(q, v)
-    r, jr, jdr = biped.output_map(stance)(q, v)
-    y = r - p
-    dy = jr @ v - dp
-    target = ddp - kp * y - kd * dy - jdr
 
     # v̇ = v0 + V a from K v̇ = (−J̇_p v, a).
-    jp, jr, jw = (_pruned(biped, q, e) for e in (jp, jr, jw))
+    jp, jr, jw = (_pruned(biped, q, e) for e in (t.jp, t.jr, t.jw))
     k_mat = ca.vertcat(jp, jr)
     rhs = ca.horzcat(ca.vertcat(-jdp, ca.SX.zeros(9)),
                      ca.vertcat(ca.SX.zeros(3, 9), ca.SX.eye(9)))
@@ -203,8 +196,8 @@ def build_condensed_data(biped: Biped, stance: Stance, torque_limit: np.ndarray,
         upper.append(ca.DM(up) - shift)
     c_mat = ca.vertcat(*c_rows)
     return ca.Function(
-        f"cqp_data_{stance.value}", [q, v, p, dp, ddp, kp, kd, reg, support],
+        f"cqp_data_{stance.value}", [t.q, t.v, t.p, t.dp, t.ddp, t.kp, t.kd, reg, support],
         [ca.densify(e) for e in (hess, grad, c_mat, ca.vertcat(*lower), ca.vertcat(*upper),
-                                 x0, n_mat, y, dy, target)],
+                                 x0, n_mat, t.y, t.dy, target)],
         list(CONDENSED_INPUTS),
         ["H", "g", "C", "l", "u", "x0", "N", "y", "dy", "target"], {"cse": True})

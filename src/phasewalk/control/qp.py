@@ -41,6 +41,7 @@ from phasewalk.control.contact_limits import (
     contact_upper,
 )
 from phasewalk.control.linearization import FORCE, N_VARS, TAU, TAU_ANKLE, VDOT, gain_vector
+from phasewalk.control.tracking import tracking_terms
 from phasewalk.exceptions import ControlError
 from phasewalk.model.biped import Biped
 from phasewalk.model.layout import ACTUATED
@@ -71,24 +72,16 @@ def build_qp_data(biped: Biped, stance: Stance, torque_limit: np.ndarray,
         torque_limit: τ_max of the six hip/knee joints [N·m] (6).
         contact: Foot limits to enforce as rows, or None (``assumed`` model: torque rows only).
     """
-    q, v = biped.symbols()
-    p, dp, ddp = ca.SX.sym("p", 9), ca.SX.sym("dp", 9), ca.SX.sym("ddp", 9)
-    kp, kd, reg = ca.SX.sym("kp", 9), ca.SX.sym("kd", 9), ca.SX.sym("reg")
-    m = biped.mass_matrix()(q)
-    h = biped.nonlinear_effects()(q, v)
-    jp, jdp, jw = biped.stance_constraint(stance)(q, v)
-    r, jr, jdr = biped.output_map(stance)(q, v)
-    y = r - p
-    dy = jr @ v - dp
-    r_des = ddp - kp * y - kd * dy
+    t = tracking_terms(biped, stance)
+    m, h, jp, jdp, jw, jr = t.m, t.h, t.jp, t.jdp, t.jw, t.jr
 
     e_mat = ca.SX.zeros(9, N_VARS)
     e_mat[:, VDOT] = jr
     weight = ca.SX.zeros(N_VARS)
     weight[TAU] = 1.0
     weight[TAU_ANKLE] = 1.0
-    hess = e_mat.T @ e_mat + ca.diag(reg * weight)
-    grad = -e_mat.T @ (r_des - jdr)
+    hess = e_mat.T @ e_mat + ca.diag(t.reg * weight)
+    grad = -e_mat.T @ t.target
 
     a_mat = ca.SX.zeros(N_EQ, N_VARS)
     a_mat[:12, VDOT] = m
@@ -102,9 +95,9 @@ def build_qp_data(biped: Biped, stance: Stance, torque_limit: np.ndarray,
 
     c_mat, lower, upper = _inequalities(torque_limit, contact)
     return ca.Function(
-        f"qp_data_{stance.value}", [q, v, p, dp, ddp, kp, kd, reg],
+        f"qp_data_{stance.value}", [t.q, t.v, t.p, t.dp, t.ddp, t.kp, t.kd, t.reg],
         [ca.densify(x) for x in (hess, grad, a_mat, b_vec, ca.DM(c_mat), ca.DM(lower),
-                                 ca.DM(upper), y, dy, r_des - jdr, jr)],
+                                 ca.DM(upper), t.y, t.dy, t.target, jr)],
         ["q", "v", "p", "dp", "ddp", "kp", "kd", "reg"],
         ["H", "g", "A", "b", "C", "l", "u", "y", "dy", "target", "J_r"], {"cse": True})
 
