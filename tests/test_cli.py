@@ -399,3 +399,15 @@ def test_view_reports_whether_the_viewer_opened(script, status, message, tmp_pat
     assert main(["view", str(path)]) == status
     captured = capsys.readouterr()
     assert message in (captured.out if status == 0 else captured.err)
+
+
+def test_bench_help_names_every_suite(capsys):
+    """``bench --help`` lists each suite ``--only`` accepts (the tick suite was missing)."""
+    from phasewalk.bench import SUITES
+
+    with pytest.raises(SystemExit):
+        main(["bench", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    listed = re.search(r"comma-separated suites to run \(([^)]*)\)", text)
+    assert listed is not None
+    assert [n.strip() for n in listed.group(1).split(",")] == [n for n, _ in SUITES]

@@ -346,7 +346,7 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--check", action="store_true", help="exit with status 1 when a row misses "
                    "its target (without it a missed target is reported, status 0)")
     b.add_argument("--only", metavar="SUITES", help="comma-separated suites to run (planner, "
-                   "model, replan, trajectory, control, codegen, sweep)")
+                   "model, replan, trajectory, control, codegen, tick, sweep)")
     b.set_defaults(func=_bench)
     c = sub.add_parser("codegen", help="generate and compile C for a problem's pipeline")
     c.add_argument("file", help="problem TOML file")
