@@ -206,8 +206,10 @@ def test_sole_ankle_x_is_the_swing_curve_at_the_sole_phases() -> None:
     """The sole heights' x_Sw(s_j) (one product with a matrix read off the curve once) equals
     the swing Bézier curve evaluated at each of ``SOLE_PHASES`` (1e-12 m)."""
     from phasewalk.trajectory.algorithm2 import SOLE_PHASES
+    from phasewalk.trajectory.curves import CLEARANCE_WINDOW
     from phasewalk.trajectory.bezier import bezier
     from phasewalk.trajectory.curves import swing_control_points
+    from phasewalk.trajectory.curves import CLEARANCE_WINDOW
     from phasewalk.trajectory.sole import SoleGround
 
     ground = np.array([[0.0, 0.0], [0.3, 0.1], [0.6, 0.05], [0.9, 0.14]])
@@ -233,6 +235,7 @@ def test_replanned_steps_start_from_the_old_solution_and_reach_the_cold_fixed_po
     import sys
 
     from phasewalk.trajectory.algorithm2 import SOLE_PHASES
+    from phasewalk.trajectory.curves import CLEARANCE_WINDOW
     from phasewalk.trajectory.sole import SoleGround
 
     problem, biped, p, nom = case
@@ -254,7 +257,7 @@ def test_replanned_steps_start_from_the_old_solution_and_reach_the_cold_fixed_po
     prev = fast.steps[-2]
     sole = SoleGround.of(fast.ground, biped.foot.length, problem.trajectory.sole_clearance,
                          prev.stance_ankle, prev.post_swing_velocity, rec.landing,
-                         plan_step.duration)
+                         plan_step.duration, problem.trajectory.clearance, CLEARANCE_WINDOW)
     assert sole is not None
     np.testing.assert_array_equal(sole.heights(rec.touchdown_velocity), rec.parameters[-n:])
 
