@@ -206,7 +206,6 @@ def test_sole_ankle_x_is_the_swing_curve_at_the_sole_phases() -> None:
     """The sole heights' x_Sw(s_j) (one product with a matrix read off the curve once) equals
     the swing Bézier curve evaluated at each of ``SOLE_PHASES`` (1e-12 m)."""
     from phasewalk.trajectory.algorithm2 import SOLE_PHASES
-    from phasewalk.trajectory.curves import CLEARANCE_WINDOW
     from phasewalk.trajectory.bezier import bezier
     from phasewalk.trajectory.curves import swing_control_points
     from phasewalk.trajectory.curves import CLEARANCE_WINDOW
