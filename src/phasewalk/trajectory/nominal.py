@@ -15,11 +15,20 @@ height; or zero, the paper's hip-as-CoM). δ is constant over a walk, so ṗ_H =
 Algorithm 2's velocity targets are the plan's; only positions shift (the pre-impact pose, the
 reach samples). The measured CoM state the planner layer sees is p_H + δ, ṗ_H.
 
-Swing clearance. A step's swing clears max(lift-off terrain, stance terrain, landing terrain)
-+ ``clearance`` over the middle of its swing, s ∈ ``CLEARANCE_WINDOW`` of [ζ_{k−1}, ζ_k].
+Swing clearance. On level ground a step's swing clears the terrain + ``clearance`` over the
+middle of its swing, s ∈ ``CLEARANCE_WINDOW`` of [ζ_{k−1}, ζ_k] (the window's one height).
+Over uneven ground the clearance is terrain-aware: at Algorithm 2's sole samples in the window
+(and the one after it) the ankle keeps ``clearance`` above the terrain actually under it
+(:meth:`SoleGround.heights`), and the window's one height drops to the landing foothold's +
+``clearance``; so a swing onto a drop descends once it is over the lower patch instead of
+after s = 0.75 (measured: rough terrain run 0's drop swing 264 → 50 m/s² peak vertical
+acceleration). The lowest foothold's height instead would also spare a rise's swing (run 0:
+261 → 41 m/s²) but made the generated ``sqpmethod`` twin fail its KKT check on
+``uneven_terrain``'s step 3 from the bench's start (stationarity 2.5e-7). The sole's box still clears the terrain profile
+by its rows over the whole swing.
 A step re-generated from inside step k (:func:`regenerate` at a re-planning time t_r) keeps
-that rule for the swing that is already under way: the lift-off terrain is the terrain height
-of the foothold the swing foot left (foot k−1), not the ankle's current height, and the
+the window's one height, over max(lift-off, stance, landing terrain), for the swing that is
+already under way: the lift-off terrain is the terrain height of the foothold the swing foot left (foot k−1), not the ankle's current height, and the
 clearance applies only to the part of the remaining curve [t_r, ζ_k'] that lies in the middle
 of the whole swing [ζ_{k−1}, ζ_k'] (ζ_k' the re-planned landing). When t_r is past that middle
 part, no clearance is required any more — the swing is coming down onto its foothold, and only
@@ -406,13 +415,21 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
         sw = np.array(s.switch_state)
         sw[:3] -= offset  # the hip's pre-impact state
         target = _next_com_velocity(plan, i)
-        if i == start and first_lift is not None:
+        partial = i == start and first_lift is not None
+        if partial:
             clear, window = partial_clearance(first_lift[0], s.t_start, s.t_end, first_lift[1],
                                               s.foot[2], landing, float(lift[2]),
                                               settings.clearance)
         else:
             clear, window = max(lift[2], s.foot[2], landing[2]) + settings.clearance, \
                 CLEARANCE_WINDOW
+        start_height = clear + 0.05  # the cold start's swing heights [m]
+        aware = not partial  # a swing re-generated mid-step keeps partial_clearance's rule
+        sole = SoleGround.of(_ground(plan) if ground is None else ground, biped.foot.length,
+                             settings.sole_clearance, lift, lift_v, landing, s.duration,
+                             settings.clearance, window if aware else None)
+        if sole is not None and aware:  # terrain-aware: the rows hold the ankle (doc above)
+            clear = float(landing[2]) + settings.clearance
         a2: Algorithm2 = algorithm2(biped, s.stance, solver)
         p = Algorithm2.parameters(com_position=sw[:3], com_velocity=sw[3:], next_com_velocity=target,
                                   stance_ankle=s.foot, landing=landing, lift_off=lift,
@@ -423,7 +440,7 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
                                   touchdown_slope=settings.max_touchdown_slope)
         _precheck(biped, s.index, s.stance, sw, landing, s.foot, settings)
         prev = warm.get(s.stance)
-        cold = np.r_[0.0, 0.0, -settings.min_touchdown_speed, np.full(3, clear + 0.05)]
+        cold = np.r_[0.0, 0.0, -settings.min_touchdown_speed, np.full(3, start_height)]
         guess = None if guesses is None else guesses.get(s.index)
         if guess is not None:  # the old solution of the same step (a re-plan changes little)
             prev = {"x": guess, "lam_x": None, "lam_g": None}
@@ -450,9 +467,6 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
                 sol, raw = a2.solve(p, settings, cold, touchdown=touchdown, step=index)
             solved["sol"], solved["raw"] = sol, raw
             return sol.touchdown_velocity
-
-        sole = SoleGround.of(_ground(plan) if ground is None else ground, biped.foot.length,
-                             settings.sole_clearance, lift, lift_v, landing, s.duration)
 
         def record(s: StepPlan = s, p: np.ndarray = p, lift: np.ndarray = lift,
                    lift_v: np.ndarray = lift_v, trunk0: np.ndarray = trunk0,
