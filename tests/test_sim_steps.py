@@ -71,3 +71,38 @@ def test_walk_on_generated_steps_matches_pinocchio_engine(robot: Biped, steps: d
     np.testing.assert_allclose(runs[1].t, runs[0].t, atol=1e-9)
     for name in ("q", "v", "tau", "force"):
         np.testing.assert_allclose(getattr(runs[1], name), getattr(runs[0], name), atol=1e-6)
+
+
+@pytest.mark.skipif(c_compiler() is None, reason="no C compiler (gcc or $CC)")
+def test_loop_reproduces_recorded_walk(robot: Biped, steps: dict) -> None:
+    """The uneven walk's first 0.9 s (generated tick + generated steps, one touchdown) equals
+    the trajectory the loop of main d8ddbac recorded (tests/data/record_sim_loop_reference.py)
+    to 1e-9: every per-tick array at every 5th tick, the tick times and the events."""
+    from pathlib import Path
+
+    from phasewalk.bench.codegen import cached_library
+    from phasewalk.control import Controller
+    from phasewalk.tickgen import generated_ticks
+
+    ref = np.load(Path(__file__).parent / "data" / "sim_loop_reference.npz")
+    lib = cached_library(list(steps.values()), "phasewalk_rk4")
+    gen = {s: lib.load(f"rk4_{s.value}") for s in Stance}
+    problem = load_problem(bundled_problem("uneven_terrain.toml"))
+    nominal = generate(plan(problem), robot, problem.trajectory)
+    sim = problem.simulation
+    res = simulate(problem, nominal, biped=robot, duration=0.9,
+                   controller=Controller(robot, problem.control,
+                                         qp_data=generated_ticks(robot, problem.control)),
+                   engine=PinocchioEngine(robot, sim.sim_step, sim.touchdown_tolerance,
+                                          steps=gen))
+    assert res.outcome.completed == bool(ref["completed"])
+    np.testing.assert_allclose(res.t, ref["t"], rtol=0, atol=1e-9)
+    for name in ("q", "v", "y", "dy", "p_ref", "tau", "force", "margins", "step", "stance",
+                 "bundle", "active", "residual", "command_margins", "ground_moment",
+                 "command_force"):
+        got = np.asarray(getattr(res, name))[::5]
+        assert got.shape == ref[name].shape, name
+        np.testing.assert_allclose(got.astype(float), ref[name].astype(float), rtol=0,
+                                   atol=1e-9, err_msg=name)
+    np.testing.assert_allclose([e.time for e in res.events], ref["event_times"], atol=1e-9)
+    assert [e.kind.value for e in res.events] == list(ref["event_kinds"])
