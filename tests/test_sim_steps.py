@@ -106,3 +106,20 @@ def test_loop_reproduces_recorded_walk(robot: Biped, steps: dict) -> None:
                                    atol=1e-9, err_msg=name)
     np.testing.assert_allclose([e.time for e in res.events], ref["event_times"], atol=1e-9)
     assert [e.kind.value for e in res.events] == list(ref["event_kinds"])
+
+
+def test_loop_margins_equal_contact_margins(robot: Biped) -> None:
+    """The loop's float margins equal ``control.contact_margins`` exactly (same operations),
+    on random wrenches with positive and non-positive normal force, for the true sole and a
+    commanded one with margins and a yaw reserve."""
+    from phasewalk.control import ContactLimits, contact_margins
+    from phasewalk.sim.simulator import _Margins
+
+    rng = np.random.default_rng(11)
+    sole = ContactLimits.from_foot(robot.foot, 0.7)
+    for limits in (sole, sole.commanded((0.01, 0.005), 0.3)):
+        fast = _Margins(limits)
+        for _ in range(200):
+            tau_ankle, force = rng.normal(0, 10, 3), rng.normal(0, 200, 3)
+            assert fast(tau_ankle.tolist(), force.tolist()) == \
+                tuple(contact_margins(limits, tau_ankle, force).tolist())

@@ -38,6 +38,8 @@ from phasewalk.problem import Stance
 
 __all__ = ["BAUMGARTE", "StanceDynamics", "build_rk4_step"]
 
+_STEP_OUTPUTS = ("q1", "v1", "vdot", "force", "swing_pos", "swing_vel")
+
 BAUMGARTE = 20.0
 """Default α = β of the drift stabilization [1/s]."""
 
@@ -163,8 +165,7 @@ class StanceDynamics:
         if self.steps is None:
             raise SimulationError("StanceDynamics.step_all needs step Functions (steps=...)")
         io = self._step(q, v, tau, tau_ankle, step)
-        return {k: io[k].copy() for k in ("q1", "v1", "vdot", "force", "swing_pos",
-                                          "swing_vel")}
+        return {k: io[k].copy() for k in _STEP_OUTPUTS}
 
     def step_with_guard(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
                         tau_ankle: np.ndarray, step: float

@@ -151,7 +151,8 @@ class PinocchioEngine:
         while self.t < until - 1e-12:
             dt = min(self.h, until - self.t)
             if (first is not None and dt == self.h and first[0] is self.q and first[1] is self.v
-                    and np.array_equal(first[2], tau) and np.array_equal(first[3], tau_ankle)):
+                    and first[2] == np.asarray(tau, float).tobytes()
+                    and first[3] == np.asarray(tau_ankle, float).tobytes()):
                 out = first[4]
                 q1, v1, pos, vel = out["q1"], out["v1"], out["swing_pos"], out["swing_vel"]
             else:
@@ -188,7 +189,8 @@ class PinocchioEngine:
         from the first RK4 sub-step, kept for :meth:`advance`."""
         if self.dyn.steps is not None:
             out = self.dyn.step_all(self.q, self.v, tau, tau_ankle, self.h)
-            self._first = (self.q, self.v, np.array(tau, float), np.array(tau_ankle, float), out)
+            self._first = (self.q, self.v, np.asarray(tau, float).tobytes(),
+                           np.asarray(tau_ankle, float).tobytes(), out)
             return out["force"], np.array(tau_ankle, float)
         _, force = self.dyn(self.q, self.v, tau, tau_ankle)
         return force, np.array(tau_ankle, float)

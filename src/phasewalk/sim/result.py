@@ -14,7 +14,7 @@ import numpy as np
 
 from phasewalk.control.stability import ImpactRecord
 
-__all__ = ["Event", "EventKind", "Outcome", "SimResult", "TickLog"]
+__all__ = ["TICK_COLUMNS", "Event", "EventKind", "Outcome", "SimResult", "TickLog"]
 
 
 class EventKind(enum.Enum):
@@ -65,32 +65,62 @@ class Outcome:
     steps_taken: int
 
 
-@dataclass(slots=True)
-class TickLog:
-    """Growing per-tick lists, turned into arrays by :meth:`freeze`."""
+TICK_COLUMNS: tuple[tuple[str, int], ...] = (
+    ("t", 1), ("step", 1), ("stance", 1), ("q", 12), ("v", 12), ("y", 9), ("dy", 9),
+    ("p_ref", 9), ("tau", 9), ("command_force", 3), ("force", 3), ("margins", 5),
+    ("command_margins", 5), ("ground_moment", 3), ("solve_time", 1), ("bundle", 1),
+    ("active", 6), ("residual", 1))
+"""The per-tick arrays of :class:`SimResult` a :class:`TickLog` holds, with their widths
+(``tau`` and ``command_force`` adjacent, as (τ, τ_ankle, f) are in the QP's variables)."""
 
-    t: list[float] = field(default_factory=list)
-    step: list[int] = field(default_factory=list)
-    stance: list[int] = field(default_factory=list)
-    q: list[np.ndarray] = field(default_factory=list)
-    v: list[np.ndarray] = field(default_factory=list)
-    y: list[np.ndarray] = field(default_factory=list)
-    dy: list[np.ndarray] = field(default_factory=list)
-    p_ref: list[np.ndarray] = field(default_factory=list)
-    tau: list[np.ndarray] = field(default_factory=list)
-    force: list[np.ndarray] = field(default_factory=list)
-    margins: list[np.ndarray] = field(default_factory=list)
-    solve_time: list[float] = field(default_factory=list)
-    bundle: list[int] = field(default_factory=list)
-    active: list[np.ndarray] = field(default_factory=list)
-    residual: list[float] = field(default_factory=list)
-    command_margins: list[np.ndarray] = field(default_factory=list)
-    ground_moment: list[np.ndarray] = field(default_factory=list)
-    command_force: list[np.ndarray] = field(default_factory=list)
+_INTEGER = {"step", "stance", "bundle"}
+
+
+class TickLog:
+    """Per-tick rows in one preallocated float array (grown by doubling), one row per tick.
+
+    :meth:`row` hands out the next row (a view to fill); :attr:`columns` maps each name of
+    :data:`TICK_COLUMNS` to its column slice; :meth:`freeze` returns the arrays.
+
+    Args:
+        capacity: Rows allocated at first.
+    """
+
+    __slots__ = ("_data", "columns", "n")
+
+    def __init__(self, capacity: int = 1024) -> None:
+        self.columns: dict[str, slice] = {}
+        start = 0
+        for name, width in TICK_COLUMNS:
+            self.columns[name] = slice(start, start + width)
+            start += width
+        self._data = np.zeros((max(int(capacity), 1), start))
+        self.n = 0
+
+    def __len__(self) -> int:
+        return self.n
+
+    def row(self) -> np.ndarray:
+        """The next row (a view; every column must be written)."""
+        if self.n == len(self._data):
+            self._data = np.concatenate([self._data, np.zeros_like(self._data)])
+        self.n += 1
+        return self._data[self.n - 1]
 
     def freeze(self) -> dict[str, np.ndarray]:
-        """The lists as arrays (empty lists become empty arrays)."""
-        return {name: np.asarray(getattr(self, name)) for name in self.__slots__}
+        """The logged rows as arrays by name (copies): scalar columns 1-D, ``step``,
+        ``stance`` and ``bundle`` integer, ``active`` bool."""
+        data = self._data[:self.n]
+        out: dict[str, np.ndarray] = {}
+        for name, width in TICK_COLUMNS:
+            block = data[:, self.columns[name]]
+            block = block[:, 0].copy() if width == 1 else block.copy()
+            if name in _INTEGER:
+                block = block.astype(int)
+            elif name == "active":
+                block = block.astype(bool)
+            out[name] = block
+        return out
 
 
 @dataclass(frozen=True, slots=True)

@@ -16,6 +16,7 @@ but its interface.
 from __future__ import annotations
 
 import logging
+import math
 import time
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -28,12 +29,11 @@ from phasewalk.control import (
     Controller,
     ImpactRecord,
     QPSolution,
-    contact_margins,
 )
 from phasewalk.exceptions import ControlError, SimulationError, UnreachableError
 from phasewalk.model.biped import Biped, load_biped
 from phasewalk.model.impact_checks import check_impact
-from phasewalk.model.layout import ACTUATED, PITCH, ROLL, BipedFrame
+from phasewalk.model.layout import PITCH, ROLL, BipedFrame
 from phasewalk.planner.keyframes import Plan, StepPlan
 from phasewalk.problem import ContactModel, EngineKind, Problem, Stance
 from phasewalk.sim.engine import GUARD_ARM, Engine, Landing, PinocchioEngine
@@ -81,6 +81,36 @@ def initial_state(biped: Biped, problem: Problem, plan: Plan, reference: StepRef
     except UnreachableError as e:
         raise SimulationError(f"initial state with initial_error {problem.initial_error} "
                               f"is unreachable: {e}") from None
+
+
+class _Margins:
+    """:func:`~phasewalk.control.contact_margins` on Python floats, the same operations in the
+    same order (so the same numbers): the loop evaluates it twice per tick, where numpy's
+    per-call cost on 3-vectors is most of the work."""
+
+    __slots__ = ("friction", "half_length", "half_width", "mu", "spin")
+
+    def __init__(self, limits: ContactLimits) -> None:
+        self.friction, self.mu = limits.friction, limits.pyramid
+        self.half_length, self.half_width = limits.half_length, limits.half_width
+        self.spin = (1.0 - limits.yaw_reserve) * self.mu * (limits.half_length
+                                                            + limits.half_width)
+
+    def __call__(self, tau_ankle: list[float], force: list[float]
+                 ) -> tuple[float, float, float, float, float]:
+        """(friction, normal force, CoP x, CoP y, yaw) margins of lists (τ_ankle, f)."""
+        tx, ty, tz = tau_ankle
+        fx, fy, fz = force
+        lx, ly, mu = self.half_length, self.half_width, self.mu
+        friction = self.friction * fz - math.hypot(fx, fy)
+        if fz > 0.0:
+            cop_x, cop_y = lx - abs(ty) / fz, ly - abs(tx) / fz
+        else:
+            cop_x, cop_y = -lx, -ly
+        spin = self.spin * fz
+        lo = -spin + abs(ly * fx - mu * tx) + abs(lx * fy - mu * ty)
+        hi = spin - abs(ly * fx + mu * tx) - abs(lx * fy + mu * ty)
+        return friction, fz, cop_x, cop_y, min(tz - lo, hi - tz)
 
 
 @dataclass(slots=True)
@@ -155,6 +185,7 @@ class _Run:
         self.sim = problem.simulation
         self.enforced = problem.control.contact_model is ContactModel.ENFORCED
         self.contact = ContactLimits.from_foot(biped.foot, problem.control.friction)
+        self.margins = _Margins(self.contact)
         self.engine = engine
         self.last_touchdown = -np.inf
         self.t_stop = plan.t_start + duration if duration is not None else np.inf
@@ -168,8 +199,18 @@ class _Run:
         self.fused: list[Any] = [False, False]
         """Per stance (left, right): the policy's ``tick_at`` if its QP evaluates references
         itself, None if not, False until asked."""
-        self.lower = biped.joint_lower - limits.joint_tolerance
-        self.upper = biped.joint_upper + limits.joint_tolerance
+        self.lower = (biped.joint_lower - limits.joint_tolerance).tolist()
+        self.upper = (biped.joint_upper + limits.joint_tolerance).tolist()
+        self.transfer = getattr(policy, "load_transfer", None)
+        cols = self.log.columns
+        self._cols = tuple(cols[name] for name in ("q", "v", "y", "dy", "p_ref", "force",
+                                                   "ground_moment", "active"))
+        self._tau_force = slice(cols["tau"].start, cols["command_force"].stop)
+        self._margin_cols = slice(cols["margins"].start, cols["command_margins"].stop)
+        if self._tau_force.stop - self._tau_force.start != 12 or \
+                self._margin_cols.stop - self._margin_cols.start != 10:
+            raise SimulationError("TickLog columns: tau and command_force, margins and "
+                                  "command_margins must be adjacent")
 
     def run(self) -> SimResult:
         wall = time.perf_counter()
@@ -197,9 +238,8 @@ class _Run:
             if fused is None:
                 p, dp, ddp = self.reference(step, st.t)
             t0 = time.perf_counter()
-            transfer = getattr(self.policy, "load_transfer", None)
-            if transfer is not None:
-                transfer(st.stance, st.t - self.last_touchdown)
+            if self.transfer is not None:
+                self.transfer(st.stance, st.t - self.last_touchdown)
             try:
                 if fused is None:
                     sol = self.policy(st.stance, st.q, st.v, p, dp, ddp)
@@ -211,14 +251,13 @@ class _Run:
                 self.events.append(Event(st.t, EventKind.SOLVER_FAILURE, str(e), step.index))
                 return self._fail(st, f"solver failure: {e.status}")
             solve_time = time.perf_counter() - t0
-            tau, tau_ankle = np.array(sol.tau), np.array(sol.tau_ankle)
+            tau, tau_ankle = np.array(sol.tau, float), np.array(sol.tau_ankle, float)
             force, moment = self.engine.ground_wrench(tau, tau_ankle)
-            margins = contact_margins(self.contact, moment, force)
-            commanded = contact_margins(self.contact, tau_ankle, np.asarray(sol.force))
-            self._record(st, step, sol, p, tau, tau_ankle, force, margins, solve_time)
-            self.log.command_margins.append(commanded)
-            self.log.ground_moment.append(np.array(moment, dtype=float))
-            self.log.command_force.append(np.array(sol.force, dtype=float))
+            margins = self.margins(np.asarray(moment, float).tolist(),
+                                   np.asarray(force, float).tolist())
+            commanded = self.margins(tau_ankle.tolist(), np.asarray(sol.force, float).tolist())
+            self._record(st, step, sol, p, tau, tau_ankle, force, moment, margins + commanded,
+                         solve_time)
             reason = self._failure(st, step, margins)
             if reason:
                 return self._fail(st, reason)
@@ -312,8 +351,10 @@ class _Run:
 
     def _maybe_push(self, st: _State) -> None:
         push = self.problem.push
+        if not self.push_pending or push is None:
+            return
         com_x = float(st.q[0] + self.reference.com_offset[0])  # the CoM estimate p_H + δ
-        if not self.push_pending or push is None or not push_due(push, st.t, com_x):
+        if not push_due(push, st.t, com_x):
             return
         self.push_pending = False
         st.v = apply_push(self.biped, st.stance, st.q, st.v, np.asarray(push.delta_velocity))
@@ -324,42 +365,47 @@ class _Run:
                                   "dz": push.delta_velocity[2]}))
 
     def _record(self, st: _State, step: StepPlan, sol: QPSolution, p: np.ndarray,
-                tau: np.ndarray, tau_ankle: np.ndarray, force: np.ndarray,
-                margins: np.ndarray, solve_time: float) -> None:
-        log = self.log
-        log.t.append(st.t)
-        log.step.append(step.index)
-        log.stance.append(0 if st.stance is Stance.LEFT else 1)
-        log.q.append(st.q.copy())
-        log.v.append(st.v.copy())
-        log.y.append(sol.y)
-        log.dy.append(sol.dy)
-        log.p_ref.append(p)
-        log.tau.append(np.concatenate([tau, tau_ankle]))
-        log.force.append(force.copy())
-        log.margins.append(margins)
-        log.solve_time.append(solve_time)
-        log.bundle.append(-1)
-        log.active.append(np.asarray(sol.active, dtype=bool))
-        log.residual.append(sol.residual)
+                tau: np.ndarray, tau_ankle: np.ndarray, force: np.ndarray, moment: np.ndarray,
+                margins: tuple[float, ...], solve_time: float) -> None:
+        """One row of the tick log (see :data:`~phasewalk.sim.result.TICK_COLUMNS`):
+        ``margins`` are the ground's five then the command's five."""
+        row = self.log.row()
+        c_q, c_v, c_y, c_dy, c_p, c_force, c_moment, c_active = self._cols
+        row[0], row[1], row[2] = st.t, step.index, 0 if st.stance is Stance.LEFT else 1
+        row[c_q] = st.q
+        row[c_v] = st.v
+        row[c_y] = sol.y
+        row[c_dy] = sol.dy
+        row[c_p] = p
+        tau_force = row[self._tau_force]
+        tau_force[:6] = tau
+        tau_force[6:9] = tau_ankle
+        tau_force[9:] = sol.force
+        row[c_force] = force
+        row[self._margin_cols] = margins
+        row[c_moment] = moment
+        row[c_moment.stop] = solve_time  # solve_time, then bundle
+        row[c_moment.stop + 1] = -1.0
+        row[c_active] = sol.active
+        row[c_active.stop] = sol.residual
 
-    def _failure(self, st: _State, step: StepPlan, margins: np.ndarray) -> str:
-        q = st.q
+    def _failure(self, st: _State, step: StepPlan, margins: tuple[float, ...]) -> str:
+        q = st.q.tolist()
         if q[2] - step.foot[2] < self.limits.min_hip_height:
             return f"hip too low ({q[2] - step.foot[2]:.3f} m above the foothold)"
         if abs(q[ROLL]) > self.limits.max_trunk_tilt or abs(q[PITCH]) > self.limits.max_trunk_tilt:
             return "trunk tilted past its limit"
-        joints = q[ACTUATED]
-        outside = (joints < self.lower) | (joints > self.upper)
-        if outside.any():
-            names = [self.biped.model.names[int(j) + 2] for j in np.flatnonzero(outside)]
+        outside = [j for j, (x, lo, hi) in enumerate(zip(q[6:], self.lower, self.upper,
+                                                          strict=True)) if x < lo or x > hi]
+        if outside:
+            names = [self.biped.model.names[j + 2] for j in outside]
             return f"joint limit exceeded: {', '.join(names)}"
         if not self.engine.rigid_contact:
             return self.engine.failure()
         tol = self.limits.contact_tolerance
         if margins[1] < -tol:
             return _VIOLATION_TEXT["normal_force"]
-        if margins.min() >= -tol and not self.any_violated:  # nothing to report or clear
+        if min(margins) >= -tol and not self.any_violated:  # nothing to report or clear
             return ""
         for name, m in zip(MARGIN_NAMES, margins, strict=True):
             bad_now = m < -tol
@@ -381,7 +427,7 @@ class _Run:
 
     def _result(self, outcome: Outcome, wall: float) -> SimResult:
         arr = self.log.freeze()
-        n = len(self.log.t)
+        n = len(self.log)
         def shaped(name: str, width: int) -> np.ndarray:
             return arr[name] if n else np.zeros((0, width))
         return SimResult(
