@@ -123,3 +123,24 @@ def test_loop_margins_equal_contact_margins(robot: Biped) -> None:
             tau_ankle, force = rng.normal(0, 10, 3), rng.normal(0, 200, 3)
             assert fast(tau_ankle.tolist(), force.tolist()) == \
                 tuple(contact_margins(limits, tau_ankle, force).tolist())
+
+
+def test_tick_log_grows_and_freezes_by_column() -> None:
+    """Rows written past the first capacity survive the growth; each column comes back with
+    its width and type."""
+    from phasewalk.sim.result import TICK_COLUMNS, TickLog
+
+    log, width = TickLog(capacity=2), sum(w for _, w in TICK_COLUMNS)
+    rows = np.arange(5 * width, dtype=float).reshape(5, width) % 2
+    for r in rows:
+        log.row()[:] = r
+    arrays = log.freeze()
+    assert len(log) == 5
+    start = 0
+    for name, w in TICK_COLUMNS:
+        expected = rows[:, start:start + w]
+        got = arrays[name]
+        assert got.shape == ((5,) if w == 1 else (5, w)), name
+        np.testing.assert_array_equal(got.reshape(5, w), expected, err_msg=name)
+        start += w
+    assert arrays["active"].dtype == bool and arrays["step"].dtype.kind == "i"

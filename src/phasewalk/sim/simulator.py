@@ -426,17 +426,7 @@ class _Run:
         return Outcome(False, reason, st.t, st.steps_taken)
 
     def _result(self, outcome: Outcome, wall: float) -> SimResult:
-        arr = self.log.freeze()
-        n = len(self.log)
-        def shaped(name: str, width: int) -> np.ndarray:
-            return arr[name] if n else np.zeros((0, width))
-        return SimResult(
-            t=arr["t"], step=arr["step"], stance=arr["stance"], q=shaped("q", 12),
-            v=shaped("v", 12), y=shaped("y", 9), dy=shaped("dy", 9), p_ref=shaped("p_ref", 9),
-            tau=shaped("tau", 9), force=shaped("force", 3), margins=shaped("margins", 5),
-            solve_time=arr["solve_time"], bundle=arr["bundle"], events=tuple(self.events),
-            impacts=tuple(self.impacts), outcome=outcome, wall_time=wall,
-            active=shaped("active", 6).astype(bool), residual=arr["residual"],
-            command_margins=shaped("command_margins", 5), engine=self.engine.name,
-            ground_moment=shaped("ground_moment", 3), command_force=shaped("command_force", 3),
-            reset_map=OutputResetMap(self.biped, self.reset_data))
+        arrays = self.log.freeze()  # (0, width) arrays when no tick ran
+        return SimResult(**arrays, events=tuple(self.events), impacts=tuple(self.impacts),
+                         outcome=outcome, wall_time=wall, engine=self.engine.name,
+                         reset_map=OutputResetMap(self.biped, self.reset_data))
