@@ -71,3 +71,76 @@ def test_walk_on_generated_steps_matches_pinocchio_engine(robot: Biped, steps: d
     np.testing.assert_allclose(runs[1].t, runs[0].t, atol=1e-9)
     for name in ("q", "v", "tau", "force"):
         np.testing.assert_allclose(getattr(runs[1], name), getattr(runs[0], name), atol=1e-6)
+
+
+@pytest.mark.skipif(c_compiler() is None, reason="no C compiler (gcc or $CC)")
+def test_loop_reproduces_recorded_walk(robot: Biped, steps: dict) -> None:
+    """The uneven walk's first 0.9 s (generated tick + generated steps, one touchdown) equals
+    the trajectory the loop of main d8ddbac recorded (tests/data/record_sim_loop_reference.py)
+    to 1e-9: every per-tick array at every 5th tick, the tick times and the events."""
+    from pathlib import Path
+
+    from phasewalk.bench.codegen import cached_library
+    from phasewalk.control import Controller
+    from phasewalk.tickgen import generated_ticks
+
+    ref = np.load(Path(__file__).parent / "data" / "sim_loop_reference.npz")
+    lib = cached_library(list(steps.values()), "phasewalk_rk4")
+    gen = {s: lib.load(f"rk4_{s.value}") for s in Stance}
+    problem = load_problem(bundled_problem("uneven_terrain.toml"))
+    nominal = generate(plan(problem), robot, problem.trajectory)
+    sim = problem.simulation
+    res = simulate(problem, nominal, biped=robot, duration=0.9,
+                   controller=Controller(robot, problem.control,
+                                         qp_data=generated_ticks(robot, problem.control)),
+                   engine=PinocchioEngine(robot, sim.sim_step, sim.touchdown_tolerance,
+                                          steps=gen))
+    assert res.outcome.completed == bool(ref["completed"])
+    np.testing.assert_allclose(res.t, ref["t"], rtol=0, atol=1e-9)
+    for name in ("q", "v", "y", "dy", "p_ref", "tau", "force", "margins", "step", "stance",
+                 "bundle", "active", "residual", "command_margins", "ground_moment",
+                 "command_force"):
+        got = np.asarray(getattr(res, name))[::5]
+        assert got.shape == ref[name].shape, name
+        np.testing.assert_allclose(got.astype(float), ref[name].astype(float), rtol=0,
+                                   atol=1e-9, err_msg=name)
+    np.testing.assert_allclose([e.time for e in res.events], ref["event_times"], atol=1e-9)
+    assert [e.kind.value for e in res.events] == list(ref["event_kinds"])
+
+
+def test_loop_margins_equal_contact_margins(robot: Biped) -> None:
+    """The loop's float margins equal ``control.contact_margins`` exactly (same operations),
+    on random wrenches with positive and non-positive normal force, for the true sole and a
+    commanded one with margins and a yaw reserve."""
+    from phasewalk.control import ContactLimits, contact_margins
+    from phasewalk.sim.simulator import _Margins
+
+    rng = np.random.default_rng(11)
+    sole = ContactLimits.from_foot(robot.foot, 0.7)
+    for limits in (sole, sole.commanded((0.01, 0.005), 0.3)):
+        fast = _Margins(limits)
+        for _ in range(200):
+            tau_ankle, force = rng.normal(0, 10, 3), rng.normal(0, 200, 3)
+            assert fast(tau_ankle.tolist(), force.tolist()) == \
+                tuple(contact_margins(limits, tau_ankle, force).tolist())
+
+
+def test_tick_log_grows_and_freezes_by_column() -> None:
+    """Rows written past the first capacity survive the growth; each column comes back with
+    its width and type."""
+    from phasewalk.sim.result import TICK_COLUMNS, TickLog
+
+    log, width = TickLog(capacity=2), sum(w for _, w in TICK_COLUMNS)
+    rows = np.arange(5 * width, dtype=float).reshape(5, width) % 2
+    for r in rows:
+        log.row()[:] = r
+    arrays = log.freeze()
+    assert len(log) == 5
+    start = 0
+    for name, w in TICK_COLUMNS:
+        expected = rows[:, start:start + w]
+        got = arrays[name]
+        assert got.shape == ((5,) if w == 1 else (5, w)), name
+        np.testing.assert_array_equal(got.reshape(5, w), expected, err_msg=name)
+        start += w
+    assert arrays["active"].dtype == bool and arrays["step"].dtype.kind == "i"
