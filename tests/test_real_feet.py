@@ -7,8 +7,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from terrain_reference import worst_sole_clearance
 
-from phasewalk.control import Controller, ContactLimits
+from phasewalk.control import ContactLimits, Controller
 from phasewalk.exceptions import ProblemError
 from phasewalk.model import load_biped
 from phasewalk.planner import plan
@@ -20,7 +21,6 @@ from phasewalk.problem import (
     Trajectory,
     load_problem,
 )
-from phasewalk.sim.mjcf import terrain_boxes
 from phasewalk.trajectory import generate
 
 
@@ -31,11 +31,6 @@ def uneven_nominal(problems_dir: Path):
     biped = load_biped()
     p = plan(pr)
     return pr, biped, p, generate(p, biped, pr.trajectory)
-
-
-def _ground(boxes: list[tuple[float, float, float]], x0: float, x1: float) -> float:
-    """Highest terrain over [x0, x1] of the step ground (the MuJoCo engine's boxes)."""
-    return max(z for a, b, z in boxes if b > x0 and a < x1)
 
 
 def test_feet_have_mass_in_the_controller_model() -> None:
@@ -50,15 +45,7 @@ def test_sole_corners_clear_the_terrain_through_the_whole_swing(uneven_nominal) 
     step ground of the footholds, sampled every 2 ms (an independent profile: the MuJoCo
     terrain boxes), except within 1 mm at lift-off and touchdown."""
     pr, biped, p, nom = uneven_nominal
-    feet = np.array([s.foot for s in p.steps] + [p.next_foot])
-    boxes = terrain_boxes(feet)
-    half = biped.foot.length / 2
-    worst = np.inf
-    for s in p.steps:
-        for t in np.arange(s.t_start + 0.002, s.t_end - 0.002, 0.002):
-            ankle = nom.at(t)[0][6:9]
-            worst = min(worst, ankle[2] - _ground(boxes, ankle[0] - half, ankle[0] + half))
-    assert worst > -1e-3
+    assert worst_sole_clearance(p, nom, biped) > -1e-3
 
 
 def test_touchdown_velocity_within_bounds(uneven_nominal) -> None:

@@ -46,8 +46,9 @@ def test_run1_swings_keep_the_sole_and_ankle_clear(rough) -> None:
     with the ankle held over the highest foothold until s = 0.75: 131 m/s² on this run;
     with a sole-height fixed point kept unconverged after 4 passes step 5's sole went 0.106 m
     into a riser)."""
+    from terrain_reference import worst_sole_clearance
+
     from phasewalk.model import load_biped
-    from phasewalk.sim.mjcf import terrain_boxes
     from phasewalk.trajectory import generate
     from phasewalk.trajectory.reach import terrain_plan
     from phasewalk.trajectory.sole import peak_vertical_acceleration
@@ -57,15 +58,6 @@ def test_run1_swings_keep_the_sole_and_ankle_clear(rough) -> None:
     biped = load_biped()
     plan = terrain_plan(problem, biped).plan
     nom = generate(plan, biped, problem.trajectory)
-    feet = np.array([s.foot for s in plan.steps] + [plan.next_foot])
-    boxes = terrain_boxes(feet)
-    half = biped.foot.length / 2
-    worst = np.inf
-    for s in plan.steps:
-        for t in np.arange(s.t_start + 0.002, s.t_end - 0.002, 0.002):
-            ankle = nom.at(float(t))[0][6:9]
-            ground = max(z for a, b, z in boxes if b > ankle[0] - half and a < ankle[0] + half)
-            worst = min(worst, ankle[2] - ground)
-    assert worst > -1e-3
+    assert worst_sole_clearance(plan, nom, biped) > -1e-3
     peaks = [peak_vertical_acceleration(r.swing_control, r.t_end - r.t_start) for r in nom.steps]
     assert max(peaks) < 100.0

@@ -13,12 +13,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from terrain_reference import worst_sole_clearance
 
 from phasewalk.exceptions import TrajectoryError, UnreachableError
 from phasewalk.model import load_biped
 from phasewalk.problem import load_problem
 from phasewalk.robustness.terrain_sweep import TerrainConfig, random_problem
-from phasewalk.sim.mjcf import terrain_boxes
 from phasewalk.trajectory import PARAMETERS, generate
 from phasewalk.trajectory import sole as sole_module
 from phasewalk.trajectory.curves import SWING_ADVANCE
@@ -70,16 +70,7 @@ def test_lift_first_swing_clears_every_sole_corner(riser) -> None:
     assert shapes[5] != SWING_ADVANCE and shapes[5][0] == 0.0  # step 6 lifts first
     assert shapes[0] == SWING_ADVANCE
     assert all(sh in sole_module.SWING_SHAPES for sh in shapes)
-    feet = np.array([s.foot for s in plan.steps] + [plan.next_foot])
-    boxes = terrain_boxes(feet)
-    half = biped.foot.length / 2
-    worst = np.inf
-    for s in plan.steps:
-        for t in np.arange(s.t_start + 0.002, s.t_end - 0.002, 0.002):
-            ankle = nom.at(t)[0][6:9]
-            ground = max(z for a, b, z in boxes if b > ankle[0] - half and a < ankle[0] + half)
-            worst = min(worst, ankle[2] - ground)
-    assert worst > -1e-3
+    assert worst_sole_clearance(plan, nom, biped) > -1e-3
     # the swing control points stored are the chosen shape's: P_j.x = P_1.x + a_j (P_5.x − P_1.x)
     for r, shape in zip(nom.steps, shapes, strict=True):
         ctrl = np.asarray(r.swing_control)
