@@ -22,10 +22,10 @@ from __future__ import annotations
 
 import dataclasses
 import gc
+import logging
 import os
 import shutil
 import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -43,6 +43,8 @@ from phasewalk.control.tick import CondensedQP, commanded_contact
 from phasewalk.model import Biped, default_urdf, load_biped
 from phasewalk.problem import ContactModel, InitialError, Problem, Stance, load_problem
 from phasewalk.tickgen import RecordedStates, generated_ticks, record_states, write_states
+
+_LOG = logging.getLogger(__name__)
 
 __all__ = ["suite", "tsid_python"]
 
@@ -127,7 +129,7 @@ def _c_rows(biped: Biped, problem: Problem, states: RecordedStates,
     from phasewalk.tickgen import write_tick
 
     if c_compiler() is None or shutil.which("make") is None:
-        print("bench tick: no C compiler or make; the C tick rows are skipped", file=sys.stderr)
+        _LOG.warning("bench tick: no C compiler or make; the C tick rows are skipped")
         return []
     rows = []
     for model in ContactModel:
@@ -190,8 +192,8 @@ def _tsid_rows(biped: Biped, problem: Problem, states: RecordedStates,
                rounds: int) -> list[Row]:
     exe = tsid_python()
     if exe is None:
-        print("bench tick: TSID is not set up (scripts/setup_tsid.sh, or PHASEWALK_TSID_VENV); "
-              "no TSID rows", file=sys.stderr)
+        _LOG.warning("bench tick: TSID is not set up (scripts/setup_tsid.sh, or "
+                     "PHASEWALK_TSID_VENV); no TSID rows")
         return []
     contact = commanded_contact(biped, dataclasses.replace(
         problem.control, contact_model=ContactModel.ENFORCED))
@@ -209,14 +211,14 @@ def _tsid_rows(biped: Biped, problem: Problem, states: RecordedStates,
             lines = proc.stdout.strip().splitlines()
             if proc.returncode != 0 or not lines or not lines[-1].startswith("timing"):
                 last = (proc.stderr.strip().splitlines() or ["(no output)"])[-1]
-                print(f"bench tick: the TSID peer ({mode}) failed: {last}", file=sys.stderr)
+                _LOG.warning("bench tick: the TSID peer (%s) failed: %s", mode, last)
                 continue
             words = lines[-1].split()
             med, p99, q1, q3 = (float(words[i]) * 1e-6 for i in (4, 6, 8, 10))
             label = "point contact" if mode == "point" else "6D sole contact (friction, CoP)"
             if words[12] != "0":
-                print(f"bench tick: TSID ({mode}) did not solve {words[12]} of {words[2]} "
-                      "ticks", file=sys.stderr)
+                _LOG.warning("bench tick: TSID (%s) did not solve %s of %s ticks", mode,
+                             words[12], words[2])
             rows.append(Row(figures[model], fast[model],
                             f"TSID 1.10 tick from Python ({label}, eiquadprog; own environment; "
                             f"p99 {_us(p99)})", Timing(med, q1, q3, int(words[2]), p99, None)))
