@@ -112,13 +112,12 @@ def test_loop_margins_equal_contact_margins(robot: Biped) -> None:
     """The loop's float margins equal ``control.contact_margins`` exactly (same operations),
     on random wrenches with positive and non-positive normal force, for the true sole and a
     commanded one with margins and a yaw reserve."""
-    from phasewalk.control import ContactLimits, contact_margins
-    from phasewalk.sim.simulator import _Margins
+    from phasewalk.control import ContactLimits, ContactMargins, contact_margins
 
     rng = np.random.default_rng(11)
     sole = ContactLimits.from_foot(robot.foot, 0.7)
     for limits in (sole, sole.commanded((0.01, 0.005), 0.3)):
-        fast = _Margins(limits)
+        fast = ContactMargins(limits)
         for _ in range(200):
             tau_ankle, force = rng.normal(0, 10, 3), rng.normal(0, 200, 3)
             assert fast(tau_ankle.tolist(), force.tolist()) == \

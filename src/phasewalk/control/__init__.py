@@ -11,6 +11,7 @@ from phasewalk.control.contact_limits import (
     MARGIN_NAMES,
     ContactGroup,
     ContactLimits,
+    ContactMargins,
     contact_margins,
     contact_rows,
 )
@@ -54,6 +55,7 @@ __all__ = [
     "certifying_constants",
     "closed_form_law",
     "closed_loop_matrix",
+    "ContactMargins",
     "contact_margins",
     "contact_rows",
     "gain_vector",

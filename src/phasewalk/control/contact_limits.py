@@ -58,6 +58,7 @@ __all__ = [
     "MARGIN_NAMES",
     "ContactGroup",
     "ContactLimits",
+    "ContactMargins",
     "contact_margins",
     "contact_rows",
     "contact_upper",
@@ -208,3 +209,33 @@ def contact_margins(limits: ContactLimits, tau_ankle: np.ndarray, force: np.ndar
     tz = float(tau_ankle[2])
     yaw = min(tz - lo, hi - tz)
     return np.array([friction, fz, cop_x, cop_y, yaw])
+
+
+class ContactMargins:
+    """:func:`contact_margins` on Python floats with the foot's constants computed once: the same
+    operations in the same order (so the same numbers). The simulator evaluates it twice per
+    tick, where numpy's per-call cost on 3-vectors is most of the work."""
+
+    __slots__ = ("friction", "half_length", "half_width", "mu", "spin")
+
+    def __init__(self, limits: ContactLimits) -> None:
+        self.friction, self.mu = limits.friction, limits.pyramid
+        self.half_length, self.half_width = limits.half_length, limits.half_width
+        self.spin = (1.0 - limits.yaw_reserve) * self.mu * (limits.half_length
+                                                            + limits.half_width)
+
+    def __call__(self, tau_ankle: list[float], force: list[float]
+                 ) -> tuple[float, float, float, float, float]:
+        """(friction, normal force, CoP x, CoP y, yaw) margins of lists (τ_ankle, f)."""
+        tx, ty, tz = tau_ankle
+        fx, fy, fz = force
+        lx, ly, mu = self.half_length, self.half_width, self.mu
+        friction = self.friction * fz - math.hypot(fx, fy)
+        if fz > 0.0:
+            cop_x, cop_y = lx - abs(ty) / fz, ly - abs(tx) / fz
+        else:
+            cop_x, cop_y = -lx, -ly
+        spin = self.spin * fz
+        lo = -spin + abs(ly * fx - mu * tx) + abs(lx * fy - mu * ty)
+        hi = spin - abs(ly * fx + mu * tx) - abs(lx * fy + mu * ty)
+        return friction, fz, cop_x, cop_y, min(tz - lo, hi - tz)

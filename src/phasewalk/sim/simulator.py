@@ -16,7 +16,6 @@ but its interface.
 from __future__ import annotations
 
 import logging
-import math
 import time
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -26,6 +25,7 @@ import numpy as np
 from phasewalk.control import (
     MARGIN_NAMES,
     ContactLimits,
+    ContactMargins,
     Controller,
     ImpactRecord,
     QPSolution,
@@ -81,36 +81,6 @@ def initial_state(biped: Biped, problem: Problem, plan: Plan, reference: StepRef
     except UnreachableError as e:
         raise SimulationError(f"initial state with initial_error {problem.initial_error} "
                               f"is unreachable: {e}") from None
-
-
-class _Margins:
-    """:func:`~phasewalk.control.contact_margins` on Python floats, the same operations in the
-    same order (so the same numbers): the loop evaluates it twice per tick, where numpy's
-    per-call cost on 3-vectors is most of the work."""
-
-    __slots__ = ("friction", "half_length", "half_width", "mu", "spin")
-
-    def __init__(self, limits: ContactLimits) -> None:
-        self.friction, self.mu = limits.friction, limits.pyramid
-        self.half_length, self.half_width = limits.half_length, limits.half_width
-        self.spin = (1.0 - limits.yaw_reserve) * self.mu * (limits.half_length
-                                                            + limits.half_width)
-
-    def __call__(self, tau_ankle: list[float], force: list[float]
-                 ) -> tuple[float, float, float, float, float]:
-        """(friction, normal force, CoP x, CoP y, yaw) margins of lists (τ_ankle, f)."""
-        tx, ty, tz = tau_ankle
-        fx, fy, fz = force
-        lx, ly, mu = self.half_length, self.half_width, self.mu
-        friction = self.friction * fz - math.hypot(fx, fy)
-        if fz > 0.0:
-            cop_x, cop_y = lx - abs(ty) / fz, ly - abs(tx) / fz
-        else:
-            cop_x, cop_y = -lx, -ly
-        spin = self.spin * fz
-        lo = -spin + abs(ly * fx - mu * tx) + abs(lx * fy - mu * ty)
-        hi = spin - abs(ly * fx + mu * tx) - abs(lx * fy + mu * ty)
-        return friction, fz, cop_x, cop_y, min(tz - lo, hi - tz)
 
 
 @dataclass(slots=True)
@@ -185,7 +155,7 @@ class _Run:
         self.sim = problem.simulation
         self.enforced = problem.control.contact_model is ContactModel.ENFORCED
         self.contact = ContactLimits.from_foot(biped.foot, problem.control.friction)
-        self.margins = _Margins(self.contact)
+        self.margins = ContactMargins(self.contact)
         self.engine = engine
         self.last_touchdown = -np.inf
         self.t_stop = plan.t_start + duration if duration is not None else np.inf
