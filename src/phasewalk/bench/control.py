@@ -2,8 +2,10 @@
 
 Rows: the median control tick (QP data from the CasADi Function + warm-started ProxSuite
 solve) beside the closed-form law in numpy (Pinocchio terms + a 24×24 solve), under both
-contact models; and the simulator's wall time per simulated second of the flat walk (target
-0.5 s, i.e. a real-time factor of 2).
+contact models; the simulator's wall time per simulated second of the flat walk (target
+0.5 s, i.e. a real-time factor of 2); and the whole loop on the MuJoCo engine beside the
+Pinocchio engine (wall and CPU per simulated second, target 0.2 s; the build of each run's
+controller and engine timed on its own, outside the loop's timer).
 """
 
 from __future__ import annotations
@@ -61,29 +63,93 @@ def suite(quick: bool) -> list[Row]:
     rows.append(Row(f"simulator wall time per simulated second (flat walk, {horizon:g} s)",
                     Timing(med, min(samples), max(samples), len(samples)),
                     target="< 0.5 s (2x faster than real time)", target_s=0.5))
-    rows.append(_engine_row(problem, biped, nominal, horizon, 1 if quick else 3))
+    rows += _engine_rows(problem, biped, nominal, horizon, 1 if quick else 3)
     return rows
 
 
-def _engine_row(problem: Problem, biped: Biped, nominal: NominalTrajectory, horizon: float,
-                repeats: int) -> Row:
-    """The whole loop's wall time per simulated second on MuJoCo beside the Pinocchio engine
-    (flat walk, enforced sole, small initial errors; engine built once per run, inside)."""
-    from phasewalk.problem import EngineKind, InitialError
+def _engine_rows(problem: Problem, biped: Biped, nominal: NominalTrajectory, horizon: float,
+                 repeats: int) -> list[Row]:
+    """The whole loop's wall and CPU time per simulated second on MuJoCo beside the Pinocchio
+    engine (flat walk, enforced sole, small initial errors), each run's controller and engine
+    built before its timer starts (the build is its own row).
+
+    Controllers: the default of ``run_walk`` (``sim.walk.prepared_controller``: the one-call
+    generated tick where a C compiler exists, else the symbolic condensed QP + ProxSuite),
+    and on MuJoCo also the symbolic condensed QP + ProxSuite, the loop before. Engines:
+    MuJoCo; Pinocchio as ``make_engine`` builds it (Pinocchio's RK4 from Python) and with the
+    generated RK4 sub-steps (where a C compiler exists)."""
+    from phasewalk.bench.codegen import cached_library
+    from phasewalk.codegen import CodegenError, c_compiler
+    from phasewalk.problem import EngineKind, InitialError, Stance
+    from phasewalk.sim.dynamics import build_rk4_step
+    from phasewalk.sim.engine import PinocchioEngine
+    from phasewalk.sim.simulator import make_engine
+    from phasewalk.sim.walk import prepared_controller
 
     small = problem.replace(
         control=dataclasses.replace(problem.control, contact_model=ContactModel.ENFORCED),
         initial_error=InitialError((-0.02, -0.02, -0.02), (-0.05, -0.05, -0.05)))
-    timing = {}
-    for engine in EngineKind:
-        pr = small.replace(physics=dataclasses.replace(small.physics, engine=engine))
-        samples = []
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            res = simulate(pr, nominal, biped=biped, duration=horizon)
-            samples.append((time.perf_counter() - t0) / max(res.t[-1] - res.t[0], 1e-9))
-        timing[engine] = Timing(float(np.median(samples)), min(samples), max(samples),
-                                len(samples))
-    return Row(f"MuJoCo engine: loop wall time per simulated second (flat, enforced, "
-               f"{horizon:g} s)", timing[EngineKind.MUJOCO], "Pinocchio engine, same walk",
-               timing[EngineKind.PINOCCHIO], "< 0.2 s (5x faster than real time)", 0.2)
+    on = {e: small.replace(physics=dataclasses.replace(small.physics, engine=e))
+          for e in EngineKind}
+    steps = None
+    if c_compiler() is not None:
+        try:
+            lib = cached_library([build_rk4_step(biped, s) for s in Stance], "phasewalk_rk4")
+            steps = {s: lib.load(f"rk4_{s.value}") for s in Stance}
+        except CodegenError:
+            steps = None
+    sim = problem.simulation
+
+    def engine_of(key: str, pr: Problem) -> object:
+        if key == "pinocchio, generated RK4":
+            return PinocchioEngine(biped, sim.sim_step, sim.touchdown_tolerance, steps=steps)
+        return make_engine(pr, biped, nominal.plan)
+
+    variants = [("mujoco", EngineKind.MUJOCO, None), ("mujoco", EngineKind.MUJOCO, False),
+                ("pinocchio", EngineKind.PINOCCHIO, None)]
+    if steps is not None:
+        variants.append(("pinocchio, generated RK4", EngineKind.PINOCCHIO, None))
+    wall: dict[tuple, list[float]] = {}
+    cpu: dict[tuple, list[float]] = {}
+    build: dict[tuple, list[float]] = {}
+    kinds: dict[tuple, str] = {}
+    for _ in range(repeats):  # interleaved: a load change hits every variant alike
+        for key, kind, generated in variants:
+            pr = on[kind]
+            b0 = time.perf_counter()
+            controller = prepared_controller(biped, pr, nominal, generated_tick=generated)
+            engine = engine_of(key, pr)
+            built = time.perf_counter() - b0
+            w0, c0 = time.perf_counter(), time.process_time()
+            res = simulate(pr, nominal, biped=biped, duration=horizon, controller=controller,
+                           engine=engine)  # type: ignore[arg-type]
+            w1, c1 = time.perf_counter() - w0, time.process_time() - c0
+            span = max(res.t[-1] - res.t[0], 1e-9)
+            v = (key, generated)
+            wall.setdefault(v, []).append(w1 / span)
+            cpu.setdefault(v, []).append(c1 / span)
+            build.setdefault(v, []).append(built)
+            kinds[v] = ("one-call generated tick"
+                        if hasattr(controller.qp(Stance.LEFT), "solve_at")
+                        else "symbolic condensed QP + ProxSuite")
+    t = {v: Timing.of(x) for v, x in wall.items()}
+    c = {v: Timing.of(x) for v, x in cpu.items()}
+    b = {v: Timing.of(x) for v, x in build.items()}
+    mj, mj_old, pin = ("mujoco", None), ("mujoco", False), ("pinocchio", None)
+    pin_gen = ("pinocchio, generated RK4", None)
+    figure = (f"MuJoCo engine: loop wall time per simulated second (flat walk, enforced, "
+              f"{horizon:g} s; {kinds[mj]}; controller and engine built before the timer)")
+    target = dict(target="< 0.2 s (5x faster than real time)", target_s=0.2)
+    rows = [Row(figure, t[mj], f"Pinocchio engine (Pinocchio RK4 from Python), same walk, "
+                f"{kinds[pin]}", t[pin], **target)]
+    if pin_gen in t:
+        rows.append(Row(figure, t[mj], f"Pinocchio engine with generated RK4 steps, same walk, "
+                        f"{kinds[pin_gen]}", t[pin_gen]))
+    rows += [Row(figure, t[mj], f"before: MuJoCo with the {kinds[mj_old]}, same walk",
+                 t[mj_old]),
+             Row("MuJoCo engine: the same loop's process CPU time per simulated second",
+                 c[mj], "Pinocchio engine, same, CPU", c[pin], **target),
+             Row("MuJoCo engine: build per run, outside the loop's timer (MJCF from the URDF, "
+                 f"MjModel compile, {kinds[mj]} loaded and run once per stance)", b[mj],
+                 "Pinocchio engine, same controller build", b[pin])]
+    return rows

@@ -17,9 +17,10 @@ Rows, each measured beside its baseline in the same run:
   to a :class:`~phasewalk.sim.walk.Replanner` tick by tick, beside the single re-plan above
   (measured in the same run);
 * the control tick in the loop: the controller's and the supervisor's time per tick over the
-  Section 7.3 walk with its re-plan, generated QP data, the cyclic garbage collector paused as
-  in ``run_walk``, as wall time and as the thread's CPU time (the machine's other processes
-  preempt a wall-clock tick; CPU time does not count that).
+  Section 7.3 walk with its re-plan, the default controller (the one-call generated tick where
+  a C compiler exists) beside generated 24-variable QP data + ProxSuite, the cyclic garbage
+  collector paused as in ``run_walk``, as wall time and as the thread's CPU time (the
+  machine's other processes preempt a wall-clock tick; CPU time does not count that).
 
 The generated solvers are compiled once into the user's cache (``bench.codegen.cached_library``).
 """
@@ -35,7 +36,7 @@ import numpy as np
 
 from phasewalk.bench.core import Row, Timing, time_call
 from phasewalk.bundled import bundled_problem
-from phasewalk.control import QPSolution
+from phasewalk.control import Controller, QPSolution
 from phasewalk.model import Biped, load_biped
 from phasewalk.planner import ReplanSolver, plan, pushed_state
 from phasewalk.planner.automaton import Automaton, classifier
@@ -43,6 +44,7 @@ from phasewalk.problem import Problem, Stance, load_problem
 from phasewalk.sim import simulate
 from phasewalk.sim.prospects import predict
 from phasewalk.sim.reference import StepReference
+from phasewalk.sim.result import SimResult
 from phasewalk.sim.walk import (FIRST_STEPS, Replanner, Solvers, collector_paused,
                                 prepared_controller)
 from phasewalk.trajectory import NominalTrajectory, algorithm2, complete, generate, regenerate
@@ -172,25 +174,44 @@ def _adoption_samples(problem: Problem, biped: Biped, nominal: NominalTrajectory
 
 
 class _TimedPolicy:
-    """The controller, timed per tick in wall and thread CPU time."""
+    """The controller, timed per tick in wall and thread CPU time: the call the loop makes
+    (``tick_at``, references evaluated in the same native call, or the policy call) plus
+    the load-transfer call before it, as the loop's own ``solve_time`` counts them."""
 
-    def __init__(self, inner: Callable[..., QPSolution]) -> None:
+    def __init__(self, inner: Controller) -> None:
         self.inner, self.wall, self.cpu = inner, [], []
+        self.qp = inner.qp
+        self._lead = (0.0, 0.0)  # the load-transfer call's (wall, cpu) of this tick
+
+    def load_transfer(self, stance: Stance, since: float) -> None:
+        w0, c0 = time.perf_counter(), time.thread_time()
+        self.inner.load_transfer(stance, since)
+        self._lead = (time.perf_counter() - w0, time.thread_time() - c0)
+
+    def _timed(self, call: Callable[..., object], *args: object) -> object:
+        w0, c0 = time.perf_counter(), time.thread_time()
+        try:
+            return call(*args)
+        finally:
+            self.cpu.append(time.thread_time() - c0 + self._lead[1])
+            self.wall.append(time.perf_counter() - w0 + self._lead[0])
+            self._lead = (0.0, 0.0)
 
     def __call__(self, *args: np.ndarray) -> QPSolution:
-        w0, c0 = time.perf_counter(), time.thread_time()
-        out = self.inner(*args)
-        self.cpu.append(time.thread_time() - c0)
-        self.wall.append(time.perf_counter() - w0)
-        return out
+        return self._timed(self.inner, *args)  # type: ignore[return-value]
+
+    def tick_at(self, *args: object) -> object:
+        return self._timed(self.inner.tick_at, *args)
 
 
-def _loop_rows(problem: Problem, biped: Biped, solvers: Solvers) -> list[Row]:
-    """The control tick in the loop: the Section 7.3 walk (one re-plan) with ``solvers``."""
+def _loop_walk(problem: Problem, biped: Biped, solvers: Solvers, qp_data: object
+               ) -> tuple[SimResult, Replanner, _TimedPolicy, list[float]]:
+    """The Section 7.3 walk (one re-plan) with ``solvers`` and the controller of
+    ``prepared_controller(..., qp_data)``, each tick's controller and supervisor timed."""
     p = plan(problem)
     nominal = generate(p, biped, problem.trajectory, solver=solvers.algorithm2)
     sup = Replanner(problem, biped, p, nominal, solvers=solvers)
-    policy = _TimedPolicy(prepared_controller(biped, problem, nominal, solvers.qp_data))
+    policy = _TimedPolicy(prepared_controller(biped, problem, nominal, qp_data))  # type: ignore[arg-type]
     cpu_sup: list[float] = []
 
     def supervisor(state: object) -> object:
@@ -203,15 +224,32 @@ def _loop_rows(problem: Problem, biped: Biped, solvers: Solvers) -> list[Row]:
     with collector_paused():  # as run_walk
         res = simulate(problem, nominal, plan=p, biped=biped, supervisor=supervisor,
                        controller=policy)
+    return res, sup, policy, cpu_sup
+
+
+def _loop_rows(problem: Problem, biped: Biped, solvers: Solvers) -> list[Row]:
+    """The control tick in the loop: the Section 7.3 walk (one re-plan) with ``solvers`` and
+    the default controller (``prepared_controller``: the one-call generated tick where a C
+    compiler exists), beside the same walk with the generated 24-variable QP data + warm
+    ProxSuite (``solvers.qp_data``), in the same run."""
+    res, sup, policy, cpu_sup = _loop_walk(problem, biped, solvers, None)
+    _, _, before, _ = _loop_walk(problem, biped, solvers, solvers.qp_data)
+    kind = ("one generated call: references, condensed QP data, Goldfarb-Idnani"
+            if hasattr(policy.inner.qp(Stance.LEFT), "solve_at")
+            else "symbolic condensed QP + ProxSuite (no C compiler)")
     what = f"{len(res.t)} ticks, {'completed' if res.outcome.completed else 'FAILED'}, " \
            f"{len(sup.replans)} re-plan"
     wall, cpu = Timing.of(policy.wall), Timing.of(policy.cpu)
+    old_cpu = Timing.of(before.cpu)
     target = dict(target="p99 and max <= 200 us", target_s=200e-6, target_p99_s=200e-6,
                   target_max_s=200e-6)
     return [
-        Row(f"control tick in the loop, wall time (push walk: {what})", wall,
-            "same ticks, thread CPU time", cpu, **target),
-        Row("control tick in the loop, thread CPU time", cpu, "", None, **target),
+        Row(f"control tick in the loop, wall time (push walk: {what}; default controller: "
+            f"{kind})", wall, "same ticks, thread CPU time", cpu, **target),
+        Row("control tick in the loop, thread CPU time (same walk)", cpu,
+            "before: generated 24-variable QP data + warm ProxSuite, same walk, thread CPU "
+            f"(p99 {old_cpu.p99 * 1e6:.0f} us, max {(old_cpu.max or 0) * 1e6:.0f} us)",
+            old_cpu, **target),
         Row("supervisor per tick in the loop (classification, detection, hand-over), wall",
             Timing.of(sup.tick_times), "same, thread CPU time", Timing.of(cpu_sup), **target),
     ]

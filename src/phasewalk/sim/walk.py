@@ -12,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import gc
+import logging
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 
@@ -31,6 +32,8 @@ from phasewalk.trajectory.reach import terrain_plan
 
 __all__ = ["FIRST_STEPS", "ReplanRecord", "Replanner", "Solvers", "Walk", "collector_paused",
            "prepared_controller", "run_walk"]
+
+_LOG = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True, slots=True)
@@ -67,7 +70,7 @@ class Walk:
 def run_walk(problem: Problem, *, replan_on: bool | None = None, biped: Biped | None = None,
              duration: float | None = None,
              progress: Callable[[float, float], None] | None = None,
-             solvers: Solvers | None = None) -> Walk:
+             solvers: Solvers | None = None, generated_tick: bool | None = None) -> Walk:
     """Plan, generate and simulate a problem with re-planning in the loop.
 
     Args:
@@ -77,8 +80,11 @@ def run_walk(problem: Problem, *, replan_on: bool | None = None, biped: Biped | 
         biped: The robot; default the problem's.
         duration: Simulated time [s]; default until the last landing.
         progress: Called now and then with (simulated time, planned duration) [s].
-        solvers: Replacement solvers (e.g. generated twins); default IPOPT and the symbolic
-            QP data.
+        solvers: Replacement solvers (e.g. generated twins); default IPOPT, and the
+            controller of ``generated_tick``.
+        generated_tick: The controller's tick when ``solvers.qp_data`` is None (see
+            :func:`prepared_controller`): default the one-call generated tick where a C
+            compiler exists, else the symbolic condensed QP + ProxSuite.
 
     Raises:
         PhasewalkError: If planning or trajectory generation fails (bad problem), or the initial
@@ -91,7 +97,7 @@ def run_walk(problem: Problem, *, replan_on: bool | None = None, biped: Biped | 
     on = (problem.simulation.replan and problem.replanning.strategy is not ReplanStrategy.NONE
           if replan_on is None else replan_on)
     sup = Replanner(problem, biped, nominal_plan, nominal, enabled=on, solvers=solvers)
-    controller = prepared_controller(biped, problem, nominal, solvers.qp_data)
+    controller = prepared_controller(biped, problem, nominal, solvers.qp_data, generated_tick)
     watched = sup if progress is None else _Progress(sup, progress, nominal_plan.t_end)
     with collector_paused():
         result = simulate(problem, nominal, plan=nominal_plan, biped=biped, supervisor=watched,
@@ -109,13 +115,29 @@ def run_walk(problem: Problem, *, replan_on: bool | None = None, biped: Biped | 
 
 
 def prepared_controller(biped: Biped, problem: Problem, nominal: NominalTrajectory,
-                        qp_data: Mapping[Stance, ca.Function] | None = None) -> Controller:
+                        qp_data: Mapping[Stance, ca.Function] | None = None,
+                        generated_tick: bool | None = None) -> Controller:
     """The tracking controller with both stances' QPs built and initialized (one solve each
     at a pre-impact state of the nominal), so that no tick of the loop builds one.
 
+    Args:
+        biped: The robot.
+        problem: Its control settings.
+        nominal: The nominal outputs (the warm-up states).
+        qp_data: Replacement Functions per stance (``Controller``'s ``qp_data``); when given,
+            ``generated_tick`` is ignored.
+        generated_tick: Without ``qp_data``: True for the one-call generated tick
+            (:func:`~phasewalk.tickgen.generated_ticks`: references, condensed QP data and
+            its Goldfarb-Idnani solve in one C call), False for the symbolic condensed QP +
+            ProxSuite; None (default) for the generated tick where a C compiler exists and
+            the symbolic one, logged, where it does not or compiling fails.
+
     Raises:
         ControlError: If such a solve fails.
+        CodegenError: If ``generated_tick`` is True and the tick cannot be compiled.
     """
+    if qp_data is None and generated_tick is not False:
+        qp_data = _generated_ticks(biped, problem, required=generated_tick is True)
     controller = Controller(biped, problem.control, qp_data=qp_data)
     reference = StepReference(nominal, nominal.plan)
     for stance in Stance:
@@ -124,6 +146,26 @@ def prepared_controller(biped: Biped, problem: Problem, nominal: NominalTrajecto
         p, dp, ddp = reference(step, rec.t_end - 1e-3)
         controller.qp(stance).solve(rec.q, rec.v_minus, p, dp, ddp)
     return controller
+
+
+def _generated_ticks(biped: Biped, problem: Problem, required: bool
+                     ) -> Mapping[Stance, ca.Function] | None:
+    """The one-call ticks for ``problem.control`` (compiled once, cached by source digest), or
+    None (logged) when there is no C compiler or compiling fails and ``required`` is False."""
+    from phasewalk.codegen import CodegenError, c_compiler
+    from phasewalk.tickgen import generated_ticks
+
+    if c_compiler() is None and not required:
+        _LOG.info("no C compiler: the controller runs the symbolic condensed QP + ProxSuite")
+        return None
+    try:
+        return generated_ticks(biped, problem.control)
+    except CodegenError as e:
+        if required:
+            raise
+        _LOG.warning("the generated tick is unavailable (%s): the controller runs the "
+                     "symbolic condensed QP + ProxSuite", e)
+        return None
 
 
 @contextlib.contextmanager
