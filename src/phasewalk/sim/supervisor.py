@@ -105,11 +105,14 @@ from phasewalk.sim import adoption
 from phasewalk.sim.adoption import AdoptionRule
 from phasewalk.sim.candidates import (Candidate, candidates, capture_residual,
                                       unreachable_landing)
+from phasewalk.sim.monitor import TickMonitor, TickView, monitor_function
 from phasewalk.sim.prospects import Prospect, predict
 from phasewalk.sim.reference import Retarget, StepReference, TickState
 from phasewalk.sim.result import Event, EventKind
 from phasewalk.trajectory import NominalTrajectory, algorithm2, complete, regenerate
 from phasewalk.trajectory.algorithm2 import Algorithm2
+
+_OUTSIDE = Region.OUTSIDE.value
 
 __all__ = ["AUTO_CANDIDATES", "FIRST_STEPS", "FULL_CHECKS", "ReplanRecord", "Replanner", "Solvers"]
 
@@ -224,9 +227,15 @@ class Replanner:
     _prev_step: int = -1
     _jump: np.ndarray | None = None
     _resting: bool = False
+    _monitor_fns: dict[int, ca.Function] = field(default_factory=dict)
+    _monitor: TickMonitor | None = None
+    _monitor_of: tuple[Automaton, NominalTrajectory] | None = None
 
     def __post_init__(self) -> None:
         self.automaton = Automaton.from_plan(self.plan, self.problem.robustness)
+        # the per-tick classification and detection of every plan length a re-plan can have
+        self._monitor_fns = {n: monitor_function(n) for n in range(1, len(self.plan.steps) + 1)}
+        self._observer()
         r = self.problem.replanning
         if self.enabled:  # everything a re-plan solves with exists before the loop starts
             g = self.problem.planner.gravity
@@ -292,17 +301,17 @@ class Replanner:
         return reply
 
     def _tick(self, state: TickState, t0: float) -> Retarget | None:
-        q, v = state.q, state.v
-        c = self.automaton.classify(state.t, self.nominal.com_state(q, v))
+        view = self._observe(state)
         self.times.append(state.t)
-        self.regions.append(c.region.value)
-        self._detect(state, v[0:3])
+        self.regions.append(view.region)
         if self._pending is not None:
             return self._deliver(state)
-        trigger = (c.region is Region.OUTSIDE
+        trigger = (view.region == _OUTSIDE
                    or self.problem.replanning.trigger is ReplanTrigger.DETECTION)
-        if not (self.enabled and self._jump is not None and trigger and not c.finished):
+        if not (self.enabled and self._jump is not None and trigger and not view.finished):
             return None
+        assert self._monitor is not None
+        c = self._monitor.classification(view)
         tc = time.perf_counter()
         self._pending = self._replan(state, c, t0)
         self.compute_time = time.perf_counter() - tc
@@ -557,25 +566,40 @@ class Replanner:
         self.replans[-1] = dataclasses.replace(rec, rest_time=state.t)
         return dataclasses.replace(pend.full, data={**(pend.full.data or {}), "completion": 1.0})
 
-    def _detect(self, state: TickState, v_hip: np.ndarray) -> None:
-        """The impulsive-disturbance detector (module docstring); keeps the estimated jump."""
+    def _observer(self) -> TickMonitor:
+        """The monitor of the automaton and nominal in effect (a new one after a hand-over,
+        with the detector's memory carried over)."""
+        mon, now = self._monitor, (self.automaton, self.nominal)
+        if mon is not None and self._monitor_of is not None and \
+                self._monitor_of[0] is now[0] and self._monitor_of[1] is now[1]:
+            return mon
+        n = len(self.automaton.domains)
+        fn = self._monitor_fns.get(n)
+        if fn is None:  # a plan length not foreseen: built now, once
+            fn = self._monitor_fns[n] = monitor_function(n)
+        new = TickMonitor(fn, self.automaton, self.nominal.com_offset,
+                          self.problem.replanning.detection_threshold)
+        if mon is not None:
+            new.carry(mon)
+        self._monitor, self._monitor_of = new, now
+        return new
+
+    def _observe(self, state: TickState) -> TickView:
+        """Classify the measured CoM state and run the impulsive-disturbance detector (module
+        docstring) in one native call (:mod:`phasewalk.sim.monitor`); keeps the estimated
+        jump."""
+        mon = self._observer()
         if state.step != self._prev_step:
             self._prev_v, self._prev_dv, self._prev_step = None, None, state.step
             self._jump, self._resting = None, False
-        if self._resting:
-            return
-        if self._prev_v is not None:
-            dv = v_hip - self._prev_v
-            if self._prev_dv is not None:
-                jump = dv - self._prev_dv
-                if np.linalg.norm(jump) > self.problem.replanning.detection_threshold:
-                    self._jump = jump if self._jump is None else self._jump + jump
-                    # The jump is not part of the smooth trend: the next tick's change is
-                    # compared with the trend before it, else a step in velocity would read
-                    # as +J and then as a spurious −J one tick later.
-                    dv = self._prev_dv
-            self._prev_dv = dv
-        self._prev_v = v_hip.copy()
+        mon.forget(self._prev_v is None, self._prev_dv is None)
+        view = mon(state.t, state.q, state.v, not self._resting)
+        if not self._resting:
+            self._prev_v, self._prev_dv = mon.previous
+            if view.jumped:
+                jump = np.array(view.jump)
+                self._jump = jump if self._jump is None else self._jump + jump
+        return view
 
 
 def _from_adoption(plan: Plan, t: float) -> Plan:
