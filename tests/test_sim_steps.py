@@ -108,10 +108,28 @@ def test_loop_reproduces_recorded_walk(robot: Biped, steps: dict) -> None:
     assert [e.kind.value for e in res.events] == list(ref["event_kinds"])
 
 
+def _numpy_margins(limits, tau_ankle: np.ndarray, force: np.ndarray) -> np.ndarray:
+    """``control.contact_margins`` as it was written on arrays before it became the float
+    evaluator's wrapper (the yaw bounds from ``ContactLimits.yaw_bounds``)."""
+    import math
+
+    fx, fy, fz = float(force[0]), float(force[1]), float(force[2])
+    friction = limits.friction * fz - math.hypot(fx, fy)
+    if fz > 0.0:
+        cop_x = limits.half_length - abs(tau_ankle[1]) / fz
+        cop_y = limits.half_width - abs(tau_ankle[0]) / fz
+    else:
+        cop_x, cop_y = -limits.half_length, -limits.half_width
+    lo, hi = limits.yaw_bounds(tau_ankle, force)
+    tz = float(tau_ankle[2])
+    return np.array([friction, fz, cop_x, cop_y, min(tz - lo, hi - tz)])
+
+
 def test_loop_margins_equal_contact_margins(robot: Biped) -> None:
-    """The loop's float margins equal ``control.contact_margins`` exactly (same operations),
-    on random wrenches with positive and non-positive normal force, for the true sole and a
-    commanded one with margins and a yaw reserve."""
+    """The loop's float margins (``ContactMargins``, the one home; ``contact_margins`` wraps
+    it) equal the margins written on arrays with ``ContactLimits.yaw_bounds`` exactly (same
+    operations), on random wrenches with positive and non-positive normal force, for the
+    true sole and a commanded one with margins and a yaw reserve."""
     from phasewalk.control import ContactLimits, ContactMargins, contact_margins
 
     rng = np.random.default_rng(11)
@@ -120,8 +138,9 @@ def test_loop_margins_equal_contact_margins(robot: Biped) -> None:
         fast = ContactMargins(limits)
         for _ in range(200):
             tau_ankle, force = rng.normal(0, 10, 3), rng.normal(0, 200, 3)
-            assert fast(tau_ankle.tolist(), force.tolist()) == \
-                tuple(contact_margins(limits, tau_ankle, force).tolist())
+            ref = tuple(_numpy_margins(limits, tau_ankle, force).tolist())
+            assert fast(tau_ankle.tolist(), force.tolist()) == ref
+            assert tuple(contact_margins(limits, tau_ankle, force).tolist()) == ref
 
 
 def test_tick_log_grows_and_freezes_by_column() -> None:

@@ -198,23 +198,15 @@ def contact_margins(limits: ContactLimits, tau_ankle: np.ndarray, force: np.ndar
         the distance of τ_z to the nearer yaw bound of the wrench cone [N·m]). Without a positive normal force the CoP is undefined and its
         margins are −L/2 and −W/2.
     """
-    fx, fy, fz = float(force[0]), float(force[1]), float(force[2])
-    friction = limits.friction * fz - math.hypot(fx, fy)
-    if fz > 0.0:
-        cop_x = limits.half_length - abs(tau_ankle[1]) / fz
-        cop_y = limits.half_width - abs(tau_ankle[0]) / fz
-    else:
-        cop_x, cop_y = -limits.half_length, -limits.half_width
-    lo, hi = limits.yaw_bounds(tau_ankle, force)
-    tz = float(tau_ankle[2])
-    yaw = min(tz - lo, hi - tz)
-    return np.array([friction, fz, cop_x, cop_y, yaw])
+    return np.array(ContactMargins(limits)([float(x) for x in tau_ankle[:3]],
+                                           [float(x) for x in force[:3]]))
 
 
 class ContactMargins:
-    """:func:`contact_margins` on Python floats with the foot's constants computed once: the same
-    operations in the same order (so the same numbers). The simulator evaluates it twice per
-    tick, where numpy's per-call cost on 3-vectors is most of the work."""
+    """The margins of :func:`contact_margins` on Python floats, with the foot's constants
+    computed once: their one home (:func:`contact_margins` is this on arrays). The simulator
+    evaluates it twice per tick, where numpy's per-call cost on 3-vectors would be most of
+    the work."""
 
     __slots__ = ("friction", "half_length", "half_width", "mu", "spin")
 
