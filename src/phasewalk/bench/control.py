@@ -64,7 +64,34 @@ def suite(quick: bool) -> list[Row]:
                     Timing(med, min(samples), max(samples), len(samples)),
                     target="< 0.5 s (2x faster than real time)", target_s=0.5))
     rows += _engine_rows(problem, biped, nominal, horizon, 1 if quick else 3)
+    rows.append(_supervisor_row(problem, biped, nominal, repeats))
     return rows
+
+
+def _supervisor_row(problem: Problem, biped: Biped, nominal: NominalTrajectory,
+                    repeats: int) -> Row:
+    """The supervisor's per-tick work in isolation (a mid-step state of the nominal, no
+    disturbance): the whole ``Replanner`` call (classification and detection in one native
+    call, ``sim.monitor``, and the hand-over checks) beside the classification alone on the
+    path before it (``Automaton.classify`` of ``NominalTrajectory.com_state``, whose detector
+    ran in numpy after it)."""
+    from phasewalk.sim.reference import TickState
+    from phasewalk.sim.supervisor import Replanner
+
+    sup = Replanner(problem, biped, nominal.plan, nominal, enabled=False)
+    rec = nominal.steps[min(1, len(nominal.steps) - 1)]
+    t = 0.5 * (rec.t_start + rec.t_end)
+    p, dp, _ = nominal.step_reference(rec.index, t)
+    q, v = biped.solve_inverse_kinematics(rec.stance, p, dp, np.asarray(rec.stance_ankle))
+    state = TickState(t, q, v, rec.index, rec.stance)
+    whole = time_call(lambda: sup(state), repeats=repeats, number=50)
+    auto = sup.automaton
+    before = time_call(lambda: auto.classify(t, nominal.com_state(q, v)), repeats=repeats,
+                       number=50)
+    return Row("supervisor per tick, isolated: Replanner call (classification + detection in "
+               "one native call, hand-over checks)", whole,
+               "before: the classification alone (Automaton.classify of com_state; the "
+               "detector's numpy came on top)", before)
 
 
 def _engine_rows(problem: Problem, biped: Biped, nominal: NominalTrajectory, horizon: float,
