@@ -137,7 +137,9 @@ class Solvers:
         replan: The re-planning NLP's solver Function for the problem's H and strategy, or a
             plugin name.
         algorithm2: Algorithm 2's solver Function per stance, or a plugin name.
-        qp_data: The controller's QP data per stance, or None for the symbolic Functions.
+        qp_data: The controller's QP data per stance, or None for ``run_walk``'s default
+            (the one-call generated tick where a C compiler exists, else the symbolic
+            condensed QP; ``sim.walk.prepared_controller``).
     """
 
     replan: str | ca.Function = "ipopt"
