@@ -181,8 +181,8 @@ def _sim_rows(runs: int) -> list[Row]:
             samples.append((time.perf_counter() - t0) / max(res.t[-1] - res.t[0], 1e-9))
         out[key] = Timing.of(samples)
     figure = (f"simulator wall time per simulated second, uneven walk ({res.t[-1]:.2f} s), "
-              "Pinocchio engine: generated one-call tick + generated RK4 steps; controller and engine "
-              "built before the timer")
+              "Pinocchio engine: generated one-call tick + generated RK4 steps; controller and "
+              "engine built before the timer")
     target = "<= 0.1 s (10x faster than real time)"
     return [Row(figure, out["tick+steps"], "today: generated QP data + ProxSuite, Pinocchio "
                 "RK4 from Python", out["today"], target, 0.1),
