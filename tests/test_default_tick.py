@@ -1,5 +1,6 @@
-"""``run_walk``'s controller: the one-call generated tick where a C compiler exists, the
-symbolic condensed QP + ProxSuite otherwise, and both walk the same."""
+"""``run_walk``'s defaults where a C compiler exists: the one-call generated tick (else the
+symbolic condensed QP + ProxSuite) and the Pinocchio engine's generated RK4 sub-steps (else
+Pinocchio's RK4 from Python); each walks the same as the path it replaces."""
 
 from __future__ import annotations
 
@@ -71,3 +72,25 @@ def test_generated_and_symbolic_ticks_walk_the_same(model: ContactModel) -> None
     np.testing.assert_allclose(gen.q, sym.q, rtol=0, atol=1e-11)
     np.testing.assert_allclose(gen.tau, sym.tau, rtol=0, atol=1e-7)
     assert [e.kind for e in gen.events] == [e.kind for e in sym.events]
+
+
+@needs_cc
+def test_walk_engine_defaults_to_the_generated_steps() -> None:
+    """run_walk's Pinocchio engine: the generated RK4 sub-steps by default, and the walk equal
+    to the one on Pinocchio's RK4 from Python: the flat walk's first 0.8 s, the same ticks, q
+    to 1e-13 and the ground force to 1e-10 (measured 4.4e-16 / 2.7e-12; over whole default
+    walks q differs by 2e-12 on push_recovery, 2e-15 on the flat and uneven walks)."""
+    from phasewalk.planner import plan
+    from phasewalk.sim.simulator import make_engine
+
+    problem = load_problem(bundled_problem("flat_terrain.toml"))
+    biped = load_biped(problem.urdf_path())
+    p = plan(problem)
+    assert make_engine(problem, biped, p, None).dyn.steps is not None
+    assert make_engine(problem, biped, p).dyn.steps is None  # simulate()'s default
+    gen = run_walk(problem, biped=biped, duration=0.8).result
+    py = run_walk(problem, biped=biped, duration=0.8, generated_steps=False).result
+    assert gen.outcome.completed and py.outcome.completed and gen.t.shape == py.t.shape
+    np.testing.assert_allclose(gen.t, py.t, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(gen.q, py.q, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(gen.force, py.force, rtol=0, atol=1e-10)

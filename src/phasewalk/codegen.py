@@ -21,6 +21,7 @@ temporary folder beside the target that is renamed into place only when everythi
 
 from __future__ import annotations
 
+import hashlib
 import json
 import logging
 import os
@@ -53,6 +54,7 @@ __all__ = [
     "algorithm2_sqp_options",
     "build",
     "c_compiler",
+    "cached_library",
     "certify",
     "compile_library",
     "generate_library",
@@ -164,6 +166,41 @@ def compile_library(lib: GeneratedLibrary, flags: Sequence[str] = ("-O3",)) -> G
         raise CodegenError(f"compiling {lib.source.name} failed: {first}")
     os.replace(tmp, target)
     return GeneratedLibrary(lib.name, lib.source, lib.header, target, lib.functions)
+
+
+def _cache_root() -> Path:
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "phasewalk" / "codegen"
+
+
+def cached_library(functions: list[ca.Function], name: str) -> GeneratedLibrary:
+    """Generate ``functions``; compile at -O3 unless the same source is already cached (in
+    ``$XDG_CACHE_HOME/phasewalk/codegen/<name>-<digest of the source>``).
+
+    Args:
+        functions: The Functions.
+        name: Base name of the library.
+
+    Raises:
+        CodegenError: If generation or compilation fails.
+    """
+    with tempfile.TemporaryDirectory() as tmp:
+        lib = generate_library(functions, tmp, name)
+        digest = hashlib.sha256(lib.source.read_bytes()).hexdigest()[:16]
+        folder = _cache_root() / f"{name}-{digest}"
+        so = folder / f"lib{name}.so"
+        if not so.exists():
+            lib = compile_library(lib)
+            folder.parent.mkdir(parents=True, exist_ok=True)
+            staging = Path(tempfile.mkdtemp(dir=folder.parent, prefix=f".{folder.name}."))
+            for path in (lib.source, lib.header, lib.library):
+                shutil.copy2(path, staging / path.name)
+            try:
+                os.replace(staging, folder)
+            except OSError:  # another run cached it first
+                shutil.rmtree(staging, ignore_errors=True)
+    return GeneratedLibrary(name, folder / f"{name}.c", folder / f"{name}.h", so,
+                            tuple(f.name() for f in functions))
 
 
 def _c_number(v: float) -> str:

@@ -16,14 +16,10 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import hashlib
 import os
-import shutil
 import statistics
-import tempfile
 import time
 from collections.abc import Callable, Iterator
-from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -31,10 +27,9 @@ import pinocchio as pin
 
 from phasewalk.bench.core import Row, Timing, time_call
 from phasewalk.bundled import bundled_problem
-from phasewalk.codegen import (
+from phasewalk.codegen import (  # cached_library: re-exported (its home is phasewalk.codegen)
     GeneratedLibrary,
-    compile_library,
-    generate_library,
+    cached_library,
     pipeline_functions,
 )
 from phasewalk.control import Controller, PinocchioTerms, closed_form_law, gain_vector
@@ -48,38 +43,6 @@ from phasewalk.trajectory import algorithm2, generate
 
 __all__ = ["cached_library", "suite"]
 
-
-def _cache_root() -> Path:
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "phasewalk" / "codegen"
-
-def cached_library(functions: list[ca.Function], name: str) -> GeneratedLibrary:
-    """Generate ``functions``; compile at -O3 unless the same source is already cached.
-
-    Args:
-        functions: The Functions.
-        name: Base name of the library.
-
-    Raises:
-        CodegenError: If generation or compilation fails.
-    """
-    with tempfile.TemporaryDirectory() as tmp:
-        lib = generate_library(functions, tmp, name)
-        digest = hashlib.sha256(lib.source.read_bytes()).hexdigest()[:16]
-        folder = _cache_root() / f"{name}-{digest}"
-        so = folder / f"lib{name}.so"
-        if not so.exists():
-            lib = compile_library(lib)
-            folder.parent.mkdir(parents=True, exist_ok=True)
-            staging = Path(tempfile.mkdtemp(dir=folder.parent, prefix=f".{folder.name}."))
-            for path in (lib.source, lib.header, lib.library):
-                shutil.copy2(path, staging / path.name)
-            try:
-                os.replace(staging, folder)
-            except OSError:  # another run cached it first
-                shutil.rmtree(staging, ignore_errors=True)
-    return GeneratedLibrary(name, folder / f"{name}.c", folder / f"{name}.h", so,
-                            tuple(f.name() for f in functions))
 
 def _timing(samples: list[float]) -> Timing:
     samples = [float(v) for v in samples]  # numpy scalars would leak into the JSON

@@ -105,10 +105,9 @@ def _engine_rows(problem: Problem, biped: Biped, nominal: NominalTrajectory, hor
     and on MuJoCo also the symbolic condensed QP + ProxSuite, the loop before. Engines:
     MuJoCo; Pinocchio as ``make_engine`` builds it (Pinocchio's RK4 from Python) and with the
     generated RK4 sub-steps (where a C compiler exists)."""
-    from phasewalk.bench.codegen import cached_library
     from phasewalk.codegen import CodegenError, c_compiler
     from phasewalk.problem import EngineKind, InitialError, Stance
-    from phasewalk.sim.dynamics import build_rk4_step
+    from phasewalk.sim.dynamics import generated_rk4_steps
     from phasewalk.sim.engine import PinocchioEngine
     from phasewalk.sim.simulator import make_engine
     from phasewalk.sim.walk import prepared_controller
@@ -121,8 +120,7 @@ def _engine_rows(problem: Problem, biped: Biped, nominal: NominalTrajectory, hor
     steps = None
     if c_compiler() is not None:
         try:
-            lib = cached_library([build_rk4_step(biped, s) for s in Stance], "phasewalk_rk4")
-            steps = {s: lib.load(f"rk4_{s.value}") for s in Stance}
+            steps = generated_rk4_steps(biped)
         except CodegenError:
             steps = None
     sim = problem.simulation

@@ -36,7 +36,7 @@ from phasewalk.model.layout import ACTUATED, BipedFrame
 from phasewalk.model.numeric import NumericModel
 from phasewalk.problem import Stance
 
-__all__ = ["BAUMGARTE", "StanceDynamics", "build_rk4_step"]
+__all__ = ["BAUMGARTE", "StanceDynamics", "build_rk4_step", "generated_rk4_steps"]
 
 _STEP_OUTPUTS = ("q1", "v1", "vdot", "force", "swing_pos", "swing_vel")
 
@@ -93,6 +93,19 @@ def build_rk4_step(biped: Biped, stance: Stance) -> ca.Function:
                        [q1, v1, a1, force, s_pos, s_jac[:3, :] @ v1],
                        ["q", "v", "tau", "tau_ankle", "anchor", "dt", "alpha", "beta"],
                        ["q1", "v1", "vdot", "force", "swing_pos", "swing_vel"])
+
+
+def generated_rk4_steps(biped: Biped) -> dict[Stance, ca.Function]:
+    """:func:`build_rk4_step` of both stances, generated and compiled at -O3 (once per
+    source, cached: ``phasewalk.codegen.cached_library``), loaded with ``casadi.external``.
+
+    Raises:
+        CodegenError: If generation or compilation fails.
+    """
+    from phasewalk.codegen import cached_library
+
+    lib = cached_library([build_rk4_step(biped, s) for s in Stance], "phasewalk_rk4")
+    return {s: lib.load(f"rk4_{s.value}") for s in Stance}
 
 
 class StanceDynamics:

@@ -125,11 +125,25 @@ def simulate(problem: Problem, nominal: Any, *, plan: Plan | None = None,
                 duration, limits if limits is not None else FailureLimits(), engine).run()
 
 
-def make_engine(problem: Problem, biped: Biped, plan: Plan) -> Engine:
+def make_engine(problem: Problem, biped: Biped, plan: Plan,
+                generated_steps: bool | None = False) -> Engine:
     """The engine ``problem.physics.engine`` names, for the terrain of ``plan``'s footholds.
 
     The MuJoCo terrain is built once from these footholds (a later re-plan moves footholds,
     not the ground).
+
+    Args:
+        problem: Engine, step and contact settings.
+        biped: The robot.
+        plan: The plan whose footholds are the terrain.
+        generated_steps: The Pinocchio engine's RK4 sub-steps: False (default) Pinocchio's
+            numeric algorithms from Python; True the generated sub-step
+            (:func:`~phasewalk.sim.dynamics.generated_rk4_steps`, one native call each; a
+            failed compile raises); None the generated one where a C compiler exists and
+            compiling succeeds, else (logged) the numeric one. Ignored by MuJoCo.
+
+    Raises:
+        CodegenError: If ``generated_steps`` is True and the steps cannot be compiled.
     """
     if problem.physics.engine is EngineKind.MUJOCO:
         from phasewalk.sim.mjcf import MjcfOptions
@@ -140,8 +154,27 @@ def make_engine(problem: Problem, biped: Biped, plan: Plan) -> Engine:
                               problem.physics.contact_time_constant,
                               problem.physics.elliptic_cone)
         return MujocoEngine(biped, footholds, options)
+    steps = None if generated_steps is False else _steps(biped, generated_steps is True)
     return PinocchioEngine(biped, problem.simulation.sim_step,
-                           problem.simulation.touchdown_tolerance)
+                           problem.simulation.touchdown_tolerance, steps=steps)
+
+
+def _steps(biped: Biped, required: bool) -> Any:
+    """The generated RK4 sub-steps, or None (logged) without a compiler unless ``required``."""
+    from phasewalk.codegen import CodegenError, c_compiler
+    from phasewalk.sim.dynamics import generated_rk4_steps
+
+    if c_compiler() is None and not required:
+        _LOG.info("no C compiler: the Pinocchio engine runs Pinocchio's RK4 from Python")
+        return None
+    try:
+        return generated_rk4_steps(biped)
+    except CodegenError as e:
+        if required:
+            raise
+        _LOG.warning("the generated RK4 steps are unavailable (%s): the Pinocchio engine runs "
+                     "Pinocchio's RK4 from Python", e)
+        return None
 
 
 class _Run:

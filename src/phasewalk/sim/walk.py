@@ -25,7 +25,7 @@ from phasewalk.planner.keyframes import Plan
 from phasewalk.problem import LatencyModel, Problem, ReplanStrategy, Stance
 from phasewalk.sim.reference import Retarget, StepReference, TickState
 from phasewalk.sim.result import EventKind, SimResult
-from phasewalk.sim.simulator import simulate
+from phasewalk.sim.simulator import make_engine, simulate
 from phasewalk.sim.supervisor import FIRST_STEPS, ReplanRecord, Replanner, Solvers
 from phasewalk.trajectory import NominalTrajectory, generate
 from phasewalk.trajectory.reach import terrain_plan
@@ -70,7 +70,8 @@ class Walk:
 def run_walk(problem: Problem, *, replan_on: bool | None = None, biped: Biped | None = None,
              duration: float | None = None,
              progress: Callable[[float, float], None] | None = None,
-             solvers: Solvers | None = None, generated_tick: bool | None = None) -> Walk:
+             solvers: Solvers | None = None, generated_tick: bool | None = None,
+             generated_steps: bool | None = None) -> Walk:
     """Plan, generate and simulate a problem with re-planning in the loop.
 
     Args:
@@ -85,6 +86,9 @@ def run_walk(problem: Problem, *, replan_on: bool | None = None, biped: Biped | 
         generated_tick: The controller's tick when ``solvers.qp_data`` is None (see
             :func:`prepared_controller`): default the one-call generated tick where a C
             compiler exists, else the symbolic condensed QP + ProxSuite.
+        generated_steps: The Pinocchio engine's RK4 sub-steps (see
+            :func:`~phasewalk.sim.simulator.make_engine`): default the generated sub-step where
+            a C compiler exists, else Pinocchio's RK4 from Python.
 
     Raises:
         PhasewalkError: If planning or trajectory generation fails (bad problem), or the initial
@@ -98,10 +102,11 @@ def run_walk(problem: Problem, *, replan_on: bool | None = None, biped: Biped | 
           if replan_on is None else replan_on)
     sup = Replanner(problem, biped, nominal_plan, nominal, enabled=on, solvers=solvers)
     controller = prepared_controller(biped, problem, nominal, solvers.qp_data, generated_tick)
+    engine = make_engine(problem, biped, nominal_plan, generated_steps)
     watched = sup if progress is None else _Progress(sup, progress, nominal_plan.t_end)
     with collector_paused():
         result = simulate(problem, nominal, plan=nominal_plan, biped=biped, supervisor=watched,
-                          duration=duration, controller=controller)
+                          duration=duration, controller=controller, engine=engine)
     bundle = _align(result.t, np.asarray(sup.times), np.asarray(sup.regions))
     # A re-plan's second hand-over (the rest of its horizon) is not a new re-plan: its time is
     # the record's rest_time.
