@@ -125,13 +125,13 @@ class MujocoEngine:
 
     @property
     def q(self) -> np.ndarray:
-        """phasewalk's q (12)."""
-        return self.data.qpos[self.qpos_idx].copy()
+        """phasewalk's q (12) (a copy; ``take`` is the cheapest gather numpy has)."""
+        return self.data.qpos.take(self.qpos_idx)
 
     @property
     def v(self) -> np.ndarray:
-        """phasewalk's v (12)."""
-        return self.data.qvel[self.dof_idx].copy()
+        """phasewalk's v (12) (a copy)."""
+        return self.data.qvel.take(self.dof_idx)
 
     def reset(self, t: float, q: np.ndarray, v: np.ndarray, stance: Stance,
               anchor: np.ndarray) -> None:
@@ -184,9 +184,9 @@ class MujocoEngine:
         moment as the couple it is (−T on the shank, +T on the foot, T = −τ_ankle, world
         frame), which MuJoCo maps to τ_j = a_j·T on the ankle hinges with the axes of each
         step (the shank-side and foot-side terms of every joint above the ankle cancel)."""
-        self._qfrc[self.leg_dofs] = tau
+        self._qfrc.put(self.leg_dofs, tau)  # (put: a scatter without fancy indexing's cost)
         foot, shank = self._ids[self.stance][:2]
-        self._xfrc[foot, 3:] = -tau_ankle
+        np.negative(tau_ankle, out=self._xfrc[foot, 3:])
         self._xfrc[shank, 3:] = tau_ankle
 
     def _servo(self, swing: Stance) -> None:
