@@ -297,3 +297,46 @@ def test_collector_is_paused_inside_the_loop_only() -> None:
     with collector_paused():
         assert not gc.isenabled()
     assert gc.isenabled()
+
+
+def test_completed_steps_start_at_the_naive_touchdown_and_reach_the_cold_solution(
+        case, monkeypatch) -> None:
+    """The rest of a re-planned horizon (``complete`` with the old trajectory) by the
+    generated solver's SQP (``sqpmethod``/``qrqp`` with its options, symbolic): each step
+    starts from the naive touchdown velocity with its old heights and the sole heights of its
+    old touchdown velocity, and is one solve of Algorithm 2 per step (from the old touchdown
+    velocity step 5 took three: two diverged, then the cold start), for a +0.2 m/s push
+    halfway through step 3; it reaches the cold completion's solution (no old trajectory;
+    touchdown velocities and curves 1e-6)."""
+    import sys
+
+    from phasewalk.codegen import algorithm2_sqp_options
+    from phasewalk.problem import Stance
+    from phasewalk.trajectory import algorithm2
+    from phasewalk.trajectory.algorithm2 import Algorithm2
+
+    problem, biped, p, nom = case
+    s3 = next(s for s in p.steps if s.index == 3)
+    t = s3.t_start + 0.5 * s3.duration
+    ref, dref, _ = nom.step_reference(3, t)
+    state = np.r_[ref[0:3] + nom.com_offset, dref[0:3] + [0.2, 0.0, 0.0]]
+    res = solve_replan(p, problem.planner, problem.replanning, t, state, step=3,
+                       swing_foot=ref[6:9])
+    sqp = {s: algorithm2(biped, s, "sqpmethod", algorithm2_sqp_options()) for s in Stance}
+    part = regenerate(nom, res.plan, biped, from_step=3, steps=2, solver=sqp)
+    calls: list[int] = []
+    run = Algorithm2._run
+
+    def counted(self, args, step):  # type: ignore[no-untyped-def]
+        calls.append(step)
+        return run(self, args, step)
+
+    monkeypatch.setattr(Algorithm2, "_run", counted)
+    warm = complete(part, biped, solver=sqp, previous=nom)
+    assert sorted(calls) == [r.index for r in warm.steps if r.index > 4]
+    monkeypatch.setattr(Algorithm2, "_run", run)
+    cold = complete(part, biped, solver=sqp)
+    assert [r.index for r in warm.steps] == [r.index for r in cold.steps]
+    for a, b in zip(warm.steps, cold.steps, strict=True):
+        np.testing.assert_allclose(a.touchdown_velocity, b.touchdown_velocity, atol=1e-6)
+        np.testing.assert_allclose(a.swing_control, b.swing_control, atol=1e-6)

@@ -104,6 +104,6 @@ def complete(nominal: NominalTrajectory, biped: Biped, *, touchdown: Touchdown =
                 np.array(plan.steps[i - 1].foot), last.post_swing_velocity.copy(), np.zeros(3),
                 last.post_trunk_rate.copy(), touchdown, solver,
                 guesses=None if previous is None else _guesses(previous),
-                ground=nominal.ground if len(nominal.ground) else None)
+                ground=nominal.ground if len(nominal.ground) else None, guess_velocity=False)
     return NominalTrajectory(plan, nominal.steps + tuple(rest), nominal.settings,
                              nominal.com_offset, nominal.ground)
