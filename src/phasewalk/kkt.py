@@ -11,6 +11,9 @@ from collections.abc import Mapping
 from typing import Any
 
 import casadi as ca
+import numpy as np
+
+from phasewalk.buffered import BufferedFunction
 
 __all__ = ["certify", "nlp_certificate"]
 
@@ -53,13 +56,15 @@ def nlp_certificate(problem: Mapping[str, ca.SX], name: str) -> ca.Function:
                        ["primal", "stationarity", "complementarity"])
 
 
-def certify(certificate: ca.Function, out: Mapping[str, Any], args: Mapping[str, Any],
+def certify(certificate: ca.Function | BufferedFunction, out: Mapping[str, Any],
+            args: Mapping[str, Any],
             primal_tol: float = 1e-8, dual_tol: float = 1e-6,
             complementarity_tol: float | None = None) -> tuple[bool, str]:
     """Check a solver output against the KKT conditions (for solvers without statistics).
 
     Args:
-        certificate: From :func:`nlp_certificate` for the solver's problem.
+        certificate: From :func:`nlp_certificate` for the solver's problem (or its
+            :class:`~phasewalk.buffered.BufferedFunction`).
         out: The solver's outputs (``x``, ``lam_x``, ``lam_g``).
         args: The solver's inputs (``p`` and all four bounds).
         primal_tol: Allowed bound violation [units of x and g].
@@ -70,7 +75,7 @@ def certify(certificate: ca.Function, out: Mapping[str, Any], args: Mapping[str,
         Whether the point is a KKT point within tolerance, and a status string naming the
         three residuals.
     """
-    primal, dual, comp = (float(v) for v in certificate(
+    primal, dual, comp = (float(np.asarray(v).ravel()[0]) for v in certificate(
         out["x"], args["p"], out["lam_x"], out["lam_g"], args["lbx"], args["ubx"],
         args["lbg"], args["ubg"]))
     comp_tol = dual_tol if complementarity_tol is None else complementarity_tol

@@ -64,6 +64,7 @@ from typing import Any, TypeAlias, cast
 import casadi as ca
 import numpy as np
 
+from phasewalk.buffered import BufferedFunction
 from phasewalk.kkt import certify, nlp_certificate
 from phasewalk.exceptions import ProblemError, TrajectoryError
 from phasewalk.problem import Stance, Trajectory
@@ -191,6 +192,16 @@ class Algorithm2:
     solver: ca.Function = field(repr=False)
     solver_name: str
     certificate: ca.Function | None = field(default=None, repr=False)
+    _calls: _Buffered = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        # The evaluation and the certificate of every solve through preallocated buffers
+        # (phasewalk.buffered): ~0.15 ms less per re-planned step. The solver is called as
+        # usual: an nlpsol's statistics, a generated twin's one work memory.
+        cert = self.certificate
+        object.__setattr__(self, "_calls", _Buffered(
+            BufferedFunction(self.evaluate),
+            None if cert is None or cert.class_name() == "External" else BufferedFunction(cert)))
 
     def with_solver(self, solver: ca.Function, certificate: ca.Function | None = None
                     ) -> Algorithm2:
@@ -299,21 +310,30 @@ class Algorithm2:
         if self.certificate is not None and "success" not in stats:
             # Stationarity to 1e-8: the generated sqpmethod runs at tol_du 1e-10, and a point
             # it stalled at (its own status would say so) must not pass for an optimum.
-            success, status = certify(self.certificate, out, args, dual_tol=_STATIONARITY_TOL,
-                                      complementarity_tol=1e-6)
+            success, status = certify(self._calls.certificate or self.certificate, out, args,
+                                      dual_tol=_STATIONARITY_TOL, complementarity_tol=1e-6)
         else:
             success, status = bool(stats.get("success", False)), \
                 str(stats.get("return_status", "unknown"))
         return out, success, status
 
     def _solution(self, x: np.ndarray, p: np.ndarray, status: str, iters: int) -> StepSolution:
-        res, post, imp, q, vm, vp = (np.array(o).ravel() for o in self.evaluate(x, p))
+        res, post, imp, q, vm, vp = self._calls.evaluate(x, p)
         return StepSolution(x[:3].copy(), x[3:].copy(), float(res[0]), post, imp, q, vm, vp,
                             status, iters)
 
     def at(self, x: np.ndarray, p: np.ndarray) -> StepSolution:
         """Evaluate (no solve) at a given x = (touchdown velocity, heights)."""
         return self._solution(np.asarray(x, dtype=float), p, "evaluated", 0)
+
+
+@dataclass(frozen=True, slots=True)
+class _Buffered:
+    """The buffered calls of an :class:`Algorithm2` (the certificate: a replacement
+    solver's, unless it is generated code itself)."""
+
+    evaluate: BufferedFunction
+    certificate: BufferedFunction | None
 
 
 def _diagnose(step: int, out: dict[str, Any], b: dict[str, np.ndarray]) -> str:

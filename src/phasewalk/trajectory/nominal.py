@@ -80,8 +80,9 @@ from phasewalk.trajectory.step_outputs import (
     STEP_REFERENCE,
     WINDOW_EDGE,
     com_samples,
-    curve_points,
     ik_check,
+    sampled_outputs,
+    step_curve_points,
     step_outputs,
     step_samples,
     unreachable_samples,
@@ -314,13 +315,13 @@ def _next_com_velocity(plan: Plan, i: int) -> np.ndarray:
     return np.array([xd, yd, a * xd + b * yd])
 
 
-def _step_curves(s_start: float, s_end: float, lam: float, lift: np.ndarray,
+def _step_curves(biped: Biped, s_start: float, s_end: float, lam: float, lift: np.ndarray,
                  lift_v: np.ndarray, trunk0: np.ndarray, trunk_v: np.ndarray, landing: np.ndarray,
                  sol: StepSolution, advance: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     dur = s_end - s_start
-    swing, trunk = curve_points()(lift, lift_v, landing, sol.touchdown_velocity, sol.heights,
-                                   dur, trunk0, trunk_v, lam * dur, advance)
-    return np.array(swing), np.array(trunk), s_start + lam * dur
+    swing, trunk = step_curve_points(biped, lift, lift_v, landing, sol.touchdown_velocity,
+                                     sol.heights, dur, trunk0, trunk_v, lam * dur, advance)
+    return swing, trunk, s_start + lam * dur
 
 
 def _check_reach(biped: Biped, rec: StepRecord) -> None:
@@ -329,8 +330,7 @@ def _check_reach(biped: Biped, rec: StepRecord) -> None:
     ``Biped.solve_inverse_kinematics``, on all samples in one evaluation; a failing sample is
     re-checked by it for its message."""
     ts = np.linspace(rec.t_start, rec.t_end, _REACH_SAMPLES)
-    p, dp, _ = (np.asarray(o) for o in step_samples(_REACH_SAMPLES)(ts[None, :],
-                                                                     rec.reference))
+    p, dp, _ = sampled_outputs(biped, ts, rec.reference)
     for i in unreachable_samples(biped, rec.stance, p, dp, rec.stance_ankle):
         t = float(ts[i])
         try:
@@ -481,9 +481,9 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
             [m/s²] and a snapshot; raises UnreachableError if a pose along it is out of the
             legs' reach or joint limits."""
             sol: StepSolution = solved["sol"]  # type: ignore[assignment]
-            swing, trunk, tp = _step_curves(s.t_start, s.t_end, settings.upright_fraction,
-                                            lift, lift_v, trunk0, trunk_v, landing, sol,
-                                            p[_ADVANCE])
+            swing, trunk, tp = _step_curves(biped, s.t_start, s.t_end,
+                                            settings.upright_fraction, lift, lift_v, trunk0,
+                                            trunk_v, landing, sol, p[_ADVANCE])
             rec = StepRecord(s.index, s.stance, s.t_start, s.t_end, tp, np.array(s.foot),
                              landing, swing, trunk, sol.touchdown_velocity, target,
                              sol.post_velocity, sol.residual, sol.impulse, sol.q, sol.v_minus,

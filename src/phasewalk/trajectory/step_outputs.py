@@ -12,12 +12,13 @@ CoM flow at sample times.
 from __future__ import annotations
 
 import functools
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import cast
 
 import casadi as ca
 import numpy as np
 
+from phasewalk.buffered import BufferedFunction
 from phasewalk.model import Biped, BipedFrame
 from phasewalk.model.ik import leg_geometry
 from phasewalk.model.layout import leg_slice
@@ -27,7 +28,8 @@ from phasewalk.trajectory.bezier import bezier_derivatives
 from phasewalk.trajectory.curves import swing_control_points, trunk_control_points
 
 __all__ = ["STEP_REFERENCE", "WINDOW_EDGE", "com_samples", "curve_points", "ik_check",
-           "step_outputs", "step_samples", "unreachable_samples"]
+           "sampled_outputs", "step_curve_points", "step_outputs", "step_samples",
+           "unreachable_samples"]
 
 _LIMIT_TOL = 1e-9  # as model.ik.solve_inverse_kinematics
 _SINGULAR = 1e-6
@@ -122,6 +124,30 @@ def ik_check(biped: Biped, stance: Stance, n: int) -> ca.Function:
     return cast(ca.Function, biped.cached(f"ik_check_{stance.value}_{n}", build))
 
 
+def _buffered(biped: Biped, key: str, build: Callable[[], ca.Function]) -> BufferedFunction:
+    """The buffered call of a Function, kept on the robot (its hot paths call it per step)."""
+    def make() -> ca.Function:
+        return cast(ca.Function, BufferedFunction(build()))
+
+    return cast(BufferedFunction, biped.cached(f"{key}_buffered", make))
+
+
+def sampled_outputs(biped: Biped, ts: np.ndarray, theta: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`step_samples` at the times ``ts`` [s] of one step θ_k: p, ṗ, p̈ (9×n each),
+    through the robot's buffered call."""
+    n = len(ts)
+    out = _buffered(biped, f"step_samples_{n}", lambda: step_samples(n))(ts, theta)
+    return tuple(o.reshape((9, n), order="F") for o in out)  # type: ignore[return-value]
+
+
+def step_curve_points(biped: Biped, *args: object) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`curve_points` (same arguments) through the robot's buffered call: the swing
+    (3×7) and trunk (3×6) control points."""
+    swing, trunk = _buffered(biped, "curve_points", curve_points)(*args)
+    return swing.reshape((3, 7), order="F"), trunk.reshape((3, 6), order="F")
+
+
 def _smallest_singular_value(jac: np.ndarray) -> np.ndarray:
     """σ_min of 3×3 matrices given column-major as the 9 rows of ``jac`` (9×n). Where
     |det J| / ‖J‖_F² (a lower bound of σ_min) already clears ``_SINGULAR`` that bound is
@@ -140,7 +166,10 @@ def unreachable_samples(biped: Biped, stance: Stance, p: np.ndarray, dp: np.ndar
                  ankle: np.ndarray) -> list[int]:
     """Columns of (P, Ṗ) that fail a check of ``Biped.solve_inverse_kinematics`` (reach,
     hip roll defined, joint limits, not singular), all samples in one evaluation."""
-    out = np.asarray(ik_check(biped, stance, p.shape[1])(p, dp, ankle)).reshape(48, -1)
+    n = p.shape[1]
+    (out,) = _buffered(biped, f"ik_check_{stance.value}_{n}",
+                       lambda: ik_check(biped, stance, n))(p, dp, ankle)
+    out = out.reshape((48, n), order="F")
     q = out[0:12]
     ok = np.all(np.isfinite(out), axis=0)
     ok &= np.all((q[6:] >= biped.joint_lower[:, None] - _LIMIT_TOL)

@@ -1,0 +1,92 @@
+"""Calling a CasADi Function through preallocated buffers, for the paths that run many times.
+
+A ``casadi.Function`` called from Python with numpy arguments converts every argument into a
+DM and every result back (measured on the re-plan path: 35–45 µs per call of a small
+Function, ~110 µs of a solver call with its six bound vectors, whatever the Function computes;
+the same call through ``Function.buffer()`` costs 0.3–3 µs more than the evaluation itself).
+:class:`BufferedFunction` owns one float array per input and output, bound to the Function's
+buffer once; a call copies the arguments into them, evaluates, and returns copies of the
+results. The owner of the Function keeps the BufferedFunction (one buffer per owner, not
+shared between threads).
+
+Not for generated code (``casadi.external``): its C keeps one work memory per function
+(``CASADI_MAX_NUM_THREADS`` = 1), which a buffer holds for its lifetime, so every other call
+of the same function — another buffer's, or a plain call — would get none and crash.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+__all__ = ["BufferedFunction"]
+
+
+class BufferedFunction:
+    """A Function with preallocated input and output buffers (module docstring).
+
+    Inputs and outputs are dense (column-major, as ``numpy.ravel(order="F")``); an input not
+    given in a call keeps the Function's default (``Function.default_in``).
+
+    Args:
+        function: The Function (symbolic or ``casadi.external``).
+
+    Raises:
+        ValueError: If an input or output is not dense, or ``function`` is generated code
+            (module docstring).
+    """
+
+    __slots__ = ("_buf", "_eval", "_index", "defaults", "function", "inputs", "outputs")
+
+    def __init__(self, function: ca.Function) -> None:
+        if function.class_name() == "External":
+            raise ValueError(f"{function.name()}: generated code keeps one work memory per "
+                             "function; a buffer would hold it (call it as usual)")
+        self.function = function
+        for kind, n, sparsity in (("input", function.n_in(), function.sparsity_in),
+                                  ("output", function.n_out(), function.sparsity_out)):
+            for i in range(n):
+                if not sparsity(i).is_dense():
+                    raise ValueError(f"{function.name()}: {kind} {i} is not dense")
+        self.inputs = [np.zeros(function.nnz_in(i)) for i in range(function.n_in())]
+        self.outputs = [np.zeros(function.nnz_out(i)) for i in range(function.n_out())]
+        self.defaults = [float(function.default_in(i)) for i in range(function.n_in())]
+        self._index = {name: i for i, name in enumerate(function.name_in())}
+        self._buf, self._eval = function.buffer()
+        for i, a in enumerate(self.inputs):
+            self._buf.set_arg(i, memoryview(a))
+        for i, a in enumerate(self.outputs):
+            self._buf.set_res(i, memoryview(a))
+
+    def __call__(self, *args: Any, **named: Any) -> list[np.ndarray]:
+        """Evaluate with positional and/or named inputs (the others at their defaults).
+
+        Returns:
+            Copies of the outputs, flat (column-major).
+        """
+        given = [False] * len(self.inputs)
+        for i, a in enumerate(args):
+            self._set(i, a)
+            given[i] = True
+        for name, a in named.items():
+            i = self._index[name]
+            self._set(i, a)
+            given[i] = True
+        for i, done in enumerate(given):
+            if not done:
+                self.inputs[i].fill(self.defaults[i])
+        self._eval()
+        return [o.copy() for o in self.outputs]
+
+    def by_name(self, *args: Any, **named: Any) -> dict[str, np.ndarray]:
+        """As a call, the outputs by name."""
+        return dict(zip(self.function.name_out(), self(*args, **named), strict=True))
+
+    def _set(self, i: int, value: Any) -> None:
+        a = self.inputs[i]
+        if isinstance(value, ca.DM):
+            value = value.full()
+        v = np.asarray(value, dtype=float)
+        a[:] = v.ravel(order="F") if v.ndim > 1 else v
