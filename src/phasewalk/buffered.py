@@ -84,6 +84,12 @@ class BufferedFunction:
         """As a call, the outputs by name."""
         return dict(zip(self.function.name_out(), self(*args, **named), strict=True))
 
+    def shaped(self, *args: Any, **named: Any) -> dict[str, np.ndarray]:
+        """As a call, the outputs by name in their own shapes (size1 × size2)."""
+        f = self.function
+        return {f.name_out(i): o.reshape(f.size_out(i), order="F")
+                for i, o in enumerate(self(*args, **named))}
+
     def _set(self, i: int, value: Any) -> None:
         a = self.inputs[i]
         if isinstance(value, ca.DM):

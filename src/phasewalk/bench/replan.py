@@ -94,6 +94,8 @@ def _replan_samples(problem: Problem, biped: Biped, nominal: NominalTrajectory,
     s3 = next(s for s in nominal.plan.steps if s.index == 3)
     n_first = r.horizon + 3 if adoption else FIRST_STEPS
     a2 = {st: algorithm2(biped, st, solvers.algorithm2) for st in Stance}  # as the Replanner
+    # built once, as the Replanner's; each event a cold solve (forget: no warm start)
+    solver = ReplanSolver(r.horizon, r.strategy, problem.planner.gravity, solvers.replan)
     out: dict[str, list[float]] = {k: [] for k in ("first", "rest", "first_cpu", "rest_cpu")}
     # One untimed event first: the supervisor runs this path once before its loop starts
     # (Replanner._warm_up), so its first re-plan does not pay for first calls either.
@@ -105,9 +107,8 @@ def _replan_samples(problem: Problem, biped: Biped, nominal: NominalTrajectory,
         v = v.copy()
         v[0:3] += start[3:6] - dp_ref[0:3]
         t0, c0 = time.perf_counter(), time.thread_time()
-        try:  # the Replanner's path (sim/walk.py, Replanner._replan)
-            solver = ReplanSolver(r.horizon, r.strategy, problem.planner.gravity,
-                                  solvers.replan)
+        try:  # the Replanner's path (sim/supervisor.py, Replanner._replan)
+            solver.forget()
             res = solver.solve(nominal.plan, problem.planner, r, t, start, step=3,
                                swing_foot=swing)
             first = regenerate(nominal, res.plan, biped, from_step=3, solver=a2,

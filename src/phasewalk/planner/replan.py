@@ -19,8 +19,10 @@ import casadi as ca
 import numpy as np
 from scipy.optimize import brentq
 
+from phasewalk.buffered import BufferedFunction
 from phasewalk.exceptions import PlanningError, ProblemError, ReplanError
 from phasewalk.kkt import certify
+from phasewalk.planner.algorithm1 import algorithm1
 from phasewalk.planner.keyframes import Keyframes, Plan
 from phasewalk.planner.keyframes import plan_from_state as _plan_from_state
 from phasewalk.planner.replan_nlp import ReplanNLP, pack_parameters, replan_solver
@@ -73,15 +75,16 @@ class ReplanResult:
     solve_time: float
 
 
-def _solve(nlp: ca.Function, args: dict[str, object], built: ReplanNLP, replacement: bool
+def _solve(nlp: ca.Function, args: dict[str, object], certificate: BufferedFunction | None
            ) -> tuple[dict[str, ca.DM], bool, str]:
-    """One NLP solve: (solution, success, status); evaluation errors become a failure."""
+    """One NLP solve: (solution, success, status); evaluation errors become a failure.
+    ``certificate``: a replacement solver's KKT certificate (None: the solver's own status)."""
     try:
         sol = nlp(**args)
     except RuntimeError as e:  # e.g. a generated twin whose evaluation fails
         return {}, False, f"exception: {' '.join(str(e).split())[:200]}"
-    if replacement and "success" not in nlp.stats() and built.certificate is not None:
-        success, status = certify(built.certificate, sol, args, dual_tol=1e-7)
+    if certificate is not None and "success" not in nlp.stats():
+        success, status = certify(certificate, sol, args, dual_tol=1e-7)
         return sol, success, status
     stats = nlp.stats()
     return sol, bool(stats.get("success", False)), str(stats.get("return_status", "unknown"))
@@ -105,7 +108,8 @@ class ReplanSolver:
         ProblemError: Strategy NONE.
     """
 
-    __slots__ = ("built", "horizon", "nlp", "replacement", "solver_name", "strategy", "_warm")
+    __slots__ = ("_algorithm1", "_certificate", "_outputs", "_warm", "built", "horizon", "nlp", "replacement",
+                 "solver_name", "strategy")
 
     def __init__(self, horizon: int, strategy: ReplanStrategy, gravity: float,
                  solver: str | ca.Function = "ipopt") -> None:
@@ -123,6 +127,14 @@ class ReplanSolver:
         self.nlp: ca.Function = solver if self.replacement else self.built.solver
         self.solver_name = solver.name() if self.replacement else str(solver)
         self._warm: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        # The certificate and the outputs reader through preallocated buffers (their plain
+        # calls cost ~0.1 ms of argument conversion per re-plan); the solver as usual
+        # (IPOPT's statistics, a generated twin's one work memory: phasewalk.buffered).
+        cert = self.built.certificate
+        self._certificate = BufferedFunction(cert) if self.replacement and cert is not None \
+            else None
+        self._outputs = BufferedFunction(self.built.outputs)
+        self._algorithm1: dict[int, BufferedFunction] = {}  # by keyframe count M
 
     @property
     def has_warm_start(self) -> bool:
@@ -181,11 +193,11 @@ class ReplanSolver:
             args["x0"], args["lam_x0"], args["lam_g0"] = self._warm
         cur = nominal.steps[j]
         start = time.perf_counter()
-        sol, success, status = _solve(self.nlp, args, self.built, self.replacement)
+        sol, success, status = _solve(self.nlp, args, self._certificate)
         if not success and warm:
             # The stored start belongs to another state (or run): try once from the keyframes.
             self._warm = None
-            sol, success, status = _solve(self.nlp, cold, self.built, self.replacement)
+            sol, success, status = _solve(self.nlp, cold, self._certificate)
         elapsed = time.perf_counter() - start
         if not success:
             self._warm = None
@@ -193,8 +205,11 @@ class ReplanSolver:
                               f"re-plan from step {cur.index} at t = {t:.4f} s (x = "
                               f"{s[0]:.4f} m, ẋ = {s[3]:.4f} m/s)")
         self._warm = tuple(np.asarray(sol[k]).ravel() for k in ("x", "lam_x", "lam_g"))
-        new_plan, new_kf = _new_plan(nominal, planner, self.built.outputs(sol["x"], p), j, h,
-                                     s, t, surfaces, self.solver_name)
+        m = len(nominal.keyframes.foot_x) - j
+        if m not in self._algorithm1:
+            self._algorithm1[m] = BufferedFunction(algorithm1(m))
+        new_plan, new_kf = _new_plan(nominal, planner, self._outputs(sol["x"], p), j, h,
+                                     s, t, surfaces, self.solver_name, self._algorithm1[m])
         _log.info("re-plan %s H=%d from step %d: cost %.4g, %s in %.2f ms", self.strategy.value,
                   h, cur.index, float(sol["f"]), status, 1e3 * elapsed)
         return ReplanResult(new_plan, new_kf, self.strategy, h, float(sol["f"]), status,
@@ -258,13 +273,15 @@ def _parameters(nominal: Plan, r: Replanning, wts: ReplanWeights, j: int, t: flo
     return pack_parameters(h, values), surfaces, omegas
 
 
-def _new_plan(nominal: Plan, planner: Planner, out: list[ca.DM], j: int, h: int,
+def _new_plan(nominal: Plan, planner: Planner, out: list[np.ndarray], j: int, h: int,
               s: list[float], t: float, surfaces: list[tuple[float, float, float]],
-              solver_name: str) -> tuple[Plan, Keyframes]:
-    """The plan (Algorithm 1 from the state) of the re-designed keyframes."""
+              solver_name: str, call: BufferedFunction | None = None
+              ) -> tuple[Plan, Keyframes]:
+    """The plan (Algorithm 1 from the state, through ``call`` when given) of the
+    re-designed keyframes."""
     kf, cur = nominal.keyframes, nominal.steps[j]
-    x_new, v_new = np.asarray(out[0]).ravel(), np.asarray(out[1]).ravel()
-    planes = np.asarray(out[3]).reshape(h, 3)
+    x_new, v_new = out[0], out[1]
+    planes = out[3].reshape((h, 3), order="F")  # the H × 3 output, column-major
     foot_x, apex, surf = list(kf.foot_x), list(kf.apex_velocity), list(surfaces)
     for i in range(h):
         foot_x[j + 1 + i], apex[j + 1 + i] = float(x_new[i]), float(v_new[i])
@@ -274,7 +291,8 @@ def _new_plan(nominal: Plan, planner: Planner, out: list[ca.DM], j: int, h: int,
                        kf.com_height[j:], tuple(tuple(c) for c in surf[j:m]))
     try:
         new_plan = _plan_from_state(planner, new_kf, s, t, first_index=cur.index,
-                                    first_stance=cur.stance, first_foot_y=cur.foot[1])
+                                    first_stance=cur.stance, first_foot_y=cur.foot[1],
+                                    call=call)
     except PlanningError as e:
         raise ReplanError(solver_name, "plan_rejected", str(e)) from None
     return replace(new_plan, y_line=nominal.y_line), new_kf
