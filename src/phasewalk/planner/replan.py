@@ -25,7 +25,7 @@ from phasewalk.kkt import certify
 from phasewalk.planner.algorithm1 import algorithm1
 from phasewalk.planner.keyframes import Keyframes, Plan
 from phasewalk.planner.keyframes import plan_from_state as _plan_from_state
-from phasewalk.planner.replan_nlp import ReplanNLP, pack_parameters, replan_solver
+from phasewalk.planner.replan_nlp import pack_parameters, replan_solver
 from phasewalk.problem import Planner, Push, Replanning, ReplanStrategy, Stance
 
 __all__ = ["ReplanResult", "ReplanSolver", "ReplanWeights", "pushed_state", "solve_replan"]
@@ -108,8 +108,8 @@ class ReplanSolver:
         ProblemError: Strategy NONE.
     """
 
-    __slots__ = ("_algorithm1", "_certificate", "_outputs", "_warm", "built", "horizon", "nlp", "replacement",
-                 "solver_name", "strategy")
+    __slots__ = ("_algorithm1", "_certificate", "_outputs", "_warm", "built", "horizon", "nlp",
+                 "replacement", "solver_name", "strategy")
 
     def __init__(self, horizon: int, strategy: ReplanStrategy, gravity: float,
                  solver: str | ca.Function = "ipopt") -> None:
