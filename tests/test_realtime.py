@@ -306,8 +306,8 @@ def test_completed_steps_start_at_the_naive_touchdown_and_reach_the_cold_solutio
     starts from the naive touchdown velocity with its old heights and the sole heights of its
     old touchdown velocity, and is one solve of Algorithm 2 per step (from the old touchdown
     velocity step 5 took three: two diverged, then the cold start), for a +0.2 m/s push
-    halfway through step 3; it reaches the cold completion's solution (no old trajectory;
-    touchdown velocities and curves 1e-6)."""
+    halfway through step 3, as are steps 5 and 6 of a four-step regeneration; it reaches the
+    cold completion's solution (no old trajectory; touchdown velocities and curves 1e-6)."""
     import sys
 
     from phasewalk.codegen import algorithm2_sqp_options
@@ -334,7 +334,13 @@ def test_completed_steps_start_at_the_naive_touchdown_and_reach_the_cold_solutio
     monkeypatch.setattr(Algorithm2, "_run", counted)
     warm = complete(part, biped, solver=sqp, previous=nom)
     assert sorted(calls) == [r.index for r in warm.steps if r.index > 4]
+    calls.clear()  # the same rule in a longer regeneration (the adoption check's 4 steps)
+    four = regenerate(nom, res.plan, biped, from_step=3, steps=4, solver=sqp)
+    assert [c for c in calls if c > 4] == [5, 6]
     monkeypatch.setattr(Algorithm2, "_run", run)
+    for a, b in zip(four.steps[-2:], warm.steps[-3:-1], strict=True):
+        assert a.index == b.index
+        np.testing.assert_allclose(a.swing_control, b.swing_control, atol=1e-6)
     cold = complete(part, biped, solver=sqp)
     assert [r.index for r in warm.steps] == [r.index for r in cold.steps]
     for a, b in zip(warm.steps, cold.steps, strict=True):

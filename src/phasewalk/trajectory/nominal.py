@@ -396,7 +396,8 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
          touchdown: Touchdown,
          solver: SolverChoice, first_lift: tuple[float, float] | None = None,
          stop: int | None = None, guesses: dict[int, np.ndarray] | None = None,
-         ground: np.ndarray | None = None, guess_velocity: bool = True) -> list[StepRecord]:
+         ground: np.ndarray | None = None, guess_velocities: int | None = None
+         ) -> list[StepRecord]:
     """Algorithm 2 for plan steps ``start`` ≤ i < ``stop`` (None: to the end); ``first_lift``
     = (ζ_{k−1} [s], lift-off terrain height [m]) when the first step starts mid-swing (see
     :func:`partial_clearance`); ``guesses``: start points x0 by step index (a re-plan's old
@@ -405,11 +406,12 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
     velocity, without the solve without the sole rows a cold step needs first: one solve
     when the heights do not change (the re-plan path; measured: the old solution is a start
     the generated SQP continues from, while its old multipliers, from a swing that started at
-    lift-off, made it stall or take 100 ms). ``guess_velocity`` False: the solver starts
-    from the naive touchdown velocity with the guess's heights, the guess's touchdown
-    velocity only starting the fixed point (the later steps of a re-plan, :func:`~phasewalk.
-    trajectory.complete`: from their old touchdown velocity the generated SQP diverged on
-    most pushes of the re-plan bench, from the naive one it reached IPOPT's optimum)."""
+    lift-off, made it stall or take 100 ms). Only the first ``guess_velocities`` steps
+    (None: all) start the solver at the guess; the later ones start it from the naive
+    touchdown velocity with the guess's heights, the guess's touchdown velocity starting only
+    the fixed point (a re-plan's steps after the re-planned one and the next: from their old
+    touchdown velocity the generated SQP diverged on most pushes of the re-plan bench, from
+    the naive one it reached IPOPT's optimum)."""
     records: list[StepRecord] = []
     warm: dict[Stance, dict[str, np.ndarray]] = {}
     end = len(plan.steps) if stop is None else min(stop, len(plan.steps))
@@ -447,7 +449,8 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
         cold = np.r_[0.0, 0.0, -settings.min_touchdown_speed, np.full(3, start_height)]
         guess = None if guesses is None else guesses.get(s.index)
         if guess is not None:  # the old solution of the same step (a re-plan changes little)
-            prev = {"x": guess if guess_velocity else np.r_[cold[:3], guess[3:]],
+            at_guess = guess_velocities is None or i - start < guess_velocities
+            prev = {"x": guess if at_guess else np.r_[cold[:3], guess[3:]],
                     "lam_x": None, "lam_g": None}
         solved: dict[str, object] = {}
         search = SHAPE_SEARCH and guesses is None and settings.shaped_swings  # not in a re-plan

@@ -3,7 +3,9 @@
 :func:`regenerate` keeps the records before step k and runs Algorithm 2 for the new plan's
 steps (all, or only the first few: what the robot needs before its next landings);
 :func:`complete` adds the rest. Both start each solve from the previous trajectory's solution
-of the same step (a re-plan changes little), which is where that warm start lives.
+of the same step (a re-plan changes little), which is where that warm start lives: the
+re-planned step and the next at the old solution, the later steps from the old heights and
+the sole heights of the old touchdown velocity (:data:`GUESSED_VELOCITIES`).
 """
 
 from __future__ import annotations
@@ -17,7 +19,15 @@ from phasewalk.problem import Trajectory
 from phasewalk.trajectory.algorithm2 import SolverChoice, Touchdown
 from phasewalk.trajectory.nominal import NominalTrajectory, _ground, _run
 
-__all__ = ["complete", "regenerate"]
+__all__ = ["GUESSED_VELOCITIES", "complete", "regenerate"]
+
+GUESSED_VELOCITIES = 2
+"""Steps of a regeneration (the re-planned step k and k+1) whose Algorithm 2 starts at the old
+solution; the later ones, and those :func:`complete` adds, start from the naive touchdown
+velocity with their old heights (measured on the re-plan bench's pushes with the generated
+SQP: the old solution is the better start for steps k and k+1 (4.6 against 8.6 ms for both,
+median), the naive velocity for the later ones, whose old touchdown velocities it diverged
+from on most pushes)."""
 
 
 def regenerate(nominal: NominalTrajectory, new_plan: Plan, biped: Biped, *,
@@ -75,7 +85,8 @@ def regenerate(nominal: NominalTrajectory, new_plan: Plan, biped: Biped, *,
     ground = nominal.ground if len(nominal.ground) else _ground(nominal.plan)
     records = kept + _run(new_plan, biped, settings, offset, 0, p[6:9], dp[6:9], p[3:6],
                           dp[3:6], touchdown, solver, first_lift=lift_off, stop=steps,
-                          guesses=_guesses(nominal), ground=ground)
+                          guesses=_guesses(nominal), ground=ground,
+                          guess_velocities=GUESSED_VELOCITIES)
     return NominalTrajectory(new_plan, tuple(records), settings, offset, ground)
 
 
@@ -104,6 +115,6 @@ def complete(nominal: NominalTrajectory, biped: Biped, *, touchdown: Touchdown =
                 np.array(plan.steps[i - 1].foot), last.post_swing_velocity.copy(), np.zeros(3),
                 last.post_trunk_rate.copy(), touchdown, solver,
                 guesses=None if previous is None else _guesses(previous),
-                ground=nominal.ground if len(nominal.ground) else None, guess_velocity=False)
+                ground=nominal.ground if len(nominal.ground) else None, guess_velocities=0)
     return NominalTrajectory(plan, nominal.steps + tuple(rest), nominal.settings,
                              nominal.com_offset, nominal.ground)
