@@ -192,22 +192,24 @@ class Algorithm2:
     solver: ca.Function = field(repr=False)
     solver_name: str
     certificate: ca.Function | None = field(default=None, repr=False)
-    _calls: _Buffered = field(init=False, repr=False, compare=False)
+    calls: _Buffered | None = field(default=None, repr=False, compare=False)
+    """The evaluation and the certificate through preallocated buffers (built here if None;
+    shared by the copies :meth:`with_solver` makes)."""
 
     def __post_init__(self) -> None:
         # The evaluation and the certificate of every solve through preallocated buffers
         # (phasewalk.buffered): ~0.15 ms less per re-planned step. The solver is called as
         # usual: an nlpsol's statistics, a generated twin's one work memory.
-        cert = self.certificate
-        object.__setattr__(self, "_calls", _Buffered(
-            BufferedFunction(self.evaluate),
-            None if cert is None or cert.class_name() == "External" else BufferedFunction(cert)))
+        if self.calls is None:
+            object.__setattr__(self, "calls", _Buffered(BufferedFunction(self.evaluate),
+                                                        _buffered(self.certificate)))
 
-    def with_solver(self, solver: ca.Function, certificate: ca.Function | None = None
-                    ) -> Algorithm2:
+    def with_solver(self, solver: ca.Function, certificate: ca.Function | None = None,
+                    buffered: BufferedFunction | None = None) -> Algorithm2:
         """The same NLP solved by another Function with ``nlpsol``'s signature (e.g. the
         generated twin of an ``sqpmethod`` solver loaded with ``casadi.external``);
-        ``certificate``: this NLP's KKT certificate if already built (else built here).
+        ``certificate``: this NLP's KKT certificate if already built (else built here), and
+        ``buffered`` its buffered call if already built.
 
         Raises:
             TrajectoryError: If its inputs or outputs do not match this NLP's.
@@ -223,8 +225,11 @@ class Algorithm2:
                                   f"match the Algorithm 2 NLP's {want}")
         if certificate is None:
             certificate = nlp_certificate(self.problem, f"algorithm2_kkt_{self.stance.value}")
+        assert self.calls is not None
+        calls = _Buffered(self.calls.evaluate, buffered if buffered is not None and
+                          buffered.function is certificate else _buffered(certificate))
         return dataclasses.replace(self, solver=solver, solver_name=solver.name(),
-                                   certificate=certificate)
+                                   certificate=certificate, calls=calls)
 
     @staticmethod
     def parameters(**values: Any) -> np.ndarray:
@@ -310,7 +315,8 @@ class Algorithm2:
         if self.certificate is not None and "success" not in stats:
             # Stationarity to 1e-8: the generated sqpmethod runs at tol_du 1e-10, and a point
             # it stalled at (its own status would say so) must not pass for an optimum.
-            success, status = certify(self._calls.certificate or self.certificate, out, args,
+            assert self.calls is not None
+            success, status = certify(self.calls.certificate or self.certificate, out, args,
                                       dual_tol=_STATIONARITY_TOL, complementarity_tol=1e-6)
         else:
             success, status = bool(stats.get("success", False)), \
@@ -318,13 +324,21 @@ class Algorithm2:
         return out, success, status
 
     def _solution(self, x: np.ndarray, p: np.ndarray, status: str, iters: int) -> StepSolution:
-        res, post, imp, q, vm, vp = self._calls.evaluate(x, p)
+        assert self.calls is not None
+        res, post, imp, q, vm, vp = self.calls.evaluate(x, p)
         return StepSolution(x[:3].copy(), x[3:].copy(), float(res[0]), post, imp, q, vm, vp,
                             status, iters)
 
     def at(self, x: np.ndarray, p: np.ndarray) -> StepSolution:
         """Evaluate (no solve) at a given x = (touchdown velocity, heights)."""
         return self._solution(np.asarray(x, dtype=float), p, "evaluated", 0)
+
+
+def _buffered(certificate: ca.Function | None) -> BufferedFunction | None:
+    """The buffered call of a certificate (None for none, or one that is generated code)."""
+    if certificate is None or certificate.class_name() == "External":
+        return None
+    return BufferedFunction(certificate)
 
 
 @dataclass(frozen=True, slots=True)
@@ -468,7 +482,10 @@ def algorithm2(biped: Biped, stance: Stance, solver: SolverChoice = "ipopt",
         cert = biped.cached(f"algorithm2_kkt_{stance.value}",
                             lambda: nlp_certificate(base.problem,
                                                     f"algorithm2_kkt_{stance.value}"))
-        return base.with_solver(solver, cert)
+        buf = cast(BufferedFunction, biped.cached(
+            f"algorithm2_kkt_{stance.value}_buffered",
+            lambda: cast(ca.Function, BufferedFunction(cert))))
+        return base.with_solver(solver, cert, buf)
     opts = default_options(solver) if options is None else options
     key = f"algorithm2_{stance.value}_{solver}_{sorted(opts.items())!r}"
     return cast(Algorithm2, biped.cached(key, lambda: _build(biped, stance, solver, opts)))
