@@ -308,8 +308,6 @@ def test_completed_steps_start_at_the_naive_touchdown_and_reach_the_cold_solutio
     velocity step 5 took three: two diverged, then the cold start), for a +0.2 m/s push
     halfway through step 3, as are steps 5 and 6 of a four-step regeneration; it reaches the
     cold completion's solution (no old trajectory; touchdown velocities and curves 1e-6)."""
-    import sys
-
     from phasewalk.codegen import algorithm2_sqp_options
     from phasewalk.problem import Stance
     from phasewalk.trajectory import algorithm2
