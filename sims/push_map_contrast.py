@@ -7,7 +7,9 @@ simulations, and "at least as good within one grid step" and "better by how much
 on the grid. Prints both maps side by side and the comparison.
 
     python sims/push_map_contrast.py [--off runs/push_map.json] [--out runs/push_map_kf.json]
-        [--strategy keyframe] [--phases 8] [--tol 0.01] [--workers 1]
+        [--strategy keyframe] [--phases 8] [--tol 0.01] [--directions x,y] [--workers 1]
+
+A map started with fewer directions grows when run again with more (finished probes kept).
 """
 
 from __future__ import annotations
@@ -39,21 +41,24 @@ def main() -> int:
     ap.add_argument("--phases", type=int, default=8)
     ap.add_argument("--tol", type=float, default=0.01)
     ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--directions", default="x,y", help="of x,y")
     args = ap.parse_args()
     problem = load_problem(PROBLEM)
-    dirs = (Direction.X, Direction.Y)
+    dirs = tuple(Direction(d) for d in args.directions.split(",") if d)
     off_cfg = PushMapConfig(steps=(3,), phases=args.phases, strategies=(Strategy.OFF,),
-                            directions=dirs, max_speed=1.0, tol=args.tol)
+                            directions=(Direction.X, Direction.Y), max_speed=1.0, tol=args.tol)
     meta = {"sweep": "push", "problem": problem_to_dict(problem.replace(push=None)),
             "config": off_cfg.to_dict()}
     off_store = RunStore.open(args.off, meta, _PUSH_GROWABLE)
     off = push_map(problem, off_cfg, store=off_store, workers=args.workers)
+    off = PushMap(off.problem, off_cfg, tuple(c for c in off.cells if c.direction in dirs),
+                  off.simulations)
     st = Strategy(args.strategy)
     cfg = PushMapConfig(steps=(3,), phases=args.phases, strategies=(st,), directions=dirs,
                         max_speed=1.0, tol=args.tol)
     meta_kf = {"sweep": "push-started", "problem": problem_to_dict(problem.replace(push=None)),
                "config": cfg.to_dict(), "start": args.off}
-    store = RunStore.open(args.out, meta_kf)
+    store = RunStore.open(args.out, meta_kf, _PUSH_GROWABLE)
     on = push_map(problem, cfg, store=store, workers=args.workers, start=off,
                   progress=lambda d, n, r: print(f"[{d}/{n}] {r.key}: "
                                                  f"{r.reason or 'ok'}", file=sys.stderr))

@@ -133,27 +133,48 @@ def main() -> int:
     return 0
 
 
+REASONS = (("pre-impact pose is out of the legs' reach", "pre-impact pose out of the legs' reach"),
+           ("does not pass over", "backward: CoM does not pass over the stance foot"),
+           ("must be > 0", "backward: CoM does not pass over the stance foot"),
+           ("CoM stops", "backward: CoM does not pass over the stance foot"),
+           ("wrong side", "a lateral foot on the wrong side of the line"),
+           ("Infeasible_Problem", "re-planning NLP infeasible"),
+           ("Invalid_Number", "re-planning NLP failed (invalid number)"),
+           ("hip_roll", "Algorithm 2: a pose beyond a hip-roll limit"),
+           ("hip_pitch", "Algorithm 2: a pose beyond a hip-pitch limit"),
+           ("leg length", "Algorithm 2: a pose beyond the leg's reach"),
+           ("clearance", "Algorithm 2: swing or sole clearance infeasible"),
+           ("torque limit", "declined: references beyond the torque limits"),
+           ("within -", "declined: a joint predicted beyond its limit"),
+           ("dropped", "dropped: the foot landed before the latency passed"))
+
+
+def candidate_reasons(row: dict[str, object]) -> dict[str, int]:
+    """Why the candidates of a walk's re-plans were not adopted: one reason per candidate
+    (the first of :data:`REASONS` its text holds), counted over the walk's events."""
+    out: dict[str, int] = {}
+    for text in row["replan_failed"]:  # type: ignore[attr-defined]
+        body = str(text).split(": ", 1)[-1]
+        for part in body.split("; "):
+            why = next((what for key, what in REASONS if key in part), None)
+            if why is not None:
+                out[why] = out.get(why, 0) + 1
+    return out
+
+
 def replan_outcome(row: dict[str, object]) -> str:
-    """What re-planning did for one walk: adopted, declined, none found (and why), none."""
+    """What re-planning did for one walk: adopted, declined, none found (and the commonest
+    reason of its candidates), none."""
     if row["variant"] == "off":
         return "off"
     if row["replans"]:
         return "adopted"
     if row["declined"]:
         return "declined by the adoption check"
-    texts = " ".join(str(t) for t in row["replan_failed"])  # type: ignore[attr-defined]
-    for key, what in (("does not pass over", "backward: CoM does not pass over the stance foot"),
-                      ("must be > 0", "backward: CoM does not pass over the stance foot"),
-                      ("wrong side", "a lateral foot on the wrong side of the line"),
-                      ("Infeasible", "re-planning NLP infeasible"),
-                      ("Invalid_Number", "re-planning NLP failed (invalid number)"),
-                      ("hip_roll", "new poses beyond a hip-roll limit"),
-                      ("leg length", "new poses beyond the leg's reach"),
-                      ("clearance", "Algorithm 2: swing clearance infeasible"),
-                      ("dropped", "dropped: the foot landed before the latency passed")):
-        if key in texts:
-            return f"none found: {what}"
-    return "none attempted (inside R)" if not texts else "none found: other"
+    reasons = candidate_reasons(row)
+    if reasons:
+        return f"none found: {max(reasons, key=lambda k: reasons[k])}"
+    return "none found: other" if row["replan_failed"] else "none attempted (inside R)"
 
 
 def push_kind(row: dict[str, object]) -> str:

@@ -10,7 +10,8 @@ from scipy.integrate import solve_ivp
 
 from phasewalk.exceptions import PlanningError
 from phasewalk.planner import plan
-from phasewalk.planner.recapture import lateral_flow, recapture_lateral
+from phasewalk.planner.recapture import (advanced_keyframes, capture_replan, ground_foothold,
+                                         lateral_flow, recapture_lateral)
 from phasewalk.problem import load_problem
 
 PROBLEM = Path(__file__).resolve().parents[1] / "problems" / "push_recovery.toml"
@@ -83,3 +84,67 @@ def test_push_away_from_the_stance_foot_is_caught(nominal):
 def test_bad_step_names_it(nominal):
     with pytest.raises(PlanningError, match="step 42"):
         recapture_lateral(nominal, nominal, 42, 1.0, (0.0, 0.0), 0.05, 0.5)
+
+
+def _sagittal(x0: float, xd0: float, foot: float, omega: float, duration: float) -> np.ndarray:
+    """ẍ = ω² (x − x_foot) by scipy."""
+    return _integrate(x0, xd0, foot, omega, duration)
+
+
+def test_advanced_switch_lands_when_asked(nominal):
+    """A quicker step (foot k+1 moved): Algorithm 1's new plan switches at t + remaining, and
+    its switch state is the pushed CoM integrated by scipy about foot k for that time."""
+    problem = load_problem(PROBLEM)
+    s3 = nominal.steps[2]
+    t = s3.t_start + 0.4 * s3.duration
+    p, v, _ = nominal.com_at(t)
+    start = np.r_[p, v] + np.array([0.0, 0.0, 0.0, 0.1, 0.4, 0.0])
+    remaining = 0.5 * (s3.t_end - t)
+    kf = advanced_keyframes(nominal, 3, t, start, remaining, problem.replanning)
+    assert kf.foot_x[1] < nominal.keyframes.foot_x[3]  # foot 4 comes closer: a shorter step
+    assert kf.foot_x[2:] == nominal.keyframes.foot_x[4:]
+    plans, _ = capture_replan(nominal, problem.planner, problem.replanning, t, start, 3,
+                              width_caps=(0.4,), switch_in=remaining)
+    new = plans[0][1]
+    first = new.steps[0]
+    assert first.index == 3 and first.foot[0] == pytest.approx(s3.foot[0])
+    # ω_4 follows foot 4's new constructed surface, which the placement took as the old
+    # one's: the landing is within 2 ms of the one asked for (measured 0.7 ms)
+    assert first.t_end == pytest.approx(t + remaining, abs=2e-3)
+    assert first.t_end < s3.t_end - 0.1
+    x, xd = _sagittal(start[0], start[3], s3.foot[0], first.omega, first.t_end - t)
+    assert first.switch_state[0] == pytest.approx(x, abs=1e-6)
+    assert first.switch_state[3] == pytest.approx(xd, abs=1e-6)
+    assert new.steps[1].foot[0] == pytest.approx(kf.foot_x[1])
+
+
+def test_advanced_switch_keeps_the_step_lengths(nominal):
+    """A CoM still behind its foot gets the shortest step the bounds allow, and a time in
+    which the CoM would stop is refused with the step's name."""
+    problem = load_problem(PROBLEM)
+    r = problem.replanning
+    s3 = nominal.steps[2]
+    t = s3.t_start + 0.1 * s3.duration
+    p, v, _ = nominal.com_at(t)
+    kf = advanced_keyframes(nominal, 3, t, np.r_[p, v], 0.05, r)
+    assert kf.foot_x[1] == pytest.approx(s3.foot[0] + r.step_length_min)
+    slow = np.r_[p, v] - np.array([0.0, 0.0, 0.0, v[0] - 0.05, 0.0, 0.0])
+    with pytest.raises(PlanningError, match="step 3's CoM stops"):
+        advanced_keyframes(nominal, 3, t, slow, 0.4, r)
+
+
+def test_moved_foot_lands_on_a_patch_clear_of_the_risers():
+    """The terrain of push_recovery (risers halfway between footholds): a foot meant for a
+    riser's neighbourhood lands where its sole (0.2 m, 0.12 m from its centre with the margin)
+    is on one patch, at that patch's height, the nearest such place."""
+    ground = np.array([[0.6, 0.05], [0.9, 0.14], [1.2, 0.04]])  # risers at 0.75, 1.05
+    x, z = ground_foothold(ground, 1.0, 0.12)
+    assert (x, z) == pytest.approx((0.93, 0.14))
+    x, z = ground_foothold(ground, 1.1, 0.12)
+    assert (x, z) == pytest.approx((1.17, 0.04))
+    x, z = ground_foothold(ground, 1.0, 0.12, lo=0.95)
+    assert (x, z) == pytest.approx((1.17, 0.04))
+    x, z = ground_foothold(ground, 0.85, 0.12)
+    assert (x, z) == pytest.approx((0.87, 0.14))
+    with pytest.raises(PlanningError, match="no terrain patch"):
+        ground_foothold(ground, 1.0, 0.12, lo=0.95, hi=1.1)

@@ -119,8 +119,11 @@ def test_keyframe_replanning_completes_after_the_push(problem: Problem) -> None:
     is detected once (a velocity step is not read again as −J the next tick) and re-plans
     once."""
     walk = run_walk(_with(problem, ReplanStrategy.KEYFRAME), replan_on=True)
+    # (follow-up re-plans of the later steps, sim/supervisor.py FOLLOW_UP_STEPS, are not
+    # detections; here the one in step 4 finds no re-plan)
     kinds = [e.kind for e in walk.result.events
-             if e.kind in (EventKind.REPLAN, EventKind.REPLAN_FAILED)]
+             if e.kind in (EventKind.REPLAN, EventKind.REPLAN_FAILED)
+             and not e.data.get("follow_up")]
     assert kinds == [EventKind.REPLAN] and len(walk.replans) == 1
     assert walk.result.outcome.completed
 
@@ -213,7 +216,9 @@ def test_replan_arriving_after_the_landing_is_dropped(problem: Problem, unplanne
     re-plan would move a foot that is already down: it is dropped with an event, and the walk
     goes on with the plan in effect — tick for tick the walk without re-planning."""
     walk = run_walk(_latency(problem, 0.1), replan_on=True)
-    dropped = walk.result.events_of(EventKind.REPLAN_FAILED)
+    # (the follow-up re-plans of the later steps find none: events, nothing adopted)
+    dropped = [e for e in walk.result.events_of(EventKind.REPLAN_FAILED)
+               if not e.data.get("follow_up")]
     assert not walk.result.events_of(EventKind.REPLAN) and len(dropped) == 1
     data = dropped[0].data
     assert "dropped" in dropped[0].text and data["planned_time_left"] < 0.1

@@ -40,7 +40,8 @@ from phasewalk.planner.keyframes import Keyframes, Plan, StepPlan, plan_from_sta
 from phasewalk.planner.replan import ReplanSolver
 from phasewalk.problem import Planner, Replanning, Stance
 
-__all__ = ["FIRST_WEIGHT", "WIDTH_PULL", "capture_replan", "lateral_flow", "recapture_lateral"]
+__all__ = ["FIRST_WEIGHT", "MIN_SWITCH_MARGIN", "WIDTH_PULL", "advanced_keyframes",
+           "capture_replan", "ground_foothold", "lateral_flow", "recapture_lateral"]
 
 FIRST_WEIGHT = 0.1
 """λ of the first switch foot k+1 decides (the later ones weigh 1) [-]."""
@@ -49,6 +50,118 @@ WIDTH_PULL = 0.01
 PLACEHOLDER_SPEED = 1.0
 """Lateral CoM speed of the placeholder start given to Algorithm 1 when the footholds are kept
 [m/s] (its lateral feet are replaced)."""
+
+
+MIN_SWITCH_MARGIN = 0.02
+"""How far ahead of the stance foot an advanced switch must fall [m] (the switch lies between
+the feet)."""
+
+
+def ground_foothold(ground: np.ndarray, x: float, keep_off: float, lo: float = -np.inf,
+                    hi: float = np.inf) -> tuple[float, float]:
+    """Where a foot meant for x lands on the ground, (x, z) [m]: the ground is level patches,
+    one per foothold of ``ground``, with a riser halfway between consecutive footholds (the
+    simulated terrain, ``sim.mjcf.terrain_boxes``). The foot's centre keeps ``keep_off`` from
+    every riser and stays within [lo, hi]; of those places, the one nearest x.
+
+    Args:
+        ground: Footholds (x, z) in walking order [m] (N×2).
+        x: Where the foot is meant to land [m].
+        keep_off: Least distance of the foot's centre from a riser [m] (half the sole and a
+            margin).
+        lo: Smallest x allowed [m].
+        hi: Largest x allowed [m].
+
+    Raises:
+        PlanningError: If no patch has room for the foot within [lo, hi].
+    """
+    g = np.asarray(ground, float)
+    g = g[np.argsort(g[:, 0], kind="stable")]
+    risers = 0.5 * (g[1:, 0] + g[:-1, 0])
+    starts = np.r_[-np.inf, risers + keep_off]
+    ends = np.r_[risers - keep_off, np.inf]
+    best: tuple[float, float, float] | None = None
+    for a, b, z in zip(np.maximum(starts, lo), np.minimum(ends, hi), g[:, 1], strict=True):
+        if a > b:
+            continue
+        c = float(np.clip(x, a, b))
+        if best is None or abs(c - x) < best[0]:
+            best = (abs(c - x), c, float(z))
+    if best is None:
+        raise PlanningError(f"no terrain patch has room for a foot between x = {lo:.4g} and "
+                            f"{hi:.4g} m, {keep_off:.3g} m from the risers")
+    return best[1], best[2]
+
+
+def advanced_keyframes(plan: Plan, step: int, t: float, start: Sequence[float],
+                       remaining: float, replanning: Replanning, *,
+                       ground: np.ndarray | None = None, keep_off: float = 0.0) -> Keyframes:
+    r"""The plan's keyframes from step k with foot k+1 moved so that, from the sagittal state
+    at t, the switch (the landing of foot k+1) comes ``remaining`` seconds after t (a quicker
+    step: Section 4.2's switching instant).
+
+    The sagittal CoM flows by the PIPM about foot k (ω_k) for ``remaining``: (x_s, ẋ_s). Foot
+    k+1 is placed where the curve of step k+1 (ω_{k+1}, apex velocity ẋ_apex) passes through
+    that state before its apex, x_foot = x_s + √(ẋ_s² − ẋ_apex²)/ω_{k+1}, with ẋ_apex the
+    keyframe's, lowered to 0.9 ẋ_s when the state is slower (the curve must still reach its
+    apex); foot k+1 is then clipped to the step-length bounds (a CoM that will not be
+    ``MIN_SWITCH_MARGIN`` ahead of foot k by then gets the shortest step). The later keyframes
+    are kept; Algorithm 1 then puts the switch at the crossing of the curves, at
+    t + ``remaining`` when foot k+1 was not clipped (ω_{k+1} follows the moved foot's
+    constructed surface), later when it was. Over uneven ground (``ground``) the moved foot
+    stands on a patch, at that patch's height, at least ``keep_off`` from a riser, where
+    nearest the place asked for within the step-length bounds (:func:`ground_foothold`).
+
+    Args:
+        plan: The plan in effect.
+        step: Current step index k.
+        t: Time of the state [s].
+        start: The CoM state (x, y, z, ẋ, ẏ, ż) at t [m, m/s].
+        remaining: Time from t to the new switch [s] (> 0).
+        replanning: Step-length bounds.
+        ground: The terrain's footholds (x, z) [m] (N×2); None: foot k+1 keeps its height.
+        keep_off: Least distance of the moved foot's centre from a riser [m].
+
+    Returns:
+        The keyframes k .. N (the landing target last).
+
+    Raises:
+        PlanningError: If step k is not in the plan or is its last, the CoM stops within that
+            time, or no foot k+1 keeps both its step lengths within the bounds.
+    """
+    j = next((i for i, s in enumerate(plan.steps) if s.index == step), None)
+    if j is None or j + 1 >= len(plan.steps):
+        raise PlanningError(f"advanced switch: step {step} is not a step of the plan with a "
+                            "step after it")
+    if not remaining > 0:
+        raise PlanningError(f"advanced switch: remaining time {remaining:.4g} s must be > 0")
+    kf, cur, nxt = plan.keyframes, plan.steps[j], plan.steps[j + 1]
+    s = np.asarray(start, float)
+    w, f = cur.omega, cur.foot[0]
+    ch, sh = np.cosh(w * remaining), np.sinh(w * remaining)
+    xs = f + (s[0] - f) * ch + s[3] / w * sh
+    xds = (s[0] - f) * w * sh + s[3] * ch
+    if not xds > 0:
+        raise PlanningError(f"advanced switch: step {step}'s CoM stops (ẋ = {xds:.4g} m/s) "
+                            f"within {remaining:.3f} s")
+    v = min(kf.apex_velocity[j + 1], 0.9 * xds)
+    lo, hi = replanning.step_length_min, replanning.step_length_max
+    after = kf.foot_x[j + 2] if j + 2 < len(kf.foot_x) else np.inf
+    top = min(f + hi, after - lo)
+    if top < f + lo:
+        raise PlanningError(f"advanced switch: no foot {step + 1} between x = {f:.4g} and "
+                            f"{after:.4g} m keeps both step lengths in [{lo:g}, {hi:g}] m")
+    foot = (xs + np.sqrt(xds**2 - v**2) / nxt.omega if xs > f + MIN_SWITCH_MARGIN
+            else f + lo)
+    foot = float(np.clip(foot, f + lo, top))
+    fx, av, fz = list(kf.foot_x[j:]), list(kf.apex_velocity[j:]), list(kf.terrain_height[j:])
+    if ground is not None:
+        try:
+            foot, fz[1] = ground_foothold(ground, foot, keep_off, f + lo, top)
+        except PlanningError as e:
+            raise PlanningError(f"advanced switch: foot {step + 1}: {e}") from None
+    fx[1], av[1] = foot, float(v)
+    return Keyframes(tuple(fx), tuple(fz), tuple(av), kf.com_height[j:], kf.surfaces[j:])
 
 
 def lateral_flow(omega: float, duration: float) -> tuple[np.ndarray, np.ndarray]:
@@ -194,7 +307,9 @@ def _with_lateral(s: StepPlan, foot_y: float, start: np.ndarray, end: np.ndarray
 def capture_replan(plan: Plan, planner: Planner, replanning: Replanning, t: float,
                    start: Sequence[float], step: int, *, solver: ReplanSolver | None = None,
                    swing_foot: Sequence[float] | None = None,
-                   width_caps: Sequence[float] = ()) -> tuple[list[tuple[float, Plan]], float]:
+                   width_caps: Sequence[float] = (), switch_in: float | None = None,
+                   ground: np.ndarray | None = None, keep_off: float = 0.0
+                   ) -> tuple[list[tuple[float, Plan]], float]:
     """Re-plans whose lateral feet are re-placed from the disturbed lateral state
     (:func:`recapture_lateral`): the sagittal part from the sagittal state alone, by the
     re-planning NLP (``solver``) or, with None, by Algorithm 1 through the state with the plan
@@ -211,6 +326,10 @@ def capture_replan(plan: Plan, planner: Planner, replanning: Replanning, t: floa
         swing_foot: The swing ankle's position now [m].
         width_caps: Largest step widths to place with [m], one plan each (below
             ``replanning.step_width_max``); empty: that bound alone.
+        switch_in: Without ``solver``: land foot k+1 this long after t [s] (foot k+1 moved,
+            :func:`advanced_keyframes`); None: the footholds kept.
+        ground: The terrain's footholds (x, z) for the moved foot [m] (N×2).
+        keep_off: Least distance of the moved foot's centre from a riser [m].
 
     Returns:
         (width cap, plan) per cap, and the NLP's cost (0 without it).
@@ -231,8 +350,10 @@ def capture_replan(plan: Plan, planner: Planner, replanning: Replanning, t: floa
     else:
         j = next(i for i, st in enumerate(plan.steps) if st.index == step)
         kf, cur = plan.keyframes, plan.steps[j]
-        sub = Keyframes(kf.foot_x[j:], kf.terrain_height[j:], kf.apex_velocity[j:],
-                        kf.com_height[j:], kf.surfaces[j:])
+        sub = (Keyframes(kf.foot_x[j:], kf.terrain_height[j:], kf.apex_velocity[j:],
+                         kf.com_height[j:], kf.surfaces[j:]) if switch_in is None
+               else advanced_keyframes(plan, step, t, s, switch_in, replanning,
+                                       ground=ground, keep_off=keep_off))
         # Algorithm 1's lateral feet are replaced below; its lateral start is a placeholder
         # that keeps them on their sides whatever the new timing (on the line, moving towards
         # the next foot's side at PLACEHOLDER_SPEED; its lateral speed persists, see the module

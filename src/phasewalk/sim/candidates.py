@@ -41,12 +41,23 @@ from phasewalk.planner.replan import ReplanSolver
 from phasewalk.problem import Planner, Replanning, ReplanStrategy
 from phasewalk.trajectory.step_outputs import unreachable_samples
 
-__all__ = ["WIDTH_CAPS", "Candidate", "candidates", "capture_residual", "unreachable_landing"]
+__all__ = ["MIN_SWING_LEFT", "RISER_MARGIN", "SWITCH_FRACTIONS", "WIDTH_CAPS", "Candidate",
+           "candidates", "capture_residual", "unreachable_landing"]
 
 WIDTH_CAPS = (0.5, 0.4, 0.3)
 """Largest step widths the lateral-capture candidates place with [m] (capped by
 ``replanning.step_width_max``): wider catches more of a push, narrower keeps the hip roll
 (±0.6 rad on the bundled robot) and the leg's reach; the prediction chooses."""
+
+SWITCH_FRACTIONS = (0.7, 0.5, 0.35)
+"""The quicker steps weighed: foot k+1 lands after these fractions of the time left to the
+plan in effect's landing [-] (:func:`~phasewalk.planner.recapture.advanced_keyframes`). The
+lateral CoM diverges like sinh ωτ over the time τ left to the landing (ωτ ≈ 1–3 here), so a
+lateral push early in a step is caught only by a foot that lands sooner."""
+MIN_SWING_LEFT = 0.1
+"""Least time an advanced landing leaves the swing foot after the re-plan takes effect [s]."""
+RISER_MARGIN = 0.02
+"""How far the sole of a moved foot keeps from a terrain riser, beyond half its length [m]."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -70,7 +81,8 @@ class Candidate:
 
 def candidates(solvers: Mapping[tuple[ReplanStrategy, int], ReplanSolver], plan: Plan,
                planner: Planner, replanning: Replanning, t: float, start: Sequence[float],
-               step: int, swing_foot: Sequence[float], judged: bool, errors: list[str]
+               step: int, swing_foot: Sequence[float], judged: bool, errors: list[str], *,
+               ground: np.ndarray | None = None, sole_length: float = 0.0
                ) -> Iterator[Candidate]:
     """The candidate re-plans at a disturbance (module docstring), lazily.
 
@@ -85,6 +97,10 @@ def candidates(solvers: Mapping[tuple[ReplanStrategy, int], ReplanSolver], plan:
         swing_foot: The swing ankle's reference position now [m].
         judged: Whether the prediction chooses (adds the lateral-capture candidates).
         errors: Where the reasons of the candidates that could not be built go.
+        ground: The terrain's footholds (x, z) [m] (N×2, ``NominalTrajectory.ground``): where
+            a moved foot of the quicker steps lands; None: at its keyframe's height.
+        sole_length: The sole's length [m] (a moved foot keeps half of it and
+            :data:`RISER_MARGIN` from a riser).
     """
     for (strategy, h), solver in solvers.items():
         name = f"{strategy.value} (H = {h})"
@@ -118,6 +134,26 @@ def candidates(solvers: Mapping[tuple[ReplanStrategy, int], ReplanSolver], plan:
     else:
         for cap, new in plans:
             yield Candidate(f"{name} (widths ≤ {cap:.2f} m)", new, cost, replanning.strategy, 0)
+    cur = next((s for s in plan.steps if s.index == step), None)
+    if cur is None:
+        return
+    floor = replanning.latency + MIN_SWING_LEFT
+    for frac in SWITCH_FRACTIONS:
+        left = frac * (cur.t_end - t)
+        if left < floor:
+            continue
+        name = f"foot {step + 1} landing in {1e3 * left:.0f} ms + lateral capture"
+        try:
+            plans, cost = capture_replan(plan, planner, replanning, t, start, step,
+                                         swing_foot=swing_foot, width_caps=WIDTH_CAPS,
+                                         switch_in=left, ground=ground,
+                                         keep_off=0.5 * sole_length + RISER_MARGIN)
+        except PhasewalkError as e:
+            errors.append(f"{name}: {e}")
+        else:
+            for cap, new in plans:
+                yield Candidate(f"{name} (widths ≤ {cap:.2f} m)", new, cost,
+                                ReplanStrategy.SWITCHING_INSTANT, 0)
 
 
 def capture_residual(plan: Plan, reference: Plan, step: int, t: float, com: Sequence[float],

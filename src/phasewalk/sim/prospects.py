@@ -51,6 +51,10 @@ FRICTION_SCALE = 50.0
 """Friction margin that counts as one unit of score [N]."""
 TORQUE_SCALE = 20.0
 """Hip/knee torque margin that counts as one unit of score [N·m]."""
+COP_SEGMENT = 0.05
+"""Longest stretch of the roll-out with one centre of pressure [s]."""
+COP_GAIN = 4.0
+"""Gain of the roll-out's centre-of-pressure law on the divergent-component error [-]."""
 _FIRST = 14  # samples over the current step (dense early: the error decays in ~0.15 s)
 _LATER = 6  # samples per later step
 
@@ -139,31 +143,65 @@ Reference = Callable[[StepPlan, float], tuple[np.ndarray, np.ndarray, np.ndarray
 """(step, t) → (p, ṗ, p̈), e.g. a ``sim.reference.StepReference``."""
 
 
+def _flow(x: np.ndarray, f: np.ndarray, w: float, tau: np.ndarray
+          ) -> tuple[np.ndarray, np.ndarray]:
+    """Positions and rates (2×n) of the PIPM flow of x = (x, y, ẋ, ẏ) about f (2) after tau."""
+    ch, sh = np.cosh(w * tau), np.sinh(w * tau)
+    pos = f[:, None] + (x[0:2] - f)[:, None] * ch + (x[2:4] / w)[:, None] * sh
+    vel = (x[0:2] - f)[:, None] * w * sh + x[2:4, None] * ch
+    return pos, vel
+
+
 def _rollout(plan: Plan, step: int, t: float, com: np.ndarray, ts: np.ndarray,
-             index: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The PIPM flow of the measured CoM state (x, y, ẋ, ẏ at t) over the plan's steps from
-    ``step``, evaluated at times ts of step ``index`` (p, ṗ, p̈ as 3×n)."""
+             index: int, cop: tuple[float, float] = (0.0, 0.0)
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    r"""The PIPM flow of the measured CoM state (x, y, ẋ, ẏ at t) over the plan's steps from
+    ``step``, evaluated at times ts of step ``index`` (p, ṗ, p̈ as 3×n).
+
+    With ``cop`` (the sole's centre-of-pressure reach, sagittal and lateral [m]) the flow is
+    about the foot shifted by the centre of pressure u that tracking the plan asks for: in
+    segments of at most :data:`COP_SEGMENT`, u = clip(:data:`COP_GAIN` (ξ − ξ_ref), ±cop),
+    with ξ = p + ṗ/ω the divergent component of the flow and ξ_ref the plan's own at the
+    segment's start (a saturated law that pulls the CoM back onto the plan, as the
+    controller's contact wrench does). A state on the plan gets u = 0; zero ``cop``: the
+    point-foot flow.
+    """
     x = np.array([com[0], com[1], com[3], com[4]], float)
+    lim = np.asarray(cop, float)
     t0 = t
     for s in plan.steps:
         if s.index < step:
             continue
-        w, f = s.omega, s.foot
-        if s.index == index:
-            tau = ts - t0
-            ch, sh = np.cosh(w * tau), np.sinh(w * tau)
-            pos = [f[j] + (x[j] - f[j]) * ch + x[2 + j] / w * sh for j in (0, 1)]
-            vel = [(x[j] - f[j]) * w * sh + x[2 + j] * ch for j in (0, 1)]
-            acc = [w**2 * (pos[j] - f[j]) for j in (0, 1)]
-            a, b, c = s.surface
-            return (np.array([pos[0], pos[1], a * pos[0] + b * pos[1] + c]),
-                    np.array([vel[0], vel[1], a * vel[0] + b * vel[1]]),
-                    np.array([acc[0], acc[1], a * acc[0] + b * acc[1]]))
-        tau = s.t_end - t0
-        ch, sh = np.cosh(w * tau), np.sinh(w * tau)
-        x = np.array([f[0] + (x[0] - f[0]) * ch + x[2] / w * sh,
-                      f[1] + (x[1] - f[1]) * ch + x[3] / w * sh,
-                      (x[0] - f[0]) * w * sh + x[2] * ch, (x[1] - f[1]) * w * sh + x[3] * ch])
+        w, f = s.omega, np.asarray(s.foot[0:2], float)
+        ref0 = np.asarray(s.start_state, float)
+        last = s.index == index
+        end = float(np.max(ts)) if last else s.t_end
+        n_seg = 1 if not lim.any() else max(1, int(np.ceil((end - t0) / COP_SEGMENT)))
+        edges = np.linspace(t0, end, n_seg + 1)
+        out = np.full((3, 2, len(ts)), np.nan) if last else None
+        # each sample to its segment (those outside [t0, end] to the first or last one)
+        seg = np.clip(np.searchsorted(edges, ts, side="right") - 1, 0, n_seg - 1)
+        for i, (a, b) in enumerate(zip(edges[:-1], edges[1:], strict=True)):
+            u = np.zeros(2)
+            if lim.any():
+                rp, rv = _flow(np.r_[ref0[0:2], ref0[3:5]], f, w, np.array([a - s.t_start]))
+                dev = (x[0:2] + x[2:4] / w) - (rp[:, 0] + rv[:, 0] / w)
+                u = np.clip(COP_GAIN * dev, -lim, lim)
+            if last:
+                sel = seg == i
+                if sel.any():
+                    pos, vel = _flow(x, f + u, w, ts[sel] - a)
+                    out[0][:, sel], out[1][:, sel] = pos, vel  # type: ignore[index]
+                    out[2][:, sel] = w**2 * (pos - (f + u)[:, None])  # type: ignore[index]
+            pos, vel = _flow(x, f + u, w, np.array([b - a]))
+            x = np.r_[pos[:, 0], vel[:, 0]]
+        if last:
+            assert out is not None
+            sa, sb, sc = s.surface
+            p, v, acc = out
+            return (np.vstack([p, sa * p[0] + sb * p[1] + sc]),
+                    np.vstack([v, sa * v[0] + sb * v[1]]),
+                    np.vstack([acc, sa * acc[0] + sb * acc[1]]))
         t0 = s.t_end
     raise KeyError(index)
 
@@ -171,7 +209,7 @@ def _rollout(plan: Plan, step: int, t: float, com: np.ndarray, ts: np.ndarray,
 def predict(biped: Biped, control: Control, plan: Plan, reference: Reference, step: int,
             t: float, q: np.ndarray, v: np.ndarray, horizon: int,
             com_offset: np.ndarray | None = None, rollout: bool = True,
-            error: bool = True) -> Prospect:
+            error: bool = True, cop_reach: tuple[float, float] = (0.0, 0.0)) -> Prospect:
     """The prospects of tracking ``plan``'s references from (q, v) at t over steps
     ``step`` .. ``step + horizon`` (module docstring).
 
@@ -191,6 +229,9 @@ def predict(biped: Biped, control: Control, plan: Plan, reference: Reference, st
             it); False: like the other outputs, its error decaying onto the reference (what
             the references demand of the robot).
         error: Include the decaying tracking error of step k (False: the references alone).
+        cop_reach: The sole's centre-of-pressure reach (sagittal, lateral) the roll-out may use to
+            pull the CoM back onto the plan [m] (:func:`_rollout`); zeros: the point-foot
+            flow.
     """
     steps = [s for s in plan.steps if step <= s.index <= step + horizon]
     cur = steps[0]
@@ -214,7 +255,7 @@ def predict(biped: Biped, control: Control, plan: Plan, reference: Reference, st
             ey, edy, eddy = _error(control, y0, dy0, ts - t)
             p, dp, ddp = p + ey, dp + edy, ddp + eddy
         if rollout:
-            hp, hdp, hddp = _rollout(plan, step, t, com, ts, s.index)
+            hp, hdp, hddp = _rollout(plan, step, t, com, ts, s.index, cop_reach)
             p[0:3], dp[0:3], ddp[0:3] = hp - delta[:, None], hdp, hddp
         out = np.asarray(_wrench_function(biped, s.stance, n)(p, dp, ddp, np.asarray(s.foot)))
         bad = ~np.all(np.isfinite(out), axis=0)

@@ -111,7 +111,8 @@ from phasewalk.sim.result import Event, EventKind
 from phasewalk.trajectory import NominalTrajectory, algorithm2, complete, regenerate
 from phasewalk.trajectory.algorithm2 import Algorithm2
 
-__all__ = ["AUTO_CANDIDATES", "FIRST_STEPS", "FULL_CHECKS", "ReplanRecord", "Replanner", "Solvers"]
+__all__ = ["AUTO_CANDIDATES", "FIRST_STEPS", "FOLLOW_UP_DELAY", "FOLLOW_UP_STEPS", "FULL_CHECKS",
+           "ReplanRecord", "Replanner", "Solvers"]
 
 _LOG = logging.getLogger(__name__)
 AUTO_CANDIDATES = ((ReplanStrategy.KEYFRAME, 1), (ReplanStrategy.COM_SURFACE, 1),
@@ -121,6 +122,14 @@ FULL_CHECKS = 2
 """Candidates (the reduced model's best first) taken through Algorithm 2 and the full-order
 check at a re-plan, besides ``strategy = "auto"``'s own NLPs (each costs Algorithm 2 over
 H + 3 steps, more when its swing fails, and two predictions)."""
+FOLLOW_UP_STEPS = 3
+"""Steps after a disturbed one in which the judged supervisor re-plans again, once per step,
+from the measured CoM state when it leaves R (no new jump needed): a push that the re-plan
+at its detection did not catch (none found, declined) drifts the CoM off the orbit over the
+next steps and ends the walk 0.5–1.8 s later."""
+FOLLOW_UP_DELAY = 0.05
+"""Least time after a landing before a follow-up re-plan [s] (the measured state right after
+an impact carries its transient)."""
 FIRST_STEPS = 2
 """Steps regenerated before a re-plan's first references are ready: the re-planned one and
 the next."""
@@ -224,6 +233,9 @@ class Replanner:
     _prev_step: int = -1
     _jump: np.ndarray | None = None
     _resting: bool = False
+    _disturbed: int = -1
+    _followed: set[int] = field(default_factory=set)
+    _entered: tuple[int, float] = (-1, 0.0)
 
     def __post_init__(self) -> None:
         self.automaton = Automaton.from_plan(self.plan, self.problem.robustness)
@@ -301,12 +313,38 @@ class Replanner:
             return self._deliver(state)
         trigger = (c.region is Region.OUTSIDE
                    or self.problem.replanning.trigger is ReplanTrigger.DETECTION)
-        if not (self.enabled and self._jump is not None and trigger and not c.finished):
+        if self._jump is not None:
+            self._disturbed = max(self._disturbed, state.step)
+        if self._entered[0] != state.step:
+            self._entered = (state.step, state.t)
+        if not (self.enabled and trigger and not c.finished
+                and (self._jump is not None or self._follow_up(state, c))):
             return None
         tc = time.perf_counter()
+        follow, n_events = self._jump is None, len(self.events)
         self._pending = self._replan(state, c, t0)
+        if follow:  # its events say so (FOLLOW_UP_STEPS)
+            self.events[n_events:] = [dataclasses.replace(
+                e, text=f"follow-up {e.text}", data={**e.data, "follow_up": 1.0})
+                for e in self.events[n_events:]]
+            if self._pending is not None:
+                pend = self._pending
+                pend.first, pend.full = (dataclasses.replace(
+                    ret, text=f"follow-up {ret.text}",
+                    data={**(ret.data or {}), "follow_up": 1.0})
+                    for ret in (pend.first, pend.full))
         self.compute_time = time.perf_counter() - tc
         return self._deliver(state) if self._pending is not None else None
+
+    def _follow_up(self, state: TickState, c: Classification) -> bool:
+        """Whether to re-plan again without a new jump (:data:`FOLLOW_UP_STEPS`): judged
+        adoption, outside R, in one of the steps after a disturbed one, once per step, at
+        least :data:`FOLLOW_UP_DELAY` after the step began."""
+        r = self.problem.replanning
+        return (r.adoption is Adoption.PREDICTED and c.region is Region.OUTSIDE
+                and 0 < self._disturbed < state.step <= self._disturbed + FOLLOW_UP_STEPS
+                and state.step not in self._followed
+                and state.t >= self._entered[1] + FOLLOW_UP_DELAY)
 
     def _replan(self, state: TickState, c: Classification, t0: float) -> _Pending | None:
         """Compute a re-plan now (timed); it takes effect when :meth:`_deliver` says so."""
@@ -314,7 +352,10 @@ class Replanner:
         # The reference the simulator tracks in step k (extended outside its window after an
         # early or late landing): the nominal CoM there, plus the detected jump.
         p_ref, dp_ref, _ = self.nominal.step_reference(k, state.t)
-        if r.start is ReplanStart.MEASURED:
+        if self._jump is None:  # a follow-up re-plan (FOLLOW_UP_STEPS)
+            self._followed.add(k)
+            start = self.nominal.com_state(state.q, state.v)
+        elif r.start is ReplanStart.MEASURED:
             start = self.nominal.com_state(state.q, state.v)
         else:
             start = np.r_[p_ref[0:3] + self.nominal.com_offset, dp_ref[0:3] + self._jump]
@@ -331,7 +372,9 @@ class Replanner:
         n_first = max(FIRST_STEPS, h_max + 3 if judged else 0)
         errors: list[str] = []
         built = candidates(self._solvers, self.plan, self.problem.planner, r, state.t, start, k,
-                           p_ref[6:9], judged, errors)
+                           p_ref[6:9], judged, errors,
+                           ground=self.nominal.ground if len(self.nominal.ground) else None,
+                           sole_length=self.biped.foot.length)
         chosen: tuple[Candidate, NominalTrajectory, StepReference] | None = None
         if judged:  # every candidate built (cheap), then checked best first (module docstring)
             com = self.nominal.com_state(state.q, state.v)
@@ -382,6 +425,8 @@ class Replanner:
         record = ReplanRecord(state.t, k, latency, wall_first, wall_rest, result.cost,
                               result.plan)
         what = (f"{result.strategy.value} re-plan (H = {result.horizon})" if result.horizon
+                else f"re-plan moving foot {k + 1} (a quicker step)"
+                if result.strategy is ReplanStrategy.SWITCHING_INSTANT
                 else "re-plan keeping the footholds")
         text = (f"{what} of step {k} detected "
                 f"at t = {state.t:.4f} s: σ = {c.sigma:.4g} m²/s², ρ = {c.rho:.4g}; latency "

@@ -1,0 +1,92 @@
+"""The prospects' CoM roll-out (sim/prospects.py) against scipy integrations of the PIPM."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from phasewalk.planner import plan
+from phasewalk.problem import load_problem
+from phasewalk.model.biped import load_biped
+from phasewalk.sim.prospects import _rollout, predict
+from phasewalk.sim.reference import StepReference
+from phasewalk.trajectory import generate
+
+PROBLEM = Path(__file__).resolve().parents[1] / "problems" / "push_recovery.toml"
+
+
+@pytest.fixture(scope="module")
+def nominal():
+    return plan(load_problem(PROBLEM))
+
+
+def _state(pl, t):
+    p, v, _ = pl.com_at(t)
+    return np.r_[p, v]
+
+
+def _integrate(y0, yd0, foot, omega, duration, u):
+    sol = solve_ivp(lambda _, s: [s[1], omega**2 * (s[0] - foot - u)], (0.0, duration),
+                    [y0, yd0], rtol=1e-11, atol=1e-13)
+    return sol.y[:, -1]
+
+
+def test_a_state_on_the_plan_rolls_out_the_plan(nominal):
+    """With or without the centre of pressure, the plan's own state rolls out the plan's CoM
+    over the next step (u = 0: nothing to pull back)."""
+    s3, s4 = nominal.steps[2], nominal.steps[3]
+    t = s3.t_start + 0.3 * s3.duration
+    ts = np.linspace(s4.t_start, s4.t_end - 1e-6, 5)
+    want = np.array([_state(nominal, x)[0:2] for x in ts]).T
+    for cop in ((0.0, 0.0), (0.09, 0.055)):
+        p, _, _ = _rollout(nominal, 3, t, _state(nominal, t), ts, 4, cop)
+        np.testing.assert_allclose(p[0:2], want, atol=1e-6)
+
+
+def test_a_pushed_state_is_pulled_back_by_the_sole(nominal):
+    """A +0.3 m/s lateral push: the point-foot roll-out matches scipy's point-foot flow; with
+    the sole's lateral reach the deviation saturates the centre of pressure (u = +0.055 m
+    throughout the step, far above COP_GAIN's linear range), and the roll-out matches scipy's
+    flow about the foot shifted by it, ending less far out."""
+    s3 = nominal.steps[2]
+    t = s3.t_start + 0.3 * s3.duration
+    x = _state(nominal, t) + np.array([0.0, 0.0, 0.0, 0.0, 0.3, 0.0])
+    ts = np.array([t, s3.t_end - 1e-6])
+    free, _, _ = _rollout(nominal, 3, t, x, ts, 3)
+    held, _, acc = _rollout(nominal, 3, t, x, ts, 3, (0.09, 0.055))
+    tau = ts[-1] - t
+    y_free = _integrate(x[1], x[4], s3.foot[1], s3.omega, tau, 0.0)
+    y_held = _integrate(x[1], x[4], s3.foot[1], s3.omega, tau, 0.055)
+    assert free[1, -1] == pytest.approx(y_free[0], abs=1e-7)
+    assert held[1, -1] == pytest.approx(y_held[0], abs=1e-7)
+    assert held[1, -1] < free[1, -1] - 0.05
+    # the flow's acceleration is the PIPM's about the shifted foot
+    assert acc[1, -1] == pytest.approx(s3.omega**2 * (held[1, -1] - s3.foot[1] - 0.055),
+                                       abs=1e-6)
+
+
+def test_predict_uses_the_point_foot_unless_given_the_sole():
+    """predict's default roll-out is the point-foot flow (what the adoption rule was
+    calibrated on); the sole's reach pulls a pushed CoM back and keeps it within the legs'
+    reach longer. (A name clash once replaced the reach by the running CoP margin, inf.)"""
+    problem = load_problem(PROBLEM)
+    biped = load_biped(problem.urdf_path())
+    pl = plan(problem)
+    nominal = generate(pl, biped, problem.trajectory)
+    s3 = pl.steps[2]
+    t = s3.t_start + 0.3 * s3.duration
+    p, dp, _ = nominal.step_reference(3, t)
+    q, v = biped.solve_inverse_kinematics(s3.stance, p, dp, s3.foot)
+    v = np.array(v, float)
+    v[1] += 0.35  # a lateral push of the base (the CoM moves with it)
+    ref = StepReference(nominal, pl)
+    args = (biped, problem.control, pl, ref, 3, t, np.asarray(q, float), v, 2,
+            nominal.com_offset)
+    point = predict(*args)
+    assert predict(*args, cop_reach=(0.0, 0.0)) == point
+    held = predict(*args, cop_reach=(0.09, 0.055))
+    assert np.isfinite(point.reach)
+    assert held.reach > point.reach + 0.05
