@@ -105,11 +105,14 @@ from phasewalk.sim import adoption
 from phasewalk.sim.adoption import AdoptionRule
 from phasewalk.sim.candidates import (Candidate, candidates, capture_residual,
                                       unreachable_landing)
+from phasewalk.sim.monitor import TickMonitor, TickView, monitor_function
 from phasewalk.sim.prospects import Prospect, predict
 from phasewalk.sim.reference import Retarget, StepReference, TickState
 from phasewalk.sim.result import Event, EventKind
 from phasewalk.trajectory import NominalTrajectory, algorithm2, complete, regenerate
 from phasewalk.trajectory.algorithm2 import Algorithm2
+
+_OUTSIDE = Region.OUTSIDE.value
 
 __all__ = ["AUTO_CANDIDATES", "FIRST_STEPS", "FOLLOW_UP_DELAY", "FOLLOW_UP_STEPS", "FULL_CHECKS",
            "ReplanRecord", "Replanner", "Solvers"]
@@ -143,7 +146,9 @@ class Solvers:
         replan: The re-planning NLP's solver Function for the problem's H and strategy, or a
             plugin name.
         algorithm2: Algorithm 2's solver Function per stance, or a plugin name.
-        qp_data: The controller's QP data per stance, or None for the symbolic Functions.
+        qp_data: The controller's QP data per stance, or None for ``run_walk``'s default
+            (the one-call generated tick where a C compiler exists, else the symbolic
+            condensed QP; ``sim.walk.prepared_controller``).
     """
 
     replan: str | ca.Function = "ipopt"
@@ -233,12 +238,18 @@ class Replanner:
     _prev_step: int = -1
     _jump: np.ndarray | None = None
     _resting: bool = False
+    _monitor_fns: dict[int, ca.Function] = field(default_factory=dict)
+    _monitor: TickMonitor | None = None
+    _monitor_of: tuple[Automaton, NominalTrajectory] | None = None
     _disturbed: int = -1
     _followed: set[int] = field(default_factory=set)
     _entered: tuple[int, float] = (-1, 0.0)
 
     def __post_init__(self) -> None:
         self.automaton = Automaton.from_plan(self.plan, self.problem.robustness)
+        # the per-tick classification and detection of every plan length a re-plan can have
+        self._monitor_fns = {n: monitor_function(n) for n in range(1, len(self.plan.steps) + 1)}
+        self._observer()
         r = self.problem.replanning
         if self.enabled:  # everything a re-plan solves with exists before the loop starts
             g = self.problem.planner.gravity
@@ -304,22 +315,22 @@ class Replanner:
         return reply
 
     def _tick(self, state: TickState, t0: float) -> Retarget | None:
-        q, v = state.q, state.v
-        c = self.automaton.classify(state.t, self.nominal.com_state(q, v))
+        view = self._observe(state)
         self.times.append(state.t)
-        self.regions.append(c.region.value)
-        self._detect(state, v[0:3])
+        self.regions.append(view.region)
         if self._pending is not None:
             return self._deliver(state)
-        trigger = (c.region is Region.OUTSIDE
+        trigger = (view.region == _OUTSIDE
                    or self.problem.replanning.trigger is ReplanTrigger.DETECTION)
         if self._jump is not None:
             self._disturbed = max(self._disturbed, state.step)
         if self._entered[0] != state.step:
             self._entered = (state.step, state.t)
-        if not (self.enabled and trigger and not c.finished
-                and (self._jump is not None or self._follow_up(state, c))):
+        if not (self.enabled and trigger and not view.finished
+                and (self._jump is not None or self._follow_up(state, view.region))):
             return None
+        assert self._monitor is not None
+        c = self._monitor.classification(view)
         tc = time.perf_counter()
         follow, n_events = self._jump is None, len(self.events)
         self._pending = self._replan(state, c, t0)
@@ -336,12 +347,12 @@ class Replanner:
         self.compute_time = time.perf_counter() - tc
         return self._deliver(state) if self._pending is not None else None
 
-    def _follow_up(self, state: TickState, c: Classification) -> bool:
+    def _follow_up(self, state: TickState, region: int) -> bool:
         """Whether to re-plan again without a new jump (:data:`FOLLOW_UP_STEPS`): judged
         adoption, outside R, in one of the steps after a disturbed one, once per step, at
         least :data:`FOLLOW_UP_DELAY` after the step began."""
         r = self.problem.replanning
-        return (r.adoption is Adoption.PREDICTED and c.region is Region.OUTSIDE
+        return (r.adoption is Adoption.PREDICTED and region == _OUTSIDE
                 and 0 < self._disturbed < state.step <= self._disturbed + FOLLOW_UP_STEPS
                 and state.step not in self._followed
                 and state.t >= self._entered[1] + FOLLOW_UP_DELAY)
@@ -602,25 +613,40 @@ class Replanner:
         self.replans[-1] = dataclasses.replace(rec, rest_time=state.t)
         return dataclasses.replace(pend.full, data={**(pend.full.data or {}), "completion": 1.0})
 
-    def _detect(self, state: TickState, v_hip: np.ndarray) -> None:
-        """The impulsive-disturbance detector (module docstring); keeps the estimated jump."""
+    def _observer(self) -> TickMonitor:
+        """The monitor of the automaton and nominal in effect (a new one after a hand-over,
+        with the detector's memory carried over)."""
+        mon, now = self._monitor, (self.automaton, self.nominal)
+        if mon is not None and self._monitor_of is not None and \
+                self._monitor_of[0] is now[0] and self._monitor_of[1] is now[1]:
+            return mon
+        n = len(self.automaton.domains)
+        fn = self._monitor_fns.get(n)
+        if fn is None:  # a plan length not foreseen: built now, once
+            fn = self._monitor_fns[n] = monitor_function(n)
+        new = TickMonitor(fn, self.automaton, self.nominal.com_offset,
+                          self.problem.replanning.detection_threshold)
+        if mon is not None:
+            new.carry(mon)
+        self._monitor, self._monitor_of = new, now
+        return new
+
+    def _observe(self, state: TickState) -> TickView:
+        """Classify the measured CoM state and run the impulsive-disturbance detector (module
+        docstring) in one native call (:mod:`phasewalk.sim.monitor`); keeps the estimated
+        jump."""
+        mon = self._observer()
         if state.step != self._prev_step:
             self._prev_v, self._prev_dv, self._prev_step = None, None, state.step
             self._jump, self._resting = None, False
-        if self._resting:
-            return
-        if self._prev_v is not None:
-            dv = v_hip - self._prev_v
-            if self._prev_dv is not None:
-                jump = dv - self._prev_dv
-                if np.linalg.norm(jump) > self.problem.replanning.detection_threshold:
-                    self._jump = jump if self._jump is None else self._jump + jump
-                    # The jump is not part of the smooth trend: the next tick's change is
-                    # compared with the trend before it, else a step in velocity would read
-                    # as +J and then as a spurious −J one tick later.
-                    dv = self._prev_dv
-            self._prev_dv = dv
-        self._prev_v = v_hip.copy()
+        mon.forget(self._prev_v is None, self._prev_dv is None)
+        view = mon(state.t, state.q, state.v, not self._resting)
+        if not self._resting:
+            self._prev_v, self._prev_dv = mon.previous
+            if view.jumped:
+                jump = np.array(view.jump)
+                self._jump = jump if self._jump is None else self._jump + jump
+        return view
 
 
 def _from_adoption(plan: Plan, t: float) -> Plan:
