@@ -14,6 +14,9 @@ plan in effect. The candidates, in order:
 * when judged, the plan in effect's footholds and keyframes through the disturbed sagittal state
   (its switching instants re-timed) with lateral capture: the candidate that needs no NLP, and
   the one left when the NLP finds no re-plan.
+* when judged, quicker steps: foot k+1 moved so that it lands after :data:`SWITCH_FRACTIONS`
+  of the time left to the plan in effect's landing, on the terrain patch it lands on
+  (:func:`~phasewalk.planner.recapture.advanced_keyframes`), with lateral capture.
 
 A candidate that cannot be built is an entry of ``errors`` (the supervisor's event text).
 

@@ -62,7 +62,9 @@ about their feet ends from the plan's orbit) and checked best first, at most
 adopted (``strategy = "auto"``: the strategies' own re-plans are all checked first, the best
 adopted if it passes). ``"always"`` adopts every
 re-plan (the paper's supervisor). The re-plan starts from the nominal CoM plus the detected
-jump, or from the measured CoM state (``replanning.start = "measured"``).
+jump, or from the measured CoM state (``replanning.start = "measured"``). With ``"predicted"`` the supervisor re-plans
+again, from the measured CoM state, once in each of the :data:`FOLLOW_UP_STEPS` steps after a
+disturbed one when the state is outside R (no new jump needed; its events say "follow-up").
 
 Where in the step the push lands decides what a re-plan can do: the current swing-ankle
 position (nominal, like the CoM start) goes to the NLP, whose swing-reach constraint limits
