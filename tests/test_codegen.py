@@ -21,6 +21,7 @@ from phasewalk.codegen import (
 )
 from phasewalk.control import Controller
 from phasewalk.exceptions import TrajectoryError
+from phasewalk.kkt import certify
 from phasewalk.model import load_biped
 from phasewalk.planner import plan, pushed_state, solve_replan
 from phasewalk.planner.keyframes import keyframe_map, lateral_placement
@@ -274,3 +275,49 @@ def test_cli_codegen_refuses_a_foreign_folder(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert status == 2 and len(err) == 1 and "refusing to replace" in err[0]
     assert (tmp_path / "mine.txt").read_text(encoding="utf-8") == "keep"
+
+
+
+def _certified_solve(solver: ca.Function, certificate: ca.Function, args: dict) -> dict:
+    """What ``Algorithm2.solve`` does with a generated (stats-less) twin: one call, accepted
+    by the KKT certificate (stationarity 1e-8, complementarity 1e-6), else one restart from
+    where it stopped without multipliers; returns the accepted output or raises."""
+    out = solver(**args)
+    ok, status = certify(certificate, out, args, dual_tol=1e-8, complementarity_tol=1e-6)
+    if not ok:
+        out = solver(**{**args, "x0": out["x"]})
+        ok, status = certify(certificate, out, args, dual_tol=1e-8, complementarity_tol=1e-6)
+    assert ok, status
+    return out
+
+
+@pytest.mark.parametrize("name", ["uneven_terrain", "push_recovery"])
+def test_generated_sqp_certifies_from_the_naive_touchdown(name: str) -> None:
+    """The generated Algorithm 2's algorithm (``sqpmethod``/``qrqp`` with
+    ``algorithm2_sqp_options``, run symbolically) from where the bench starts it (naive
+    touchdown, the nominal's heights) passes the KKT certificate on every step of the verbatim
+    and the keyframe-optimized plan and lands on IPOPT's touchdown velocity (1e-6). With
+    qrqp's warm start keeping the ±DBL_MIN placeholder multipliers (``min_lam`` 0) it stopped
+    at stationarity 2.5e-7 on step 3 of both verbatim plans (and on steps 1, 2 and 6 of the
+    optimized uneven plan)."""
+    from phasewalk.codegen import algorithm2_sqp_options
+    from phasewalk.kkt import nlp_certificate
+    from phasewalk.trajectory.algorithm2 import Algorithm2
+    from phasewalk.trajectory.reach import terrain_plan
+
+    problem = load_problem(PROBLEMS / f"{name}.toml")
+    biped = load_biped(problem.urdf_path())
+    settings = problem.trajectory
+    bounds = Algorithm2.bounds(settings)
+    plans = {"verbatim": plan(problem)}
+    if name == "uneven_terrain":
+        plans["optimized"] = terrain_plan(problem, biped).plan
+    for which, p in plans.items():
+        for rec in generate(p, biped, settings).steps:
+            nlp = algorithm2(biped, rec.stance).problem
+            sqp = ca.nlpsol(f"a2_{rec.stance.value}", "sqpmethod", nlp, algorithm2_sqp_options())
+            x0 = np.r_[0.0, 0.0, -settings.min_touchdown_speed, rec.swing_control[2, 2:5]]
+            out = _certified_solve(sqp, nlp_certificate(nlp, "kkt"),
+                                   {"x0": x0, "p": rec.parameters, **bounds})
+            np.testing.assert_allclose(np.array(out["x"]).ravel()[:3], rec.touchdown_velocity,
+                                       atol=1e-6, err_msg=f"{which} step {rec.index}")

@@ -42,8 +42,9 @@ def test_terrains_are_written_as_described(rough, index: int) -> None:
 def test_run1_swings_keep_the_sole_and_ankle_clear(rough) -> None:
     """Run 1 (a 0.18 m drop after a 0.25 m plateau): every swing keeps its sole's box above the
     MuJoCo terrain boxes (an independent profile) over the whole swing, to 1 mm at lift-off
-    and touchdown, and its steepest swing's peak vertical acceleration stays below 100 m/s² (measured 72;
-    with the ankle held over the highest foothold until s = 0.75: 131 m/s² on this run;
+    and touchdown, and its steepest swing's peak vertical acceleration stays below 60 m/s²
+    (measured 27.5 with the clearance window's height over the lowest foothold; over the
+    landing foothold 72; with the ankle held over the highest foothold until s = 0.75: 131;
     with a sole-height fixed point kept unconverged after 4 passes step 5's sole went 0.106 m
     into a riser)."""
     from terrain_reference import worst_sole_clearance
@@ -60,4 +61,4 @@ def test_run1_swings_keep_the_sole_and_ankle_clear(rough) -> None:
     nom = generate(plan, biped, problem.trajectory)
     assert worst_sole_clearance(plan, nom, biped) > -1e-3
     peaks = [peak_vertical_acceleration(r.swing_control, r.t_end - r.t_start) for r in nom.steps]
-    assert max(peaks) < 100.0
+    assert max(peaks) < 60.0

@@ -46,6 +46,7 @@ if TYPE_CHECKING:
 __all__ = [
     "MANIFEST",
     "QP_MAX_ITER",
+    "QP_MIN_LAM",
     "Build",
     "CodegenError",
     "GeneratedLibrary",
@@ -344,6 +345,23 @@ QP_MAX_ITER = 50
 that is failing anyway (measured: the successful warm-started solves of the re-plan bench
 need far fewer, and outcomes and solutions are unchanged)."""
 
+QP_MIN_LAM = 1e-6
+"""``qrqp``'s ``min_lam``: warm-start multipliers smaller than this in magnitude start the
+sub-problem inactive. ``sqpmethod`` warm-starts each QP from the last one's multipliers, and
+qrqp marks a constraint it keeps in its active set with a zero multiplier by a multiplier of
+±DBL_MIN (2.2e-308); with the default 0 such a row (measured: three swing-reach rows at 0.3–0.6,
+far from their bounds 0 and 1) starts the next QP enforced at its bound, and qrqp cycled
+between enforcing and dropping it until ``QP_MAX_ITER`` and returned a zero step, so the SQP
+stopped ("search direction becomes too small") at a stationarity of 2.5e-7 on
+``uneven_terrain``'s step 3 (window over the lowest foothold) from the bench's start. Any
+threshold above the placeholder drops them; larger ones also start rows with tiny multipliers
+inactive, which qrqp re-enforces if they bind. Measured over 126 steps (the bundled plans,
+verbatim and keyframe-optimized, and 12 rough terrains), solved from the bench's start
+(naive touchdown), uncertified after the first solve / after ``Algorithm2.solve``'s restart:
+0 → 20 / 15, 1e-300 → 5 / 2, 1e-12 → 5 / 0, 1e-9 → 3 / 0, 1e-6 → 1 / 0. The QP's solution,
+hence the SQP's fixed points and the KKT check, are unchanged (it only seeds the active
+set)."""
+
 
 def algorithm2_sqp_options() -> dict[str, Any]:
     """``sqpmethod`` options of the generated Algorithm 2 solver.
@@ -353,13 +371,15 @@ def algorithm2_sqp_options() -> dict[str, Any]:
     every step of the bundled plans. Failures are not raised (generated code cannot): the
     caller certifies the solution (:func:`certify`). Each ``qrqp`` sub-problem stops after
     ``QP_MAX_ITER`` active-set iterations (qrqp's default 1000 let a stalling SQP spend
-    100 ms per iteration, 2 s per failed solve, on hard re-planned swings).
+    100 ms per iteration, 2 s per failed solve, on hard re-planned swings) and drops the
+    ±DBL_MIN placeholder multipliers of its warm start (``QP_MIN_LAM``).
     """
     return {"qpsol": "qrqp", "print_time": False, "print_header": False,
             "print_iteration": False, "print_status": False, "error_on_fail": False,
             "max_iter": 100, "tol_pr": 1e-12, "tol_du": 1e-10,
             "qpsol_options": {"print_iter": False, "print_header": False, "print_info": False,
-                              "error_on_fail": False, "max_iter": QP_MAX_ITER}}
+                              "error_on_fail": False, "max_iter": QP_MAX_ITER,
+                              "min_lam": QP_MIN_LAM}}
 
 
 @dataclass(frozen=True, slots=True)

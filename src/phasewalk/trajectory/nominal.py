@@ -19,12 +19,12 @@ Swing clearance. On level ground a step's swing clears the terrain + ``clearance
 middle of its swing, s ∈ ``CLEARANCE_WINDOW`` of [ζ_{k−1}, ζ_k] (the window's one height).
 Over uneven ground the clearance is terrain-aware: at Algorithm 2's sole samples in the window
 (and the one after it) the ankle keeps ``clearance`` above the terrain actually under it
-(:meth:`SoleGround.heights`), and the window's one height drops to the landing foothold's +
-``clearance``; so a swing onto a drop descends once it is over the lower patch instead of
-after s = 0.75 (measured: rough terrain run 0's drop swing 264 → 50 m/s² peak vertical
-acceleration). The lowest foothold's height instead would also spare a rise's swing (run 0:
-261 → 41 m/s²) but made the generated ``sqpmethod`` twin fail its KKT check on
-``uneven_terrain``'s step 3 from the bench's start (stationarity 2.5e-7). The sole's box still clears the terrain profile
+(:meth:`SoleGround.heights`), and the window's one height drops to the lowest of the lift-off,
+stance and landing footholds + ``clearance``; so a swing onto a drop descends once it is over
+the lower patch instead of after s = 0.75, and a swing onto a rise need not climb to the rise
+before it is over it (measured on rough terrain run 0: its drop swing 264 → 50 m/s² peak
+vertical acceleration, its rise swing 261 → 41 m/s²; over the landing foothold alone only the
+drop is spared). The sole's box still clears the terrain profile
 by its rows over the whole swing.
 A step re-generated from inside step k (:func:`regenerate` at a re-planning time t_r) keeps
 the window's one height, over max(lift-off, stance, landing terrain), for the swing that is
@@ -429,7 +429,7 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
                              settings.sole_clearance, lift, lift_v, landing, s.duration,
                              settings.clearance, window if aware else None)
         if sole is not None and aware:  # terrain-aware: the rows hold the ankle (doc above)
-            clear = float(landing[2]) + settings.clearance
+            clear = min(lift[2], s.foot[2], landing[2]) + settings.clearance
         a2: Algorithm2 = algorithm2(biped, s.stance, solver)
         p = Algorithm2.parameters(com_position=sw[:3], com_velocity=sw[3:], next_com_velocity=target,
                                   stance_ankle=s.foot, landing=landing, lift_off=lift,
