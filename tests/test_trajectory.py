@@ -305,3 +305,45 @@ def test_bad_com_offset_and_parameters_name_the_field(biped: Biped, flat_problem
         Algorithm2.parameters()
     with pytest.raises(ProblemError, match=r"parameters com_position.*3 entries"):
         Algorithm2.parameters(com_position=[0.0, 1.0])
+
+
+def test_rise_window_drops_by_half_the_rise(biped: Biped, nominals: dict,
+                                            monkeypatch: pytest.MonkeyPatch) -> None:
+    """On uneven ground a swing's window height is the landing foothold's + clearance less half
+    the rise (none on a drop: ``RISE_WINDOW_FRACTION``); against the same plan with the
+    window over the landing foothold (fraction 0, an independent generation), the rises'
+    swings peak lower in vertical acceleration (measured on ``uneven_terrain``'s steps 1, 3,
+    6: 29.8 → 18.9, 16.7 → 12.5, 25.9 → 18.1 m/s²), every drop's swing is the same to 1e-9,
+    and the (A2) residuals, touchdown and post-impact velocities are unchanged (1e-8): the
+    window shapes only the swing's path. Step 2 rises 0.05 m over the 0.1 m stance patch,
+    where the sole rows hold the ankle: its swing stays (30.9 m/s² both)."""
+    import phasewalk.trajectory.nominal as nominal_module
+    from phasewalk.trajectory.algorithm2 import PARAMETERS
+    from phasewalk.trajectory.sole import peak_vertical_acceleration
+
+    problem, nom, _ = nominals["uneven"]
+    names = [n for n, _ in PARAMETERS]
+    at = sum(n for _, n in PARAMETERS[:names.index("clear_height")])
+    monkeypatch.setattr(nominal_module, "RISE_WINDOW_FRACTION", 0.0)
+    landing_window = generate(nom.plan, biped, problem.trajectory)
+    rises = 0
+    for rec, ref in zip(nom.steps, landing_window.steps, strict=True):
+        lift_z = (nom.plan.steps[rec.index - 2].foot[2] if rec.index > 1 else 0.0)
+        rise = max(0.0, rec.landing[2] - lift_z)
+        clear = problem.trajectory.clearance
+        assert rec.parameters[at] == pytest.approx(rec.landing[2] + clear - 0.5 * rise, abs=1e-12)
+        assert ref.parameters[at] == pytest.approx(rec.landing[2] + clear, abs=1e-12)
+        np.testing.assert_allclose(rec.touchdown_velocity, ref.touchdown_velocity, atol=1e-8)
+        np.testing.assert_allclose(rec.post_velocity, ref.post_velocity, atol=1e-8)
+        assert rec.residual == pytest.approx(ref.residual, abs=1e-8)
+        dur = rec.t_end - rec.t_start
+        peak = peak_vertical_acceleration(rec.swing_control, dur)
+        ref_peak = peak_vertical_acceleration(ref.swing_control, dur)
+        if rise > 0.0 and rec.stance_ankle[2] <= rec.landing[2]:
+            rises += 1
+            assert peak < ref_peak - 1.0
+        elif rise > 0.0:  # over a higher stance patch the sole rows hold the ankle anyway
+            assert peak < ref_peak + 1e-6
+        else:
+            np.testing.assert_allclose(rec.swing_control, ref.swing_control, atol=1e-9)
+    assert rises == 3

@@ -2,7 +2,10 @@
 
 First run at main d8ddbac (the loop before its per-tick Python was cut; the cut loop matched it
 to 1e-9 on branch s4-tc). Re-run at the merge of the terrain-aware ankle window (issue 14), which
-moves the uneven walk's nominal outputs by 8.6e-9 (the loop then by 2.8e-8); from the root:
+moves the uneven walk's nominal outputs by 8.6e-9 (the loop then by 2.8e-8); re-run when the
+window's height over the lowest foothold moved step 1's rise swing (issue 14, branch s5-14), and
+again when a rise's window dropped by half the rise instead (touchdown 0.53146 → 0.53140 s,
+the same events); from the root:
 PYTHONPATH=src python tests/data/record_sim_loop_reference.py
 It writes tests/data/sim_loop_reference.npz: the uneven walk's first 0.9 s on the Pinocchio
 engine, every per-tick array of the SimResult at every 5th tick, the tick times, the events.

@@ -19,12 +19,17 @@ Swing clearance. On level ground a step's swing clears the terrain + ``clearance
 middle of its swing, s ∈ ``CLEARANCE_WINDOW`` of [ζ_{k−1}, ζ_k] (the window's one height).
 Over uneven ground the clearance is terrain-aware: at Algorithm 2's sole samples in the window
 (and the one after it) the ankle keeps ``clearance`` above the terrain actually under it
-(:meth:`SoleGround.heights`), and the window's one height drops to the lowest of the lift-off,
-stance and landing footholds + ``clearance``; so a swing onto a drop descends once it is over
-the lower patch instead of after s = 0.75, and a swing onto a rise need not climb to the rise
-before it is over it (measured on rough terrain run 0: its drop swing 264 → 50 m/s² peak
-vertical acceleration, its rise swing 261 → 41 m/s²; over the landing foothold alone only the
-drop is spared). The sole's box still clears the terrain profile
+(:meth:`SoleGround.heights`), and the window's one height drops to the landing foothold's +
+``clearance``, on a rise ``RISE_WINDOW_FRACTION`` (half) of the rise lower
+(:func:`aware_window_height`); so a swing onto a drop descends once it is over the lower patch
+instead of after s = 0.75, and a swing onto a rise climbs only half the rise before it is over
+it (rough terrain: 47/50 walks, against 43/50 with the landing foothold's height). The whole
+rise (the lowest foothold's height) spares the rises' swings more (rough terrain run 0's rise
+swing 261 → 41 m/s² peak vertical acceleration) but measurably moves the closed loop's lateral
+state where the centre of pressure is saturated: on ``push_recovery`` step 1's lower swing
+(peak 29.8 → 9.4 m/s²; same touchdown and post-impact velocities) ends step 1 with a lateral
+capture-point error of +24 mm instead of −1 mm, which step 2, CoP-y row on 81 % of its ticks,
+cannot take back (hip RMS 21 mm under MuJoCo). The sole's box still clears the terrain profile
 by its rows over the whole swing.
 A step re-generated from inside step k (:func:`regenerate` at a re-planning time t_r) keeps
 the window's one height, over max(lift-off, stance, landing terrain), for the swing that is
@@ -87,8 +92,9 @@ from phasewalk.trajectory.step_outputs import (
     unreachable_samples,
 )
 
-__all__ = ["STEP_REFERENCE", "WINDOW_EDGE", "NominalTrajectory", "StepRecord", "generate",
-           "hip_offset", "initial_swing_foot", "partial_clearance", "step_outputs"]
+__all__ = ["RISE_WINDOW_FRACTION", "STEP_REFERENCE", "WINDOW_EDGE", "NominalTrajectory",
+           "StepRecord", "aware_window_height", "generate", "hip_offset", "initial_swing_foot",
+           "partial_clearance", "step_outputs"]
 
 _LOG = logging.getLogger(__name__)
 _REACH_SAMPLES = 11
@@ -101,6 +107,15 @@ SWING_JOINT_MARGIN = 0.0
 """[rad] In the shape search, a shape whose nominal comes nearer than this to a leg joint's
 limit is kept only if no other solves. 0 (off): 0.2 rad was measured worse (±0.15 m sweep 77 %,
 rough terrains 25 against 28 of the same 33 walks)."""
+RISE_WINDOW_FRACTION = 0.5
+"""Terrain-aware window height on a rise: the fraction of the rise (landing above lift-off
+foothold) by which the window's one height drops below the landing foothold (module docstring,
+:func:`aware_window_height`). 1 (the lift-off foothold) spares a rise's swing most (rough
+terrain 47/50 walks) but left ``push_recovery``'s step 2 under MuJoCo with a lateral
+capture-point error of 24 mm (hip RMS 21 mm > issue 13's 2 cm); 0 (the landing foothold) is
+43/50. Measured on ``push_recovery`` (hip RMS after the first landing, Pinocchio / MuJoCo [mm]):
+0 → 11.8 / 12.4, 0.25 → 11.9 / 12.2, 0.5 → 13.6 / 13.1, 0.6 → 15.7 / 14.5, 0.75 → 19.3 / 17.3,
+1 → 19.6 / 21.0; 0.5 keeps rough terrain's 47/50 (the same three failures as 1)."""
 
 
 def _entries(name: str) -> slice:
@@ -362,6 +377,24 @@ def _outputs_function(records: Sequence[StepRecord]) -> ca.Function:
     return ca.Function("outputs", [t], out, ["t"], ["p", "dp", "ddp"])
 
 
+def aware_window_height(lift_terrain: float, landing_terrain: float) -> float:
+    """The terrain-aware clearance window's one height, before the clearance is added.
+
+    The landing foothold's height on a drop or level ground; on a rise, the landing foothold's
+    height less ``RISE_WINDOW_FRACTION`` of the rise (the sole rows keep the ankle
+    ``clearance`` above the terrain actually under it, so a rise's swing need not climb to the
+    rise before it is over it).
+
+    Args:
+        lift_terrain: Terrain height of the lift-off foothold [m].
+        landing_terrain: Terrain height of the landing foothold [m].
+
+    Returns:
+        The height [m].
+    """
+    return landing_terrain - RISE_WINDOW_FRACTION * max(0.0, landing_terrain - lift_terrain)
+
+
 def partial_clearance(lift_off_time: float, t_start: float, t_end: float, lift_terrain: float,
                       stance_terrain: float, landing: np.ndarray, start_height: float,
                       clearance: float) -> tuple[float, tuple[float, float]]:
@@ -429,7 +462,8 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
                              settings.sole_clearance, lift, lift_v, landing, s.duration,
                              settings.clearance, window if aware else None)
         if sole is not None and aware:  # terrain-aware: the rows hold the ankle (doc above)
-            clear = min(lift[2], s.foot[2], landing[2]) + settings.clearance
+            clear = (aware_window_height(float(lift[2]), float(landing[2]))
+                     + settings.clearance)
         a2: Algorithm2 = algorithm2(biped, s.stance, solver)
         p = Algorithm2.parameters(com_position=sw[:3], com_velocity=sw[3:], next_com_velocity=target,
                                   stance_ankle=s.foot, landing=landing, lift_off=lift,
