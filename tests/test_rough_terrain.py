@@ -43,8 +43,8 @@ def test_run1_swings_keep_the_sole_and_ankle_clear(rough) -> None:
     """Run 1 (a 0.18 m drop after a 0.25 m plateau): every swing keeps its sole's box above the
     MuJoCo terrain boxes (an independent profile) over the whole swing, to 1 mm at lift-off
     and touchdown, and its steepest swing's peak vertical acceleration stays below 60 m/s²
-    (measured 27.5 with the clearance window's height over the lowest foothold; over the
-    landing foothold 72; with the ankle held over the highest foothold until s = 0.75: 131;
+    (measured 31.8 with the clearance window's height over the landing foothold less half the
+    rise; over the lowest foothold 27.5; over the landing foothold 72; with the ankle held over the highest foothold until s = 0.75: 131;
     with a sole-height fixed point kept unconverged after 4 passes step 5's sole went 0.106 m
     into a riser)."""
     from terrain_reference import worst_sole_clearance
