@@ -85,8 +85,9 @@ from phasewalk.trajectory.step_outputs import (
     STEP_REFERENCE,
     WINDOW_EDGE,
     com_samples,
-    curve_points,
     ik_check,
+    sampled_outputs,
+    step_curve_points,
     step_outputs,
     step_samples,
     unreachable_samples,
@@ -329,13 +330,13 @@ def _next_com_velocity(plan: Plan, i: int) -> np.ndarray:
     return np.array([xd, yd, a * xd + b * yd])
 
 
-def _step_curves(s_start: float, s_end: float, lam: float, lift: np.ndarray,
+def _step_curves(biped: Biped, s_start: float, s_end: float, lam: float, lift: np.ndarray,
                  lift_v: np.ndarray, trunk0: np.ndarray, trunk_v: np.ndarray, landing: np.ndarray,
                  sol: StepSolution, advance: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     dur = s_end - s_start
-    swing, trunk = curve_points()(lift, lift_v, landing, sol.touchdown_velocity, sol.heights,
-                                   dur, trunk0, trunk_v, lam * dur, advance)
-    return np.array(swing), np.array(trunk), s_start + lam * dur
+    swing, trunk = step_curve_points(biped, lift, lift_v, landing, sol.touchdown_velocity,
+                                     sol.heights, dur, trunk0, trunk_v, lam * dur, advance)
+    return swing, trunk, s_start + lam * dur
 
 
 def _check_reach(biped: Biped, rec: StepRecord) -> None:
@@ -344,8 +345,7 @@ def _check_reach(biped: Biped, rec: StepRecord) -> None:
     ``Biped.solve_inverse_kinematics``, on all samples in one evaluation; a failing sample is
     re-checked by it for its message."""
     ts = np.linspace(rec.t_start, rec.t_end, _REACH_SAMPLES)
-    p, dp, _ = (np.asarray(o) for o in step_samples(_REACH_SAMPLES)(ts[None, :],
-                                                                     rec.reference))
+    p, dp, _ = sampled_outputs(biped, ts, rec.reference)
     for i in unreachable_samples(biped, rec.stance, p, dp, rec.stance_ankle):
         t = float(ts[i])
         try:
@@ -429,7 +429,8 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
          touchdown: Touchdown,
          solver: SolverChoice, first_lift: tuple[float, float] | None = None,
          stop: int | None = None, guesses: dict[int, np.ndarray] | None = None,
-         ground: np.ndarray | None = None) -> list[StepRecord]:
+         ground: np.ndarray | None = None, guess_velocities: int | None = None
+         ) -> list[StepRecord]:
     """Algorithm 2 for plan steps ``start`` ≤ i < ``stop`` (None: to the end); ``first_lift``
     = (ζ_{k−1} [s], lift-off terrain height [m]) when the first step starts mid-swing (see
     :func:`partial_clearance`); ``guesses``: start points x0 by step index (a re-plan's old
@@ -438,7 +439,12 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
     velocity, without the solve without the sole rows a cold step needs first: one solve
     when the heights do not change (the re-plan path; measured: the old solution is a start
     the generated SQP continues from, while its old multipliers, from a swing that started at
-    lift-off, made it stall or take 100 ms)."""
+    lift-off, made it stall or take 100 ms). Only the first ``guess_velocities`` steps
+    (None: all) start the solver at the guess; the later ones start it from the naive
+    touchdown velocity with the guess's heights, the guess's touchdown velocity starting only
+    the fixed point (a re-plan's steps after the re-planned one and the next: from their old
+    touchdown velocity the generated SQP diverged on most pushes of the re-plan bench, from
+    the naive one it reached IPOPT's optimum)."""
     records: list[StepRecord] = []
     warm: dict[Stance, dict[str, np.ndarray]] = {}
     end = len(plan.steps) if stop is None else min(stop, len(plan.steps))
@@ -477,7 +483,9 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
         cold = np.r_[0.0, 0.0, -settings.min_touchdown_speed, np.full(3, start_height)]
         guess = None if guesses is None else guesses.get(s.index)
         if guess is not None:  # the old solution of the same step (a re-plan changes little)
-            prev = {"x": guess, "lam_x": None, "lam_g": None}
+            at_guess = guess_velocities is None or i - start < guess_velocities
+            prev = {"x": guess if at_guess else np.r_[cold[:3], guess[3:]],
+                    "lam_x": None, "lam_g": None}
         solved: dict[str, object] = {}
         search = SHAPE_SEARCH and guesses is None and settings.shaped_swings  # not in a re-plan
 
@@ -510,9 +518,9 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
             [m/s²] and a snapshot; raises UnreachableError if a pose along it is out of the
             legs' reach or joint limits."""
             sol: StepSolution = solved["sol"]  # type: ignore[assignment]
-            swing, trunk, tp = _step_curves(s.t_start, s.t_end, settings.upright_fraction,
-                                            lift, lift_v, trunk0, trunk_v, landing, sol,
-                                            p[_ADVANCE])
+            swing, trunk, tp = _step_curves(biped, s.t_start, s.t_end,
+                                            settings.upright_fraction, lift, lift_v, trunk0,
+                                            trunk_v, landing, sol, p[_ADVANCE])
             rec = StepRecord(s.index, s.stance, s.t_start, s.t_end, tp, np.array(s.foot),
                              landing, swing, trunk, sol.touchdown_velocity, target,
                              sol.post_velocity, sol.residual, sol.impulse, sol.q, sol.v_minus,
