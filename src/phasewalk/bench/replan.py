@@ -100,7 +100,7 @@ def _replan_samples(problem: Problem, biped: Biped, nominal: NominalTrajectory,
     solver = ReplanSolver(r.horizon, r.strategy, problem.planner.gravity, solvers.replan)
     out: dict[str, list[float]] = {k: [] for k in ("first", "rest", "first_cpu", "rest_cpu")}
     # One untimed event first: the supervisor runs this path once before its loop starts
-    # (Replanner._warm_up), so its first re-plan does not pay for first calls either.
+    # (ReplanPath.warm_up), so its first re-plan does not pay for first calls either.
     events = _events(problem, nominal)
     for i, (t, start) in enumerate([events[0], *events * rounds]):
         p_ref, dp_ref, _ = nominal.step_reference(3, t)
@@ -109,14 +109,14 @@ def _replan_samples(problem: Problem, biped: Biped, nominal: NominalTrajectory,
         v = v.copy()
         v[0:3] += start[3:6] - dp_ref[0:3]
         t0, c0 = time.perf_counter(), time.thread_time()
-        try:  # the Replanner's path (sim/supervisor.py, Replanner._replan)
+        try:  # the Replanner's path (sim/replan_path.py, ReplanPath.replan)
             solver.forget()
             res = solver.solve(nominal.plan, problem.planner, r, t, start, step=3,
                                swing_foot=swing)
             first = regenerate(nominal, res.plan, biped, from_step=3, solver=a2,
                                steps=n_first)
             new_ref = StepReference(first, res.plan)
-            if adoption:  # as Replanner._adopt
+            if adoption:  # as ReplanPath._adopt
                 args = (3, t, q, v, r.horizon + 2, nominal.com_offset)
                 for pl, ref in ((nominal.plan, old_ref), (res.plan, new_ref)):
                     predict(biped, problem.control, pl, ref, *args)
