@@ -152,3 +152,18 @@ def test_replan_from_nominal_state_is_nominal(case) -> None:
         assert a.t_end == pytest.approx(b.t_end, abs=1e-8)
         assert np.allclose(a.foot, b.foot, atol=1e-8)
     assert dataclasses.is_dataclass(result)
+
+
+def test_a_failed_ipopt_replan_prints_nothing(capfd) -> None:
+    """A re-planning NLP solve that fails on NaN evaluations (IPOPT's Invalid_Number_Detected,
+    as a follow-up re-plan from a state with negative orbital energy does) reports it in its
+    status and writes nothing to stderr: CasADi's "Failed to calculate multipliers" warning
+    came from the cost's sensitivity lam_p, which nobody reads."""
+    from phasewalk.planner import replan_solver
+
+    solver = replan_solver(1, ReplanStrategy.KEYFRAME, 9.81).solver
+    capfd.readouterr()
+    solver(x0=np.zeros(solver.size_in("x0")[0]), p=np.full(solver.size_in("p")[0], np.nan),
+           lbg=-np.inf, ubg=np.inf)
+    assert solver.stats()["return_status"] == "Invalid_Number_Detected"
+    assert "Failed to calculate multipliers" not in capfd.readouterr().err

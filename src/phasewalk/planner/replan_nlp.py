@@ -287,7 +287,12 @@ def _solver_options(solver: str) -> dict[str, object]:
             "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
             "ipopt.tol": 1e-11, "ipopt.constr_viol_tol": 1e-11, "ipopt.max_iter": 200,
             "ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-9,
-            "ipopt.warm_start_mult_bound_push": 1e-9, "ipopt.mu_init": 1e-4}
+            "ipopt.warm_start_mult_bound_push": 1e-9, "ipopt.mu_init": 1e-4,
+            # lam_p (the cost's sensitivity to p) is read by nobody; CasADi computes it after
+            # every solve, and after a failed one (NaN iterate: IPOPT's
+            # Invalid_Number_Detected, e.g. a follow-up re-plan from a state whose orbital
+            # energy is negative) it printed "Failed to calculate multipliers" to stderr.
+            "calc_lam_p": False}
     else:
         opts = {"qpsol": "qrqp", "print_time": False, "print_header": False,
                 "print_iteration": False, "print_status": False,
