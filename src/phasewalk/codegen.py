@@ -32,7 +32,7 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import casadi as ca
 import numpy as np
@@ -58,6 +58,7 @@ __all__ = [
     "cached_library",
     "certify",
     "compile_library",
+    "compiled_or_fallback",
     "generate_library",
     "load_build",
     "nlp_certificate",
@@ -80,6 +81,39 @@ def c_compiler() -> str | None:
         if cand and shutil.which(cand):
             return shutil.which(cand)
     return None
+
+
+_T = TypeVar("_T")
+
+
+def compiled_or_fallback(build: Callable[[], _T], *, required: bool, what: str, fallback: str,
+                         log: logging.Logger) -> _T | None:
+    """``build()`` (generated code, compiled), or None when it cannot be had and is optional.
+
+    Args:
+        build: Generates, compiles and loads the code (raises :class:`CodegenError`).
+        required: Raise instead of falling back.
+        what: What ``build`` makes, for the log (e.g. "the generated tick").
+        fallback: What runs instead, for the log.
+        log: The caller's logger.
+
+    Returns:
+        ``build()``, or None (logged at info without a C compiler, at warning when building
+        fails) unless ``required``.
+
+    Raises:
+        CodegenError: If ``required`` and building fails.
+    """
+    if c_compiler() is None and not required:
+        log.info("no C compiler: %s", fallback)
+        return None
+    try:
+        return build()
+    except CodegenError as e:
+        if required:
+            raise
+        log.warning("%s is unavailable (%s): %s", what, e, fallback)
+        return None
 
 
 @dataclass(frozen=True, slots=True)

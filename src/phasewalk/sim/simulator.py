@@ -161,20 +161,13 @@ def make_engine(problem: Problem, biped: Biped, plan: Plan,
 
 def _steps(biped: Biped, required: bool) -> Any:
     """The generated RK4 sub-steps, or None (logged) without a compiler unless ``required``."""
-    from phasewalk.codegen import CodegenError, c_compiler
+    from phasewalk.codegen import compiled_or_fallback
     from phasewalk.sim.dynamics import generated_rk4_steps
 
-    if c_compiler() is None and not required:
-        _LOG.info("no C compiler: the Pinocchio engine runs Pinocchio's RK4 from Python")
-        return None
-    try:
-        return generated_rk4_steps(biped)
-    except CodegenError as e:
-        if required:
-            raise
-        _LOG.warning("the generated RK4 steps are unavailable (%s): the Pinocchio engine runs "
-                     "Pinocchio's RK4 from Python", e)
-        return None
+    return compiled_or_fallback(lambda: generated_rk4_steps(biped), required=required,
+                                what="the generated RK4 steps",
+                                fallback="the Pinocchio engine runs Pinocchio's RK4 from Python",
+                                log=_LOG)
 
 
 class _Run:

@@ -157,20 +157,13 @@ def _generated_ticks(biped: Biped, problem: Problem, required: bool
                      ) -> Mapping[Stance, ca.Function] | None:
     """The one-call ticks for ``problem.control`` (compiled once, cached by source digest), or
     None (logged) when there is no C compiler or compiling fails and ``required`` is False."""
-    from phasewalk.codegen import CodegenError, c_compiler
+    from phasewalk.codegen import compiled_or_fallback
     from phasewalk.tickgen import generated_ticks
 
-    if c_compiler() is None and not required:
-        _LOG.info("no C compiler: the controller runs the symbolic condensed QP + ProxSuite")
-        return None
-    try:
-        return generated_ticks(biped, problem.control)
-    except CodegenError as e:
-        if required:
-            raise
-        _LOG.warning("the generated tick is unavailable (%s): the controller runs the "
-                     "symbolic condensed QP + ProxSuite", e)
-        return None
+    return compiled_or_fallback(lambda: generated_ticks(biped, problem.control),
+                                required=required, what="the generated tick",
+                                fallback="the controller runs the symbolic condensed QP + "
+                                         "ProxSuite", log=_LOG)
 
 
 @contextlib.contextmanager
