@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 
 import casadi as ca
 import numpy as np
@@ -48,6 +48,8 @@ from phasewalk.sim.result import SimResult
 from phasewalk.sim.walk import (FIRST_STEPS, Replanner, Solvers, collector_paused,
                                 prepared_controller)
 from phasewalk.trajectory import NominalTrajectory, algorithm2, complete, generate, regenerate
+from phasewalk.trajectory.algorithm2 import Algorithm2
+from phasewalk.trajectory.chain import ChainedAlgorithm2, chained_algorithm2
 
 __all__ = ["suite"]
 
@@ -73,6 +75,31 @@ def _generated(problem: Problem, biped: Biped) -> Solvers | None:
                    {s: lib.load(f.name()) for s, f in sym.qp_data.items()})
 
 
+def _chained(biped: Biped) -> ChainedAlgorithm2 | None:
+    """The generated Algorithm 2 chains (trajectory.chain; None without a C compiler)."""
+    from phasewalk.codegen import CodegenError, c_compiler
+
+    if c_compiler() is None:
+        return None
+    try:
+        return chained_algorithm2(biped)
+    except CodegenError:
+        return None
+
+
+def _compiled_ipopt(biped: Biped) -> dict[Stance, Algorithm2] | None:
+    """IPOPT over compiled callbacks (codegen.compiled_ipopt_algorithm2; None without a C
+    compiler)."""
+    from phasewalk.codegen import CodegenError, c_compiler, compiled_ipopt_algorithm2
+
+    if c_compiler() is None:
+        return None
+    try:
+        return compiled_ipopt_algorithm2(biped)
+    except CodegenError:
+        return None
+
+
 def _events(problem: Problem, nominal: NominalTrajectory) -> list[tuple[float, np.ndarray]]:
     """(t, nominal CoM + jump) of the push set in step 3."""
     out = []
@@ -85,17 +112,20 @@ def _events(problem: Problem, nominal: NominalTrajectory) -> list[tuple[float, n
 
 
 def _replan_samples(problem: Problem, biped: Biped, nominal: NominalTrajectory,
-                    solvers: Solvers, rounds: int, adoption: bool = False
+                    solvers: Solvers, rounds: int, adoption: bool = False,
+                    a2_solver: Mapping[Stance, Algorithm2] | None = None
                     ) -> dict[str, list[float]]:
     """Wall and thread CPU times [s] of detection → first references (``first``,
     ``first_cpu``) and of the rest of the horizon (``rest``, ``rest_cpu``). With
     ``adoption`` the first part is the supervisor's with the adoption check (H + 3 steps
-    regenerated, four predictions from the measured state)."""
+    regenerated, four predictions from the measured state). ``a2_solver``: Algorithm 2 per
+    stance instead of ``solvers.algorithm2``'s (e.g. the generated chains)."""
     r = problem.replanning
     old_ref = StepReference(nominal, nominal.plan)
     s3 = next(s for s in nominal.plan.steps if s.index == 3)
     n_first = r.horizon + 3 if adoption else FIRST_STEPS
-    a2 = {st: algorithm2(biped, st, solvers.algorithm2) for st in Stance}  # as the Replanner
+    a2 = a2_solver if a2_solver is not None else {  # as the Replanner
+        st: algorithm2(biped, st, solvers.algorithm2) for st in Stance}
     # built once, as the Replanner's; each event a cold solve (forget: no warm start)
     solver = ReplanSolver(r.horizon, r.strategy, problem.planner.gravity, solvers.replan)
     out: dict[str, list[float]] = {k: [] for k in ("first", "rest", "first_cpu", "rest_cpu")}
@@ -343,8 +373,38 @@ def suite(quick: bool) -> list[Row]:
                      "single re-plan, generated, thread CPU", Timing.of(g["first_cpu"]),
                      "<= 10 ms (replanning.latency)", 10e-3)]
         rows += _loop_rows(problem, biped, gen)
+        chained = _chained(biped)
+        if chained is not None:
+            c = _replan_samples(problem, biped, nominal, gen, rounds, a2_solver=chained)
+            first = ("detection -> references of the re-planned step and the next, generated "
+                     "chain (NLP + plan + Algorithm 2 x 2 in one generated call)")
+            rows += [
+                Row(first + ", wall", Timing.of(c["first"]), "generated step by step, wall",
+                    Timing.of(g["first"]), both, 2e-3, 5e-3),
+                Row(first + ", thread CPU", Timing.of(c["first_cpu"]),
+                    "generated step by step, thread CPU", Timing.of(g["first_cpu"]), both,
+                    2e-3, 5e-3),
+                Row("detection -> references of the whole horizon (5 steps), generated chain "
+                    "(calls of <= 3 steps), thread CPU", total(c, "_cpu"),
+                    "generated step by step, thread CPU", total(g, "_cpu"), "<= 10 ms", 10e-3),
+                Row("detection -> references of the whole horizon, generated chain, wall",
+                    total(c), "generated step by step, wall", total(g), "<= 10 ms", 10e-3),
+            ]
     ip_first = f"detection -> references of the re-planned step and the next, IPOPT ({n} pushes)"
     rows += [Row(ip_first + ", wall", Timing.of(ip["first"]), "", None, "<= 10 ms", 10e-3),
              Row(ip_first + ", thread CPU", Timing.of(ip["first_cpu"]), "", None, "<= 10 ms",
                  10e-3)]
+    compiled = _compiled_ipopt(biped)
+    if compiled is not None:
+        ci = _replan_samples(problem, biped, nominal, ipopt, rounds, a2_solver=compiled)
+        what = ("detection -> references of the re-planned step and the next, IPOPT over "
+                "compiled callbacks (Algorithm 2's f, g, gradient, Jacobian, Hessian generated)")
+        rows += [Row(what + ", thread CPU", Timing.of(ci["first_cpu"]),
+                     "IPOPT (SX virtual machine), thread CPU", Timing.of(ip["first_cpu"]),
+                     "<= 10 ms", 10e-3),
+                 Row(what + ", wall", Timing.of(ci["first"]), "IPOPT, wall",
+                     Timing.of(ip["first"]), "<= 10 ms", 10e-3),
+                 Row("detection -> references of the whole horizon, IPOPT over compiled "
+                     "callbacks, thread CPU", total(ci, "_cpu"), "IPOPT, thread CPU",
+                     total(ip, "_cpu"), "<= 10 ms", 10e-3)]
     return rows

@@ -46,6 +46,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -64,6 +65,7 @@ from phasewalk.sim.replan_record import Pending, ReplanRecord, Solvers
 from phasewalk.sim.result import Event, EventKind
 from phasewalk.trajectory import NominalTrajectory, algorithm2, complete, regenerate
 from phasewalk.trajectory.algorithm2 import Algorithm2
+from phasewalk.trajectory.chain import ChainedAlgorithm2
 
 __all__ = ["AUTO_CANDIDATES", "FIRST_STEPS", "FULL_CHECKS", "ReplanPath"]
 
@@ -105,7 +107,7 @@ class ReplanPath:
     events: list[Event]
     rule: AdoptionRule
     solvers: dict[tuple[ReplanStrategy, int], ReplanSolver] = field(default_factory=dict)
-    algorithm2: dict[Stance, Algorithm2] = field(default_factory=dict)
+    algorithm2: Mapping[Stance, Algorithm2] = field(default_factory=dict)
     last_prospects: tuple[Prospect, Prospect] | None = None
     last_choice: str = ""
     last_data: dict[str, float] = field(default_factory=dict)
@@ -123,8 +125,9 @@ class ReplanPath:
         else:
             self.solvers = {(r.strategy, r.horizon): ReplanSolver(
                 r.horizon, r.strategy, g, replacements.replan)}
-        self.algorithm2 = {stance: algorithm2(self.biped, stance, replacements.algorithm2)
-                           for stance in Stance}
+        a2 = replacements.algorithm2  # generated chains (trajectory.chain) are kept as given
+        self.algorithm2 = a2 if isinstance(a2, ChainedAlgorithm2) else {
+            stance: algorithm2(self.biped, stance, a2) for stance in Stance}
 
     def warm_up(self, plan: Plan, nominal: NominalTrajectory) -> None:
         """One dry re-plan of the undisturbed nominal in the middle of its second step, on

@@ -10,6 +10,8 @@ the sole heights of the old touchdown velocity (:data:`GUESSED_VELOCITIES`).
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from phasewalk.exceptions import PhasewalkError
@@ -17,7 +19,8 @@ from phasewalk.model import Biped
 from phasewalk.planner import Plan
 from phasewalk.problem import Trajectory
 from phasewalk.trajectory.algorithm2 import SolverChoice, Touchdown
-from phasewalk.trajectory.nominal import NominalTrajectory, _ground, _run
+from phasewalk.trajectory.chain import ChainedAlgorithm2, run_chained
+from phasewalk.trajectory.nominal import NominalTrajectory, StepRecord, _ground, _run
 
 __all__ = ["GUESSED_VELOCITIES", "complete", "regenerate"]
 
@@ -83,11 +86,22 @@ def regenerate(nominal: NominalTrajectory, new_plan: Plan, biped: Biped, *,
                 else (nominal.steps[0].t_start, 0.0))
     offset = nominal.com_offset
     ground = nominal.ground if len(nominal.ground) else _ground(nominal.plan)
-    records = kept + _run(new_plan, biped, settings, offset, 0, p[6:9], dp[6:9], p[3:6],
-                          dp[3:6], touchdown, solver, first_lift=lift_off, stop=steps,
-                          guesses=_guesses(nominal), ground=ground,
-                          guess_velocities=GUESSED_VELOCITIES)
+    records = kept + _steps(solver, new_plan, biped, settings, offset, 0, p[6:9], dp[6:9],
+                            p[3:6], dp[3:6], touchdown, first_lift=lift_off, stop=steps,
+                            guesses=_guesses(nominal), ground=ground,
+                            guess_velocities=GUESSED_VELOCITIES)
     return NominalTrajectory(new_plan, tuple(records), settings, offset, ground)
+
+
+def _steps(solver: SolverChoice, *args: Any, **named: Any) -> list[StepRecord]:
+    """Algorithm 2 for a run of plan steps (``nominal._run``'s arguments but the solver):
+    through the generated chains when ``solver`` is a :class:`ChainedAlgorithm2`
+    (:func:`~phasewalk.trajectory.chain.run_chained`), else step by step."""
+    if isinstance(solver, ChainedAlgorithm2):
+        return run_chained(solver, *args, **named)
+    plan, biped, settings, offset, start, lift, lift_v, trunk0, trunk_v, touchdown = args
+    return _run(plan, biped, settings, offset, start, lift, lift_v, trunk0, trunk_v, touchdown,
+                solver, **named)
 
 
 def _guesses(nominal: NominalTrajectory) -> dict[int, np.ndarray]:
@@ -111,10 +125,10 @@ def complete(nominal: NominalTrajectory, biped: Biped, *, touchdown: Touchdown =
         return nominal
     plan, last = nominal.plan, nominal.steps[-1]
     i = next(j for j, s in enumerate(plan.steps) if s.index == last.index) + 1
-    rest = _run(plan, biped, nominal.settings, nominal.com_offset, i,
-                np.array(plan.steps[i - 1].foot), last.post_swing_velocity.copy(), np.zeros(3),
-                last.post_trunk_rate.copy(), touchdown, solver,
-                guesses=None if previous is None else _guesses(previous),
-                ground=nominal.ground if len(nominal.ground) else None, guess_velocities=0)
+    rest = _steps(solver, plan, biped, nominal.settings, nominal.com_offset, i,
+                  np.array(plan.steps[i - 1].foot), last.post_swing_velocity.copy(),
+                  np.zeros(3), last.post_trunk_rate.copy(), touchdown,
+                  guesses=None if previous is None else _guesses(previous),
+                  ground=nominal.ground if len(nominal.ground) else None, guess_velocities=0)
     return NominalTrajectory(plan, nominal.steps + tuple(rest), nominal.settings,
                              nominal.com_offset, nominal.ground)

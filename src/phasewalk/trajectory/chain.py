@@ -1,0 +1,367 @@
+r"""Consecutive Algorithm 2 steps in one native call: a re-plan's steps without Python between.
+
+A re-plan regenerates steps k, k+1, … (:mod:`phasewalk.trajectory.regenerate`); step k+1's
+NLP depends on step k's solution only through its lift-off swing velocity ṽ_Sw,k (an entry of
+its parameter vector, and the start of its sole-clearance heights), everything else comes from
+the plan. :func:`chain_function` is one ``casadi.Function`` whose graph chains, for n steps of
+alternating stance,
+
+    h⁰_j = h(v⁰_j; ṽ_Sw,j−1)            (sole heights of the fixed point's start, SoleGround)
+    x_j  = sqpmethod_j(x0_j, p_j(ṽ_Sw,j−1, h⁰_j))   (the generated Algorithm 2 solver)
+    (residual, ṽ_j, Λ_j, θ_j, θ̇⁻_j, θ̇⁺_j) = evaluate_j(x_j, p_j)
+    KKT residuals of x_j, and whether h(x_j) = h⁰_j (the fixed point holds after one solve)
+
+and is code-generated with the solvers it calls (:func:`chained_algorithm2`, the cached
+compile of :func:`phasewalk.codegen.cached_library`). :func:`run_chained` is the re-plan path
+through it: it packs the steps' parameters from the plan as ``nominal._run`` does, makes one
+call per chunk of steps (``CHAIN_LENGTHS``), accepts a step when it is certified (the same
+KKT tolerances as :meth:`Algorithm2.solve`), keeps its sole heights and its swing is within
+reach (the same check as ``_run``), and hands every step from the first one that is not
+accepted on to ``_run``, which then does what it always did (the restart, the other starts and
+swing shapes, its error messages). So the chained path gives the Python path's solutions
+whenever it accepts a step (the same generated solver from the same start, to rounding), and
+the Python path's behaviour otherwise.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from phasewalk.exceptions import UnreachableError
+from phasewalk.kkt import certify, nlp_certificate
+from phasewalk.model import Biped
+from phasewalk.planner import Plan
+from phasewalk.problem import Stance, Trajectory
+from phasewalk.trajectory.algorithm2 import (
+    PARAMETERS,
+    REACH_PHASES,
+    SOLE_PHASES,
+    SOLE_REACH_MARGIN,
+    Algorithm2,
+    StepSolution,
+    Touchdown,
+    algorithm2,
+)
+from phasewalk.trajectory.curves import CLEARANCE_WINDOW
+from phasewalk.trajectory.nominal import (
+    StepRecord,
+    _check_reach,
+    _ground,
+    _landing_foot,
+    _next_com_velocity,
+    _run,
+    _step_curves,
+    aware_window_height,
+    partial_clearance,
+)
+from phasewalk.trajectory.sole import _RAMP, SoleGround, _ankle_x_matrix, ground_patches
+from phasewalk.trajectory.step_outputs import com_samples
+
+__all__ = ["CHAIN_LENGTHS", "MAX_PATCHES", "ChainedAlgorithm2", "chain_function",
+           "chained_algorithm2", "run_chained", "sole_heights_function"]
+
+_LOG = logging.getLogger(__name__)
+CHAIN_LENGTHS = (1, 2, 3)
+"""Numbers of consecutive steps one generated call solves (per starting stance); a longer
+run of steps is split into calls of the longest that fits."""
+MAX_PATCHES = 24
+"""Ground patches the generated heights take (padded); a ground with more is not chained."""
+
+_N_P = sum(n for _, n in PARAMETERS)
+_N_EVAL = 1 + 9 + 3 + 12 + 12 + 12  # residual, post velocity, impulse, q, v⁻, v⁺
+_N_OUT = 6 + _N_P + _N_EVAL + 3 + 1  # x, p, evaluation, KKT residuals, heights kept
+_N_SOLE = 6  # has_sole, lift x, lift ẋ, landing x, T, has_window
+_STATIONARITY_TOL = 1e-8  # as Algorithm2.solve for a solver without statistics
+_FAR = 1e9  # [m] stands for ±inf in the generated patches
+
+
+def _entries(name: str) -> slice:
+    names = [n for n, _ in PARAMETERS]
+    i = sum(n for _, n in PARAMETERS[:names.index(name)])
+    return slice(i, i + PARAMETERS[names.index(name)][1])
+
+
+_LIFT_V, _SOLE = _entries("lift_off_velocity"), _entries("sole_heights")
+
+
+def sole_heights_function() -> ca.Function:
+    """:meth:`SoleGround.heights` as one SX Function ``sole_heights``: inputs ``v_td_x`` (the
+    touchdown velocity's x [m/s]), ``sole`` = (has_sole, lift x, lift ẋ, landing x, T,
+    has_window), ``patches`` (``MAX_PATCHES``×3) and ``consts`` = (R, c, ankle clearance);
+    output ``h``, the heights at ``SOLE_PHASES`` [m] (24), for the first (even) swing shape."""
+    v_td_x, sole = ca.SX.sym("v_td_x"), ca.SX.sym("sole", _N_SOLE)
+    patches, consts = ca.SX.sym("patches", MAX_PATCHES, 3), ca.SX.sym("consts", 3)
+    t = sole[4]
+    x = ca.DM(_ankle_x_matrix()) @ ca.vertcat(sole[1], t * sole[2], sole[3], t * v_td_x)
+    n = len(SOLE_PHASES)
+    step = ca.fabs(x[1:] - x[:-1])
+    travel = ca.fmax(ca.vertcat(step[0], step), ca.vertcat(step, step[n - 2]))
+
+    def highest(reach: ca.SX) -> ca.SX:
+        rows = []
+        for j in range(n):
+            over = ca.logic_and(patches[:, 1] > x[j] - reach[j], patches[:, 0] < x[j] + reach[j])
+            rows.append(ca.mmax(ca.if_else(over, patches[:, 2], -_FAR)))
+        return ca.vertcat(*rows)
+
+    h = highest(consts[0] + travel) + consts[1] * ca.DM(_RAMP)
+    s = np.asarray(SOLE_PHASES)
+    gap = s[1] - s[0]
+    inside = ((s > CLEARANCE_WINDOW[0] - 1e-12) & (s < CLEARANCE_WINDOW[1] + gap + 1e-12))
+    ankle = highest(travel) + consts[2]
+    rows = [ca.if_else(sole[5], ca.fmax(h[j], ankle[j]), h[j]) if inside[j] else h[j]
+            for j in range(n)]
+    return ca.Function("sole_heights", [v_td_x, sole, patches, consts], [ca.vertcat(*rows)],
+                       ["v_td_x", "sole", "patches", "consts"], ["h"])
+
+
+def chain_function(biped: Biped, first: Stance, n: int, solvers: Mapping[Stance, Algorithm2],
+                   name: str | None = None) -> ca.Function:
+    """The n-step chain of the module docstring as one Function.
+
+    Args:
+        biped: The robot.
+        first: Stance of the first step (they alternate).
+        n: Number of steps.
+        solvers: Per stance the (symbolic, code-generatable) Algorithm 2 whose ``solver``
+            and ``evaluate`` the chain calls.
+        name: Function name; None for ``algorithm2_chain_<first>_<n>``.
+
+    Returns:
+        Function with one input ``inputs`` (dense: per step p (68), x0 (6), the fixed point's
+        start velocity (3), the sole data (6); then the patches (``MAX_PATCHES``×3,
+        column-major), (R, c, ankle clearance), lbx, ubx, lbg, ubg) and one output
+        ``outputs`` (per step x (6), p (68), the evaluation (49), the KKT residuals (3), and
+        1 when the step keeps its sole heights).
+    """
+    per = _N_P + 6 + 3 + _N_SOLE
+    a0 = solvers[first]
+    ng = a0.problem["g"].numel()
+    size = n * per + 3 * MAX_PATCHES + 3 + 12 + 2 * ng
+    inp = ca.MX.sym("inputs", size)
+    o = n * per
+    patches = ca.reshape(inp[o:o + 3 * MAX_PATCHES], MAX_PATCHES, 3)
+    o += 3 * MAX_PATCHES
+    consts = inp[o:o + 3]
+    o += 3
+    lbx, ubx = inp[o:o + 6], inp[o + 6:o + 12]
+    lbg, ubg = inp[o + 12:o + 12 + ng], inp[o + 12 + ng:o + 12 + 2 * ng]
+    outs, lift_v = [], None
+    stance = first
+    heights = sole_heights_function()
+    certs = {st: nlp_certificate(a.problem, f"algorithm2_kkt_{st.value}")
+             for st, a in solvers.items()}
+    for j in range(n):
+        a2 = solvers[stance]
+        b = j * per
+        p = inp[b:b + _N_P]
+        x0 = inp[b + _N_P:b + _N_P + 6]
+        v0 = inp[b + _N_P + 6:b + _N_P + 9]
+        sole = inp[b + _N_P + 9:b + per]
+        if lift_v is not None:
+            p = ca.vertcat(p[:_LIFT_V.start], lift_v, p[_LIFT_V.stop:])
+            sole = ca.vertcat(sole[:2], lift_v[0], sole[3:])
+        h0 = heights(v0[0], sole, patches, consts)
+        p = ca.vertcat(p[:_SOLE.start], ca.if_else(sole[0], h0, p[_SOLE]))
+        sol = a2.solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        x = sol["x"]
+        ev = a2.evaluate(x, p)
+        cert = certs[stance](x, p, sol["lam_x"], sol["lam_g"], lbx, ubx, lbg, ubg)
+        h1 = heights(x[0], sole, patches, consts)
+        kept = ca.if_else(sole[0], ca.mmin(h1 == h0), 1)
+        outs += [x, p, *ev, *cert, kept]
+        lift_v = ev[1][6:9]
+        stance = stance.other
+    return ca.Function(name or f"algorithm2_chain_{first.value}_{n}", [inp],
+                       [ca.vertcat(*outs)], ["inputs"], ["outputs"])
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class ChainedAlgorithm2(Mapping[Stance, Algorithm2]):
+    """Algorithm 2 per stance (the generated twins, for the steps the chain does not accept)
+    plus the generated chains: a ``solver`` for ``generate``/``regenerate``/``complete``, which
+    take the chained path (:func:`run_chained`) with it.
+
+    Attributes:
+        solvers: Algorithm 2 per stance.
+        chains: The generated chain Function per (first stance, number of steps).
+    """
+
+    solvers: Mapping[Stance, Algorithm2]
+    chains: Mapping[tuple[Stance, int], ca.Function] = field(repr=False)
+
+    def __getitem__(self, stance: Stance) -> Algorithm2:
+        return self.solvers[stance]
+
+    def __iter__(self) -> Iterator[Stance]:
+        return iter(self.solvers)
+
+    def __len__(self) -> int:
+        return len(self.solvers)
+
+
+def chained_algorithm2(biped: Biped, lengths: tuple[int, ...] = CHAIN_LENGTHS
+                       ) -> ChainedAlgorithm2:
+    """The generated Algorithm 2 twins and chains of a robot, from one cached library
+    (``phasewalk.codegen.cached_library``: compiled once per source, ~1 min).
+
+    Raises:
+        CodegenError: If there is no C compiler or generating or compiling fails (callers
+            fall back with ``phasewalk.codegen.compiled_or_fallback``).
+    """
+    from phasewalk.codegen import algorithm2_sqp_options, cached_library
+
+    sym = {s: algorithm2(biped, s, "sqpmethod", algorithm2_sqp_options()) for s in Stance}
+    chains = [chain_function(biped, s, n, sym) for s in Stance for n in lengths]
+    lib = cached_library([*(a.solver for a in sym.values()), *chains], "phasewalk_chain")
+    twins = {s: algorithm2(biped, s, lib.load(a.solver.name())) for s, a in sym.items()}
+    loaded = {(s, n): lib.load(f"algorithm2_chain_{s.value}_{n}") for s in Stance
+              for n in lengths}
+    return ChainedAlgorithm2(twins, loaded)
+
+
+def _patches(ground: np.ndarray) -> np.ndarray | None:
+    """The ground's patches padded to ``MAX_PATCHES`` rows (±inf as ±``_FAR``; padding never
+    overlaps a swing), or None if there are more."""
+    p = ground_patches(ground)
+    if len(p) > MAX_PATCHES:
+        return None
+    p = np.clip(p, -_FAR, _FAR)
+    pad = np.tile([_FAR, _FAR, -_FAR], (MAX_PATCHES - len(p), 1))
+    return np.vstack([p, pad])
+
+
+def _pack_step(plan: Plan, i: int, biped: Biped, settings: Trajectory, offset: np.ndarray,
+               lift: np.ndarray, lift_v: np.ndarray, partial_lift: tuple[float, float] | None,
+               ground: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Plan step i's parameter vector p, sole data, landing foothold and target velocity, as
+    ``nominal._run`` packs them (``lift_v`` the lift-off swing velocity, a placeholder for a
+    chained step after the first, whose chain fills in its predecessor's)."""
+    s = plan.steps[i]
+    landing = _landing_foot(plan, i)
+    sw = np.array(s.switch_state)
+    sw[:3] -= offset
+    target = _next_com_velocity(plan, i)
+    if partial_lift is not None:
+        clear, window = partial_clearance(partial_lift[0], s.t_start, s.t_end, partial_lift[1],
+                                          s.foot[2], landing, float(lift[2]),
+                                          settings.clearance)
+    else:
+        clear, window = max(lift[2], s.foot[2], landing[2]) + settings.clearance, \
+            CLEARANCE_WINDOW
+    aware = partial_lift is None
+    sole = SoleGround.of(ground, biped.foot.length, settings.sole_clearance, lift, lift_v,
+                         landing, s.duration, settings.clearance, window if aware else None)
+    if sole is not None and aware:
+        clear = aware_window_height(float(lift[2]), float(landing[2])) + settings.clearance
+    p = Algorithm2.parameters(com_position=sw[:3], com_velocity=sw[3:],
+                              next_com_velocity=target, stance_ankle=s.foot, landing=landing,
+                              lift_off=lift, lift_off_velocity=lift_v, duration=s.duration,
+                              clear_height=clear,
+                              hip_samples=com_samples(s, [s.t_start + ph * s.duration
+                                                          for ph in REACH_PHASES]) - offset,
+                              clearance_window=window,
+                              touchdown_slope=settings.max_touchdown_slope)
+    data = np.array([0.0 if sole is None else 1.0, lift[0], lift_v[0], landing[0], s.duration,
+                     1.0 if aware else 0.0])
+    return p, data, landing, target
+
+
+def run_chained(chained: ChainedAlgorithm2, plan: Plan, biped: Biped, settings: Trajectory,
+                offset: np.ndarray, start: int, lift: np.ndarray, lift_v: np.ndarray,
+                trunk0: np.ndarray, trunk_v: np.ndarray, touchdown: Touchdown,
+                first_lift: tuple[float, float] | None = None, stop: int | None = None,
+                guesses: dict[int, np.ndarray] | None = None, ground: np.ndarray | None = None,
+                guess_velocities: int | None = None) -> list[StepRecord]:
+    """``nominal._run`` (same arguments, the solver being ``chained``) through the generated
+    chains (module docstring): the steps it accepts, then ``_run`` from the first it does not.
+
+    Raises:
+        UnreachableError, TrajectoryError: As ``_run`` (raised by it).
+    """
+    end = len(plan.steps) if stop is None else min(stop, len(plan.steps))
+    gr = _ground(plan) if ground is None else ground
+    patches = _patches(gr)
+    lengths = sorted({n for _, n in chained.chains}, reverse=True)
+
+    def rest(i: int, first: tuple[float, float] | None) -> list[StepRecord]:
+        gv = None if guess_velocities is None else max(guess_velocities - (i - start), 0)
+        return _run(plan, biped, settings, offset, i, lift, lift_v, trunk0, trunk_v, touchdown,
+                    chained.solvers, first_lift=first, stop=stop, guesses=guesses,
+                    ground=ground, guess_velocities=gv)
+
+    if (touchdown is not Touchdown.OPTIMAL or guesses is None or patches is None
+            or any(plan.steps[i].index not in guesses for i in range(start, end))):
+        return rest(start, first_lift)
+    b = Algorithm2.bounds(settings)
+    tail = np.concatenate([patches.ravel(order="F"),
+                           [biped.foot.length / 2 + SOLE_REACH_MARGIN, settings.sole_clearance,
+                            settings.clearance], b["lbx"], b["ubx"], b["lbg"], b["ubg"]])
+    cold_v = np.array([0.0, 0.0, -settings.min_touchdown_speed])
+    records: list[StepRecord] = []
+    i = start
+    while i < end:
+        n = next(m for m in lengths if m <= end - i)
+        fn = chained.chains[(plan.steps[i].stance, n)]
+        packed, meta = [], []
+        for j in range(i, i + n):
+            s = plan.steps[j]
+            step_lift = lift if j == i else np.array(plan.steps[j - 1].foot)
+            partial = first_lift if j == start else None
+            p, data, landing, target = _pack_step(plan, j, biped, settings, offset, step_lift,
+                                                  lift_v if j == i else np.zeros(3), partial,
+                                                  gr)
+            guess = guesses[s.index]
+            at_guess = guess_velocities is None or j - start < guess_velocities
+            x0 = guess if at_guess else np.r_[cold_v, guess[3:]]
+            packed += [p, x0, guess[:3], data]
+            meta.append((landing, target))
+        out = np.asarray(fn(np.concatenate([*packed, tail]))).ravel()
+        for j in range(i, i + n):
+            o = out[(j - i) * _N_OUT:(j - i + 1) * _N_OUT]
+            rec = _record(plan, j, biped, settings, offset, o, lift, lift_v, trunk0, trunk_v,
+                          touchdown, *meta[j - i])
+            if rec is None:
+                return records + rest(j, first_lift if j == start else None)
+            records.append(rec)
+            lift, lift_v = np.array(plan.steps[j].foot), rec.post_swing_velocity.copy()
+            trunk0, trunk_v = np.zeros(3), rec.post_trunk_rate.copy()
+        i += n
+    return records
+
+
+def _record(plan: Plan, j: int, biped: Biped, settings: Trajectory, offset: np.ndarray,
+            o: np.ndarray, lift: np.ndarray, lift_v: np.ndarray, trunk0: np.ndarray,
+            trunk_v: np.ndarray, touchdown: Touchdown, landing: np.ndarray,
+            target: np.ndarray) -> StepRecord | None:
+    """Plan step j's record from its chained output ``o``, or None when the step is not
+    accepted (uncertified, its sole heights not kept, or its swing out of reach)."""
+    x, p = o[:6], o[6:6 + _N_P]
+    e = o[6 + _N_P:6 + _N_P + _N_EVAL]
+    primal, dual, comp, kept = o[6 + _N_P + _N_EVAL:]
+    ok, status = certify(lambda *_: (primal, dual, comp), {"x": None, "lam_x": None,
+                                                         "lam_g": None},
+                         {k: None for k in ("p", "lbx", "ubx", "lbg", "ubg")},
+                         dual_tol=_STATIONARITY_TOL, complementarity_tol=1e-6)
+    if not ok or kept != 1.0:
+        return None
+    sol = StepSolution(x[:3].copy(), x[3:].copy(), float(e[0]), e[1:10].copy(), e[10:13].copy(),
+                       e[13:25].copy(), e[25:37].copy(), e[37:49].copy(), status, -1)
+    s = plan.steps[j]
+    swing, trunk, tp = _step_curves(biped, s.t_start, s.t_end, settings.upright_fraction, lift,
+                                    lift_v, trunk0, trunk_v, landing, sol,
+                                    p[_entries("swing_advance")])
+    rec = StepRecord(s.index, s.stance, s.t_start, s.t_end, tp, np.array(s.foot), landing,
+                     swing, trunk, sol.touchdown_velocity, target, sol.post_velocity,
+                     sol.residual, sol.impulse, sol.q, sol.v_minus, sol.v_plus, touchdown,
+                     sol.status, offset, p.copy(), s)
+    try:
+        _check_reach(biped, rec)
+    except UnreachableError:
+        return None
+    return rec

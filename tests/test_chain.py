@@ -1,0 +1,99 @@
+"""The chained Algorithm 2 path (trajectory/chain.py) against the step-by-step Python path."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from phasewalk.bundled import bundled_problem
+from phasewalk.codegen import c_compiler
+from phasewalk.model import load_biped
+from phasewalk.planner import ReplanSolver, plan
+from phasewalk.problem import Stance, load_problem
+from phasewalk.trajectory import complete, generate, regenerate
+from phasewalk.trajectory import chain as chain_module
+from phasewalk.trajectory.sole import SoleGround
+
+needs_cc = pytest.mark.skipif(c_compiler() is None, reason="no C compiler found (gcc/cc/$CC)")
+
+
+@pytest.fixture(scope="module")
+def setup():
+    problem = load_problem(bundled_problem("push_recovery.toml"))
+    biped = load_biped(problem.urdf_path())
+    nominal = generate(plan(problem), biped, problem.trajectory)
+    return problem, biped, nominal
+
+
+def test_sole_heights_function_matches_sole_ground(setup):
+    """The generated heights' expression is SoleGround.heights (numpy) on the push problem's
+    ground, with and without the ankle window, over a range of touchdown velocities."""
+    problem, biped, nominal = setup
+    fn = chain_module.sole_heights_function()
+    patches = chain_module._patches(nominal.ground)
+    consts = [biped.foot.length / 2 + chain_module.SOLE_REACH_MARGIN,
+              problem.trajectory.sole_clearance, problem.trajectory.clearance]
+    rng = np.random.default_rng(3)
+    checked = 0
+    for _ in range(40):
+        lift_x = rng.uniform(-0.1, 1.2)
+        land_x = lift_x + rng.uniform(0.2, 0.45)
+        lift_v = rng.uniform(-0.5, 1.5, 3)
+        duration = rng.uniform(0.25, 0.45)
+        for window in (None, (0.25, 0.75)):
+            sole = SoleGround.of(nominal.ground, biped.foot.length,
+                                 problem.trajectory.sole_clearance, [lift_x, 0, 0], lift_v,
+                                 [land_x, 0, 0], duration, problem.trajectory.clearance,
+                                 window)
+            if sole is None:
+                continue
+            v = np.array([rng.uniform(-1.0, 2.0), 0.0, -0.3])
+            data = [1.0, lift_x, lift_v[0], land_x, duration, 0.0 if window is None else 1.0]
+            got = np.asarray(fn(v[0], data, patches, consts)).ravel()
+            np.testing.assert_allclose(got, sole.heights(v), rtol=0, atol=1e-12)
+            checked += 1
+    assert checked > 20
+
+
+@needs_cc
+def test_chained_replan_gives_the_python_paths_references(setup, monkeypatch):
+    """Re-plans of pushes in step 3: the re-planned step and the next (one chained call), then
+    the rest of the horizon, through the generated chains, give the same records as the
+    step-by-step path with the same generated solver (references to 1e-9); the chains accept
+    the steps themselves (the step-by-step path is called only for a step a chain does not
+    accept: here on at most one of the four pushes)."""
+    problem, biped, nominal = setup
+    chained = chain_module.chained_algorithm2(biped)
+    r = problem.replanning
+    solver = ReplanSolver(r.horizon, r.strategy, problem.planner.gravity)
+    s3 = next(s for s in nominal.plan.steps if s.index == 3)
+    compared, fallbacks = 0, []
+    for mag, phase in ((0.15, 0.3), (0.2, 0.5), (0.25, 0.7), (0.3, 0.5)):
+        t = s3.t_start + phase * s3.duration
+        p, dp, _ = nominal.step_reference(3, t)
+        start = np.r_[p[0:3] + nominal.com_offset, dp[0:3] + [mag, 0.0, 0.0]]
+        res = solver.solve(nominal.plan, problem.planner, r, t, start, step=3,
+                           swing_foot=p[6:9])
+        stepwise = dict(chained.solvers)
+        ref_first = regenerate(nominal, res.plan, biped, from_step=3, solver=stepwise, steps=2)
+        ref_full = complete(ref_first, biped, solver=stepwise, previous=nominal)
+        calls = []
+        with monkeypatch.context() as m:
+            def counted(*args, **kwargs):
+                calls.append(args[4])  # the plan step it starts from
+                return run(*args, **kwargs)
+            run = chain_module._run
+            m.setattr(chain_module, "_run", counted)
+            first = regenerate(nominal, res.plan, biped, from_step=3, solver=chained, steps=2)
+            full = complete(first, biped, solver=chained, previous=nominal)
+        fallbacks.append(calls)
+        assert [s.index for s in first.steps] == [s.index for s in ref_first.steps]
+        assert len(full.steps) == len(ref_full.steps) == len(nominal.steps)
+        for a, b in zip(full.steps, ref_full.steps, strict=True):
+            np.testing.assert_allclose(a.reference, b.reference, rtol=0, atol=1e-9)
+            np.testing.assert_allclose(a.v_plus, b.v_plus, rtol=0, atol=1e-9)
+            if a.index >= 3:  # the regenerated steps (1 and 2 are the nominal's, kept)
+                assert a.status.startswith("KKT_certified")
+                compared += 1
+    assert compared == 4 * 5
+    assert sum(1 for c in fallbacks if c) <= 1, fallbacks
