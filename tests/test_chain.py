@@ -97,3 +97,64 @@ def test_chained_replan_gives_the_python_paths_references(setup, monkeypatch):
                 compared += 1
     assert compared == 4 * 5
     assert sum(1 for c in fallbacks if c) <= 1, fallbacks
+
+
+@needs_cc
+def test_reach_function_agrees_with_the_exact_check(setup):
+    """reach_<stance> is 1 only where unreachable_samples finds nothing, over the nominal's
+    steps and the same steps with the landing foot moved out of the legs' reach."""
+    from phasewalk.trajectory.step_outputs import sampled_outputs, unreachable_samples
+
+    problem, biped, nominal = setup
+    fns = {s: chain_module.reach_function(biped, s) for s in Stance}
+    seen = {0: 0, 1: 0}
+    for rec in nominal.steps:
+        for dx in (0.0, 0.6):
+            theta = rec.reference.copy()
+            theta[-39:-18] = (np.asarray(rec.swing_control) + [[dx], [0.0], [0.0]]).ravel("F")
+            ok = float(fns[rec.stance](theta))
+            ts = np.linspace(theta[0], theta[1], 11)
+            p, dp, _ = sampled_outputs(biped, ts, theta)
+            bad = unreachable_samples(biped, rec.stance, p, dp, rec.stance_ankle)
+            if ok == 1.0:
+                assert not bad
+            seen[int(ok)] += 1
+            if dx == 0.0:
+                assert ok == 1.0  # the nominal is within reach, its bound clear
+            else:
+                assert bad and ok == 0.0
+    assert seen[0] > 0 and seen[1] > 0
+
+
+@needs_cc
+def test_compiled_ipopt_algorithm2(setup):
+    """IPOPT over the generated callbacks gives the symbolic IPOPT's solution (same
+    iterates); with the re-plan options (adaptive barrier) a KKT point to the generated
+    solvers' tolerance whose touchdown velocity is the default's to 1e-7 m/s and whose nearly
+    free swing heights are within 1 mm."""
+    from phasewalk.codegen import compiled_ipopt_algorithm2
+    from phasewalk.kkt import certify, nlp_certificate
+    from phasewalk.trajectory import Algorithm2, algorithm2
+    from phasewalk.trajectory.algorithm2 import replan_ipopt_options
+
+    problem, biped, nominal = setup
+    default = compiled_ipopt_algorithm2(biped)
+    warm = compiled_ipopt_algorithm2(biped, replan_ipopt_options())
+    bounds = Algorithm2.bounds(problem.trajectory)
+    for rec in nominal.steps[2:5]:
+        a = algorithm2(biped, rec.stance)
+        x0 = np.r_[rec.touchdown_velocity + [0.1, 0.0, 0.0], np.asarray(rec.swing_control)[2, 2:5]]
+        args = {"x0": x0, "p": rec.parameters, **bounds}
+        ref = a.solver(**args)
+        got = default[rec.stance].solver(**args)
+        assert default[rec.stance].solver.stats()["success"]
+        np.testing.assert_allclose(np.asarray(got["x"]), np.asarray(ref["x"]), rtol=0,
+                                   atol=1e-12)
+        out = warm[rec.stance].solver(**args)
+        assert warm[rec.stance].solver.stats()["success"]
+        ok, status = certify(nlp_certificate(a.problem, "kkt"), out, args, dual_tol=1e-8,
+                             complementarity_tol=1e-6)
+        assert ok, status
+        x, xr = np.asarray(out["x"]).ravel(), np.asarray(ref["x"]).ravel()
+        np.testing.assert_allclose(x[:3], xr[:3], rtol=0, atol=1e-7)
+        np.testing.assert_allclose(x[3:], xr[3:], rtol=0, atol=1e-3)

@@ -48,7 +48,7 @@ from phasewalk.sim.result import SimResult
 from phasewalk.sim.walk import (FIRST_STEPS, Replanner, Solvers, collector_paused,
                                 prepared_controller)
 from phasewalk.trajectory import NominalTrajectory, algorithm2, complete, generate, regenerate
-from phasewalk.trajectory.algorithm2 import Algorithm2
+from phasewalk.trajectory.algorithm2 import Algorithm2, replan_ipopt_options
 from phasewalk.trajectory.chain import ChainedAlgorithm2, chained_algorithm2
 
 __all__ = ["suite"]
@@ -87,15 +87,16 @@ def _chained(biped: Biped) -> ChainedAlgorithm2 | None:
         return None
 
 
-def _compiled_ipopt(biped: Biped) -> dict[Stance, Algorithm2] | None:
-    """IPOPT over compiled callbacks (codegen.compiled_ipopt_algorithm2; None without a C
-    compiler)."""
+def _compiled_ipopt(biped: Biped, options: dict[str, object] | None = None
+                    ) -> dict[Stance, Algorithm2] | None:
+    """IPOPT over compiled callbacks (codegen.compiled_ipopt_algorithm2 with ``options``;
+    None without a C compiler)."""
     from phasewalk.codegen import CodegenError, c_compiler, compiled_ipopt_algorithm2
 
     if c_compiler() is None:
         return None
     try:
-        return compiled_ipopt_algorithm2(biped)
+        return compiled_ipopt_algorithm2(biped, options)
     except CodegenError:
         return None
 
@@ -407,4 +408,17 @@ def suite(quick: bool) -> list[Row]:
                  Row("detection -> references of the whole horizon, IPOPT over compiled "
                      "callbacks, thread CPU", total(ci, "_cpu"), "IPOPT, thread CPU",
                      total(ip, "_cpu"), "<= 10 ms", 10e-3)]
+        warm = _compiled_ipopt(biped, replan_ipopt_options())
+        assert warm is not None
+        cw = _replan_samples(problem, biped, nominal, ipopt, rounds, a2_solver=warm)
+        what = ("detection -> references of the re-planned step and the next, IPOPT over "
+                "compiled callbacks with the re-plan options (adaptive barrier from 1e-4)")
+        rows += [Row(what + ", thread CPU", Timing.of(cw["first_cpu"]),
+                     "IPOPT (SX virtual machine, default options), thread CPU",
+                     Timing.of(ip["first_cpu"]), "<= 10 ms", 10e-3),
+                 Row(what + ", wall", Timing.of(cw["first"]), "IPOPT, wall",
+                     Timing.of(ip["first"]), "<= 10 ms", 10e-3),
+                 Row("detection -> references of the whole horizon, IPOPT over compiled "
+                     "callbacks with the re-plan options, thread CPU", total(cw, "_cpu"),
+                     "IPOPT, thread CPU", total(ip, "_cpu"), "<= 10 ms", 10e-3)]
     return rows

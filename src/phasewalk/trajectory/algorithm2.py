@@ -84,7 +84,7 @@ from phasewalk.trajectory.curves import (
 __all__ = ["KNEE_MARGIN", "LIFT_OFF_TOLERANCE", "PARAMETERS", "REACH_PHASES", "SHAPE_WEIGHT",
            "SOLE_PHASES", "SOLE_RAMP", "SOLE_REACH_MARGIN",
            "Algorithm2", "SolverChoice", "StepSolution", "Touchdown", "algorithm2",
-           "default_options"]
+           "default_options", "replan_ipopt_options"]
 
 SolverChoice: TypeAlias = "str | ca.Function | Mapping[Stance, ca.Function | Algorithm2]"
 """An ``nlpsol`` plugin name, a solver Function (e.g. a generated twin), or one per stance;
@@ -452,6 +452,23 @@ def default_options(solver: str) -> dict[str, Any]:
                                                             "print_header": False,
                                                             "error_on_fail": False}}
     return {"print_time": False}
+
+
+def replan_ipopt_options() -> dict[str, Any]:
+    """IPOPT options for a re-plan's Algorithm 2 solves started at the old solution: the
+    defaults with the adaptive barrier update from μ₀ = 1e-4 (the default monotone update
+    starts at 0.1, far from a start that is nearly optimal).
+
+    Measured on the re-plan bench's 30 solves: 9.5 iterations (median; 18 at most) against
+    25.5, 3.3 against 5.4 ms per solve with compiled callbacks; stationarity ≤ 3.4e-13 (the
+    KKT certificate of a generated solver accepts 1e-8); touchdown velocities within 7.3e-9
+    m/s of the default's, the free swing heights within 1.2e-4 m (their cost weight is
+    ``SHAPE_WEIGHT`` = 1e-6: a height moved by 1e-4 m changes the cost by ~1e-14, below
+    IPOPT's ``tol`` of 1e-12, so either solution is an optimum to that tolerance).
+    ``tests/test_chain.py`` checks both against the KKT certificate and each other.
+    """
+    return {**default_options("ipopt"), "ipopt.mu_strategy": "adaptive",
+            "ipopt.mu_init": 1e-4}
 
 
 def algorithm2(biped: Biped, stance: Stance, solver: SolverChoice = "ipopt",

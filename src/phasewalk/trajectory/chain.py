@@ -43,7 +43,6 @@ from phasewalk.trajectory.algorithm2 import (
     SOLE_PHASES,
     SOLE_REACH_MARGIN,
     Algorithm2,
-    StepSolution,
     Touchdown,
     algorithm2,
 )
@@ -55,12 +54,20 @@ from phasewalk.trajectory.nominal import (
     _landing_foot,
     _next_com_velocity,
     _run,
-    _step_curves,
     aware_window_height,
     partial_clearance,
 )
 from phasewalk.trajectory.sole import _RAMP, SoleGround, _ankle_x_matrix, ground_patches
-from phasewalk.trajectory.step_outputs import com_samples
+from phasewalk.model.ik import leg_geometry
+from phasewalk.trajectory.step_outputs import (
+    _LIMIT_TOL,
+    _SINGULAR,
+    STEP_REFERENCE,
+    com_samples,
+    curve_points,
+    ik_check,
+    step_samples,
+)
 
 __all__ = ["CHAIN_LENGTHS", "MAX_PATCHES", "ChainedAlgorithm2", "chain_function",
            "chained_algorithm2", "run_chained", "sole_heights_function"]
@@ -74,8 +81,13 @@ MAX_PATCHES = 24
 
 _N_P = sum(n for _, n in PARAMETERS)
 _N_EVAL = 1 + 9 + 3 + 12 + 12 + 12  # residual, post velocity, impulse, q, v⁻, v⁺
-_N_OUT = 6 + _N_P + _N_EVAL + 3 + 1  # x, p, evaluation, KKT residuals, heights kept
+_N_REF = sum(n for _, n in STEP_REFERENCE)
+_N_CURVES = 21 + 18  # the swing's and the trunk's control points
+# x, p, evaluation, KKT residuals, heights kept, curves, reach certainly kept
+_N_OUT = 6 + _N_P + _N_EVAL + 3 + 1 + _N_CURVES + 1
 _N_SOLE = 6  # has_sole, lift x, lift ẋ, landing x, T, has_window
+_N_STEP = _N_P + 6 + 3 + _N_SOLE + _N_REF + 6 + 1  # ... θ, trunk start and rate, t_p − t_start
+_REACH_SAMPLES = 11  # as nominal._check_reach
 _STATIONARITY_TOL = 1e-8  # as Algorithm2.solve for a solver without statistics
 _FAR = 1e9  # [m] stands for ±inf in the generated patches
 
@@ -120,6 +132,37 @@ def sole_heights_function() -> ca.Function:
                        ["v_td_x", "sole", "patches", "consts"], ["h"])
 
 
+def reach_function(biped: Biped, stance: Stance) -> ca.Function:
+    """The checks of ``step_outputs.unreachable_samples`` at ``nominal._check_reach``'s
+    samples as one SX Function ``reach_<stance>``: input ``theta`` (a step's θ_k); output 1
+    when every sample certainly passes (finite, within the joint limits and the leg's reach,
+    and the lower bound |det J| / ‖J‖_F² of each leg Jacobian's smallest singular value at
+    least the singularity threshold), else 0 (the caller then runs the exact check, whose SVD
+    may still pass it)."""
+    n = _REACH_SAMPLES
+    theta = ca.SX.sym("theta", _N_REF)
+    ts = ca.linspace(theta[0], theta[1], n).T
+    pos, vel, _ = step_samples(n)(ts, theta)
+    out = ik_check(biped, stance, n)(pos, vel, theta[8:11])
+    ok = []
+    lo, hi = np.asarray(biped.joint_lower), np.asarray(biped.joint_upper)
+    for k in range(n):
+        col = out[:, k]
+        conds = [ca.logic_and(col[i] == col[i], ca.fabs(col[i]) < np.inf)
+                 for i in range(col.numel())]
+        conds += [ca.logic_and(col[6 + i] >= lo[i] - _LIMIT_TOL, col[6 + i] <= hi[i] + _LIMIT_TOL)
+                  for i in range(6)]
+        for side, row in ((stance, 24), (stance.other, 36)):
+            g = leg_geometry(biped, side)
+            conds += [col[row] <= g.thigh + g.shank + 1e-12, col[row + 1] >= 1e-9]
+            jac = ca.reshape(col[row + 3:row + 12], 3, 3)
+            bound = ca.fabs(ca.det(jac)) / ca.fmax(ca.sumsqr(jac), 1e-300)
+            conds.append(bound >= _SINGULAR)
+        ok.append(ca.mmin(ca.vertcat(*conds)))
+    return ca.Function(f"reach_{stance.value}", [theta], [ca.mmin(ca.vertcat(*ok))],
+                       ["theta"], ["ok"])
+
+
 def chain_function(biped: Biped, first: Stance, n: int, solvers: Mapping[Stance, Algorithm2],
                    name: str | None = None) -> ca.Function:
     """The n-step chain of the module docstring as one Function.
@@ -134,12 +177,16 @@ def chain_function(biped: Biped, first: Stance, n: int, solvers: Mapping[Stance,
 
     Returns:
         Function with one input ``inputs`` (dense: per step p (68), x0 (6), the fixed point's
-        start velocity (3), the sole data (6); then the patches (``MAX_PATCHES``×3,
-        column-major), (R, c, ankle clearance), lbx, ubx, lbg, ubg) and one output
-        ``outputs`` (per step x (6), p (68), the evaluation (49), the KKT residuals (3), and
-        1 when the step keeps its sole heights).
+        start velocity (3), the sole data (6), θ_k without its curves (``STEP_REFERENCE``,
+        the curves' entries unread), the trunk's start angles and rates (6; the first step's,
+        the later ones' come from the impacts), t_p − ζ_{k−1} (1); then the patches
+        (``MAX_PATCHES``×3, column-major), (R, c, ankle clearance), lbx, ubx, lbg, ubg) and
+        one output ``outputs`` (per step x (6), p (68), the evaluation (49), the KKT
+        residuals (3), 1 when the step keeps its sole heights, the swing's and the trunk's
+        control points (21 + 18, column-major), and 1 when its swing is certainly within
+        reach (:func:`reach_function`)).
     """
-    per = _N_P + 6 + 3 + _N_SOLE
+    per = _N_STEP
     a0 = solvers[first]
     ng = a0.problem["g"].numel()
     size = n * per + 3 * MAX_PATCHES + 3 + 12 + 2 * ng
@@ -151,9 +198,11 @@ def chain_function(biped: Biped, first: Stance, n: int, solvers: Mapping[Stance,
     o += 3
     lbx, ubx = inp[o:o + 6], inp[o + 6:o + 12]
     lbg, ubg = inp[o + 12:o + 12 + ng], inp[o + 12 + ng:o + 12 + 2 * ng]
-    outs, lift_v = [], None
+    outs, lift_v, trunk_rate = [], None, None
     stance = first
     heights = sole_heights_function()
+    curves = curve_points()
+    reach = {st: reach_function(biped, st) for st in Stance}
     certs = {st: nlp_certificate(a.problem, f"algorithm2_kkt_{st.value}")
              for st, a in solvers.items()}
     for j in range(n):
@@ -162,10 +211,15 @@ def chain_function(biped: Biped, first: Stance, n: int, solvers: Mapping[Stance,
         p = inp[b:b + _N_P]
         x0 = inp[b + _N_P:b + _N_P + 6]
         v0 = inp[b + _N_P + 6:b + _N_P + 9]
-        sole = inp[b + _N_P + 9:b + per]
+        c = b + _N_P + 9
+        sole = inp[c:c + _N_SOLE]
+        theta = inp[c + _N_SOLE:c + _N_SOLE + _N_REF]
+        c += _N_SOLE + _N_REF
+        trunk0, trunk_v, tp = inp[c:c + 3], inp[c + 3:c + 6], inp[c + 6]
         if lift_v is not None:
             p = ca.vertcat(p[:_LIFT_V.start], lift_v, p[_LIFT_V.stop:])
             sole = ca.vertcat(sole[:2], lift_v[0], sole[3:])
+            trunk0, trunk_v = ca.MX.zeros(3), trunk_rate
         h0 = heights(v0[0], sole, patches, consts)
         p = ca.vertcat(p[:_SOLE.start], ca.if_else(sole[0], h0, p[_SOLE]))
         sol = a2.solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
@@ -174,8 +228,14 @@ def chain_function(biped: Biped, first: Stance, n: int, solvers: Mapping[Stance,
         cert = certs[stance](x, p, sol["lam_x"], sol["lam_g"], lbx, ubx, lbg, ubg)
         h1 = heights(x[0], sole, patches, consts)
         kept = ca.if_else(sole[0], ca.mmin(h1 == h0), 1)
-        outs += [x, p, *ev, *cert, kept]
-        lift_v = ev[1][6:9]
+        pv = _entries
+        swing, trunk = curves(p[pv("lift_off")], p[pv("lift_off_velocity")], p[pv("landing")],
+                              x[:3], x[3:], p[pv("duration")], trunk0, trunk_v, tp,
+                              p[pv("swing_advance")])
+        cv = ca.vertcat(ca.vec(swing), ca.vec(trunk))
+        theta = ca.vertcat(theta[:_N_REF - _N_CURVES], cv)
+        outs += [x, p, *ev, *cert, kept, cv, reach[stance](theta)]
+        lift_v, trunk_rate = ev[1][6:9], ev[1][3:6]
         stance = stance.other
     return ca.Function(name or f"algorithm2_chain_{first.value}_{n}", [inp],
                        [ca.vertcat(*outs)], ["inputs"], ["outputs"])
@@ -238,9 +298,10 @@ def _patches(ground: np.ndarray) -> np.ndarray | None:
 
 def _pack_step(plan: Plan, i: int, biped: Biped, settings: Trajectory, offset: np.ndarray,
                lift: np.ndarray, lift_v: np.ndarray, partial_lift: tuple[float, float] | None,
-               ground: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Plan step i's parameter vector p, sole data, landing foothold and target velocity, as
-    ``nominal._run`` packs them (``lift_v`` the lift-off swing velocity, a placeholder for a
+               ground: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
+    """Plan step i's parameter vector p, sole data and θ_k without its curves, landing
+    foothold, target velocity and t_p − ζ_{k−1}, as ``nominal._run`` packs them (``lift_v`` the lift-off swing velocity, a placeholder for a
     chained step after the first, whose chain fills in its predecessor's)."""
     s = plan.steps[i]
     landing = _landing_foot(plan, i)
@@ -269,7 +330,11 @@ def _pack_step(plan: Plan, i: int, biped: Biped, settings: Trajectory, offset: n
                               touchdown_slope=settings.max_touchdown_slope)
     data = np.array([0.0 if sole is None else 1.0, lift[0], lift_v[0], landing[0], s.duration,
                      1.0 if aware else 0.0])
-    return p, data, landing, target
+    tp = settings.upright_fraction * (s.t_end - s.t_start)
+    x = s.start_state
+    theta = np.concatenate([[s.t_start, s.t_end, s.t_start + tp, x[0], x[1], x[3], x[4],
+                             s.omega], s.foot, s.surface, offset, np.zeros(_N_CURVES)])
+    return p, np.concatenate([data, theta]), landing, target, tp
 
 
 def run_chained(chained: ChainedAlgorithm2, plan: Plan, biped: Biped, settings: Trajectory,
@@ -313,19 +378,19 @@ def run_chained(chained: ChainedAlgorithm2, plan: Plan, biped: Biped, settings: 
             s = plan.steps[j]
             step_lift = lift if j == i else np.array(plan.steps[j - 1].foot)
             partial = first_lift if j == start else None
-            p, data, landing, target = _pack_step(plan, j, biped, settings, offset, step_lift,
-                                                  lift_v if j == i else np.zeros(3), partial,
-                                                  gr)
+            p, data, landing, target, tp = _pack_step(plan, j, biped, settings, offset,
+                                                      step_lift,
+                                                      lift_v if j == i else np.zeros(3),
+                                                      partial, gr)
             guess = guesses[s.index]
             at_guess = guess_velocities is None or j - start < guess_velocities
             x0 = guess if at_guess else np.r_[cold_v, guess[3:]]
-            packed += [p, x0, guess[:3], data]
+            packed += [p, x0, guess[:3], data, trunk0, trunk_v, [tp]]
             meta.append((landing, target))
         out = np.asarray(fn(np.concatenate([*packed, tail]))).ravel()
         for j in range(i, i + n):
             o = out[(j - i) * _N_OUT:(j - i + 1) * _N_OUT]
-            rec = _record(plan, j, biped, settings, offset, o, lift, lift_v, trunk0, trunk_v,
-                          touchdown, *meta[j - i])
+            rec = _record(plan, j, biped, settings, offset, o, touchdown, *meta[j - i])
             if rec is None:
                 return records + rest(j, first_lift if j == start else None)
             records.append(rec)
@@ -336,32 +401,31 @@ def run_chained(chained: ChainedAlgorithm2, plan: Plan, biped: Biped, settings: 
 
 
 def _record(plan: Plan, j: int, biped: Biped, settings: Trajectory, offset: np.ndarray,
-            o: np.ndarray, lift: np.ndarray, lift_v: np.ndarray, trunk0: np.ndarray,
-            trunk_v: np.ndarray, touchdown: Touchdown, landing: np.ndarray,
-            target: np.ndarray) -> StepRecord | None:
+            o: np.ndarray, touchdown: Touchdown, landing: np.ndarray, target: np.ndarray
+            ) -> StepRecord | None:
     """Plan step j's record from its chained output ``o``, or None when the step is not
     accepted (uncertified, its sole heights not kept, or its swing out of reach)."""
     x, p = o[:6], o[6:6 + _N_P]
     e = o[6 + _N_P:6 + _N_P + _N_EVAL]
-    primal, dual, comp, kept = o[6 + _N_P + _N_EVAL:]
+    c = 6 + _N_P + _N_EVAL
+    primal, dual, comp, kept = o[c:c + 4]
     ok, status = certify(lambda *_: (primal, dual, comp), {"x": None, "lam_x": None,
                                                          "lam_g": None},
                          {k: None for k in ("p", "lbx", "ubx", "lbg", "ubg")},
                          dual_tol=_STATIONARITY_TOL, complementarity_tol=1e-6)
     if not ok or kept != 1.0:
         return None
-    sol = StepSolution(x[:3].copy(), x[3:].copy(), float(e[0]), e[1:10].copy(), e[10:13].copy(),
-                       e[13:25].copy(), e[25:37].copy(), e[37:49].copy(), status, -1)
     s = plan.steps[j]
-    swing, trunk, tp = _step_curves(biped, s.t_start, s.t_end, settings.upright_fraction, lift,
-                                    lift_v, trunk0, trunk_v, landing, sol,
-                                    p[_entries("swing_advance")])
-    rec = StepRecord(s.index, s.stance, s.t_start, s.t_end, tp, np.array(s.foot), landing,
-                     swing, trunk, sol.touchdown_velocity, target, sol.post_velocity,
-                     sol.residual, sol.impulse, sol.q, sol.v_minus, sol.v_plus, touchdown,
-                     sol.status, offset, p.copy(), s)
-    try:
-        _check_reach(biped, rec)
-    except UnreachableError:
-        return None
+    curves = o[c + 4:c + 4 + _N_CURVES]
+    rec = StepRecord(s.index, s.stance, s.t_start, s.t_end,
+                     s.t_start + settings.upright_fraction * (s.t_end - s.t_start),
+                     np.array(s.foot), landing, curves[:21].reshape((3, 7), order="F"),
+                     curves[21:].reshape((3, 6), order="F"), x[:3].copy(), target,
+                     e[1:10].copy(), float(e[0]), e[10:13].copy(), e[13:25].copy(),
+                     e[25:37].copy(), e[37:49].copy(), touchdown, status, offset, p.copy(), s)
+    if o[c + 4 + _N_CURVES] != 1.0:  # not certainly within reach: the exact check decides
+        try:
+            _check_reach(biped, rec)
+        except UnreachableError:
+            return None
     return rec
