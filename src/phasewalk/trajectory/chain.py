@@ -57,7 +57,7 @@ from phasewalk.trajectory.nominal import (
     aware_window_height,
     partial_clearance,
 )
-from phasewalk.trajectory.sole import _RAMP, SoleGround, _ankle_x_matrix, ground_patches
+from phasewalk.trajectory.sole import _RAMP, _ankle_x_matrix, ground_patches
 from phasewalk.model.ik import leg_geometry
 from phasewalk.trajectory.step_outputs import (
     _LIMIT_TOL,
@@ -254,6 +254,25 @@ class ChainedAlgorithm2(Mapping[Stance, Algorithm2]):
 
     solvers: Mapping[Stance, Algorithm2]
     chains: Mapping[tuple[Stance, int], ca.Function] = field(repr=False)
+    _tails: dict[tuple[bytes, Trajectory, float], tuple[np.ndarray, np.ndarray] | None] = \
+        field(default_factory=dict, repr=False)
+
+    def tail(self, ground: np.ndarray, settings: Trajectory, sole_length: float
+             ) -> tuple[np.ndarray, np.ndarray] | None:
+        """The ground's patches and the inputs after the steps' (patches, R, c, ankle
+        clearance, bounds) for a ground and settings, kept for the next call (a walk's
+        re-plans share them), or None for a ground of more than ``MAX_PATCHES`` patches."""
+        key = (np.ascontiguousarray(ground, float).tobytes(), settings, sole_length)
+        if key not in self._tails:
+            if len(self._tails) >= 8:  # a few grounds and settings at a time
+                self._tails.clear()
+            padded = _patches(ground)
+            b = Algorithm2.bounds(settings)
+            self._tails[key] = None if padded is None else (ground_patches(ground), np.concatenate(
+                [padded.ravel(order="F"),
+                 [sole_length / 2 + SOLE_REACH_MARGIN, settings.sole_clearance,
+                  settings.clearance], b["lbx"], b["ubx"], b["lbg"], b["ubg"]]))
+        return self._tails[key]
 
     def __getitem__(self, stance: Stance) -> Algorithm2:
         return self.solvers[stance]
@@ -298,7 +317,7 @@ def _patches(ground: np.ndarray) -> np.ndarray | None:
 
 def _pack_step(plan: Plan, i: int, biped: Biped, settings: Trajectory, offset: np.ndarray,
                lift: np.ndarray, lift_v: np.ndarray, partial_lift: tuple[float, float] | None,
-               ground: np.ndarray
+               patches: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
     """Plan step i's parameter vector p, sole data and θ_k without its curves, landing
     foothold, target velocity and t_p − ζ_{k−1}, as ``nominal._run`` packs them (``lift_v`` the lift-off swing velocity, a placeholder for a
@@ -316,9 +335,12 @@ def _pack_step(plan: Plan, i: int, biped: Biped, settings: Trajectory, offset: n
         clear, window = max(lift[2], s.foot[2], landing[2]) + settings.clearance, \
             CLEARANCE_WINDOW
     aware = partial_lift is None
-    sole = SoleGround.of(ground, biped.foot.length, settings.sole_clearance, lift, lift_v,
-                         landing, s.duration, settings.clearance, window if aware else None)
-    if sole is not None and aware:
+    # SoleGround.of's test: the swing passes patches of more than one height
+    reach = biped.foot.length
+    lo, hi = min(lift[0], landing[0]) - reach, max(lift[0], landing[0]) + reach
+    under = patches[(patches[:, 1] > lo) & (patches[:, 0] < hi), 2]
+    has_sole = under.size > 0 and np.ptp(under) != 0.0
+    if has_sole and aware:
         clear = aware_window_height(float(lift[2]), float(landing[2])) + settings.clearance
     p = Algorithm2.parameters(com_position=sw[:3], com_velocity=sw[3:],
                               next_com_velocity=target, stance_ankle=s.foot, landing=landing,
@@ -328,7 +350,7 @@ def _pack_step(plan: Plan, i: int, biped: Biped, settings: Trajectory, offset: n
                                                           for ph in REACH_PHASES]) - offset,
                               clearance_window=window,
                               touchdown_slope=settings.max_touchdown_slope)
-    data = np.array([0.0 if sole is None else 1.0, lift[0], lift_v[0], landing[0], s.duration,
+    data = np.array([1.0 if has_sole else 0.0, lift[0], lift_v[0], landing[0], s.duration,
                      1.0 if aware else 0.0])
     tp = settings.upright_fraction * (s.t_end - s.t_start)
     x = s.start_state
@@ -351,7 +373,7 @@ def run_chained(chained: ChainedAlgorithm2, plan: Plan, biped: Biped, settings: 
     """
     end = len(plan.steps) if stop is None else min(stop, len(plan.steps))
     gr = _ground(plan) if ground is None else ground
-    patches = _patches(gr)
+    cached = chained.tail(gr, settings, biped.foot.length)
     lengths = sorted({n for _, n in chained.chains}, reverse=True)
 
     def rest(i: int, first: tuple[float, float] | None) -> list[StepRecord]:
@@ -360,13 +382,10 @@ def run_chained(chained: ChainedAlgorithm2, plan: Plan, biped: Biped, settings: 
                     chained.solvers, first_lift=first, stop=stop, guesses=guesses,
                     ground=ground, guess_velocities=gv)
 
-    if (touchdown is not Touchdown.OPTIMAL or guesses is None or patches is None
+    if (touchdown is not Touchdown.OPTIMAL or guesses is None or cached is None
             or any(plan.steps[i].index not in guesses for i in range(start, end))):
         return rest(start, first_lift)
-    b = Algorithm2.bounds(settings)
-    tail = np.concatenate([patches.ravel(order="F"),
-                           [biped.foot.length / 2 + SOLE_REACH_MARGIN, settings.sole_clearance,
-                            settings.clearance], b["lbx"], b["ubx"], b["lbg"], b["ubg"]])
+    patches, tail = cached
     cold_v = np.array([0.0, 0.0, -settings.min_touchdown_speed])
     records: list[StepRecord] = []
     i = start
@@ -381,7 +400,7 @@ def run_chained(chained: ChainedAlgorithm2, plan: Plan, biped: Biped, settings: 
             p, data, landing, target, tp = _pack_step(plan, j, biped, settings, offset,
                                                       step_lift,
                                                       lift_v if j == i else np.zeros(3),
-                                                      partial, gr)
+                                                      partial, patches)
             guess = guesses[s.index]
             at_guess = guess_velocities is None or j - start < guess_velocities
             x0 = guess if at_guess else np.r_[cold_v, guess[3:]]
