@@ -10,8 +10,8 @@ from phasewalk.codegen import c_compiler
 from phasewalk.model import load_biped
 from phasewalk.planner import ReplanSolver, plan
 from phasewalk.problem import Stance, load_problem
-from phasewalk.trajectory import complete, generate, regenerate
 from phasewalk.trajectory import chain as chain_module
+from phasewalk.trajectory import complete, generate, regenerate
 from phasewalk.trajectory.sole import SoleGround
 
 needs_cc = pytest.mark.skipif(c_compiler() is None, reason="no C compiler found (gcc/cc/$CC)")
@@ -19,6 +19,7 @@ needs_cc = pytest.mark.skipif(c_compiler() is None, reason="no C compiler found 
 
 @pytest.fixture(scope="module")
 def setup():
+    """The push problem, its robot and its IPOPT nominal."""
     problem = load_problem(bundled_problem("push_recovery.toml"))
     biped = load_biped(problem.urdf_path())
     nominal = generate(plan(problem), biped, problem.trajectory)
@@ -68,6 +69,7 @@ def test_chained_replan_gives_the_python_paths_references(setup, monkeypatch):
     solver = ReplanSolver(r.horizon, r.strategy, problem.planner.gravity)
     s3 = next(s for s in nominal.plan.steps if s.index == 3)
     compared, fallbacks = 0, []
+    stepwise_run = chain_module._run
     for mag, phase in ((0.15, 0.3), (0.2, 0.5), (0.25, 0.7), (0.3, 0.5)):
         t = s3.t_start + phase * s3.duration
         p, dp, _ = nominal.step_reference(3, t)
@@ -77,12 +79,13 @@ def test_chained_replan_gives_the_python_paths_references(setup, monkeypatch):
         stepwise = dict(chained.solvers)
         ref_first = regenerate(nominal, res.plan, biped, from_step=3, solver=stepwise, steps=2)
         ref_full = complete(ref_first, biped, solver=stepwise, previous=nominal)
-        calls = []
+        calls: list[int] = []
+
+        def counted(*args, calls=calls, **kwargs):
+            calls.append(args[4])  # the plan step it starts from
+            return stepwise_run(*args, **kwargs)
+
         with monkeypatch.context() as m:
-            def counted(*args, **kwargs):
-                calls.append(args[4])  # the plan step it starts from
-                return run(*args, **kwargs)
-            run = chain_module._run
             m.setattr(chain_module, "_run", counted)
             first = regenerate(nominal, res.plan, biped, from_step=3, solver=chained, steps=2)
             full = complete(first, biped, solver=chained, previous=nominal)

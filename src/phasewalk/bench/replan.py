@@ -28,6 +28,7 @@ The generated solvers are compiled once into the user's cache (``bench.codegen.c
 from __future__ import annotations
 
 import dataclasses
+import logging
 import time
 from collections.abc import Callable, Mapping
 
@@ -45,14 +46,20 @@ from phasewalk.sim import simulate
 from phasewalk.sim.prospects import predict
 from phasewalk.sim.reference import StepReference
 from phasewalk.sim.result import SimResult
-from phasewalk.sim.walk import (FIRST_STEPS, Replanner, Solvers, collector_paused,
-                                prepared_controller)
+from phasewalk.sim.walk import (
+    FIRST_STEPS,
+    Replanner,
+    Solvers,
+    collector_paused,
+    prepared_controller,
+)
 from phasewalk.trajectory import NominalTrajectory, algorithm2, complete, generate, regenerate
 from phasewalk.trajectory.algorithm2 import Algorithm2, replan_ipopt_options
 from phasewalk.trajectory.chain import ChainedAlgorithm2, chained_algorithm2
 
 __all__ = ["suite"]
 
+_LOG = logging.getLogger(__name__)
 _PROBLEM = "push_recovery.toml"
 _PUSHES = [(mag, phase) for mag in (0.15, 0.2, 0.25, 0.3) for phase in (0.3, 0.5, 0.7, 0.9)]
 
@@ -76,29 +83,24 @@ def _generated(problem: Problem, biped: Biped) -> Solvers | None:
 
 
 def _chained(biped: Biped) -> ChainedAlgorithm2 | None:
-    """The generated Algorithm 2 chains (trajectory.chain; None without a C compiler)."""
-    from phasewalk.codegen import CodegenError, c_compiler
+    """The generated Algorithm 2 chains (trajectory.chain; None, logged, without a C
+    compiler)."""
+    from phasewalk.codegen import compiled_or_fallback
 
-    if c_compiler() is None:
-        return None
-    try:
-        return chained_algorithm2(biped)
-    except CodegenError:
-        return None
+    return compiled_or_fallback(lambda: chained_algorithm2(biped), required=False,
+                                what="the generated Algorithm 2 chains",
+                                fallback="no chained rows", log=_LOG)
 
 
 def _compiled_ipopt(biped: Biped, options: dict[str, object] | None = None
                     ) -> dict[Stance, Algorithm2] | None:
     """IPOPT over compiled callbacks (codegen.compiled_ipopt_algorithm2 with ``options``;
-    None without a C compiler)."""
-    from phasewalk.codegen import CodegenError, c_compiler, compiled_ipopt_algorithm2
+    None, logged, without a C compiler)."""
+    from phasewalk.codegen import compiled_ipopt_algorithm2, compiled_or_fallback
 
-    if c_compiler() is None:
-        return None
-    try:
-        return compiled_ipopt_algorithm2(biped, options)
-    except CodegenError:
-        return None
+    return compiled_or_fallback(lambda: compiled_ipopt_algorithm2(biped, options),
+                                required=False, what="IPOPT over compiled callbacks",
+                                fallback="no compiled-IPOPT rows", log=_LOG)
 
 
 def _events(problem: Problem, nominal: NominalTrajectory) -> list[tuple[float, np.ndarray]]:
@@ -391,6 +393,12 @@ def suite(quick: bool) -> list[Row]:
                 Row("detection -> references of the whole horizon, generated chain, wall",
                     total(c), "generated step by step, wall", total(g), "<= 10 ms", 10e-3),
             ]
+            ca_ = _replan_samples(problem, biped, nominal, gen, rounds, adoption=True,
+                                  a2_solver=chained)
+            rows += [Row(f"detection -> first references with the adoption check (NLP + plan "
+                         f"+ Algorithm 2 x {r.horizon + 3} + 4 predictions), generated chain, "
+                         "thread CPU", Timing.of(ca_["first_cpu"]),
+                         "generated step by step, thread CPU", Timing.of(ga["first_cpu"]))]
     ip_first = f"detection -> references of the re-planned step and the next, IPOPT ({n} pushes)"
     rows += [Row(ip_first + ", wall", Timing.of(ip["first"]), "", None, "<= 10 ms", 10e-3),
              Row(ip_first + ", thread CPU", Timing.of(ip["first_cpu"]), "", None, "<= 10 ms",

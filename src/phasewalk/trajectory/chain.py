@@ -35,6 +35,7 @@ import numpy as np
 from phasewalk.exceptions import UnreachableError
 from phasewalk.kkt import certify, nlp_certificate
 from phasewalk.model import Biped
+from phasewalk.model.ik import leg_geometry
 from phasewalk.planner import Plan
 from phasewalk.problem import Stance, Trajectory
 from phasewalk.trajectory.algorithm2 import (
@@ -58,7 +59,6 @@ from phasewalk.trajectory.nominal import (
     partial_clearance,
 )
 from phasewalk.trajectory.sole import _RAMP, _ankle_x_matrix, ground_patches
-from phasewalk.model.ik import leg_geometry
 from phasewalk.trajectory.step_outputs import (
     _LIMIT_TOL,
     _SINGULAR,
@@ -320,8 +320,9 @@ def _pack_step(plan: Plan, i: int, biped: Biped, settings: Trajectory, offset: n
                patches: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
     """Plan step i's parameter vector p, sole data and θ_k without its curves, landing
-    foothold, target velocity and t_p − ζ_{k−1}, as ``nominal._run`` packs them (``lift_v`` the lift-off swing velocity, a placeholder for a
-    chained step after the first, whose chain fills in its predecessor's)."""
+    foothold, target velocity and t_p − ζ_{k−1}, as ``nominal._run`` packs them (``lift_v``
+    the lift-off swing velocity, a placeholder for a chained step after the first, whose
+    chain fills in its predecessor's)."""
     s = plan.steps[i]
     landing = _landing_foot(plan, i)
     sw = np.array(s.switch_state)
