@@ -11,7 +11,7 @@ from phasewalk.model import load_biped
 from phasewalk.planner import ReplanSolver, plan
 from phasewalk.problem import Stance, load_problem
 from phasewalk.trajectory import chain as chain_module
-from phasewalk.trajectory import complete, generate, regenerate
+from phasewalk.trajectory import chain_run, complete, generate, regenerate
 from phasewalk.trajectory.sole import SoleGround
 
 needs_cc = pytest.mark.skipif(c_compiler() is None, reason="no C compiler found (gcc/cc/$CC)")
@@ -69,7 +69,7 @@ def test_chained_replan_gives_the_python_paths_references(setup, monkeypatch):
     solver = ReplanSolver(r.horizon, r.strategy, problem.planner.gravity)
     s3 = next(s for s in nominal.plan.steps if s.index == 3)
     compared, fallbacks = 0, []
-    stepwise_run = chain_module._run
+    stepwise_run = chain_run._run
     for mag, phase in ((0.15, 0.3), (0.2, 0.5), (0.25, 0.7), (0.3, 0.5)):
         t = s3.t_start + phase * s3.duration
         p, dp, _ = nominal.step_reference(3, t)
@@ -86,7 +86,7 @@ def test_chained_replan_gives_the_python_paths_references(setup, monkeypatch):
             return stepwise_run(*args, **kwargs)
 
         with monkeypatch.context() as m:
-            m.setattr(chain_module, "_run", counted)
+            m.setattr(chain_run, "_run", counted)
             first = regenerate(nominal, res.plan, biped, from_step=3, solver=chained, steps=2)
             full = complete(first, biped, solver=chained, previous=nominal)
         fallbacks.append(calls)

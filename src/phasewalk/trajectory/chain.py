@@ -12,15 +12,15 @@ alternating stance,
     KKT residuals of x_j, and whether h(x_j) = h⁰_j (the fixed point holds after one solve)
 
 and is code-generated with the solvers it calls (:func:`chained_algorithm2`, the cached
-compile of :func:`phasewalk.codegen.cached_library`). :func:`run_chained` is the re-plan path
-through it: it packs the steps' parameters from the plan as ``nominal._run`` does, makes one
-call per chunk of steps (``CHAIN_LENGTHS``), accepts a step when it is certified (the same
-KKT tolerances as :meth:`Algorithm2.solve`), keeps its sole heights and its swing is within
-reach (the same check as ``_run``), and hands every step from the first one that is not
-accepted on to ``_run``, which then does what it always did (the restart, the other starts and
-swing shapes, its error messages). So the chained path gives the Python path's solutions
-whenever it accepts a step (the same generated solver from the same start, to rounding), and
-the Python path's behaviour otherwise.
+compile of :func:`phasewalk.codegen.cached_library`). The re-plan path through it is
+:func:`phasewalk.trajectory.chain_run.run_chained`: it packs the steps' parameters from the
+plan as ``nominal._run`` does, makes one call per chunk of steps (``CHAIN_LENGTHS``), accepts
+a step when it is certified (the same KKT tolerances as :meth:`Algorithm2.solve`), keeps its
+sole heights and its swing is within reach (the same check as ``_run``), and hands every step
+from the first one that is not accepted on to ``_run``, which then does what it always did
+(the restart, the other starts and swing shapes, its error messages). So the chained path
+gives the Python path's solutions whenever it accepts a step (the same generated solver from
+the same start, to rounding), and the Python path's behaviour otherwise.
 """
 
 from __future__ import annotations
@@ -32,45 +32,30 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from phasewalk.exceptions import UnreachableError
-from phasewalk.kkt import certify, nlp_certificate
+from phasewalk.kkt import nlp_certificate
 from phasewalk.model import Biped
 from phasewalk.model.ik import leg_geometry
-from phasewalk.planner import Plan
 from phasewalk.problem import Stance, Trajectory
 from phasewalk.trajectory.algorithm2 import (
     PARAMETERS,
-    REACH_PHASES,
     SOLE_PHASES,
     SOLE_REACH_MARGIN,
     Algorithm2,
-    Touchdown,
     algorithm2,
 )
 from phasewalk.trajectory.curves import CLEARANCE_WINDOW
-from phasewalk.trajectory.nominal import (
-    StepRecord,
-    _check_reach,
-    _ground,
-    _landing_foot,
-    _next_com_velocity,
-    _run,
-    aware_window_height,
-    partial_clearance,
-)
 from phasewalk.trajectory.sole import _RAMP, _ankle_x_matrix, ground_patches
 from phasewalk.trajectory.step_outputs import (
     _LIMIT_TOL,
     _SINGULAR,
     STEP_REFERENCE,
-    com_samples,
     curve_points,
     ik_check,
     step_samples,
 )
 
 __all__ = ["CHAIN_LENGTHS", "MAX_PATCHES", "ChainedAlgorithm2", "chain_function",
-           "chained_algorithm2", "run_chained", "sole_heights_function"]
+           "chained_algorithm2", "reach_function", "sole_heights_function"]
 
 _LOG = logging.getLogger(__name__)
 CHAIN_LENGTHS = (1, 2, 3)
@@ -245,7 +230,7 @@ def chain_function(biped: Biped, first: Stance, n: int, solvers: Mapping[Stance,
 class ChainedAlgorithm2(Mapping[Stance, Algorithm2]):
     """Algorithm 2 per stance (the generated twins, for the steps the chain does not accept)
     plus the generated chains: a ``solver`` for ``generate``/``regenerate``/``complete``, which
-    take the chained path (:func:`run_chained`) with it.
+    take the chained path (:func:`~phasewalk.trajectory.chain_run.run_chained`) with it.
 
     Attributes:
         solvers: Algorithm 2 per stance.
@@ -313,139 +298,3 @@ def _patches(ground: np.ndarray) -> np.ndarray | None:
     p = np.clip(p, -_FAR, _FAR)
     pad = np.tile([_FAR, _FAR, -_FAR], (MAX_PATCHES - len(p), 1))
     return np.vstack([p, pad])
-
-
-def _pack_step(plan: Plan, i: int, biped: Biped, settings: Trajectory, offset: np.ndarray,
-               lift: np.ndarray, lift_v: np.ndarray, partial_lift: tuple[float, float] | None,
-               patches: np.ndarray
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
-    """Plan step i's parameter vector p, sole data and θ_k without its curves, landing
-    foothold, target velocity and t_p − ζ_{k−1}, as ``nominal._run`` packs them (``lift_v``
-    the lift-off swing velocity, a placeholder for a chained step after the first, whose
-    chain fills in its predecessor's)."""
-    s = plan.steps[i]
-    landing = _landing_foot(plan, i)
-    sw = np.array(s.switch_state)
-    sw[:3] -= offset
-    target = _next_com_velocity(plan, i)
-    if partial_lift is not None:
-        clear, window = partial_clearance(partial_lift[0], s.t_start, s.t_end, partial_lift[1],
-                                          s.foot[2], landing, float(lift[2]),
-                                          settings.clearance)
-    else:
-        clear, window = max(lift[2], s.foot[2], landing[2]) + settings.clearance, \
-            CLEARANCE_WINDOW
-    aware = partial_lift is None
-    # SoleGround.of's test: the swing passes patches of more than one height
-    reach = biped.foot.length
-    lo, hi = min(lift[0], landing[0]) - reach, max(lift[0], landing[0]) + reach
-    under = patches[(patches[:, 1] > lo) & (patches[:, 0] < hi), 2]
-    has_sole = under.size > 0 and np.ptp(under) != 0.0
-    if has_sole and aware:
-        clear = aware_window_height(float(lift[2]), float(landing[2])) + settings.clearance
-    p = Algorithm2.parameters(com_position=sw[:3], com_velocity=sw[3:],
-                              next_com_velocity=target, stance_ankle=s.foot, landing=landing,
-                              lift_off=lift, lift_off_velocity=lift_v, duration=s.duration,
-                              clear_height=clear,
-                              hip_samples=com_samples(s, [s.t_start + ph * s.duration
-                                                          for ph in REACH_PHASES]) - offset,
-                              clearance_window=window,
-                              touchdown_slope=settings.max_touchdown_slope)
-    data = np.array([1.0 if has_sole else 0.0, lift[0], lift_v[0], landing[0], s.duration,
-                     1.0 if aware else 0.0])
-    tp = settings.upright_fraction * (s.t_end - s.t_start)
-    x = s.start_state
-    theta = np.concatenate([[s.t_start, s.t_end, s.t_start + tp, x[0], x[1], x[3], x[4],
-                             s.omega], s.foot, s.surface, offset, np.zeros(_N_CURVES)])
-    return p, np.concatenate([data, theta]), landing, target, tp
-
-
-def run_chained(chained: ChainedAlgorithm2, plan: Plan, biped: Biped, settings: Trajectory,
-                offset: np.ndarray, start: int, lift: np.ndarray, lift_v: np.ndarray,
-                trunk0: np.ndarray, trunk_v: np.ndarray, touchdown: Touchdown,
-                first_lift: tuple[float, float] | None = None, stop: int | None = None,
-                guesses: dict[int, np.ndarray] | None = None, ground: np.ndarray | None = None,
-                guess_velocities: int | None = None) -> list[StepRecord]:
-    """``nominal._run`` (same arguments, the solver being ``chained``) through the generated
-    chains (module docstring): the steps it accepts, then ``_run`` from the first it does not.
-
-    Raises:
-        UnreachableError, TrajectoryError: As ``_run`` (raised by it).
-    """
-    end = len(plan.steps) if stop is None else min(stop, len(plan.steps))
-    gr = _ground(plan) if ground is None else ground
-    cached = chained.tail(gr, settings, biped.foot.length)
-    lengths = sorted({n for _, n in chained.chains}, reverse=True)
-
-    def rest(i: int, first: tuple[float, float] | None) -> list[StepRecord]:
-        gv = None if guess_velocities is None else max(guess_velocities - (i - start), 0)
-        return _run(plan, biped, settings, offset, i, lift, lift_v, trunk0, trunk_v, touchdown,
-                    chained.solvers, first_lift=first, stop=stop, guesses=guesses,
-                    ground=ground, guess_velocities=gv)
-
-    if (touchdown is not Touchdown.OPTIMAL or guesses is None or cached is None
-            or any(plan.steps[i].index not in guesses for i in range(start, end))):
-        return rest(start, first_lift)
-    patches, tail = cached
-    cold_v = np.array([0.0, 0.0, -settings.min_touchdown_speed])
-    records: list[StepRecord] = []
-    i = start
-    while i < end:
-        n = next(m for m in lengths if m <= end - i)
-        fn = chained.chains[(plan.steps[i].stance, n)]
-        packed, meta = [], []
-        for j in range(i, i + n):
-            s = plan.steps[j]
-            step_lift = lift if j == i else np.array(plan.steps[j - 1].foot)
-            partial = first_lift if j == start else None
-            p, data, landing, target, tp = _pack_step(plan, j, biped, settings, offset,
-                                                      step_lift,
-                                                      lift_v if j == i else np.zeros(3),
-                                                      partial, patches)
-            guess = guesses[s.index]
-            at_guess = guess_velocities is None or j - start < guess_velocities
-            x0 = guess if at_guess else np.r_[cold_v, guess[3:]]
-            packed += [p, x0, guess[:3], data, trunk0, trunk_v, [tp]]
-            meta.append((landing, target))
-        out = np.asarray(fn(np.concatenate([*packed, tail]))).ravel()
-        for j in range(i, i + n):
-            o = out[(j - i) * _N_OUT:(j - i + 1) * _N_OUT]
-            rec = _record(plan, j, biped, settings, offset, o, touchdown, *meta[j - i])
-            if rec is None:
-                return records + rest(j, first_lift if j == start else None)
-            records.append(rec)
-            lift, lift_v = np.array(plan.steps[j].foot), rec.post_swing_velocity.copy()
-            trunk0, trunk_v = np.zeros(3), rec.post_trunk_rate.copy()
-        i += n
-    return records
-
-
-def _record(plan: Plan, j: int, biped: Biped, settings: Trajectory, offset: np.ndarray,
-            o: np.ndarray, touchdown: Touchdown, landing: np.ndarray, target: np.ndarray
-            ) -> StepRecord | None:
-    """Plan step j's record from its chained output ``o``, or None when the step is not
-    accepted (uncertified, its sole heights not kept, or its swing out of reach)."""
-    x, p = o[:6], o[6:6 + _N_P]
-    e = o[6 + _N_P:6 + _N_P + _N_EVAL]
-    c = 6 + _N_P + _N_EVAL
-    primal, dual, comp, kept = o[c:c + 4]
-    ok, status = certify(lambda *_: (primal, dual, comp), {"x": None, "lam_x": None,
-                                                         "lam_g": None},
-                         {k: None for k in ("p", "lbx", "ubx", "lbg", "ubg")},
-                         dual_tol=_STATIONARITY_TOL, complementarity_tol=1e-6)
-    if not ok or kept != 1.0:
-        return None
-    s = plan.steps[j]
-    curves = o[c + 4:c + 4 + _N_CURVES]
-    rec = StepRecord(s.index, s.stance, s.t_start, s.t_end,
-                     s.t_start + settings.upright_fraction * (s.t_end - s.t_start),
-                     np.array(s.foot), landing, curves[:21].reshape((3, 7), order="F"),
-                     curves[21:].reshape((3, 6), order="F"), x[:3].copy(), target,
-                     e[1:10].copy(), float(e[0]), e[10:13].copy(), e[13:25].copy(),
-                     e[25:37].copy(), e[37:49].copy(), touchdown, status, offset, p.copy(), s)
-    if o[c + 4 + _N_CURVES] != 1.0:  # not certainly within reach: the exact check decides
-        try:
-            _check_reach(biped, rec)
-        except UnreachableError:
-            return None
-    return rec

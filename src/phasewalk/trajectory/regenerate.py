@@ -19,7 +19,8 @@ from phasewalk.model import Biped
 from phasewalk.planner import Plan
 from phasewalk.problem import Trajectory
 from phasewalk.trajectory.algorithm2 import SolverChoice, Touchdown
-from phasewalk.trajectory.chain import ChainedAlgorithm2, run_chained
+from phasewalk.trajectory.chain import ChainedAlgorithm2
+from phasewalk.trajectory.chain_run import run_chained
 from phasewalk.trajectory.nominal import NominalTrajectory, StepRecord, _ground, _run
 
 __all__ = ["GUESSED_VELOCITIES", "complete", "regenerate"]
@@ -96,7 +97,7 @@ def regenerate(nominal: NominalTrajectory, new_plan: Plan, biped: Biped, *,
 def _steps(solver: SolverChoice, *args: Any, **named: Any) -> list[StepRecord]:
     """Algorithm 2 for a run of plan steps (``nominal._run``'s arguments but the solver):
     through the generated chains when ``solver`` is a :class:`ChainedAlgorithm2`
-    (:func:`~phasewalk.trajectory.chain.run_chained`), else step by step."""
+    (:func:`~phasewalk.trajectory.chain_run.run_chained`), else step by step."""
     if isinstance(solver, ChainedAlgorithm2):
         return run_chained(solver, *args, **named)
     plan, biped, settings, offset, start, lift, lift_v, trunk0, trunk_v, touchdown = args
