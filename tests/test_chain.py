@@ -161,3 +161,70 @@ def test_compiled_ipopt_algorithm2(setup):
         x, xr = np.asarray(out["x"]).ravel(), np.asarray(ref["x"]).ravel()
         np.testing.assert_allclose(x[:3], xr[:3], rtol=0, atol=1e-7)
         np.testing.assert_allclose(x[3:], xr[3:], rtol=0, atol=1e-3)
+
+
+@needs_cc
+def test_ipopt_chain_gives_the_step_by_step_ipopt_records(setup):
+    """The chained path with IPOPT (chain_ipopt, compiled callbacks, re-plan options) gives
+    the step-by-step path's records with the same solvers: references to 1e-9, the same
+    statuses."""
+    from phasewalk.codegen import compiled_ipopt_algorithm2
+    from phasewalk.trajectory.algorithm2 import replan_ipopt_options
+    from phasewalk.trajectory.chain_ipopt import ipopt_chained
+
+    problem, biped, nominal = setup
+    solvers = compiled_ipopt_algorithm2(biped, replan_ipopt_options())
+    lean = ipopt_chained(biped, solvers)
+    r = problem.replanning
+    replan = ReplanSolver(r.horizon, r.strategy, problem.planner.gravity)
+    s3 = next(s for s in nominal.plan.steps if s.index == 3)
+    for mag, phase in ((0.15, 0.3), (0.25, 0.7)):
+        t = s3.t_start + phase * s3.duration
+        p, dp, _ = nominal.step_reference(3, t)
+        start = np.r_[p[0:3] + nominal.com_offset, dp[0:3] + [mag, 0.0, 0.0]]
+        res = replan.solve(nominal.plan, problem.planner, r, t, start, step=3,
+                           swing_foot=p[6:9])
+        out = []
+        for solver in (solvers, lean):
+            first = regenerate(nominal, res.plan, biped, from_step=3, solver=solver, steps=2)
+            out.append(complete(first, biped, solver=solver, previous=nominal))
+        for a, b in zip(*(o.steps for o in out), strict=True):
+            np.testing.assert_allclose(a.reference, b.reference, rtol=0, atol=1e-9)
+            assert a.status == b.status
+        assert out[1].steps[-1].status == "Solve_Succeeded"
+
+
+@needs_cc
+@pytest.mark.parametrize("rejected", [0, 1, 3])
+def test_chain_hands_over_to_the_step_by_step_path(setup, monkeypatch, rejected):
+    """A step the chain does not accept (here forced: the re-planned step, the next, or the
+    second of the rest) and the ones after it come from the step-by-step path, with the
+    lift-off state, trunk rates and starts of the accepted steps: the same records."""
+    problem, biped, nominal = setup
+    chained = chain_module.chained_algorithm2(biped)
+    r = problem.replanning
+    replan = ReplanSolver(r.horizon, r.strategy, problem.planner.gravity)
+    s3 = next(s for s in nominal.plan.steps if s.index == 3)
+    t = s3.t_start + 0.5 * s3.duration
+    p, dp, _ = nominal.step_reference(3, t)
+    start = np.r_[p[0:3] + nominal.com_offset, dp[0:3] + [0.2, 0.0, 0.0]]
+    res = replan.solve(nominal.plan, problem.planner, r, t, start, step=3, swing_foot=p[6:9])
+    stepwise = dict(chained.solvers)
+    ref = complete(regenerate(nominal, res.plan, biped, from_step=3, solver=stepwise, steps=2),
+                   biped, solver=stepwise, previous=nominal)
+    record = chain_run._record
+    handed: list[int] = []
+
+    def refuse(plan, j, *args, **kwargs):
+        if j == rejected and not handed:
+            handed.append(j)
+            return None
+        return record(plan, j, *args, **kwargs)
+
+    monkeypatch.setattr(chain_run, "_record", refuse)
+    got = complete(regenerate(nominal, res.plan, biped, from_step=3, solver=chained, steps=2),
+                   biped, solver=chained, previous=nominal)
+    assert handed == [rejected]
+    for a, b in zip(got.steps, ref.steps, strict=True):
+        np.testing.assert_allclose(a.reference, b.reference, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(a.v_plus, b.v_plus, rtol=0, atol=1e-9)

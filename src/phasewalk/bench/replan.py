@@ -56,6 +56,7 @@ from phasewalk.sim.walk import (
 from phasewalk.trajectory import NominalTrajectory, algorithm2, complete, generate, regenerate
 from phasewalk.trajectory.algorithm2 import Algorithm2, replan_ipopt_options
 from phasewalk.trajectory.chain import ChainedAlgorithm2, chained_algorithm2
+from phasewalk.trajectory.chain_ipopt import ipopt_chained
 
 __all__ = ["suite"]
 
@@ -429,4 +430,13 @@ def suite(quick: bool) -> list[Row]:
                  Row("detection -> references of the whole horizon, IPOPT over compiled "
                      "callbacks with the re-plan options, thread CPU", total(cw, "_cpu"),
                      "IPOPT, thread CPU", total(ip, "_cpu"), "<= 10 ms", 10e-3)]
+        cl = _replan_samples(problem, biped, nominal, ipopt, rounds,
+                             a2_solver=ipopt_chained(biped, warm))
+        what = ("detection -> references of the re-planned step and the next, IPOPT over "
+                "compiled callbacks with the re-plan options, chained path (chain_ipopt)")
+        rows += [Row(what + ", thread CPU", Timing.of(cl["first_cpu"]),
+                     "the same solvers step by step, thread CPU", Timing.of(cw["first_cpu"]),
+                     "<= 10 ms", 10e-3),
+                 Row(what + ", wall", Timing.of(cl["first"]), "step by step, wall",
+                     Timing.of(cw["first"]), "<= 10 ms", 10e-3)]
     return rows

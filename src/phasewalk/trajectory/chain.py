@@ -26,8 +26,9 @@ the same start, to rounding), and the Python path's behaviour otherwise.
 from __future__ import annotations
 
 import logging
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -234,11 +235,12 @@ class ChainedAlgorithm2(Mapping[Stance, Algorithm2]):
 
     Attributes:
         solvers: Algorithm 2 per stance.
-        chains: The generated chain Function per (first stance, number of steps).
+        chains: The chain per (first stance, number of steps): a generated Function, or an
+            :class:`~phasewalk.trajectory.chain_ipopt.IpoptChain` (same inputs and outputs).
     """
 
     solvers: Mapping[Stance, Algorithm2]
-    chains: Mapping[tuple[Stance, int], ca.Function] = field(repr=False)
+    chains: Mapping[tuple[Stance, int], Callable[[np.ndarray], Any]] = field(repr=False)
     _tails: dict[tuple[bytes, Trajectory, float], tuple[np.ndarray, np.ndarray] | None] = \
         field(default_factory=dict, repr=False)
 

@@ -135,9 +135,11 @@ def run_chained(chained: ChainedAlgorithm2, plan: Plan, biped: Biped, settings: 
             packed += [p, x0, guess[:3], data, trunk0, trunk_v, [tp]]
             meta.append((landing, target))
         out = np.asarray(fn(np.concatenate([*packed, tail]))).ravel()
+        statuses = getattr(fn, "statuses", None)  # a solver's own (chain_ipopt)
         for j in range(i, i + n):
             o = out[(j - i) * _N_OUT:(j - i + 1) * _N_OUT]
-            rec = _record(plan, j, biped, settings, offset, o, touchdown, *meta[j - i])
+            rec = _record(plan, j, biped, settings, offset, o, touchdown, *meta[j - i],
+                          status=None if statuses is None else statuses[j - i])
             if rec is None:
                 return records + rest(j, first_lift if j == start else None)
             records.append(rec)
@@ -148,20 +150,22 @@ def run_chained(chained: ChainedAlgorithm2, plan: Plan, biped: Biped, settings: 
 
 
 def _record(plan: Plan, j: int, biped: Biped, settings: Trajectory, offset: np.ndarray,
-            o: np.ndarray, touchdown: Touchdown, landing: np.ndarray, target: np.ndarray
-            ) -> StepRecord | None:
+            o: np.ndarray, touchdown: Touchdown, landing: np.ndarray, target: np.ndarray,
+            status: str | None = None) -> StepRecord | None:
     """Plan step j's record from its chained output ``o``, or None when the step is not
-    accepted (uncertified, its sole heights not kept, or its swing out of reach)."""
+    accepted (uncertified, its sole heights not kept, or its swing out of reach);
+    ``status``: the solver's own status to record (else the certificate's)."""
     x, p = o[:6], o[6:6 + _N_P]
     e = o[6 + _N_P:6 + _N_P + _N_EVAL]
     c = 6 + _N_P + _N_EVAL
     primal, dual, comp, kept = o[c:c + 4]
-    ok, status = certify(lambda *_: (primal, dual, comp), {"x": None, "lam_x": None,
+    ok, cert_status = certify(lambda *_: (primal, dual, comp), {"x": None, "lam_x": None,
                                                          "lam_g": None},
                          {k: None for k in ("p", "lbx", "ubx", "lbg", "ubg")},
                          dual_tol=_STATIONARITY_TOL, complementarity_tol=1e-6)
     if not ok or kept != 1.0:
         return None
+    status = status if status is not None else cert_status
     s = plan.steps[j]
     curves = o[c + 4:c + 4 + _N_CURVES]
     rec = StepRecord(s.index, s.stance, s.t_start, s.t_end,

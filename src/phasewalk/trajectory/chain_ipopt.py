@@ -1,0 +1,150 @@
+"""The chained re-plan path for a solver that cannot be code-generated (IPOPT).
+
+:class:`IpoptChain` computes what a generated chain of :mod:`phasewalk.trajectory.chain`
+computes — per step the sole heights of the fixed point's start, one solve, the evaluation,
+the KKT certificate, the heights' check, the curves and the certain reach check, then the next
+step from the impact's swing velocity and trunk rates — with the same input and output
+vectors, in Python around an ``nlpsol`` solver (e.g. IPOPT over compiled callbacks,
+:func:`phasewalk.codegen.compiled_ipopt_algorithm2`), every other Function through a
+preallocated buffer. So :func:`~phasewalk.trajectory.chain_run.run_chained` takes it as it
+takes a generated chain: a step is accepted when the solver reports success and the KKT
+certificate passes, it keeps its sole heights and its swing is within reach; every other step
+goes to the step-by-step path (``nominal._run``), which does what it always did. It saves the
+step-by-step path's Python (the pre-impact check before the solve, the fixed point's
+bookkeeping, the reach check's numpy), not the solver's time.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+
+from phasewalk.buffered import BufferedFunction
+from phasewalk.kkt import nlp_certificate
+from phasewalk.model import Biped
+from phasewalk.problem import Stance
+from phasewalk.trajectory.algorithm2 import Algorithm2
+from phasewalk.trajectory.chain import (
+    _LIFT_V,
+    _N_CURVES,
+    _N_OUT,
+    _N_P,
+    _N_REF,
+    _N_SOLE,
+    _N_STEP,
+    _SOLE,
+    CHAIN_LENGTHS,
+    MAX_PATCHES,
+    ChainedAlgorithm2,
+    _entries,
+    reach_function,
+    sole_heights_function,
+)
+from phasewalk.trajectory.step_outputs import step_curve_points
+
+__all__ = ["IpoptChain", "ipopt_chained"]
+
+_LIFT, _LANDING = _entries("lift_off"), _entries("landing")
+_DURATION, _ADVANCE = _entries("duration"), _entries("swing_advance")
+
+
+class IpoptChain:
+    """n consecutive steps from ``first`` (alternating stance) solved by ``solvers``' nlpsol
+    Functions, with a generated chain's inputs and outputs
+    (:func:`~phasewalk.trajectory.chain.chain_function`).
+
+    Args:
+        biped: The robot.
+        first: Stance of the first step.
+        n: Number of steps.
+        solvers: Algorithm 2 per stance whose solver reports statistics (``success``,
+            ``return_status``).
+        shared: Another chain of the same robot and solvers whose buffered Functions this one
+            shares (they are called one at a time).
+
+    Attributes:
+        statuses: The solver's return status of each step solved in the last call.
+    """
+
+    __slots__ = ("_certificates", "_heights", "_reach", "biped", "first", "n", "solvers",
+                 "statuses")
+
+    def __init__(self, biped: Biped, first: Stance, n: int,
+                 solvers: Mapping[Stance, Algorithm2], shared: IpoptChain | None = None
+                 ) -> None:
+        self.biped, self.first, self.n, self.solvers = biped, first, n, solvers
+        self.statuses: list[str] = []
+        if shared is not None:
+            self._heights, self._reach = shared._heights, shared._reach
+            self._certificates = shared._certificates
+            return
+        self._heights = BufferedFunction(sole_heights_function())
+        self._reach = {s: BufferedFunction(reach_function(biped, s)) for s in Stance}
+        self._certificates = {s: BufferedFunction(nlp_certificate(
+            a.problem, f"algorithm2_kkt_{s.value}")) for s, a in solvers.items()}
+
+    def __call__(self, inputs: np.ndarray) -> np.ndarray:
+        """The chain's output vector for its input vector (see ``chain_function``)."""
+        inp = np.asarray(inputs, dtype=float).ravel()
+        ng = self.solvers[self.first].problem["g"].numel()
+        o = self.n * _N_STEP
+        patches = inp[o:o + 3 * MAX_PATCHES]
+        consts = inp[o + 3 * MAX_PATCHES:o + 3 * MAX_PATCHES + 3]
+        o += 3 * MAX_PATCHES + 3
+        bounds = {"lbx": inp[o:o + 6], "ubx": inp[o + 6:o + 12],
+                  "lbg": inp[o + 12:o + 12 + ng], "ubg": inp[o + 12 + ng:o + 12 + 2 * ng]}
+        out = np.zeros(self.n * _N_OUT)
+        self.statuses = []
+        lift_v = trunk_rate = None
+        stance = self.first
+        for j in range(self.n):
+            b = j * _N_STEP
+            p = inp[b:b + _N_P].copy()
+            x0, v0 = inp[b + _N_P:b + _N_P + 6], inp[b + _N_P + 6:b + _N_P + 9]
+            c = b + _N_P + 9
+            sole = inp[c:c + _N_SOLE].copy()
+            theta = inp[c + _N_SOLE:c + _N_SOLE + _N_REF].copy()
+            c += _N_SOLE + _N_REF
+            trunk0, trunk_v, tp = inp[c:c + 3], inp[c + 3:c + 6], float(inp[c + 6])
+            if lift_v is not None:
+                p[_LIFT_V], sole[2] = lift_v, lift_v[0]
+                trunk0, trunk_v = np.zeros(3), trunk_rate
+            if sole[0]:
+                (h0,) = self._heights(v0[0], sole, patches, consts)
+                p[_SOLE] = h0
+            a2 = self.solvers[stance]
+            sol = a2.solver(x0=x0, p=p, **bounds)
+            stats = a2.solver.stats()
+            self.statuses.append(str(stats.get("return_status", "unknown")))
+            x = np.asarray(sol["x"]).ravel()
+            ev = a2.calls.evaluate(x, p) if a2.calls is not None else []
+            cert = self._certificates[stance](x, p, sol["lam_x"], sol["lam_g"], **bounds)
+            if not stats.get("success", False):
+                cert = [np.array([np.inf])] * 3
+            kept = 1.0
+            if sole[0]:
+                (h1,) = self._heights(x[0], sole, patches, consts)
+                kept = float(np.array_equal(h1, p[_SOLE]))
+            swing, trunk = step_curve_points(self.biped, p[_LIFT], p[_LIFT_V], p[_LANDING],
+                                             x[:3], x[3:], p[_DURATION], trunk0, trunk_v, tp,
+                                             p[_ADVANCE])
+            curves = np.r_[swing.ravel(order="F"), trunk.ravel(order="F")]
+            theta[-_N_CURVES:] = curves
+            (reach,) = self._reach[stance](theta)
+            out[j * _N_OUT:(j + 1) * _N_OUT] = np.concatenate(
+                [x, p, *ev, *cert, [kept], curves, reach])
+            if cert[0][0] == np.inf:  # the later steps are not read (run_chained stops here)
+                break
+            lift_v, trunk_rate = ev[1][6:9], ev[1][3:6]
+            stance = stance.other
+        return out
+
+
+def ipopt_chained(biped: Biped, solvers: Mapping[Stance, Algorithm2],
+                  lengths: tuple[int, ...] = CHAIN_LENGTHS) -> ChainedAlgorithm2:
+    """``solvers`` (e.g. compiled IPOPT) with :class:`IpoptChain` chains of ``lengths``, for
+    ``regenerate``/``complete``."""
+    base = IpoptChain(biped, Stance.LEFT, lengths[0], solvers)
+    chains = {(s, n): IpoptChain(biped, s, n, solvers, base) for s in Stance for n in lengths}
+    return ChainedAlgorithm2(dict(solvers), chains)  # type: ignore[arg-type]
