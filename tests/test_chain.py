@@ -228,3 +228,19 @@ def test_chain_hands_over_to_the_step_by_step_path(setup, monkeypatch, rejected)
     for a, b in zip(got.steps, ref.steps, strict=True):
         np.testing.assert_allclose(a.reference, b.reference, rtol=0, atol=1e-9)
         np.testing.assert_allclose(a.v_plus, b.v_plus, rtol=0, atol=1e-9)
+
+
+def test_sole_selection_picks_the_least_slack_rows():
+    """The selection matrix's rows are the k smallest slacks in order, the first of equal
+    ones (numpy's stable argsort), one 1 per row."""
+    k = chain_module.SUBSET_ROWS
+    fn = chain_module.sole_selection(k)
+    rng = np.random.default_rng(5)
+    for trial in range(20):
+        slack = rng.uniform(-0.01, 0.2, 24)
+        if trial % 2:
+            slack[[3, 17]] = slack.min() - 0.001  # a tie at the least
+        got = np.asarray(fn(slack))
+        want = np.zeros((k, 24))
+        want[np.arange(k), np.argsort(slack, kind="stable")[:k]] = 1.0
+        np.testing.assert_array_equal(got, want)

@@ -84,7 +84,7 @@ from phasewalk.trajectory.curves import (
 __all__ = ["KNEE_MARGIN", "LIFT_OFF_TOLERANCE", "PARAMETERS", "REACH_PHASES", "SHAPE_WEIGHT",
            "SOLE_PHASES", "SOLE_RAMP", "SOLE_REACH_MARGIN",
            "Algorithm2", "SolverChoice", "StepSolution", "Touchdown", "algorithm2",
-           "default_options", "replan_ipopt_options"]
+           "default_options", "replan_ipopt_options", "sole_subset_problem"]
 
 SolverChoice: TypeAlias = "str | ca.Function | Mapping[Stance, ca.Function | Algorithm2]"
 """An ``nlpsol`` plugin name, a solver Function (e.g. a generated twin), or one per stance;
@@ -452,6 +452,32 @@ def default_options(solver: str) -> dict[str, Any]:
                                                             "print_header": False,
                                                             "error_on_fail": False}}
     return {"print_time": False}
+
+
+def sole_subset_problem(problem: Mapping[str, ca.SX], k: int) -> dict[str, ca.SX]:
+    """The NLP with only k of its sole-clearance rows, chosen by a parameter.
+
+    g keeps every row before the sole rows and replaces the ``len(SOLE_PHASES)`` sole rows by
+    S (z_Sw(s_j) − h_j)_j, S a k × ``len(SOLE_PHASES)`` selection matrix (one 1 per row)
+    appended to p (column-major): the QP sub-problems of an SQP then have k instead of 24
+    sole rows (the 6 × 43 problem's QR is dense, 49 × 49). A point this NLP solves is a
+    solution of the full NLP when it passes the full NLP's KKT certificate with the
+    dropped rows' multipliers zero (the sole rows are linear in x, so a row that holds with a
+    zero multiplier changes neither stationarity nor feasibility).
+
+    Args:
+        problem: The Algorithm 2 problem dict (:attr:`Algorithm2.problem`).
+        k: Number of sole rows kept.
+
+    Returns:
+        The problem dict {x, p, f, g}; bounds of its rows: those of the full problem's rows
+        before the sole rows, then 0 ≤ row (k).
+    """
+    g, n = problem["g"], len(SOLE_PHASES)
+    head = g.numel() - n
+    select = ca.SX.sym("sole_rows", k, n)
+    return {"x": problem["x"], "p": ca.vertcat(problem["p"], ca.vec(select)),
+            "f": problem["f"], "g": ca.vertcat(g[:head], select @ g[head:])}
 
 
 def replan_ipopt_options() -> dict[str, Any]:

@@ -43,6 +43,7 @@ from phasewalk.trajectory.algorithm2 import (
     SOLE_REACH_MARGIN,
     Algorithm2,
     algorithm2,
+    sole_subset_problem,
 )
 from phasewalk.trajectory.curves import CLEARANCE_WINDOW
 from phasewalk.trajectory.sole import _RAMP, _ankle_x_matrix, ground_patches
@@ -55,15 +56,20 @@ from phasewalk.trajectory.step_outputs import (
     step_samples,
 )
 
-__all__ = ["CHAIN_LENGTHS", "MAX_PATCHES", "ChainedAlgorithm2", "chain_function",
-           "chained_algorithm2", "reach_function", "sole_heights_function"]
+__all__ = ["CHAIN_LENGTHS", "MAX_PATCHES", "SUBSET_ROWS", "ChainedAlgorithm2",
+           "chain_function", "chained_algorithm2", "reach_function", "sole_heights_function",
+           "sole_selection"]
 
 _LOG = logging.getLogger(__name__)
 CHAIN_LENGTHS = (1, 2, 3)
 """Numbers of consecutive steps one generated call solves (per starting stance); a longer
 run of steps is split into calls of the longest that fits."""
 MAX_PATCHES = 24
-"""Ground patches the generated heights take (padded); a ground with more is not chained."""
+SUBSET_ROWS = 3
+"""Sole rows k of a chained step's first solve (:func:`chain_function`'s ``subsets``):
+measured on the re-plan bench's 30 solves (symbolic sqpmethod), k = 2–6 all certified on the
+full NLP on 29 (the 30th fails with all rows too), 0.88–0.97 against 1.40 ms per solve, the
+same points to 2.3e-10.""""""Ground patches the generated heights take (padded); a ground with more is not chained."""
 
 _N_P = sum(n for _, n in PARAMETERS)
 _N_EVAL = 1 + 9 + 3 + 12 + 12 + 12  # residual, post velocity, impulse, q, v⁻, v⁺
@@ -149,8 +155,55 @@ def reach_function(biped: Biped, stance: Stance) -> ca.Function:
                        ["theta"], ["ok"])
 
 
+def sole_selection(k: int) -> ca.Function:
+    """``sole_selection``: the k × 24 selection matrix (:func:`sole_subset_problem`) of the
+    k sole rows with the smallest slack (the first of equal ones), from the slacks (24)."""
+    slack = ca.SX.sym("slack", len(SOLE_PHASES))
+    rows, masked = [], slack
+    for _ in range(k):
+        least = ca.mmin(masked)
+        taken, first = ca.SX(0), []
+        for j in range(slack.numel()):
+            pick = (masked[j] == least) * (1 - taken)
+            first.append(pick)
+            taken = taken + pick
+        pick = ca.vertcat(*first)
+        rows.append(pick.T)
+        masked = masked + pick * _FAR
+    return ca.Function("sole_selection", [slack], [ca.vertcat(*rows)], ["slack"], ["select"])
+
+
+def _subset_first(subset: tuple[ca.Function, int], a2: Algorithm2, cert: ca.Function,
+                  x0: ca.MX, p: ca.MX, bounds: tuple[ca.MX, ...]
+                  ) -> tuple[ca.MX, ca.MX, ca.MX]:
+    """x, λ_x, λ_g of one step: the NLP with the k sole rows of least slack at x0
+    (``subset`` = (its solver, k)), accepted when it passes the full NLP's KKT certificate
+    (the tolerances of ``Algorithm2.solve``), else (and only then evaluated) the full NLP's
+    solve from x0 — the step-by-step path's solve."""
+    solver, k = subset
+    lbx, ubx, lbg, ubg = bounds
+    problem = a2.problem
+    n = len(SOLE_PHASES)
+    head = problem["g"].numel() - n
+    rows = ca.Function("sole_rows", [problem["x"], problem["p"]], [problem["g"][head:]])
+    select = sole_selection(k)(rows(x0, p) - lbg[head:])
+    sub = solver(x0=x0, p=ca.vertcat(p, ca.vec(select)), lbx=lbx, ubx=ubx,
+                 lbg=ca.vertcat(lbg[:head], ca.DM.zeros(k)),
+                 ubg=ca.vertcat(ubg[:head], ca.DM.inf(k)))
+    lam_g = ca.vertcat(sub["lam_g"][:head], select.T @ sub["lam_g"][head:])
+    primal, dual, comp = cert(sub["x"], p, sub["lam_x"], lam_g, lbx, ubx, lbg, ubg)
+    ok = ca.logic_and(ca.logic_and(primal <= 1e-8, dual <= _STATIONARITY_TOL), comp <= 1e-6)
+    full = a2.solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    both = ca.if_else(ok, ca.vertcat(sub["x"], sub["lam_x"], lam_g),
+                      ca.vertcat(full["x"], full["lam_x"], full["lam_g"]), True)
+    nx = problem["x"].numel()
+    return both[:nx], both[nx:2 * nx], both[2 * nx:]
+
+
 def chain_function(biped: Biped, first: Stance, n: int, solvers: Mapping[Stance, Algorithm2],
-                   name: str | None = None) -> ca.Function:
+                   name: str | None = None,
+                   subsets: Mapping[Stance, tuple[ca.Function, int]] | None = None
+                   ) -> ca.Function:
     """The n-step chain of the module docstring as one Function.
 
     Args:
@@ -160,6 +213,10 @@ def chain_function(biped: Biped, first: Stance, n: int, solvers: Mapping[Stance,
         solvers: Per stance the (symbolic, code-generatable) Algorithm 2 whose ``solver``
             and ``evaluate`` the chain calls.
         name: Function name; None for ``algorithm2_chain_<first>_<n>``.
+        subsets: Per stance the solver of :func:`sole_subset_problem` and its k: each step
+            first solves with only the k sole rows of least slack at its start (QPs of 6 +
+            19 + k instead of 6 + 43 rows), the full NLP only when that point fails the full
+            KKT certificate. None: the full NLP.
 
     Returns:
         Function with one input ``inputs`` (dense: per step p (68), x0 (6), the fixed point's
@@ -208,10 +265,14 @@ def chain_function(biped: Biped, first: Stance, n: int, solvers: Mapping[Stance,
             trunk0, trunk_v = ca.MX.zeros(3), trunk_rate
         h0 = heights(v0[0], sole, patches, consts)
         p = ca.vertcat(p[:_SOLE.start], ca.if_else(sole[0], h0, p[_SOLE]))
-        sol = a2.solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-        x = sol["x"]
+        if subsets is None:
+            sol = a2.solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+            x, lam_x, lam_g = sol["x"], sol["lam_x"], sol["lam_g"]
+        else:
+            x, lam_x, lam_g = _subset_first(subsets[stance], a2, certs[stance], x0, p,
+                                            (lbx, ubx, lbg, ubg))
         ev = a2.evaluate(x, p)
-        cert = certs[stance](x, p, sol["lam_x"], sol["lam_g"], lbx, ubx, lbg, ubg)
+        cert = certs[stance](x, p, lam_x, lam_g, lbx, ubx, lbg, ubg)
         h1 = heights(x[0], sole, patches, consts)
         kept = ca.if_else(sole[0], ca.mmin(h1 == h0), 1)
         pv = _entries
@@ -271,10 +332,12 @@ class ChainedAlgorithm2(Mapping[Stance, Algorithm2]):
         return len(self.solvers)
 
 
-def chained_algorithm2(biped: Biped, lengths: tuple[int, ...] = CHAIN_LENGTHS
-                       ) -> ChainedAlgorithm2:
+def chained_algorithm2(biped: Biped, lengths: tuple[int, ...] = CHAIN_LENGTHS,
+                       subset_rows: int | None = SUBSET_ROWS) -> ChainedAlgorithm2:
     """The generated Algorithm 2 twins and chains of a robot, from one cached library
-    (``phasewalk.codegen.cached_library``: compiled once per source, ~1 min).
+    (``phasewalk.codegen.cached_library``: compiled once per source, ~1–2 min);
+    ``subset_rows``: k of the chains' first solves (:func:`chain_function`), None for the
+    full NLP only.
 
     Raises:
         CodegenError: If there is no C compiler or generating or compiling fails (callers
@@ -282,8 +345,14 @@ def chained_algorithm2(biped: Biped, lengths: tuple[int, ...] = CHAIN_LENGTHS
     """
     from phasewalk.codegen import algorithm2_sqp_options, cached_library
 
-    sym = {s: algorithm2(biped, s, "sqpmethod", algorithm2_sqp_options()) for s in Stance}
-    chains = [chain_function(biped, s, n, sym) for s in Stance for n in lengths]
+    opts = algorithm2_sqp_options()
+    sym = {s: algorithm2(biped, s, "sqpmethod", opts) for s in Stance}
+    subsets = None if subset_rows is None else {
+        s: (ca.nlpsol(f"algorithm2_subset_{s.value}", "sqpmethod",
+                      sole_subset_problem(a.problem, subset_rows), opts), subset_rows)
+        for s, a in sym.items()}
+    chains = [chain_function(biped, s, n, sym, subsets=subsets) for s in Stance
+              for n in lengths]
     lib = cached_library([*(a.solver for a in sym.values()), *chains], "phasewalk_chain")
     twins = {s: algorithm2(biped, s, lib.load(a.solver.name())) for s, a in sym.items()}
     loaded = {(s, n): lib.load(f"algorithm2_chain_{s.value}_{n}") for s in Stance
