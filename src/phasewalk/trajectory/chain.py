@@ -58,18 +58,20 @@ from phasewalk.trajectory.step_outputs import (
 
 __all__ = ["CHAIN_LENGTHS", "MAX_PATCHES", "SUBSET_ROWS", "ChainedAlgorithm2",
            "chain_function", "chained_algorithm2", "reach_function", "sole_heights_function",
-           "sole_selection"]
+           "sole_selection", "subset_first_function"]
 
 _LOG = logging.getLogger(__name__)
 CHAIN_LENGTHS = (1, 2, 3)
 """Numbers of consecutive steps one generated call solves (per starting stance); a longer
 run of steps is split into calls of the longest that fits."""
 MAX_PATCHES = 24
+"""Ground patches the generated heights take (padded); a ground with more is not chained."""
 SUBSET_ROWS = 3
-"""Sole rows k of a chained step's first solve (:func:`chain_function`'s ``subsets``):
-measured on the re-plan bench's 30 solves (symbolic sqpmethod), k = 2–6 all certified on the
-full NLP on 29 (the 30th fails with all rows too), 0.88–0.97 against 1.40 ms per solve, the
-same points to 2.3e-10.""""""Ground patches the generated heights take (padded); a ground with more is not chained."""
+"""Sole rows k of a chained step's first solve from the old solution (the re-planned step
+and the next; :func:`chain_function`'s ``subsets``). Measured on the re-plan bench's 30 such
+solves (symbolic sqpmethod): k = 2–6 all give points the full NLP's certificate accepts on 29
+(the 30th fails with all rows too), 0.88–0.97 against 1.40 ms per solve, the same points to
+2.3e-10."""
 
 _N_P = sum(n for _, n in PARAMETERS)
 _N_EVAL = 1 + 9 + 3 + 12 + 12 + 12  # residual, post velocity, impulse, q, v⁻, v⁺
@@ -78,7 +80,8 @@ _N_CURVES = 21 + 18  # the swing's and the trunk's control points
 # x, p, evaluation, KKT residuals, heights kept, curves, reach certainly kept
 _N_OUT = 6 + _N_P + _N_EVAL + 3 + 1 + _N_CURVES + 1
 _N_SOLE = 6  # has_sole, lift x, lift ẋ, landing x, T, has_window
-_N_STEP = _N_P + 6 + 3 + _N_SOLE + _N_REF + 6 + 1  # ... θ, trunk start and rate, t_p − t_start
+# p, x0, v0, sole data, θ, trunk start and rate, t_p − t_start, whether x0 is the old solution
+_N_STEP = _N_P + 6 + 3 + _N_SOLE + _N_REF + 6 + 1 + 1
 _REACH_SAMPLES = 11  # as nominal._check_reach
 _STATIONARITY_TOL = 1e-8  # as Algorithm2.solve for a solver without statistics
 _FAR = 1e9  # [m] stands for ±inf in the generated patches
@@ -173,18 +176,27 @@ def sole_selection(k: int) -> ca.Function:
     return ca.Function("sole_selection", [slack], [ca.vertcat(*rows)], ["slack"], ["select"])
 
 
-def _subset_first(subset: tuple[ca.Function, int], a2: Algorithm2, cert: ca.Function,
-                  x0: ca.MX, p: ca.MX, bounds: tuple[ca.MX, ...]
-                  ) -> tuple[ca.MX, ca.MX, ca.MX]:
-    """x, λ_x, λ_g of one step: the NLP with the k sole rows of least slack at x0
-    (``subset`` = (its solver, k)), accepted when it passes the full NLP's KKT certificate
-    (the tolerances of ``Algorithm2.solve``), else (and only then evaluated) the full NLP's
-    solve from x0 — the step-by-step path's solve."""
+def subset_first_function(subset: tuple[ca.Function, int], a2: Algorithm2,
+                          cert: ca.Function) -> ca.Function:
+    """``subset_first_<stance>``: x, λ_x, λ_g (one vector) of one step from inputs x0, p,
+    lbx, ubx, lbg, ubg and ``at_old``. When x0 is the step's old solution (``at_old`` = 1),
+    the NLP with the k sole rows of least slack at x0 (``subset`` = (its solver, k)),
+    accepted when it passes the full NLP's KKT certificate (the tolerances of
+    ``Algorithm2.solve``); else, or when that point fails, the full NLP's solve from x0 (the
+    step-by-step path's solve). Each branch is a called Function (``Function.if_else``), so
+    only the one taken is evaluated. (From a naive start the rows of least slack are seldom
+    those active at the solution: measured, the whole horizon took 12.6 instead of 9.1 ms.)"""
     solver, k = subset
-    lbx, ubx, lbg, ubg = bounds
     problem = a2.problem
-    n = len(SOLE_PHASES)
-    head = problem["g"].numel() - n
+    nx, ng = problem["x"].numel(), problem["g"].numel()
+    head = ng - len(SOLE_PHASES)
+    x0, p = ca.MX.sym("x0", nx), ca.MX.sym("p", problem["p"].numel())
+    lbx, ubx = ca.MX.sym("lbx", nx), ca.MX.sym("ubx", nx)
+    lbg, ubg = ca.MX.sym("lbg", ng), ca.MX.sym("ubg", ng)
+    args = [x0, p, lbx, ubx, lbg, ubg]
+    full = a2.solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    full_fn = ca.Function(f"full_{a2.stance.value}", args,
+                          [ca.vertcat(full["x"], full["lam_x"], full["lam_g"])])
     rows = ca.Function("sole_rows", [problem["x"], problem["p"]], [problem["g"][head:]])
     select = sole_selection(k)(rows(x0, p) - lbg[head:])
     sub = solver(x0=x0, p=ca.vertcat(p, ca.vec(select)), lbx=lbx, ubx=ubx,
@@ -193,11 +205,16 @@ def _subset_first(subset: tuple[ca.Function, int], a2: Algorithm2, cert: ca.Func
     lam_g = ca.vertcat(sub["lam_g"][:head], select.T @ sub["lam_g"][head:])
     primal, dual, comp = cert(sub["x"], p, sub["lam_x"], lam_g, lbx, ubx, lbg, ubg)
     ok = ca.logic_and(ca.logic_and(primal <= 1e-8, dual <= _STATIONARITY_TOL), comp <= 1e-6)
-    full = a2.solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-    both = ca.if_else(ok, ca.vertcat(sub["x"], sub["lam_x"], lam_g),
-                      ca.vertcat(full["x"], full["lam_x"], full["lam_g"]), True)
-    nx = problem["x"].numel()
-    return both[:nx], both[nx:2 * nx], both[2 * nx:]
+    y = ca.MX.sym("y", 2 * nx + ng)
+    keep = ca.Function("keep", [y, *args], [y])
+    full_y = ca.Function("full_y", [y, *args], [full_fn(*args)])
+    pick = ca.Function.if_else(f"subset_or_full_{a2.stance.value}", keep, full_y)
+    first = ca.Function(f"subset_{a2.stance.value}", args, [pick(
+        ok, ca.vertcat(sub["x"], sub["lam_x"], lam_g), *args)])
+    at_old = ca.MX.sym("at_old")
+    start = ca.Function.if_else(f"subset_at_old_{a2.stance.value}", first, full_fn)
+    return ca.Function(f"subset_first_{a2.stance.value}", [*args, at_old],
+                       [start(at_old, *args)])
 
 
 def chain_function(biped: Biped, first: Stance, n: int, solvers: Mapping[Stance, Algorithm2],
@@ -222,7 +239,8 @@ def chain_function(biped: Biped, first: Stance, n: int, solvers: Mapping[Stance,
         Function with one input ``inputs`` (dense: per step p (68), x0 (6), the fixed point's
         start velocity (3), the sole data (6), θ_k without its curves (``STEP_REFERENCE``,
         the curves' entries unread), the trunk's start angles and rates (6; the first step's,
-        the later ones' come from the impacts), t_p − ζ_{k−1} (1); then the patches
+        the later ones' come from the impacts), t_p − ζ_{k−1} (1), 1 when x0 is the step's
+        old solution (1; ``subsets``); then the patches
         (``MAX_PATCHES``×3, column-major), (R, c, ankle clearance), lbx, ubx, lbg, ubg) and
         one output ``outputs`` (per step x (6), p (68), the evaluation (49), the KKT
         residuals (3), 1 when the step keeps its sole heights, the swing's and the trunk's
@@ -248,6 +266,8 @@ def chain_function(biped: Biped, first: Stance, n: int, solvers: Mapping[Stance,
     reach = {st: reach_function(biped, st) for st in Stance}
     certs = {st: nlp_certificate(a.problem, f"algorithm2_kkt_{st.value}")
              for st, a in solvers.items()}
+    firsts = None if subsets is None else {
+        st: subset_first_function(subsets[st], solvers[st], certs[st]) for st in Stance}
     for j in range(n):
         a2 = solvers[stance]
         b = j * per
@@ -258,7 +278,7 @@ def chain_function(biped: Biped, first: Stance, n: int, solvers: Mapping[Stance,
         sole = inp[c:c + _N_SOLE]
         theta = inp[c + _N_SOLE:c + _N_SOLE + _N_REF]
         c += _N_SOLE + _N_REF
-        trunk0, trunk_v, tp = inp[c:c + 3], inp[c + 3:c + 6], inp[c + 6]
+        trunk0, trunk_v, tp, at_old = inp[c:c + 3], inp[c + 3:c + 6], inp[c + 6], inp[c + 7]
         if lift_v is not None:
             p = ca.vertcat(p[:_LIFT_V.start], lift_v, p[_LIFT_V.stop:])
             sole = ca.vertcat(sole[:2], lift_v[0], sole[3:])
@@ -269,8 +289,8 @@ def chain_function(biped: Biped, first: Stance, n: int, solvers: Mapping[Stance,
             sol = a2.solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
             x, lam_x, lam_g = sol["x"], sol["lam_x"], sol["lam_g"]
         else:
-            x, lam_x, lam_g = _subset_first(subsets[stance], a2, certs[stance], x0, p,
-                                            (lbx, ubx, lbg, ubg))
+            both = firsts[stance](x0, p, lbx, ubx, lbg, ubg, at_old)
+            x, lam_x, lam_g = both[:6], both[6:12], both[12:]
         ev = a2.evaluate(x, p)
         cert = certs[stance](x, p, lam_x, lam_g, lbx, ubx, lbg, ubg)
         h1 = heights(x[0], sole, patches, consts)

@@ -132,7 +132,7 @@ def run_chained(chained: ChainedAlgorithm2, plan: Plan, biped: Biped, settings: 
             guess = guesses[s.index]
             at_guess = guess_velocities is None or j - start < guess_velocities
             x0 = guess if at_guess else np.r_[cold_v, guess[3:]]
-            packed += [p, x0, guess[:3], data, trunk0, trunk_v, [tp]]
+            packed += [p, x0, guess[:3], data, trunk0, trunk_v, [tp, 1.0 if at_guess else 0.0]]
             meta.append((landing, target))
         out = np.asarray(fn(np.concatenate([*packed, tail]))).ravel()
         statuses = getattr(fn, "statuses", None)  # a solver's own (chain_ipopt)
