@@ -244,3 +244,16 @@ def test_sole_selection_picks_the_least_slack_rows():
         want = np.zeros((k, 24))
         want[np.arange(k), np.argsort(slack, kind="stable")[:k]] = 1.0
         np.testing.assert_array_equal(got, want)
+
+
+def test_packed_parameters_are_algorithm2s(setup):
+    """The chained path's parameter vector of a step is Algorithm2.parameters' (the records'
+    own, packed by nominal._run) for the nominal's steps after the first."""
+    problem, biped, nominal = setup
+    patches = chain_module.ground_patches(nominal.ground)
+    for i in range(1, len(nominal.steps)):
+        prev, rec = nominal.steps[i - 1], nominal.steps[i]
+        p, *_ = chain_run._pack_step(nominal.plan, i, biped, problem.trajectory,
+                                     nominal.com_offset, np.array(prev.stance_ankle),
+                                     prev.post_swing_velocity, None, patches)
+        np.testing.assert_array_equal(p[:-24], rec.parameters[:-24])

@@ -17,7 +17,11 @@ from phasewalk.kkt import certify
 from phasewalk.model import Biped
 from phasewalk.planner import Plan
 from phasewalk.problem import Trajectory
-from phasewalk.trajectory.algorithm2 import REACH_PHASES, Algorithm2, Touchdown
+from phasewalk.trajectory.algorithm2 import (
+    REACH_PHASES,
+    SOLE_PHASES,
+    Touchdown,
+)
 from phasewalk.trajectory.chain import (
     _N_CURVES,
     _N_EVAL,
@@ -26,7 +30,7 @@ from phasewalk.trajectory.chain import (
     _STATIONARITY_TOL,
     ChainedAlgorithm2,
 )
-from phasewalk.trajectory.curves import CLEARANCE_WINDOW
+from phasewalk.trajectory.curves import CLEARANCE_WINDOW, SWING_ADVANCE
 from phasewalk.trajectory.nominal import (
     StepRecord,
     _check_reach,
@@ -40,6 +44,9 @@ from phasewalk.trajectory.nominal import (
 from phasewalk.trajectory.step_outputs import com_samples
 
 __all__ = ["run_chained"]
+
+# Algorithm2.parameters' defaults of its last entries, swing_advance and sole_heights
+_TAIL = np.r_[SWING_ADVANCE, np.full(len(SOLE_PHASES), -1e3)]
 
 
 def _pack_step(plan: Plan, i: int, biped: Biped, settings: Trajectory, offset: np.ndarray,
@@ -70,14 +77,12 @@ def _pack_step(plan: Plan, i: int, biped: Biped, settings: Trajectory, offset: n
     has_sole = under.size > 0 and np.ptp(under) != 0.0
     if has_sole and aware:
         clear = aware_window_height(float(lift[2]), float(landing[2])) + settings.clearance
-    p = Algorithm2.parameters(com_position=sw[:3], com_velocity=sw[3:],
-                              next_com_velocity=target, stance_ankle=s.foot, landing=landing,
-                              lift_off=lift, lift_off_velocity=lift_v, duration=s.duration,
-                              clear_height=clear,
-                              hip_samples=com_samples(s, [s.t_start + ph * s.duration
-                                                          for ph in REACH_PHASES]) - offset,
-                              clearance_window=window,
-                              touchdown_slope=settings.max_touchdown_slope)
+    # Algorithm2.parameters' vector, packed in PARAMETERS' order without its checks (every
+    # entry here has its size by construction; tests/test_chain.py compares the two)
+    hips = com_samples(s, [s.t_start + ph * s.duration for ph in REACH_PHASES]) - offset
+    p = np.concatenate([sw, target, s.foot, landing, lift, lift_v,
+                        [s.duration, clear], hips.ravel(), window,
+                        [settings.max_touchdown_slope], _TAIL])
     data = np.array([1.0 if has_sole else 0.0, lift[0], lift_v[0], landing[0], s.duration,
                      1.0 if aware else 0.0])
     tp = settings.upright_fraction * (s.t_end - s.t_start)
