@@ -1,4 +1,4 @@
-"""Tests of problem-file validation and the TOML round trip (problem.py)."""
+"""Tests of problem-file validation and the TOML round trip (phasewalk.problem)."""
 
 from __future__ import annotations
 
