@@ -27,8 +27,8 @@ import numpy as np
 
 from phasewalk.problem import InitialError, Problem, load_problem, problem_to_dict
 from phasewalk.robustness.pool import execute
+from phasewalk.robustness.rough_terrain import terrain_stats
 from phasewalk.robustness.runs import RunSpec, RunStore
-from phasewalk.robustness.terrain_sweep import terrain_stats
 
 ROOT = Path(__file__).resolve().parents[1]
 RISE = 0.2  # [m] largest rise or drop between consecutive footholds

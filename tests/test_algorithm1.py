@@ -1,4 +1,4 @@
-"""Tests of Algorithm 1 as one symbolic Function (planner/algorithm1.py)."""
+"""Tests of Algorithm 1 as one symbolic Function (planner/state_space_planner.py)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from scipy.integrate import solve_ivp
 
 from phasewalk.codegen import c_compiler, compile_library, generate_library
 from phasewalk.planner import Keyframes, Plan, plan, plan_from_state
-from phasewalk.planner.algorithm1 import algorithm1
+from phasewalk.planner.state_space_planner import algorithm1
 from phasewalk.problem import Problem, Stance, load_problem
 
 DATA = Path(__file__).resolve().parent / "data"

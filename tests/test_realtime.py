@@ -12,7 +12,7 @@ from phasewalk.planner import plan, pushed_state, solve_replan
 from phasewalk.problem import Problem, load_problem
 from phasewalk.sim.reference import StepReference
 from phasewalk.trajectory import complete, generate, regenerate
-from phasewalk.trajectory.step_outputs import unreachable_samples as _unreachable
+from phasewalk.trajectory.output_functions import unreachable_samples as _unreachable
 
 
 @pytest.fixture(scope="module")
@@ -206,7 +206,7 @@ def test_sole_ankle_x_is_the_swing_curve_at_the_sole_phases() -> None:
     """The sole heights' x_Sw(s_j) (one product with a matrix read off the curve once) equals
     the swing Bézier curve evaluated at each of ``SOLE_PHASES`` (1e-12 m)."""
     from phasewalk.trajectory.algorithm2 import SOLE_PHASES
-    from phasewalk.trajectory.bezier import bezier
+    from phasewalk.trajectory.bezier_polynomials import bezier
     from phasewalk.trajectory.curves import swing_control_points
     from phasewalk.trajectory.curves import CLEARANCE_WINDOW
     from phasewalk.trajectory.sole import SoleGround

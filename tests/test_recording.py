@@ -17,7 +17,7 @@ from phasewalk.recording import style
 from phasewalk.recording.events import event_lines
 from phasewalk.recording.phase import ASPECT, PlotBox, portraits
 from phasewalk.recording.scene import terrain_blocks
-from phasewalk.recording.screenshot import ScreenshotError, screenshot
+from phasewalk.recording.headless_viewer import ScreenshotError, screenshot
 from phasewalk.recording.series import contact_use
 from phasewalk.sim.result import EventKind
 from phasewalk.sim.walk import run_walk

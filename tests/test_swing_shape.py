@@ -18,7 +18,7 @@ from terrain_reference import worst_sole_clearance
 from phasewalk.exceptions import TrajectoryError, UnreachableError
 from phasewalk.model import load_biped
 from phasewalk.problem import load_problem
-from phasewalk.robustness.terrain_sweep import TerrainConfig, random_problem
+from phasewalk.robustness.rough_terrain import TerrainConfig, random_problem
 from phasewalk.trajectory import PARAMETERS, generate
 from phasewalk.trajectory import sole as sole_module
 from phasewalk.trajectory.curves import SWING_ADVANCE

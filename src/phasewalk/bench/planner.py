@@ -59,9 +59,9 @@ def _symbolic_rows(problem: Problem, numeric: Timing, repeats: int) -> list[Row]
     numeric planner plan() timed above."""
     from phasewalk.bench.codegen import cached_library
     from phasewalk.model import load_biped
-    from phasewalk.planner.algorithm1 import algorithm1
     from phasewalk.planner.keyframe_optimization import optimize_keyframes
     from phasewalk.planner.keyframes import Keyframes
+    from phasewalk.planner.state_space_planner import algorithm1
     from phasewalk.trajectory.reach import leg_reach
 
     kf = Keyframes.from_steps(problem.steps)

@@ -1,7 +1,6 @@
 """Reduced-order planner: the PIPM (Section 3.1), the keyframe planner (Algorithm 1, Def. 4,
 as one Function), the keyframe optimization for the legs' reach, the robust bundles and hybrid automaton (Section 4.1, Def. 1) and re-planning (Section 4.2)."""
 
-from phasewalk.planner.algorithm1 import algorithm1
 from phasewalk.planner.automaton import (
     Automaton,
     Classification,
@@ -57,6 +56,7 @@ from phasewalk.planner.replan_nlp import (
     replan_parameters,
     replan_solver,
 )
+from phasewalk.planner.state_space_planner import algorithm1
 
 __all__ = [
     "algorithm1",

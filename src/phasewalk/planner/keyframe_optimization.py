@@ -39,8 +39,8 @@ import casadi as ca
 import numpy as np
 
 from phasewalk.exceptions import UnreachableError
-from phasewalk.planner.algorithm1 import algorithm1
 from phasewalk.planner.keyframes import Keyframes, Plan, plan_keyframes
+from phasewalk.planner.state_space_planner import algorithm1
 from phasewalk.problem import Planner, Stance
 
 __all__ = ["FIRST_HEIGHT_DROP", "HEIGHT_SCALE", "JUMP_PENALTY", "JUMP_SPREAD", "SPEED_SCALE",

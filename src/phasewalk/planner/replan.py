@@ -22,10 +22,10 @@ from scipy.optimize import brentq
 from phasewalk.buffered import BufferedFunction
 from phasewalk.exceptions import PlanningError, ProblemError, ReplanError
 from phasewalk.kkt import certify
-from phasewalk.planner.algorithm1 import algorithm1
 from phasewalk.planner.keyframes import Keyframes, Plan
 from phasewalk.planner.keyframes import plan_from_state as _plan_from_state
 from phasewalk.planner.replan_nlp import pack_parameters, replan_solver
+from phasewalk.planner.state_space_planner import algorithm1
 from phasewalk.problem import Planner, Push, Replanning, ReplanStrategy, Stance
 
 __all__ = ["ReplanResult", "ReplanSolver", "ReplanWeights", "pushed_state", "solve_replan"]

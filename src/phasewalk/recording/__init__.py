@@ -18,8 +18,8 @@ Modules: ``style`` (colours), ``robot``, ``scene``, ``phase``, ``series``, ``eve
 """
 
 from phasewalk.model.outputs import OUTPUT_NAMES
+from phasewalk.recording.headless_viewer import ScreenshotError, screenshot
 from phasewalk.recording.phase import PhasePortrait, portraits
-from phasewalk.recording.screenshot import ScreenshotError, screenshot
 from phasewalk.recording.series import INPUT_NAMES
 from phasewalk.recording.writer import Replanned, Scene, record_walk, write_recording
 

@@ -9,7 +9,7 @@
   re-planning strategy (bisection);
 - :mod:`~phasewalk.robustness.recoverability`: the analytic bundle R's prediction at the same
   pushes, and where it is conservative;
-- :mod:`~phasewalk.robustness.terrain_sweep`: seeded random terrains and keyframe speeds;
+- :mod:`~phasewalk.robustness.rough_terrain`: seeded random terrains and keyframe speeds;
 - :mod:`~phasewalk.robustness.plots`: the push map as rerun plots.
 """
 
@@ -33,7 +33,7 @@ from phasewalk.robustness.recoverability import (
 )
 from phasewalk.robustness.pool import Pool
 from phasewalk.robustness.runs import RunRecord, RunSpec, RunStore, run_one
-from phasewalk.robustness.terrain_sweep import (
+from phasewalk.robustness.rough_terrain import (
     TerrainConfig,
     TerrainStats,
     random_problem,

@@ -118,7 +118,7 @@ def sweep(args: argparse.Namespace, progress: Callable[[str], None]) -> tuple[st
             problem, an output file that cannot be written, or a results file that holds
             another sweep (naming the setting that differs).
     """
-    from phasewalk.robustness.terrain_sweep import TerrainConfig
+    from phasewalk.robustness.rough_terrain import TerrainConfig
 
     _check_workers(args)
     cluster = getattr(args, "cluster", None)
@@ -167,7 +167,7 @@ def sweep(args: argparse.Namespace, progress: Callable[[str], None]) -> tuple[st
             text.append(f"LOST: {pmap.lost} cells are unfinished because a worker died; run "
                         "the same command again to finish them")
         return "\n".join(text), 1 if pmap.lost else 0
-    from phasewalk.robustness.terrain_sweep import terrain_sweep
+    from phasewalk.robustness.rough_terrain import terrain_sweep
 
     lo, hi = config_t.speeds(problem)
     tag = "replan" if args.replan else "noreplan"

@@ -42,7 +42,7 @@ from phasewalk.planner.keyframes import Plan
 from phasewalk.planner.recapture import capture_replan
 from phasewalk.planner.replan import ReplanSolver
 from phasewalk.problem import Planner, Replanning, ReplanStrategy
-from phasewalk.trajectory.step_outputs import unreachable_samples
+from phasewalk.trajectory.output_functions import unreachable_samples
 
 __all__ = ["MIN_SWING_LEFT", "RISER_MARGIN", "SWITCH_FRACTIONS", "WIDTH_CAPS", "Candidate",
            "candidates", "capture_residual", "unreachable_landing"]

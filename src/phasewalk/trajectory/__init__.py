@@ -13,7 +13,12 @@ from phasewalk.trajectory.algorithm2 import (
     algorithm2,
     default_options,
 )
-from phasewalk.trajectory.bezier import bernstein, bezier, bezier_derivatives, subdivision_matrix
+from phasewalk.trajectory.bezier_polynomials import (
+    bernstein,
+    bezier,
+    bezier_derivatives,
+    subdivision_matrix,
+)
 from phasewalk.trajectory.curves import (
     CLEARANCE_WINDOW,
     SWING_DEGREE,

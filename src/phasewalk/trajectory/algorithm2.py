@@ -71,7 +71,7 @@ from phasewalk.problem import Stance, Trajectory
 
 from phasewalk.model import KNEE, Biped, BipedFrame
 from phasewalk.model.ik import leg_geometry
-from phasewalk.trajectory.bezier import bezier
+from phasewalk.trajectory.bezier_polynomials import bezier
 from phasewalk.trajectory.curves import (
     CLEARANCE_WINDOW,
     SWING_ADVANCE,

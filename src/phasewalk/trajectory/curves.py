@@ -33,7 +33,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from phasewalk.trajectory.bezier import bernstein, subdivision_matrix
+from phasewalk.trajectory.bezier_polynomials import bernstein, subdivision_matrix
 
 __all__ = [
     "CLEARANCE_WINDOW",

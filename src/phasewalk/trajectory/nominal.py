@@ -75,13 +75,7 @@ from phasewalk.trajectory.algorithm2 import (
     algorithm2,
 )
 from phasewalk.trajectory.curves import CLEARANCE_WINDOW
-from phasewalk.trajectory.sole import (
-    SWING_SHAPES,
-    SoleGround,
-    peak_vertical_acceleration,
-    solve_over_ground,
-)
-from phasewalk.trajectory.step_outputs import (
+from phasewalk.trajectory.output_functions import (
     STEP_REFERENCE,
     WINDOW_EDGE,
     com_samples,
@@ -91,6 +85,12 @@ from phasewalk.trajectory.step_outputs import (
     step_outputs,
     step_samples,
     unreachable_samples,
+)
+from phasewalk.trajectory.sole import (
+    SWING_SHAPES,
+    SoleGround,
+    peak_vertical_acceleration,
+    solve_over_ground,
 )
 
 __all__ = ["RISE_WINDOW_FRACTION", "STEP_REFERENCE", "WINDOW_EDGE", "NominalTrajectory",

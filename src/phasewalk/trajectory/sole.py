@@ -45,7 +45,7 @@ import numpy as np
 
 from phasewalk.exceptions import TrajectoryError, UnreachableError
 from phasewalk.trajectory.algorithm2 import SOLE_PHASES, SOLE_RAMP, SOLE_REACH_MARGIN
-from phasewalk.trajectory.bezier import bezier
+from phasewalk.trajectory.bezier_polynomials import bezier
 from phasewalk.trajectory.curves import SWING_ADVANCE, swing_control_points
 
 __all__ = ["LIFT_FIRST", "MAX_PASSES", "STEEP_SLOPE", "SWING_ACCELERATION_OK", "SWING_SHAPES", "SoleGround", "ground_patches",

@@ -24,7 +24,7 @@ from phasewalk.model.ik import leg_geometry
 from phasewalk.model.layout import leg_slice
 from phasewalk.planner import StepPlan
 from phasewalk.problem import Stance
-from phasewalk.trajectory.bezier import bezier_derivatives
+from phasewalk.trajectory.bezier_polynomials import bezier_derivatives
 from phasewalk.trajectory.curves import swing_control_points, trunk_control_points
 
 __all__ = ["STEP_REFERENCE", "WINDOW_EDGE", "com_samples", "curve_points", "ik_check",
