@@ -17,16 +17,18 @@ violation and the Lagrangian's gradient at the returned point and multipliers.
 Algorithm 2 per stance, the re-planning horizon NLP, the controller's QP data per stance) into
 one library plus a standalone program that solves the problem's first Algorithm 2 step, into a
 temporary folder beside the target that is renamed into place only when everything compiled.
+
+The library machinery (generate, compile, cache, load) lives in :mod:`phasewalk.codegen_library`
+and the standalone program in :mod:`phasewalk.codegen_standalone`; every name is importable
+from here.
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
 import logging
 import os
 import shutil
-import subprocess
 import tempfile
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -37,7 +39,15 @@ from typing import TYPE_CHECKING, Any, TypeVar
 import casadi as ca
 import numpy as np
 
-from phasewalk.exceptions import PhasewalkError
+from phasewalk.codegen_library import (
+    CodegenError,
+    GeneratedLibrary,
+    c_compiler,
+    cached_library,
+    compile_library,
+    generate_library,
+)
+from phasewalk.codegen_standalone import write_standalone
 from phasewalk.kkt import certify, nlp_certificate
 
 if TYPE_CHECKING:
@@ -69,18 +79,6 @@ __all__ = [
 _LOG = logging.getLogger(__name__)
 MANIFEST = "manifest.json"
 """Name of the file :func:`build` writes beside the library (problem, Functions, timings)."""
-
-
-class CodegenError(PhasewalkError):
-    """Generating, compiling or loading C code failed."""
-
-
-def c_compiler() -> str | None:
-    """The C compiler to use (``$CC``, else gcc, else cc), or None when there is none."""
-    for cand in (os.environ.get("CC"), "gcc", "cc"):
-        if cand and shutil.which(cand):
-            return shutil.which(cand)
-    return None
 
 
 _T = TypeVar("_T")
@@ -116,298 +114,6 @@ def compiled_or_fallback(build: Callable[[], _T], *, required: bool, what: str, 
         return None
 
 
-@dataclass(frozen=True, slots=True)
-class GeneratedLibrary:
-    """C sources of a set of Functions and, once compiled, their shared library.
-
-    Attributes:
-        name: Base name of the files (``<name>.c``, ``<name>.h``, ``lib<name>.so``).
-        source: The C source file.
-        header: The C header file.
-        library: The compiled shared library, or None before compilation.
-        functions: Names of the Functions it holds.
-    """
-
-    name: str
-    source: Path
-    header: Path
-    library: Path | None
-    functions: tuple[str, ...]
-
-    def load(self, name: str) -> ca.Function:
-        """The generated twin of one Function, loaded with ``casadi.external``.
-
-        Raises:
-            CodegenError: If the library is not compiled or lacks the Function.
-        """
-        if self.library is None:
-            raise CodegenError(f"library {self.name!r}: not compiled yet")
-        if name not in self.functions:
-            raise CodegenError(f"library {self.name!r}: has no Function {name!r} "
-                               f"(it has {', '.join(self.functions)})")
-        return ca.external(name, str(self.library))
-
-    def load_all(self) -> dict[str, ca.Function]:
-        """Every Function of the library, by name."""
-        return {n: self.load(n) for n in self.functions}
-
-
-def generate_library(functions: Sequence[ca.Function], out_dir: str | os.PathLike[str],
-                     name: str = "phasewalk_gen") -> GeneratedLibrary:
-    """Write C source and header for ``functions`` into ``out_dir``.
-
-    Args:
-        functions: The Functions; their names become the C entry points.
-        out_dir: Target folder (created if needed).
-        name: Base name of the files.
-
-    Raises:
-        CodegenError: If two Functions share a name or CasADi cannot generate one.
-    """
-    names = [f.name() for f in functions]
-    if len(set(names)) != len(names):
-        raise CodegenError(f"functions: duplicate names in {names}")
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=out) as tmp:
-        try:
-            cg = ca.CodeGenerator(f"{name}.c", {"with_header": True})
-            for f in functions:
-                cg.add(f)
-            cg.generate(str(tmp) + os.sep)  # the prefix is the folder: no chdir
-        except RuntimeError as e:
-            raise CodegenError(f"casadi could not generate {name!r}: {e}") from None
-        for ext in (".c", ".h"):
-            os.replace(Path(tmp) / f"{name}{ext}", out / f"{name}{ext}")
-    return GeneratedLibrary(name, out / f"{name}.c", out / f"{name}.h", None, tuple(names))
-
-
-def compile_library(lib: GeneratedLibrary, flags: Sequence[str] = ("-O3",)) -> GeneratedLibrary:
-    """Compile a generated library into ``lib<name>.so`` beside its source.
-
-    Raises:
-        CodegenError: If no C compiler is found or compilation fails.
-    """
-    cc = c_compiler()
-    if cc is None:
-        raise CodegenError("no C compiler found (set CC, or install gcc)")
-    target = lib.source.parent / f"lib{lib.name}.so"
-    tmp = target.with_suffix(".so.tmp")
-    cmd = [cc, *flags, "-fPIC", "-shared", str(lib.source), "-o", str(tmp), "-lm"]
-    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
-    if proc.returncode != 0:
-        tmp.unlink(missing_ok=True)
-        first = (proc.stderr.strip().splitlines() or ["(no output)"])[0]
-        raise CodegenError(f"compiling {lib.source.name} failed: {first}")
-    os.replace(tmp, target)
-    return GeneratedLibrary(lib.name, lib.source, lib.header, target, lib.functions)
-
-
-def _cache_root() -> Path:
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "phasewalk" / "codegen"
-
-
-def cached_library(functions: list[ca.Function], name: str) -> GeneratedLibrary:
-    """Generate ``functions``; compile at -O3 unless the same source is already cached (in
-    ``$XDG_CACHE_HOME/phasewalk/codegen/<name>-<digest of the source>``).
-
-    Args:
-        functions: The Functions.
-        name: Base name of the library.
-
-    Raises:
-        CodegenError: If generation or compilation fails.
-    """
-    with tempfile.TemporaryDirectory() as tmp:
-        lib = generate_library(functions, tmp, name)
-        digest = hashlib.sha256(lib.source.read_bytes()).hexdigest()[:16]
-        folder = _cache_root() / f"{name}-{digest}"
-        so = folder / f"lib{name}.so"
-        if not so.exists():
-            lib = compile_library(lib)
-            folder.parent.mkdir(parents=True, exist_ok=True)
-            staging = Path(tempfile.mkdtemp(dir=folder.parent, prefix=f".{folder.name}."))
-            for path in (lib.source, lib.header, lib.library):
-                shutil.copy2(path, staging / path.name)
-            try:
-                os.replace(staging, folder)
-            except OSError:  # another run cached it first
-                shutil.rmtree(staging, ignore_errors=True)
-    return GeneratedLibrary(name, folder / f"{name}.c", folder / f"{name}.h", so,
-                            tuple(f.name() for f in functions))
-
-
-def _c_number(v: float) -> str:
-    if np.isposinf(v):
-        return "INFINITY"
-    if np.isneginf(v):
-        return "-INFINITY"
-    return repr(float(v))
-
-
-def _c_string(text: str) -> str:
-    """A C string literal of ``text`` (UTF-8 bytes outside ASCII as octal escapes)."""
-    out = []
-    for b in text.encode("utf-8"):
-        ch = chr(b)
-        if ch in '"\\':
-            out.append("\\" + ch)
-        elif ch == "%":
-            out.append("%%")
-        elif 32 <= b < 127:
-            out.append(ch)
-        else:
-            out.append(f"\\{b:03o}")
-    return '"' + "".join(out) + '"'
-
-
-def _c_array(values: np.ndarray) -> str:
-    vals = np.asarray(values, dtype=float).ravel(order="F")
-    return "{" + ", ".join(_c_number(v) for v in vals) + "}" if vals.size else "{0}"
-
-
-def _call_block(fn: ca.Function, args: Sequence[str], results: Sequence[str], tag: str) -> str:
-    """C statements that call a generated Function; ``flag_<tag>`` holds its return value."""
-    name = fn.name()
-    return f"""  {{
-    const casadi_real* arg[{name}_SZ_ARG];
-    casadi_real* res[{name}_SZ_RES];
-    casadi_int sz_arg, sz_res, sz_iw, sz_w;
-    {name}_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
-    casadi_int* iw = (casadi_int*)malloc(sizeof(casadi_int) * (sz_iw > 0 ? sz_iw : 1));
-    casadi_real* w = (casadi_real*)malloc(sizeof(casadi_real) * (sz_w > 0 ? sz_w : 1));
-    const casadi_real* ins[] = {{{", ".join(args) or "0"}}};
-    for (int i = 0; i < {fn.n_in()}; ++i) arg[i] = ins[i];
-    casadi_real* outs[] = {{{", ".join(results) or "0"}}};
-    for (int i = 0; i < {fn.n_out()}; ++i) res[i] = outs[i];
-    {name}_incref();
-    int mem = {name}_checkout();
-    flag_{tag} = {name}(arg, res, iw, w, mem);
-    {name}_release(mem);
-    {name}_decref();
-    free(iw);
-    free(w);
-  }}"""
-
-
-def write_standalone(lib: GeneratedLibrary, function: ca.Function,
-                     inputs: Mapping[str, np.ndarray], out_dir: str | os.PathLike[str],
-                     program: str = "solve_step", *, title: str = "",
-                     labels: Mapping[str, str] | None = None,
-                     certificate: ca.Function | None = None,
-                     tolerances: tuple[float, float, float] = (1e-8, 1e-6, 1e-6)) -> Path:
-    """Write a C program and Makefile that call one generated Function and print its outputs.
-
-    The program links the generated source statically; ``make`` builds it and ``make run`` runs
-    it. It prints ``title``, then each output as a label line ``# name: label`` followed by
-    ``name = v0 v1 ...`` (17 significant digits). With a ``certificate``
-    (:func:`~phasewalk.kkt.nlp_certificate` of an NLP solver's problem, generated into the same
-    library) it then prints ``status: KKT_certified (...)`` or ``status: KKT_violated (...)``
-    with the three residuals against ``tolerances`` and exits with status 2 when violated (a
-    generated solver returns its last iterate whether or not it converged).
-
-    Args:
-        lib: The generated (not necessarily compiled) library holding ``function``.
-        function: The Function to call (its name is the C entry point).
-        inputs: Numeric values of its inputs by name (missing inputs take the Function's
-            defaults, e.g. ±inf bounds of an NLP solver).
-        out_dir: Folder for ``<program>.c`` and ``Makefile``.
-        program: Name of the executable.
-        title: First line the program prints (what it solves).
-        labels: What each output is, with units, by output name.
-        certificate: KKT residual Function of ``function``'s NLP (inputs ``x, p, lam_x,
-            lam_g, lbx, ubx, lbg, ubg``), or None.
-        tolerances: Allowed primal violation, stationarity and complementarity residuals.
-
-    Returns:
-        The Makefile's path.
-    """
-    fname = function.name()
-    if fname not in lib.functions:
-        raise CodegenError(f"library {lib.name!r}: has no Function {fname!r}")
-    unknown = set(inputs) - set(function.name_in())
-    if unknown:
-        raise CodegenError(f"inputs: {sorted(unknown)} are not inputs of {fname!r} "
-                           f"({', '.join(function.name_in())})")
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    decl, args = [], []
-    for i, n in enumerate(function.name_in()):
-        sp = function.sparsity_in(i)
-        if n in inputs:
-            given = np.asarray(inputs[n], dtype=float)
-            dense = np.broadcast_to(given.reshape(-1, 1) if given.ndim <= 1 else given, sp.shape)
-        else:
-            dense = np.full(sp.shape, function.default_in(i))
-        nz = np.asarray(ca.DM(dense)[sp]).ravel() if sp.nnz() else np.zeros(0)
-        decl.append(f"  static const casadi_real in_{i}[] = {_c_array(nz)};")
-        args.append(f"in_{i}")
-    labels = labels or {}
-    res_decl, res_print = [], []
-    for i, n in enumerate(function.name_out()):
-        nnz = max(function.sparsity_out(i).nnz(), 1)
-        res_decl.append(f"  static casadi_real out_{i}[{nnz}];")
-        label = _c_string(f"# {n}: {labels[n]}") + '"\\n"' if n in labels else None
-        res_print.append(
-            (f"  printf({label});\n" if label else "")
-            + f'  printf("{n} =");\n  for (int k = 0; k < {function.sparsity_out(i).nnz()}; ++k) '
-            f'printf(" %.17g", out_{i}[k]);\n  printf("\\n");')
-    check = ""
-    if certificate is not None:
-        if certificate.name() not in lib.functions:
-            raise CodegenError(f"library {lib.name!r}: has no Function {certificate.name()!r}")
-        by_name = {n: f"in_{i}" for i, n in enumerate(function.name_in())}
-        by_name |= {n: f"out_{i}" for i, n in enumerate(function.name_out())}
-        try:
-            cargs = [by_name[n] for n in certificate.name_in()]
-        except KeyError as e:
-            raise CodegenError(f"certificate {certificate.name()!r}: input {e} is neither an "
-                               f"input nor an output of {fname!r}") from None
-        tp, td, tc = tolerances
-        check = f"""  static casadi_real kkt[3];
-  int flag_kkt = 0;
-{_call_block(certificate, cargs, ["kkt", "kkt + 1", "kkt + 2"], "kkt")}
-  int certified = !flag_kkt && kkt[0] <= {tp!r} && kkt[1] <= {td!r} && kkt[2] <= {tc!r};
-  printf("status: %s (primal %.1e <= {tp:g}, stationarity %.1e <= {td:g}, "
-         "complementarity %.1e <= {tc:g})\\n", certified ? "KKT_certified" : "KKT_violated",
-         kkt[0], kkt[1], kkt[2]);
-  if (!certified) return 2;"""
-    heading = f"  printf({_c_string(title)}" + ' "\\n");' if title else ""
-    src = f"""/* Generated by phasewalk: calls {fname} from {lib.source.name} and prints its outputs. */
-#include <math.h>
-#include <stdio.h>
-#include <stdlib.h>
-#include "{lib.header.name}"
-
-int main(void) {{
-{chr(10).join(decl)}
-{chr(10).join(res_decl)}
-  int flag_main = 0;
-{_call_block(function, args, [f"out_{i}" for i in range(function.n_out())], "main")}
-  if (flag_main) {{
-    fprintf(stderr, "{fname} returned %d\\n", flag_main);
-    return 1;
-  }}
-{heading}
-{chr(10).join(res_print)}
-{check}
-  return 0;
-}}
-"""
-    (out / f"{program}.c").write_text(src, encoding="utf-8")
-    rel = os.path.relpath(lib.source, out)
-    inc = os.path.relpath(lib.header.parent, out)
-    makefile = out / "Makefile"
-    makefile.write_text(
-        f"# Builds {program} from the generated {lib.source.name}; no Python needed.\n"
-        f"CC ?= gcc\nCFLAGS ?= -O3\n\n"
-        f"{program}: {program}.c {rel}\n"
-        f"\t$(CC) $(CFLAGS) -I{inc} -o $@ {program}.c {rel} -lm\n\n"
-        f"run: {program}\n\t./{program}\n\n"
-        f"clean:\n\trm -f {program}\n\n.PHONY: run clean\n",
-        encoding="utf-8")
-    return makefile
 
 
 QP_MAX_ITER = 50
