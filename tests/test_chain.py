@@ -106,7 +106,7 @@ def test_chained_replan_gives_the_python_paths_references(setup, monkeypatch):
 def test_reach_function_agrees_with_the_exact_check(setup):
     """reach_<stance> is 1 only where unreachable_samples finds nothing, over the nominal's
     steps and the same steps with the landing foot moved out of the legs' reach."""
-    from phasewalk.trajectory.step_outputs import sampled_outputs, unreachable_samples
+    from phasewalk.trajectory.output_functions import sampled_outputs, unreachable_samples
 
     problem, biped, nominal = setup
     fns = {s: chain_module.reach_function(biped, s) for s in Stance}

@@ -45,7 +45,7 @@ import numpy as np
 from phasewalk.buffered import BufferedFunction
 from phasewalk.exceptions import PlanningError, ProblemError
 from phasewalk.planner import pipm
-from phasewalk.planner.algorithm1 import (
+from phasewalk.planner.state_space_planner import (
     FIXED_POINT_ITERATIONS,
     algorithm1,
     com_function,

@@ -46,8 +46,7 @@ from phasewalk.trajectory.algorithm2 import (
     sole_subset_problem,
 )
 from phasewalk.trajectory.curves import CLEARANCE_WINDOW
-from phasewalk.trajectory.sole import _RAMP, _ankle_x_matrix, ground_patches
-from phasewalk.trajectory.step_outputs import (
+from phasewalk.trajectory.output_functions import (
     _LIMIT_TOL,
     _SINGULAR,
     STEP_REFERENCE,
@@ -55,6 +54,7 @@ from phasewalk.trajectory.step_outputs import (
     ik_check,
     step_samples,
 )
+from phasewalk.trajectory.sole import _RAMP, _ankle_x_matrix, ground_patches
 
 __all__ = ["CHAIN_LENGTHS", "MAX_PATCHES", "SUBSET_ROWS", "ChainedAlgorithm2",
            "chain_function", "chained_algorithm2", "reach_function", "sole_heights_function",
@@ -128,7 +128,7 @@ def sole_heights_function() -> ca.Function:
 
 
 def reach_function(biped: Biped, stance: Stance) -> ca.Function:
-    """The checks of ``step_outputs.unreachable_samples`` at ``nominal._check_reach``'s
+    """The checks of ``output_functions.unreachable_samples`` at ``nominal._check_reach``'s
     samples as one SX Function ``reach_<stance>``: input ``theta`` (a step's θ_k); output 1
     when every sample certainly passes (finite, within the joint limits and the leg's reach,
     and the lower bound |det J| / ‖J‖_F² of each leg Jacobian's smallest singular value at

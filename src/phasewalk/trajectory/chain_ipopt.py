@@ -41,7 +41,7 @@ from phasewalk.trajectory.chain import (
     reach_function,
     sole_heights_function,
 )
-from phasewalk.trajectory.step_outputs import step_curve_points
+from phasewalk.trajectory.output_functions import step_curve_points
 
 __all__ = ["IpoptChain", "ipopt_chained"]
 

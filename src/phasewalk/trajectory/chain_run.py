@@ -41,7 +41,7 @@ from phasewalk.trajectory.nominal import (
     aware_window_height,
     partial_clearance,
 )
-from phasewalk.trajectory.step_outputs import com_samples
+from phasewalk.trajectory.output_functions import com_samples
 
 __all__ = ["run_chained"]
 
