@@ -62,7 +62,7 @@ def test_chained_replan_gives_the_python_paths_references(setup, monkeypatch):
     the rest of the horizon, through the generated chains, give the same records as the
     step-by-step path with the same generated solver (references to 1e-9); the chains accept
     the steps themselves (the step-by-step path is called only for a step a chain does not
-    accept: here on at most one of the four pushes)."""
+    accept: here on none of the six pushes)."""
     problem, biped, nominal = setup
     chained = chain_module.chained_algorithm2(biped)
     r = problem.replanning
@@ -70,7 +70,10 @@ def test_chained_replan_gives_the_python_paths_references(setup, monkeypatch):
     s3 = next(s for s in nominal.plan.steps if s.index == 3)
     compared, fallbacks = 0, []
     stepwise_run = chain_run._run
-    for mag, phase in ((0.15, 0.3), (0.2, 0.5), (0.25, 0.7), (0.3, 0.5)):
+    # (0.25, 0.3) and (0.3, 0.3): a step whose first solve stalls (the restart) and one whose
+    # sole heights change (the second pass), both in the chain since retry_function
+    pushes = ((0.15, 0.3), (0.2, 0.5), (0.25, 0.7), (0.3, 0.5), (0.25, 0.3), (0.3, 0.3))
+    for mag, phase in pushes:
         t = s3.t_start + phase * s3.duration
         p, dp, _ = nominal.step_reference(3, t)
         start = np.r_[p[0:3] + nominal.com_offset, dp[0:3] + [mag, 0.0, 0.0]]
@@ -98,8 +101,8 @@ def test_chained_replan_gives_the_python_paths_references(setup, monkeypatch):
             if a.index >= 3:  # the regenerated steps (1 and 2 are the nominal's, kept)
                 assert a.status.startswith("KKT_certified")
                 compared += 1
-    assert compared == 4 * 5
-    assert sum(1 for c in fallbacks if c) <= 1, fallbacks
+    assert compared == len(pushes) * 5
+    assert not any(fallbacks), fallbacks
 
 
 @needs_cc

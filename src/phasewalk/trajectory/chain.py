@@ -58,7 +58,7 @@ from phasewalk.trajectory.sole import _RAMP, _ankle_x_matrix, ground_patches
 
 __all__ = ["CHAIN_LENGTHS", "MAX_PATCHES", "SUBSET_ROWS", "ChainedAlgorithm2",
            "chain_function", "chained_algorithm2", "reach_function", "sole_heights_function",
-           "sole_selection", "subset_first_function"]
+           "retry_function", "sole_selection", "subset_first_function"]
 
 _LOG = logging.getLogger(__name__)
 CHAIN_LENGTHS = (1, 2, 3)
@@ -217,10 +217,62 @@ def subset_first_function(subset: tuple[ca.Function, int], a2: Algorithm2,
                        [start(at_old, *args)])
 
 
+def _ok(cert: ca.Function, x: ca.MX, p: ca.MX, lam_x: ca.MX, lam_g: ca.MX,
+        bounds: tuple[ca.MX, ...]) -> ca.MX:
+    """1 when the point passes the KKT certificate at ``Algorithm2.solve``'s tolerances."""
+    primal, dual, comp = cert(x, p, lam_x, lam_g, *bounds)
+    return ca.logic_and(ca.logic_and(primal <= 1e-8, dual <= _STATIONARITY_TOL), comp <= 1e-6)
+
+
+def retry_function(a2: Algorithm2, cert: ca.Function, heights: ca.Function) -> ca.Function:
+    """``retry_<stance>``: what the step-by-step path does after a step's first solve, for
+    the two cases measured on the re-plan bench (its p99): inputs y = (x, λ_x, λ_g) of the
+    first solve, p, lbx, ubx, lbg, ubg, the sole data, patches and constants
+    (:func:`sole_heights_function`) and the heights h⁰ solved with; output (x, λ_x, λ_g, p,
+    h) of the step. When y is not certified: the solve restarted from its x without
+    multipliers (``Algorithm2.solve``). Then, when the step has sole rows and its solution's
+    heights h¹ are not h⁰: the solve for h¹ from that solution with its multipliers (the
+    second pass of ``sole_heights_fixed_point``), with p and h the second pass's. Each is a
+    ``Function.if_else`` branch, evaluated only when taken; whatever still fails (a third
+    pass, the cold start, other swing shapes) the caller's check hands to the step-by-step
+    path."""
+    problem = a2.problem
+    nx, ng, n_p = problem["x"].numel(), problem["g"].numel(), problem["p"].numel()
+    y, p = ca.MX.sym("y", 2 * nx + ng), ca.MX.sym("p", n_p)
+    lbx, ubx = ca.MX.sym("lbx", nx), ca.MX.sym("ubx", nx)
+    lbg, ubg = ca.MX.sym("lbg", ng), ca.MX.sym("ubg", ng)
+    sole, patches = ca.MX.sym("sole", _N_SOLE), ca.MX.sym("patches", MAX_PATCHES, 3)
+    consts, h0 = ca.MX.sym("consts", 3), ca.MX.sym("h0", len(SOLE_PHASES))
+    bounds = (lbx, ubx, lbg, ubg)
+    args = [y, p, *bounds]
+
+    def out(sol: dict[str, ca.MX]) -> ca.MX:
+        return ca.vertcat(sol["x"], sol["lam_x"], sol["lam_g"])
+
+    keep = ca.Function("keep_y", args, [y])
+    restart = ca.Function("restart", args, [out(a2.solver(
+        x0=y[:nx], p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg))])
+    ok = _ok(cert, y[:nx], p, y[nx:2 * nx], y[2 * nx:], bounds)
+    y1 = ca.Function.if_else(f"restart_{a2.stance.value}", keep, restart)(ok, *args)
+    h1 = heights(y1[0], sole, patches, consts)
+    kept = ca.logic_or(sole[0] == 0, ca.mmin(h1 == h0))
+    p2 = ca.vertcat(p[:n_p - len(SOLE_PHASES)], h1)
+    again = ca.Function("second_pass", args, [out(a2.solver(
+        x0=y[:nx], lam_x0=y[nx:2 * nx], lam_g0=y[2 * nx:], p=p, lbx=lbx, ubx=ubx, lbg=lbg,
+        ubg=ubg))])
+    y2 = ca.Function.if_else(f"second_pass_{a2.stance.value}", keep, again)(
+        kept, y1, p2, *bounds)
+    chosen_p = ca.if_else(kept, p, p2)
+    chosen_h = ca.if_else(kept, h0, h1)
+    return ca.Function(f"retry_{a2.stance.value}",
+                       [y, p, *bounds, sole, patches, consts, h0],
+                       [ca.vertcat(y2, chosen_p, chosen_h)])
+
+
 def chain_function(biped: Biped, first: Stance, n: int, solvers: Mapping[Stance, Algorithm2],
                    name: str | None = None,
-                   subsets: Mapping[Stance, tuple[ca.Function, int]] | None = None
-                   ) -> ca.Function:
+                   subsets: Mapping[Stance, tuple[ca.Function, int]] | None = None,
+                   retry: bool = True) -> ca.Function:
     """The n-step chain of the module docstring as one Function.
 
     Args:
@@ -234,6 +286,10 @@ def chain_function(biped: Biped, first: Stance, n: int, solvers: Mapping[Stance,
             first solves with only the k sole rows of least slack at its start (QPs of 6 +
             19 + k instead of 6 + 43 rows), the full NLP only when that point fails the full
             KKT certificate. None: the full NLP.
+        retry: Whether a step whose solve is not certified restarts from its iterate
+            (``Algorithm2.solve``'s restart) and a step whose solution does not keep its sole
+            heights solves once more for its own heights, warm (the fixed point's second
+            pass), as the step-by-step path does (:func:`retry_function`).
 
     Returns:
         Function with one input ``inputs`` (dense: per step p (68), x0 (6), the fixed point's
@@ -268,6 +324,8 @@ def chain_function(biped: Biped, first: Stance, n: int, solvers: Mapping[Stance,
              for st, a in solvers.items()}
     firsts = None if subsets is None else {
         st: subset_first_function(subsets[st], solvers[st], certs[st]) for st in Stance}
+    retries = {st: retry_function(solvers[st], certs[st], heights) for st in Stance} \
+        if retry else None
     for j in range(n):
         a2 = solvers[stance]
         b = j * per
@@ -291,6 +349,13 @@ def chain_function(biped: Biped, first: Stance, n: int, solvers: Mapping[Stance,
         else:
             both = firsts[stance](x0, p, lbx, ubx, lbg, ubg, at_old)
             x, lam_x, lam_g = both[:6], both[6:12], both[12:]
+        if retries is not None:
+            # Algorithm2.solve's restart, then the sole heights' second pass (both only when
+            # needed; retry_function)
+            y = retries[stance](ca.vertcat(x, lam_x, lam_g), p, lbx, ubx, lbg, ubg, sole,
+                                patches, consts, h0)
+            x, lam_x, lam_g = y[:6], y[6:12], y[12:12 + ng]
+            p, h0 = y[12 + ng:12 + ng + _N_P], y[12 + ng + _N_P:]
         ev = a2.evaluate(x, p)
         cert = certs[stance](x, p, lam_x, lam_g, lbx, ubx, lbg, ubg)
         h1 = heights(x[0], sole, patches, consts)
