@@ -260,3 +260,34 @@ def test_packed_parameters_are_algorithm2s(setup):
                                      nominal.com_offset, np.array(prev.stance_ankle),
                                      prev.post_swing_velocity, None, patches)
         np.testing.assert_array_equal(p[:-24], rec.parameters[:-24])
+
+
+@needs_cc
+def test_supervisor_with_chains_walks_as_step_by_step(setup, monkeypatch):
+    """The Section 7.3 push walk with the chains as the loop's Algorithm 2 (kept as given by
+    the re-planning path, whose re-plans then run through them) is the walk with the same
+    generated solvers step by step: the same re-plan, the same joint trajectory to 1e-9."""
+    import sys
+
+    from phasewalk.sim.walk import Solvers, run_walk
+
+    problem, biped, _ = setup
+    chained = chain_module.chained_algorithm2(biped)
+    regen = sys.modules["phasewalk.trajectory.regenerate"]
+    calls: list[int] = []
+    original = regen.run_chained
+
+    def counted(*args, **kwargs):
+        calls.append(1)
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(regen, "run_chained", counted)
+    walks = []
+    for a2 in (dict(chained.solvers), chained):
+        walks.append(run_walk(problem, biped=biped, solvers=Solvers(algorithm2=a2)))
+        assert bool(calls) == (a2 is chained)  # the warm-up and the re-plan: chained
+    a, b = (w.result for w in walks)
+    assert a.outcome.completed and b.outcome.completed
+    assert len(walks[0].replans) == len(walks[1].replans) == 1
+    assert np.asarray(a.q).shape == np.asarray(b.q).shape
+    np.testing.assert_allclose(np.asarray(b.q), np.asarray(a.q), rtol=0, atol=1e-9)
