@@ -45,6 +45,15 @@ from phasewalk.trajectory.algorithm2 import (
     algorithm2,
     sole_subset_problem,
 )
+from phasewalk.trajectory.chain_solve import (
+    _FAR,
+    _N_SOLE,
+    MAX_PATCHES,
+    SUBSET_ROWS,
+    retry_function,
+    sole_selection,
+    subset_first_function,
+)
 from phasewalk.trajectory.curves import CLEARANCE_WINDOW
 from phasewalk.trajectory.output_functions import (
     _LIMIT_TOL,
@@ -57,34 +66,22 @@ from phasewalk.trajectory.output_functions import (
 from phasewalk.trajectory.sole import _RAMP, _ankle_x_matrix, ground_patches
 
 __all__ = ["CHAIN_LENGTHS", "MAX_PATCHES", "SUBSET_ROWS", "ChainedAlgorithm2",
-           "chain_function", "chained_algorithm2", "reach_function", "sole_heights_function",
-           "retry_function", "sole_selection", "subset_first_function"]
+           "chain_function", "chained_algorithm2", "reach_function", "retry_function",
+           "sole_heights_function", "sole_selection", "subset_first_function"]
 
 _LOG = logging.getLogger(__name__)
 CHAIN_LENGTHS = (1, 2, 3)
 """Numbers of consecutive steps one generated call solves (per starting stance); a longer
 run of steps is split into calls of the longest that fits."""
-MAX_PATCHES = 24
-"""Ground patches the generated heights take (padded); a ground with more is not chained."""
-SUBSET_ROWS = 3
-"""Sole rows k of a chained step's first solve from the old solution (the re-planned step
-and the next; :func:`chain_function`'s ``subsets``). Measured on the re-plan bench's 30 such
-solves (symbolic sqpmethod): k = 2–6 all give points the full NLP's certificate accepts on 29
-(the 30th fails with all rows too), 0.88–0.97 against 1.40 ms per solve, the same points to
-2.3e-10."""
-
 _N_P = sum(n for _, n in PARAMETERS)
 _N_EVAL = 1 + 9 + 3 + 12 + 12 + 12  # residual, post velocity, impulse, q, v⁻, v⁺
 _N_REF = sum(n for _, n in STEP_REFERENCE)
 _N_CURVES = 21 + 18  # the swing's and the trunk's control points
 # x, p, evaluation, KKT residuals, heights kept, curves, reach certainly kept
 _N_OUT = 6 + _N_P + _N_EVAL + 3 + 1 + _N_CURVES + 1
-_N_SOLE = 6  # has_sole, lift x, lift ẋ, landing x, T, has_window
 # p, x0, v0, sole data, θ, trunk start and rate, t_p − t_start, whether x0 is the old solution
 _N_STEP = _N_P + 6 + 3 + _N_SOLE + _N_REF + 6 + 1 + 1
 _REACH_SAMPLES = 11  # as nominal._check_reach
-_STATIONARITY_TOL = 1e-8  # as Algorithm2.solve for a solver without statistics
-_FAR = 1e9  # [m] stands for ±inf in the generated patches
 
 
 def _entries(name: str) -> slice:
@@ -156,117 +153,6 @@ def reach_function(biped: Biped, stance: Stance) -> ca.Function:
         ok.append(ca.mmin(ca.vertcat(*conds)))
     return ca.Function(f"reach_{stance.value}", [theta], [ca.mmin(ca.vertcat(*ok))],
                        ["theta"], ["ok"])
-
-
-def sole_selection(k: int) -> ca.Function:
-    """``sole_selection``: the k × 24 selection matrix (:func:`sole_subset_problem`) of the
-    k sole rows with the smallest slack (the first of equal ones), from the slacks (24)."""
-    slack = ca.SX.sym("slack", len(SOLE_PHASES))
-    rows, masked = [], slack
-    for _ in range(k):
-        least = ca.mmin(masked)
-        taken, first = ca.SX(0), []
-        for j in range(slack.numel()):
-            pick = (masked[j] == least) * (1 - taken)
-            first.append(pick)
-            taken = taken + pick
-        pick = ca.vertcat(*first)
-        rows.append(pick.T)
-        masked = masked + pick * _FAR
-    return ca.Function("sole_selection", [slack], [ca.vertcat(*rows)], ["slack"], ["select"])
-
-
-def subset_first_function(subset: tuple[ca.Function, int], a2: Algorithm2,
-                          cert: ca.Function) -> ca.Function:
-    """``subset_first_<stance>``: x, λ_x, λ_g (one vector) of one step from inputs x0, p,
-    lbx, ubx, lbg, ubg and ``at_old``. When x0 is the step's old solution (``at_old`` = 1),
-    the NLP with the k sole rows of least slack at x0 (``subset`` = (its solver, k)),
-    accepted when it passes the full NLP's KKT certificate (the tolerances of
-    ``Algorithm2.solve``); else, or when that point fails, the full NLP's solve from x0 (the
-    step-by-step path's solve). Each branch is a called Function (``Function.if_else``), so
-    only the one taken is evaluated. (From a naive start the rows of least slack are seldom
-    those active at the solution: measured, the whole horizon took 12.6 instead of 9.1 ms.)"""
-    solver, k = subset
-    problem = a2.problem
-    nx, ng = problem["x"].numel(), problem["g"].numel()
-    head = ng - len(SOLE_PHASES)
-    x0, p = ca.MX.sym("x0", nx), ca.MX.sym("p", problem["p"].numel())
-    lbx, ubx = ca.MX.sym("lbx", nx), ca.MX.sym("ubx", nx)
-    lbg, ubg = ca.MX.sym("lbg", ng), ca.MX.sym("ubg", ng)
-    args = [x0, p, lbx, ubx, lbg, ubg]
-    full = a2.solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-    full_fn = ca.Function(f"full_{a2.stance.value}", args,
-                          [ca.vertcat(full["x"], full["lam_x"], full["lam_g"])])
-    rows = ca.Function("sole_rows", [problem["x"], problem["p"]], [problem["g"][head:]])
-    select = sole_selection(k)(rows(x0, p) - lbg[head:])
-    sub = solver(x0=x0, p=ca.vertcat(p, ca.vec(select)), lbx=lbx, ubx=ubx,
-                 lbg=ca.vertcat(lbg[:head], ca.DM.zeros(k)),
-                 ubg=ca.vertcat(ubg[:head], ca.DM.inf(k)))
-    lam_g = ca.vertcat(sub["lam_g"][:head], select.T @ sub["lam_g"][head:])
-    primal, dual, comp = cert(sub["x"], p, sub["lam_x"], lam_g, lbx, ubx, lbg, ubg)
-    ok = ca.logic_and(ca.logic_and(primal <= 1e-8, dual <= _STATIONARITY_TOL), comp <= 1e-6)
-    y = ca.MX.sym("y", 2 * nx + ng)
-    keep = ca.Function("keep", [y, *args], [y])
-    full_y = ca.Function("full_y", [y, *args], [full_fn(*args)])
-    pick = ca.Function.if_else(f"subset_or_full_{a2.stance.value}", keep, full_y)
-    first = ca.Function(f"subset_{a2.stance.value}", args, [pick(
-        ok, ca.vertcat(sub["x"], sub["lam_x"], lam_g), *args)])
-    at_old = ca.MX.sym("at_old")
-    start = ca.Function.if_else(f"subset_at_old_{a2.stance.value}", first, full_fn)
-    return ca.Function(f"subset_first_{a2.stance.value}", [*args, at_old],
-                       [start(at_old, *args)])
-
-
-def _ok(cert: ca.Function, x: ca.MX, p: ca.MX, lam_x: ca.MX, lam_g: ca.MX,
-        bounds: tuple[ca.MX, ...]) -> ca.MX:
-    """1 when the point passes the KKT certificate at ``Algorithm2.solve``'s tolerances."""
-    primal, dual, comp = cert(x, p, lam_x, lam_g, *bounds)
-    return ca.logic_and(ca.logic_and(primal <= 1e-8, dual <= _STATIONARITY_TOL), comp <= 1e-6)
-
-
-def retry_function(a2: Algorithm2, cert: ca.Function, heights: ca.Function) -> ca.Function:
-    """``retry_<stance>``: what the step-by-step path does after a step's first solve, for
-    the two cases measured on the re-plan bench (its p99): inputs y = (x, λ_x, λ_g) of the
-    first solve, p, lbx, ubx, lbg, ubg, the sole data, patches and constants
-    (:func:`sole_heights_function`) and the heights h⁰ solved with; output (x, λ_x, λ_g, p,
-    h) of the step. When y is not certified: the solve restarted from its x without
-    multipliers (``Algorithm2.solve``). Then, when the step has sole rows and its solution's
-    heights h¹ are not h⁰: the solve for h¹ from that solution with its multipliers (the
-    second pass of ``sole_heights_fixed_point``), with p and h the second pass's. Each is a
-    ``Function.if_else`` branch, evaluated only when taken; whatever still fails (a third
-    pass, the cold start, other swing shapes) the caller's check hands to the step-by-step
-    path."""
-    problem = a2.problem
-    nx, ng, n_p = problem["x"].numel(), problem["g"].numel(), problem["p"].numel()
-    y, p = ca.MX.sym("y", 2 * nx + ng), ca.MX.sym("p", n_p)
-    lbx, ubx = ca.MX.sym("lbx", nx), ca.MX.sym("ubx", nx)
-    lbg, ubg = ca.MX.sym("lbg", ng), ca.MX.sym("ubg", ng)
-    sole, patches = ca.MX.sym("sole", _N_SOLE), ca.MX.sym("patches", MAX_PATCHES, 3)
-    consts, h0 = ca.MX.sym("consts", 3), ca.MX.sym("h0", len(SOLE_PHASES))
-    bounds = (lbx, ubx, lbg, ubg)
-    args = [y, p, *bounds]
-
-    def out(sol: dict[str, ca.MX]) -> ca.MX:
-        return ca.vertcat(sol["x"], sol["lam_x"], sol["lam_g"])
-
-    keep = ca.Function("keep_y", args, [y])
-    restart = ca.Function("restart", args, [out(a2.solver(
-        x0=y[:nx], p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg))])
-    ok = _ok(cert, y[:nx], p, y[nx:2 * nx], y[2 * nx:], bounds)
-    y1 = ca.Function.if_else(f"restart_{a2.stance.value}", keep, restart)(ok, *args)
-    h1 = heights(y1[0], sole, patches, consts)
-    kept = ca.logic_or(sole[0] == 0, ca.mmin(h1 == h0))
-    p2 = ca.vertcat(p[:n_p - len(SOLE_PHASES)], h1)
-    again = ca.Function("second_pass", args, [out(a2.solver(
-        x0=y[:nx], lam_x0=y[nx:2 * nx], lam_g0=y[2 * nx:], p=p, lbx=lbx, ubx=ubx, lbg=lbg,
-        ubg=ubg))])
-    y2 = ca.Function.if_else(f"second_pass_{a2.stance.value}", keep, again)(
-        kept, y1, p2, *bounds)
-    chosen_p = ca.if_else(kept, p, p2)
-    chosen_h = ca.if_else(kept, h0, h1)
-    return ca.Function(f"retry_{a2.stance.value}",
-                       [y, p, *bounds, sole, patches, consts, h0],
-                       [ca.vertcat(y2, chosen_p, chosen_h)])
 
 
 def chain_function(biped: Biped, first: Stance, n: int, solvers: Mapping[Stance, Algorithm2],

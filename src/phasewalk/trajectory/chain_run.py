@@ -27,9 +27,9 @@ from phasewalk.trajectory.chain import (
     _N_EVAL,
     _N_OUT,
     _N_P,
-    _STATIONARITY_TOL,
     ChainedAlgorithm2,
 )
+from phasewalk.trajectory.chain_solve import _STATIONARITY_TOL
 from phasewalk.trajectory.curves import CLEARANCE_WINDOW, SWING_ADVANCE
 from phasewalk.trajectory.nominal import (
     StepRecord,
