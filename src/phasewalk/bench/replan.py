@@ -54,9 +54,7 @@ from phasewalk.sim.walk import (
     prepared_controller,
 )
 from phasewalk.trajectory import NominalTrajectory, algorithm2, complete, generate, regenerate
-from phasewalk.trajectory.algorithm2 import Algorithm2, replan_ipopt_options
-from phasewalk.trajectory.chain import ChainedAlgorithm2, chained_algorithm2
-from phasewalk.trajectory.chain_ipopt import ipopt_chained
+from phasewalk.trajectory.algorithm2 import Algorithm2
 
 __all__ = ["suite"]
 
@@ -81,27 +79,6 @@ def _generated(problem: Problem, biped: Biped) -> Solvers | None:
     return Solvers(lib.load(sym.replan.name()),
                    {s: lib.load(f.name()) for s, f in sym.algorithm2.items()},
                    {s: lib.load(f.name()) for s, f in sym.qp_data.items()})
-
-
-def _chained(biped: Biped) -> ChainedAlgorithm2 | None:
-    """The generated Algorithm 2 chains (trajectory.chain; None, logged, without a C
-    compiler)."""
-    from phasewalk.codegen import compiled_or_fallback
-
-    return compiled_or_fallback(lambda: chained_algorithm2(biped), required=False,
-                                what="the generated Algorithm 2 chains",
-                                fallback="no chained rows", log=_LOG)
-
-
-def _compiled_ipopt(biped: Biped, options: dict[str, object] | None = None
-                    ) -> dict[Stance, Algorithm2] | None:
-    """IPOPT over compiled callbacks (codegen.compiled_ipopt_algorithm2 with ``options``;
-    None, logged, without a C compiler)."""
-    from phasewalk.codegen import compiled_ipopt_algorithm2, compiled_or_fallback
-
-    return compiled_or_fallback(lambda: compiled_ipopt_algorithm2(biped, options),
-                                required=False, what="IPOPT over compiled callbacks",
-                                fallback="no compiled-IPOPT rows", log=_LOG)
 
 
 def _events(problem: Problem, nominal: NominalTrajectory) -> list[tuple[float, np.ndarray]]:
@@ -296,6 +273,8 @@ def suite(quick: bool) -> list[Row]:
     Args:
         quick: Fewer repeats (for CI smoke runs).
     """
+    from phasewalk.bench.replan_chained import chained_rows, ipopt_rows
+
     problem = load_problem(bundled_problem(_PROBLEM))
     biped = load_biped(problem.urdf_path())
     nominal_plan = plan(problem)
@@ -338,6 +317,9 @@ def suite(quick: bool) -> list[Row]:
     n = len(_PUSHES)
     both = "median <= 2 ms, p99 <= 5 ms"
 
+    def samples(solvers: Solvers, **named: object) -> dict[str, list[float]]:
+        return _replan_samples(problem, biped, nominal, solvers, rounds, **named)  # type: ignore[arg-type]
+
     def total(d: dict[str, list[float]], cpu: str = "") -> Timing:
         return Timing.of([a + b for a, b in zip(d["first" + cpu], d["rest" + cpu],
                                                  strict=True)])
@@ -377,66 +359,10 @@ def suite(quick: bool) -> list[Row]:
                      "single re-plan, generated, thread CPU", Timing.of(g["first_cpu"]),
                      "<= 10 ms (replanning.latency)", 10e-3)]
         rows += _loop_rows(problem, biped, gen)
-        chained = _chained(biped)
-        if chained is not None:
-            c = _replan_samples(problem, biped, nominal, gen, rounds, a2_solver=chained)
-            first = ("detection -> references of the re-planned step and the next, generated "
-                     "chain (NLP + plan + Algorithm 2 x 2 in one generated call)")
-            rows += [
-                Row(first + ", wall", Timing.of(c["first"]), "generated step by step, wall",
-                    Timing.of(g["first"]), both, 2e-3, 5e-3),
-                Row(first + ", thread CPU", Timing.of(c["first_cpu"]),
-                    "generated step by step, thread CPU", Timing.of(g["first_cpu"]), both,
-                    2e-3, 5e-3),
-                Row("detection -> references of the whole horizon (5 steps), generated chain "
-                    "(calls of <= 3 steps), thread CPU", total(c, "_cpu"),
-                    "generated step by step, thread CPU", total(g, "_cpu"), "<= 10 ms", 10e-3),
-                Row("detection -> references of the whole horizon, generated chain, wall",
-                    total(c), "generated step by step, wall", total(g), "<= 10 ms", 10e-3),
-            ]
-            ca_ = _replan_samples(problem, biped, nominal, gen, rounds, adoption=True,
-                                  a2_solver=chained)
-            rows += [Row(f"detection -> first references with the adoption check (NLP + plan "
-                         f"+ Algorithm 2 x {r.horizon + 3} + 4 predictions), generated chain, "
-                         "thread CPU", Timing.of(ca_["first_cpu"]),
-                         "generated step by step, thread CPU", Timing.of(ga["first_cpu"]))]
+        rows += chained_rows(biped, gen, samples, g, ga, r.horizon)
     ip_first = f"detection -> references of the re-planned step and the next, IPOPT ({n} pushes)"
     rows += [Row(ip_first + ", wall", Timing.of(ip["first"]), "", None, "<= 10 ms", 10e-3),
              Row(ip_first + ", thread CPU", Timing.of(ip["first_cpu"]), "", None, "<= 10 ms",
                  10e-3)]
-    compiled = _compiled_ipopt(biped)
-    if compiled is not None:
-        ci = _replan_samples(problem, biped, nominal, ipopt, rounds, a2_solver=compiled)
-        what = ("detection -> references of the re-planned step and the next, IPOPT over "
-                "compiled callbacks (Algorithm 2's f, g, gradient, Jacobian, Hessian generated)")
-        rows += [Row(what + ", thread CPU", Timing.of(ci["first_cpu"]),
-                     "IPOPT (SX virtual machine), thread CPU", Timing.of(ip["first_cpu"]),
-                     "<= 10 ms", 10e-3),
-                 Row(what + ", wall", Timing.of(ci["first"]), "IPOPT, wall",
-                     Timing.of(ip["first"]), "<= 10 ms", 10e-3),
-                 Row("detection -> references of the whole horizon, IPOPT over compiled "
-                     "callbacks, thread CPU", total(ci, "_cpu"), "IPOPT, thread CPU",
-                     total(ip, "_cpu"), "<= 10 ms", 10e-3)]
-        warm = _compiled_ipopt(biped, replan_ipopt_options())
-        assert warm is not None
-        cw = _replan_samples(problem, biped, nominal, ipopt, rounds, a2_solver=warm)
-        what = ("detection -> references of the re-planned step and the next, IPOPT over "
-                "compiled callbacks with the re-plan options (adaptive barrier from 1e-4)")
-        rows += [Row(what + ", thread CPU", Timing.of(cw["first_cpu"]),
-                     "IPOPT (SX virtual machine, default options), thread CPU",
-                     Timing.of(ip["first_cpu"]), "<= 10 ms", 10e-3),
-                 Row(what + ", wall", Timing.of(cw["first"]), "IPOPT, wall",
-                     Timing.of(ip["first"]), "<= 10 ms", 10e-3),
-                 Row("detection -> references of the whole horizon, IPOPT over compiled "
-                     "callbacks with the re-plan options, thread CPU", total(cw, "_cpu"),
-                     "IPOPT, thread CPU", total(ip, "_cpu"), "<= 10 ms", 10e-3)]
-        cl = _replan_samples(problem, biped, nominal, ipopt, rounds,
-                             a2_solver=ipopt_chained(biped, warm))
-        what = ("detection -> references of the re-planned step and the next, IPOPT over "
-                "compiled callbacks with the re-plan options, chained path (chain_ipopt)")
-        rows += [Row(what + ", thread CPU", Timing.of(cl["first_cpu"]),
-                     "the same solvers step by step, thread CPU", Timing.of(cw["first_cpu"]),
-                     "<= 10 ms", 10e-3),
-                 Row(what + ", wall", Timing.of(cl["first"]), "step by step, wall",
-                     Timing.of(cw["first"]), "<= 10 ms", 10e-3)]
+    rows += ipopt_rows(biped, ipopt, samples, ip)
     return rows
