@@ -108,7 +108,7 @@ def _steps(solver: SolverChoice, *args: Any, **named: Any) -> list[StepRecord]:
 def _guesses(nominal: NominalTrajectory) -> dict[int, np.ndarray]:
     """Algorithm 2's solutions x = (touchdown velocity, free swing heights) of a trajectory's
     steps, by index: the start points of its re-generation."""
-    return {r.index: np.r_[r.touchdown_velocity, np.asarray(r.swing_control)[2, 2:5]]
+    return {r.index: np.concatenate((r.touchdown_velocity, np.asarray(r.swing_control)[2, 2:5]))
             for r in nominal.steps}
 
 
