@@ -28,7 +28,6 @@ The generated solvers are compiled once into the user's cache (``bench.codegen.c
 from __future__ import annotations
 
 import dataclasses
-import logging
 import time
 from collections.abc import Callable, Mapping
 
@@ -58,7 +57,6 @@ from phasewalk.trajectory.algorithm2 import Algorithm2
 
 __all__ = ["suite"]
 
-_LOG = logging.getLogger(__name__)
 _PROBLEM = "push_recovery.toml"
 _PUSHES = [(mag, phase) for mag in (0.15, 0.2, 0.25, 0.3) for phase in (0.3, 0.5, 0.7, 0.9)]
 

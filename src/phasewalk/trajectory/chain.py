@@ -25,7 +25,6 @@ the same start, to rounding), and the Python path's behaviour otherwise.
 
 from __future__ import annotations
 
-import logging
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -69,7 +68,6 @@ __all__ = ["CHAIN_LENGTHS", "MAX_PATCHES", "SUBSET_ROWS", "ChainedAlgorithm2",
            "chain_function", "chained_algorithm2", "reach_function", "retry_function",
            "sole_heights_function", "sole_selection", "subset_first_function"]
 
-_LOG = logging.getLogger(__name__)
 CHAIN_LENGTHS = (1, 2, 3)
 """Numbers of consecutive steps one generated call solves (per starting stance); a longer
 run of steps is split into calls of the longest that fits."""
