@@ -16,6 +16,10 @@ Rows, each measured beside its baseline in the same run:
   model, checked best first until one passes), over lateral and sagittal pushes of step 3 fed
   to a :class:`~phasewalk.sim.walk.Replanner` tick by tick, beside the single re-plan above
   (measured in the same run);
+* the same detection → references through the generated chains (one generated call for the
+  re-planned step and the next, :mod:`phasewalk.trajectory.chain`) and IPOPT over compiled
+  callbacks (:mod:`phasewalk.codegen_ipopt`, with the re-plan options, and chained), beside the
+  step-by-step paths of the same run (:mod:`phasewalk.bench.replan_chained`);
 * the control tick in the loop: the controller's and the supervisor's time per tick over the
   Section 7.3 walk with its re-plan, the default controller (the one-call generated tick where
   a C compiler exists) beside generated 24-variable QP data + ProxSuite, the cyclic garbage
