@@ -25,7 +25,16 @@ from pathlib import Path
 import numpy as np
 
 PROBLEM = Path(__file__).resolve().parents[1] / "problems" / "push_recovery.toml"
-VARIANTS = ("off", "predicted", "always", "detection", "auto", "auto_detection", "best")
+VARIANTS = ("off", "predicted", "point_foot", "always", "detection", "auto", "auto_detection",
+            "best")
+
+
+def _default_cop_fraction() -> float:
+    from phasewalk.sim.candidates import COP_FRACTION
+    return COP_FRACTION
+
+
+DEFAULT_COP_FRACTION = _default_cop_fraction()
 
 
 def pushes(n: int, seed: int) -> list[dict[str, float]]:
@@ -52,7 +61,13 @@ def walk(job: tuple[dict[str, float], str]) -> dict[str, object]:
     from phasewalk.sim.walk import run_walk
 
     push, variant = job
-    from phasewalk.sim import adoption
+    from phasewalk.sim import adoption, candidates
+    # "point_foot": the default without the sole-pivot candidates (session 5's re-planning);
+    # "cop<fx>_<fy>": the default with COP_FRACTION = (fx, fy) (set for every job: the
+    # worker processes are reused)
+    candidates.COP_FRACTION = ((0.0, 0.0) if variant == "point_foot"
+                               else tuple(float(f) for f in variant[3:].split("_"))
+                               if variant.startswith("cop") else DEFAULT_COP_FRACTION)
     # "best" (calibration): the best candidate, not compared with the plan in effect; the
     # worker process runs other variants too, so the rule is set for every job
     adoption.DEFAULT_RULE = adoption.AdoptionRule(compare=variant != "best")
@@ -103,19 +118,25 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default="runs/random_pushes.json")
-    ap.add_argument("--variants", default=",".join(VARIANTS), help="of off,predicted,always")
+    ap.add_argument("--variants", default=",".join(VARIANTS),
+                    help=f"of {','.join(VARIANTS)}, cop<fx>_<fy> (COP_FRACTION)")
+    ap.add_argument("--only", default="", help="comma-separated push indices (0-based) to walk")
     args = ap.parse_args()
     variants = [v for v in args.variants.split(",") if v]
     out = Path(args.out)
     old = json.loads(out.read_text(encoding="utf-8")) if out.exists() else []
     done_keys = {(r["time"], r["variant"]) for r in old}
-    jobs = [(p, v) for p in pushes(args.n, args.seed) for v in variants
-            if (p["time"], v) not in done_keys]
+    chosen = pushes(args.n, args.seed)
+    if args.only:
+        chosen = [chosen[int(i)] for i in args.only.split(",")]
+    jobs = [(p, v) for p in chosen for v in variants if (p["time"], v) not in done_keys]
     with ProcessPoolExecutor(args.workers) as ex:
         rows = old + list(ex.map(walk, jobs))
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(rows, indent=1), encoding="utf-8")
     print(f"{args.n} pushes (seed {args.seed}), 0.2-0.6 m/s, any direction, steps 2-6")
+    keys = {p["time"] for p in chosen}
+    rows = [r for r in rows if r["time"] in keys]
     for v in variants:
         done = [r for r in rows if r["variant"] == v]
         ok = sum(r["completed"] for r in done)

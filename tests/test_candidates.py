@@ -3,6 +3,7 @@ integration of the PIPM."""
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -64,3 +65,31 @@ def test_a_push_residual_matches_integration(nominal):
 def test_missing_step_names_it(nominal):
     with pytest.raises(PhasewalkError, match="step 99"):
         capture_residual(nominal, nominal, 99, 0.0, np.zeros(6), 1)
+
+
+def test_batched_landing_check_agrees_with_one_pose_per_call(nominal):
+    """unreachable_landings (poses relative to their ankles, 16 per call) gives every
+    candidate the verdict of unreachable_landing (each pose at its place, one per call) over
+    plans whose feet are moved far enough that some poses are out of reach."""
+    from phasewalk.model.biped import load_biped
+    from phasewalk.sim.candidates import unreachable_landing, unreachable_landings
+
+    problem = load_problem(PROBLEM)
+    biped = load_biped(problem.urdf_path())
+    rng = np.random.default_rng(3)
+    plans = []
+    for _ in range(23):
+        steps = list(nominal.steps)
+        for j in (2, 3, 4, 5):
+            s = steps[j]
+            sw = np.array(s.switch_state)
+            sw[0:2] += rng.uniform(-0.3, 0.3, 2)
+            steps[j] = dataclasses.replace(s, foot=(s.foot[0] + rng.uniform(-0.1, 0.1),
+                                                    s.foot[1] + rng.uniform(-0.1, 0.1),
+                                                    s.foot[2]), switch_state=tuple(sw))
+        plans.append(dataclasses.replace(nominal, steps=tuple(steps)))
+    delta, speed = np.array([0.0, 0.0, 0.02]), problem.trajectory.min_touchdown_speed
+    one = [unreachable_landing(biped, pl, 3, 4, delta, speed) for pl in plans]
+    many = unreachable_landings(biped, plans, 3, 4, delta, speed)
+    assert many == one
+    assert 3 < sum(w is not None for w in one) < len(one) - 3  # both verdicts occur

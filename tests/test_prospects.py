@@ -90,3 +90,25 @@ def test_predict_uses_the_point_foot_unless_given_the_sole():
     held = predict(*args, cop_reach=(0.09, 0.055))
     assert np.isfinite(point.reach)
     assert held.reach > point.reach + 0.05
+
+
+@pytest.mark.parametrize("kp, kd", [(400.0, 40.0), (400.0, 25.0), (100.0, 40.0)])
+def test_tracking_error_decay_matches_integration(kp, kd):
+    """The closed-form error of ÿ = −K_P y − K_D ẏ (critically, under- and over-damped)
+    against scipy's integration of the same ODE."""
+    from scipy.integrate import solve_ivp
+
+    from phasewalk.problem import Control
+    from phasewalk.sim.prospects import _error
+
+    control = Control(kp=kp, kd=kd)
+    y0 = np.linspace(-0.05, 0.04, 9)
+    dy0 = np.linspace(0.3, -0.2, 9)
+    tau = np.array([0.0, 0.013, 0.05, 0.12, 0.3])
+    y, dy, ddy = _error(control, y0, dy0, tau)
+    for i in range(9):
+        sol = solve_ivp(lambda _, x: [x[1], -kp * x[0] - kd * x[1]], (0.0, tau[-1]),
+                        [y0[i], dy0[i]], t_eval=tau, rtol=1e-11, atol=1e-13)
+        np.testing.assert_allclose(y[i], sol.y[0], atol=1e-9)
+        np.testing.assert_allclose(dy[i], sol.y[1], atol=1e-8)
+        np.testing.assert_allclose(ddy[i], -kp * sol.y[0] - kd * sol.y[1], atol=1e-6)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -11,7 +12,8 @@ from scipy.integrate import solve_ivp
 from phasewalk.exceptions import PlanningError
 from phasewalk.planner import plan
 from phasewalk.planner.recapture import (advanced_keyframes, capture_replan, ground_foothold,
-                                         lateral_flow, recapture_lateral)
+                                         lateral_flow, on_sole, recapture_lateral,
+                                         sole_pivot)
 from phasewalk.problem import load_problem
 
 PROBLEM = Path(__file__).resolve().parents[1] / "problems" / "push_recovery.toml"
@@ -148,3 +150,73 @@ def test_moved_foot_lands_on_a_patch_clear_of_the_risers():
     assert (x, z) == pytest.approx((0.87, 0.14))
     with pytest.raises(PlanningError, match="no terrain patch"):
         ground_foothold(ground, 1.0, 0.12, lo=0.95, hi=1.1)
+
+
+def _pivot_flow(start: np.ndarray, pivot: np.ndarray, omega: float, duration: float
+                ) -> np.ndarray:
+    """(x, y, ẋ, ẏ) after ``duration`` of p̈ = ω² (p − pivot), by scipy."""
+    def rhs(_, s):
+        return [s[2], s[3], omega**2 * (s[0] - pivot[0]), omega**2 * (s[1] - pivot[1])]
+    sol = solve_ivp(rhs, (0.0, duration), list(start), rtol=1e-11, atol=1e-13)
+    return sol.y[:, -1]
+
+
+def test_sole_pivot_cancels_a_small_push_at_the_landing(nominal):
+    """A push small enough for the sole (u not clipped): the CoM integrated by scipy about the
+    moved pivot ends step 3 with the plan's divergent component ξ = p + ṗ/ω (its position and
+    rate relative to the plan's differ, their sum does not); about the ankle it does not."""
+    s3 = nominal.steps[2]
+    t = s3.t_start + 0.5 * s3.duration
+    p, v, _ = nominal.com_at(t)
+    start = np.r_[p, v] + np.array([0.0, 0.0, 0.0, 0.02, -0.03, 0.0])
+    moved = sole_pivot(nominal, 3, t, start, (0.09, 0.055))
+    assert moved is not None
+    shifted, u = moved
+    assert abs(u[0]) < 0.09 and abs(u[1]) < 0.055 and u[0] > 0 > u[1]  # towards the push
+    w, tau = s3.omega, s3.t_end - t
+    x4 = np.array([start[0], start[1], start[3], start[4]])
+    end = _pivot_flow(x4, np.asarray(s3.foot[:2]) + u, w, tau)
+    xi_ref = np.array(s3.switch_state[0:2]) + np.array(s3.switch_state[3:5]) / w
+    np.testing.assert_allclose(end[0:2] + end[2:4] / w, xi_ref, atol=1e-7)
+    ankle = _pivot_flow(x4, np.asarray(s3.foot[:2]), w, tau)
+    assert np.max(np.abs(ankle[0:2] + ankle[2:4] / w - xi_ref)) > 0.01
+    # the shifted plan plans about the pivot; on_sole puts the ankle back under the same flow
+    assert shifted.steps[2].foot[0] == pytest.approx(s3.foot[0] + u[0])
+    assert shifted.keyframes.foot_x[2] == pytest.approx(s3.foot[0] + u[0])
+    back = on_sole(shifted, 3, s3.foot, u)
+    b3 = back.steps[2]
+    assert b3.foot == s3.foot and b3.cop == pytest.approx(u)
+    assert back.keyframes.foot_x == nominal.keyframes.foot_x
+    assert b3.pivot == pytest.approx((s3.foot[0] + u[0], s3.foot[1] + u[1], s3.foot[2]))
+
+
+def test_pivot_flow_of_a_planned_step_matches_integration(nominal):
+    """A step with a planned centre of pressure: the plan's CoM (``com_at``, the ``com``
+    Function, the trajectory's ``com_samples``) is the flow about foot + cop (scipy)."""
+    from phasewalk.trajectory.step_outputs import com_samples
+
+    s3 = nominal.steps[2]
+    cop = (0.04, -0.03)
+    st = dataclasses.replace(s3, cop=cop)
+    pl = dataclasses.replace(nominal, steps=(*nominal.steps[:2], st, *nominal.steps[3:]))
+    x0 = np.array([st.start_state[0], st.start_state[1], st.start_state[3], st.start_state[4]])
+    tq = st.t_start + 0.6 * st.duration
+    ref = _pivot_flow(x0, np.asarray(st.foot[:2]) + np.asarray(cop), st.omega, tq - st.t_start)
+    p, v, _ = pl.com_at(tq)
+    np.testing.assert_allclose([p[0], p[1], v[0], v[1]], ref, atol=1e-8)
+    pf = np.asarray(pl.com(tq)[0]).ravel()
+    np.testing.assert_allclose(pf[0:2], ref[0:2], atol=1e-8)
+    np.testing.assert_allclose(com_samples(st, [tq])[0, 0:2], ref[0:2], atol=1e-8)
+    # the point foot's flow is elsewhere by centimetres
+    p0, _, _ = nominal.com_at(tq)
+    assert np.max(np.abs(p0[0:2] - ref[0:2])) > 0.01
+
+
+def test_sole_pivot_refuses_what_it_cannot_do(nominal):
+    s3 = nominal.steps[2]
+    t = s3.t_start + 0.5 * s3.duration
+    p, v, _ = nominal.com_at(t)
+    assert sole_pivot(nominal, 3, t, np.r_[p, v], (0.09, 0.055)) is None  # no push
+    assert sole_pivot(nominal, 42, t, np.r_[p, v], (0.09, 0.055)) is None
+    with pytest.raises(PlanningError, match="step 42"):
+        on_sole(nominal, 42, s3.foot, (0.0, 0.0))

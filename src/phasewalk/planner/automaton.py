@@ -261,9 +261,9 @@ class Automaton:
         x_prev = -np.inf
         for s, (surf, post) in zip(plan.steps, nxt, strict=True):
             y0, yd0 = s.start_state[1], s.start_state[4]
-            ey = yd0**2 - s.omega**2 * (y0 - s.foot[1]) ** 2
+            ey = yd0**2 - s.omega**2 * (y0 - s.pivot[1]) ** 2
             xs = s.switch_state[0]
-            rows.append([s.foot[0], s.foot[1], s.omega, s.apex_velocity, xs, s.t_end, ey,
+            rows.append([s.pivot[0], s.pivot[1], s.omega, s.apex_velocity, xs, s.t_end, ey,
                          1.0 if s.stance is Stance.LEFT else -1.0])
             domains.append(Domain(s.index, s.stance, x_prev, xs))
             edges.append(Edge(s.index, s.index + 1, s.stance, s.stance.other, xs, s.t_end,

@@ -116,6 +116,10 @@ class StepPlan:
         t_end: Landing instant ζ_k, when the next foot lands [s].
         start_state: CoM (x, y, z, ẋ, ẏ, ż) at t_start, on this step's surface [m, m/s].
         switch_state: CoM state at t_end, still on this step's surface (pre-impact).
+        cop: The planned centre of pressure on the stance sole, relative to the ankle
+            (sagittal, lateral) [m]: the PIPM's pivot is ``pivot`` = foot + cop (a constant
+            ankle torque, a moved pivot of Eq. 4). Zero (the point foot) except in a re-plan
+            that uses the sole against a push (:mod:`phasewalk.planner.recapture`).
     """
 
     index: int
@@ -128,11 +132,19 @@ class StepPlan:
     t_end: float
     start_state: tuple[float, ...]
     switch_state: tuple[float, ...]
+    cop: tuple[float, float] = (0.0, 0.0)
 
     @property
     def duration(self) -> float:
         """ζ_k − ζ_{k−1} [s]."""
         return self.t_end - self.t_start
+
+    @property
+    def pivot(self) -> tuple[float, float, float]:
+        """The PIPM's pivot, the stance foot moved by the planned centre of pressure [m]."""
+        if self.cop == (0.0, 0.0):
+            return self.foot
+        return (self.foot[0] + self.cop[0], self.foot[1] + self.cop[1], self.foot[2])
 
 
 @dataclass(frozen=True, slots=True)
@@ -208,10 +220,11 @@ class Plan:
         s = self.step_at(t)
         x, w, tau = s.start_state, s.omega, float(t) - s.t_start
         ch, sh = np.cosh(w * tau), np.sinh(w * tau)
-        d = [(x[j] - s.foot[j]) * ch + x[3 + j] / w * sh for j in (0, 1)]
-        v = [(x[j] - s.foot[j]) * w * sh + x[3 + j] * ch for j in (0, 1)]
+        f = s.pivot
+        d = [(x[j] - f[j]) * ch + x[3 + j] / w * sh for j in (0, 1)]
+        v = [(x[j] - f[j]) * w * sh + x[3 + j] * ch for j in (0, 1)]
         a, b, c = s.surface
-        px, py = s.foot[0] + d[0], s.foot[1] + d[1]
+        px, py = f[0] + d[0], f[1] + d[1]
         return (np.array([px, py, a * px + b * py + c]),
                 np.array([v[0], v[1], a * v[0] + b * v[1]]),
                 w**2 * np.array([d[0], d[1], a * d[0] + b * d[1]]))
@@ -373,4 +386,4 @@ def _com_function(plan: Plan) -> ca.Function:
     steps = plan.steps
     return com_function([list(s.start_state) for s in steps], [s.t_end for s in steps],
                         steps[0].t_start, [s.omega for s in steps],
-                        [s.foot for s in steps], [s.surface for s in steps])
+                        [s.pivot for s in steps], [s.surface for s in steps])

@@ -39,13 +39,14 @@ import numpy as np
 from phasewalk.exceptions import PhasewalkError
 from phasewalk.model import Biped
 from phasewalk.planner.keyframes import Plan
-from phasewalk.planner.recapture import capture_replan
+from phasewalk.planner.recapture import capture_replan, on_sole, sole_pivot
 from phasewalk.planner.replan import ReplanSolver
 from phasewalk.problem import Planner, Replanning, ReplanStrategy
 from phasewalk.trajectory.step_outputs import unreachable_samples
 
-__all__ = ["MIN_SWING_LEFT", "RISER_MARGIN", "SWITCH_FRACTIONS", "WIDTH_CAPS", "Candidate",
-           "candidates", "capture_residual", "unreachable_landing"]
+__all__ = ["COP_FRACTION", "MIN_SWING_LEFT", "RISER_MARGIN", "SWITCH_FRACTIONS", "WIDTH_CAPS", "Candidate",
+           "LANDING_BATCH", "candidates", "capture_residual", "point_foot_candidates",
+           "unreachable_landing", "unreachable_landings"]
 
 WIDTH_CAPS = (0.5, 0.4, 0.3)
 """Largest step widths the lateral-capture candidates place with [m] (capped by
@@ -57,6 +58,17 @@ SWITCH_FRACTIONS = (0.7, 0.5, 0.35)
 plan in effect's landing [-] (:func:`~phasewalk.planner.recapture.advanced_keyframes`). The
 lateral CoM diverges like sinh ωτ over the time τ left to the landing (ωτ ≈ 1–3 here), so a
 lateral push early in a step is caught only by a foot that lands sooner."""
+LANDING_BATCH = 16
+"""Pre-impact poses checked per call by :func:`unreachable_landings` (one prebuilt Function of
+this many samples per stance; a call of 16 costs about what two single ones do)."""
+COP_FRACTION = (0.0, 0.7)
+"""Fractions (sagittal, lateral) of the enforced sole (its half sizes less
+``control.cop_margin``) the sole-pivot candidates plan their centre of pressure with; the rest
+is left to the controller's tracking; (0, 0): no sole-pivot candidates. Lateral only: the falls
+they are for are lateral (the CoM ends the step sideways of the feet the legs can reach), and
+with a sagittal pivot as well (0.7 or 0.5 of the sole, or 0.35 sagittally) the seed-0 random
+pushes lost a walk that survives without (a follow-up re-plan in the walk's last step,
+u_x = −34 mm; README, *Re-plans on the sole*)."""
 MIN_SWING_LEFT = 0.1
 """Least time an advanced landing leaves the swing foot after the re-plan takes effect [s]."""
 RISER_MARGIN = 0.02
@@ -85,9 +97,47 @@ class Candidate:
 def candidates(solvers: Mapping[tuple[ReplanStrategy, int], ReplanSolver], plan: Plan,
                planner: Planner, replanning: Replanning, t: float, start: Sequence[float],
                step: int, swing_foot: Sequence[float], judged: bool, errors: list[str], *,
-               ground: np.ndarray | None = None, sole_length: float = 0.0
-               ) -> Iterator[Candidate]:
-    """The candidate re-plans at a disturbance (module docstring), lazily.
+               ground: np.ndarray | None = None, sole_length: float = 0.0,
+               cop_reach: Sequence[float] | None = None) -> Iterator[Candidate]:
+    """The candidate re-plans at a disturbance (module docstring), lazily: those of
+    :func:`point_foot_candidates`, then, when judged and ``cop_reach`` is given, the same
+    built about step k's pivot moved on the sole against the push
+    (:func:`~phasewalk.planner.recapture.sole_pivot`, named "... on the sole (u = ...)").
+
+    Args: as :func:`point_foot_candidates`, and
+        cop_reach: The centre of pressure's reach from the ankle the sole-pivot candidates
+            plan with (sagittal, lateral) [m]; None: none of them.
+    """
+    args = (solvers, plan, planner, replanning, t, start, step, swing_foot, judged, errors)
+    yield from point_foot_candidates(*args, ground=ground, sole_length=sole_length)
+    if not judged or cop_reach is None:
+        return
+    moved = sole_pivot(plan, step, t, start, cop_reach)
+    if moved is None:
+        return
+    shifted, u = moved
+    ankle = next(s.foot for s in plan.steps if s.index == step)
+    tag = f" on the sole (u = {1e3 * u[0]:+.0f}, {1e3 * u[1]:+.0f} mm)"
+    inner: list[str] = []
+    for cand in point_foot_candidates(solvers, shifted, planner, replanning, t, start, step,
+                                      swing_foot, judged, inner, ground=ground,
+                                      sole_length=sole_length):
+        try:
+            new = on_sole(cand.plan, step, ankle, u)
+        except PhasewalkError as e:
+            errors.append(f"{cand.name}{tag}: {e}")
+            continue
+        yield dataclasses.replace(cand, name=cand.name + tag, plan=new)
+    errors.extend(f"{e.split(': ', 1)[0]}{tag}: {e.split(': ', 1)[-1]}" for e in inner)
+
+
+def point_foot_candidates(solvers: Mapping[tuple[ReplanStrategy, int], ReplanSolver],
+                          plan: Plan, planner: Planner, replanning: Replanning, t: float,
+                          start: Sequence[float], step: int, swing_foot: Sequence[float],
+                          judged: bool, errors: list[str], *,
+                          ground: np.ndarray | None = None, sole_length: float = 0.0
+                          ) -> Iterator[Candidate]:
+    """The candidates planned about the stance ankle (the point foot), lazily.
 
     Args:
         solvers: The prebuilt NLPs by (strategy, H).
@@ -189,7 +239,7 @@ def capture_residual(plan: Plan, reference: Plan, step: int, t: float, com: Sequ
     if not steps or steps[0].index != step:
         raise PhasewalkError(f"capture_residual: step {step} is not in the plan")
     for s in steps:
-        w, f = s.omega, s.foot
+        w, f = s.omega, s.pivot
         ch, sh = np.cosh(w * (s.t_end - t0)), np.sinh(w * (s.t_end - t0))
         x = np.array([f[0] + (x[0] - f[0]) * ch + x[2] / w * sh,
                       f[1] + (x[1] - f[1]) * ch + x[3] / w * sh,
@@ -233,3 +283,61 @@ def unreachable_landing(biped: Biped, plan: Plan, step: int, steps: int,
                                np.asarray(s.foot, float)):
             return f"step {s.index}'s pre-impact pose is out of the legs' reach"
     return None
+
+
+def _landing_samples(plan: Plan, step: int, steps: int, delta: np.ndarray,
+                     touchdown_speed: float) -> list[tuple[int, object, np.ndarray, np.ndarray]]:
+    """(step index, stance, p, ṗ) of the pre-impact poses of steps k .. k + steps − 1, each
+    relative to its own stance ankle (the legs' kinematics do not change under a translation
+    of the whole robot)."""
+    out = []
+    for i, s in enumerate(plan.steps):
+        if not step <= s.index < step + steps:
+            continue
+        landing = plan.steps[i + 1].foot if i + 1 < len(plan.steps) else plan.next_foot
+        ankle = np.asarray(s.foot, float)
+        sw = np.asarray(s.switch_state, float)
+        p = np.r_[sw[:3] - delta - ankle, np.zeros(3), np.asarray(landing, float) - ankle]
+        dp = np.r_[sw[3:6], np.zeros(3), 0.0, 0.0, -touchdown_speed]
+        out.append((s.index, s.stance, p, dp))
+    return out
+
+
+def unreachable_landings(biped: Biped, plans: Sequence[Plan], step: int, steps: int,
+                         com_offset: Sequence[float], touchdown_speed: float
+                         ) -> list[str | None]:
+    """:func:`unreachable_landing` of many candidates at once: every pre-impact pose of every
+    candidate, relative to its stance ankle, in calls of :data:`LANDING_BATCH` samples per
+    stance (padded), instead of one call per pose.
+
+    Args:
+        biped: The robot.
+        plans: The candidates.
+        step: Current step index k.
+        steps: How many steps from k to check.
+        com_offset: δ of the hip references [m] (3).
+        touchdown_speed: ``trajectory.min_touchdown_speed`` [m/s].
+
+    Returns:
+        Per candidate, why (its first step whose pose is out of reach), or None.
+    """
+    delta = np.asarray(com_offset, float)
+    by_stance: dict[object, list[tuple[int, int, np.ndarray, np.ndarray]]] = {}
+    for c, pl in enumerate(plans):
+        for index, stance, p, dp in _landing_samples(pl, step, steps, delta, touchdown_speed):
+            by_stance.setdefault(stance, []).append((c, index, p, dp))
+    first: dict[int, int] = {}
+    origin = np.zeros(3)
+    for stance, items in by_stance.items():
+        for lo in range(0, len(items), LANDING_BATCH):
+            chunk = items[lo:lo + LANDING_BATCH]
+            pad = [chunk[0]] * (LANDING_BATCH - len(chunk))
+            p = np.stack([x[2] for x in chunk + pad], axis=1)
+            dp = np.stack([x[3] for x in chunk + pad], axis=1)
+            for col in unreachable_samples(biped, stance, p, dp, origin):  # type: ignore[arg-type]
+                if col < len(chunk):
+                    c, index = chunk[col][0], chunk[col][1]
+                    first[c] = min(first.get(c, index), index)
+    return [None if c not in first else
+            f"step {first[c]}'s pre-impact pose is out of the legs' reach"
+            for c in range(len(plans))]

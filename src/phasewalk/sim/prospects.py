@@ -27,8 +27,8 @@ prediction costs a few calls.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 from typing import cast
 
 import casadi as ca
@@ -40,8 +40,8 @@ from phasewalk.model.layout import ACTUATED
 from phasewalk.planner.keyframes import Plan, StepPlan
 from phasewalk.problem import Control, Stance
 
-__all__ = ["COP_SCALE", "FRICTION_SCALE", "JOINT_SCALE", "TORQUE_SCALE", "Prospect",
-           "predict"]
+__all__ = ["COP_SCALE", "FRICTION_SCALE", "JOINT_SCALE", "TORQUE_SCALE", "PredictionFunctions",
+           "Prospect", "generated_samples", "predict", "prediction_sample"]
 
 JOINT_SCALE = 0.1
 """Joint-limit margin that counts as one unit of score [rad]."""
@@ -105,9 +105,10 @@ class Prospect:
                 f"torque {self.torque_margin:.3g} N·m)")
 
 
-def _wrench_function(biped: Biped, stance: Stance, n: int) -> ca.Function:
-    """(P, Ṗ, P̈ (9×n), stance ankle) → rows q (12), v (12), τ (6), τ_ankle (3), f (3):
-    analytic IK, output accelerations, inverse dynamics; built once per robot (on it)."""
+def prediction_sample(biped: Biped, stance: Stance) -> ca.Function:
+    """(p, ṗ, p̈ (9), stance ankle (3)) → q (12), v (12), τ (6), τ_ankle (3), f (3) of one
+    sample: analytic IK, output accelerations, inverse dynamics (symbolic; built once per
+    robot, on it)."""
     def build() -> ca.Function:
         p, dp, ddp = (ca.SX.sym(x, 9) for x in ("p", "dp", "ddp"))
         st = ca.SX.sym("stance_ankle", 3)
@@ -119,24 +120,78 @@ def _wrench_function(biped: Biped, stance: Stance, n: int) -> ca.Function:
         sel = np.zeros((12, 6))
         sel[ACTUATED, :] = np.eye(6)
         u = ca.solve(ca.horzcat(ca.DM(sel), jw.T, jp.T), rhs)
-        one = ca.Function(f"prospect_{stance.value}", [p, dp, ddp, st], [ca.vertcat(q, v, u)])
-        return one.map(f"prospect_{stance.value}_{n}", "serial", n, [3], [])
+        return ca.Function(f"prospect_{stance.value}", [p, dp, ddp, st], [ca.vertcat(q, v, u)])
 
-    return cast(ca.Function, biped.cached(f"prospect_{stance.value}_{n}", build))
+    return cast(ca.Function, biped.cached(f"prospect_{stance.value}", build))
+
+
+def generated_samples(biped: Biped) -> dict[Stance, ca.Function]:
+    """:func:`prediction_sample`'s generated twins per stance, compiled once into the user's
+    cache (``phasewalk.codegen.cached_library``; measured: 0.18 ms for 32 samples against
+    1.3 ms for the symbolic Function).
+
+    Raises:
+        CodegenError: If generating or compiling fails.
+    """
+    from phasewalk.codegen import cached_library
+
+    ones = {st: prediction_sample(biped, st) for st in Stance}
+    lib = cached_library(list(ones.values()), "phasewalk_prospects")
+    return {st: lib.load(f.name()) for st, f in ones.items()}
+
+
+@dataclass(slots=True)
+class PredictionFunctions:
+    """What a prediction evaluates its samples with: the per-sample Function per stance (the
+    symbolic :func:`prediction_sample`, or generated twins) and its maps over n samples,
+    built on first use and kept here.
+
+    Args:
+        biped: The robot.
+        samples: The per-sample Functions by stance (None: the symbolic ones).
+    """
+
+    biped: Biped
+    samples: Mapping[Stance, ca.Function] | None = None
+    _maps: dict[tuple[Stance, int], ca.Function] = field(default_factory=dict, repr=False)
+
+    def __call__(self, stance: Stance, n: int) -> ca.Function:
+        """The map of the stance's sample Function over n samples (the stance ankle shared)."""
+        key = (stance, n)
+        if key not in self._maps:
+            one = (self.samples[stance] if self.samples is not None
+                   else prediction_sample(self.biped, stance))
+            self._maps[key] = one.map(f"{one.name()}_{n}", "serial", n, [3], [])
+        return self._maps[key]
+
+
+def _wrench_function(biped: Biped, stance: Stance, n: int) -> ca.Function:
+    """:func:`prediction_sample` mapped over n samples, built once per robot (on it)."""
+    return cast(ca.Function, biped.cached(
+        f"prospect_{stance.value}_{n}",
+        lambda: prediction_sample(biped, stance).map(f"prospect_{stance.value}_{n}", "serial",
+                                                     n, [3], [])))
 
 
 def _error(control: Control, y0: np.ndarray, dy0: np.ndarray, tau: np.ndarray
            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """y, ẏ, ÿ (9×n) of ÿ = −K_P y − K_D ẏ from (y0, ẏ0) after times tau (n)."""
-    kp, kd = gain_vector(control.kp), gain_vector(control.kd)
-    y, dy = np.empty((9, len(tau))), np.empty((9, len(tau)))
-    for i in range(9):
-        a = np.array([[0.0, 1.0], [-kp[i], -kd[i]]])
-        w, vec = np.linalg.eig(a)
-        c = np.linalg.solve(vec, [y0[i], dy0[i]])
-        states = (vec[:, :, None] * (c[:, None] * np.exp(np.outer(w, tau)))[None]).sum(axis=1)
-        y[i], dy[i] = states.real
-    return y, dy, -kp[:, None] * y - kd[:, None] * dy
+    r"""y, ẏ, ÿ (9×n) of ÿ = −K_P y − K_D ẏ from (y0, ẏ0) after times tau (n), in closed
+    form: with α = k_D/2 and β² = α² − k_P, y = e^{−αt} (y0 C + (ẏ0 + α y0) S) and
+    ẏ = e^{−αt} (ẏ0 C − (α ẏ0 + k_P y0) S), C = cosh βt, S = sinh(βt)/β (cos, sin for
+    β² < 0; 1, t at critical damping, the bundled gains' case)."""
+    kp, kd = gain_vector(control.kp)[:, None], gain_vector(control.kd)[:, None]
+    t = np.asarray(tau, float)[None, :]
+    a = 0.5 * kd
+    beta = np.sqrt((a * a - kp).astype(complex))
+    bt = beta * t
+    c = np.cosh(bt).real
+    small = np.abs(beta) < 1e-9
+    s = np.where(small, t, (np.sinh(bt) / np.where(small, 1.0, beta)).real)
+    e = np.exp(-a * t)
+    y0, dy0 = np.asarray(y0, float)[:, None], np.asarray(dy0, float)[:, None]
+    y = e * (y0 * c + (dy0 + a * y0) * s)
+    dy = e * (dy0 * c - (a * dy0 + kp * y0) * s)
+    return y, dy, -kp * y - kd * dy
 
 
 Reference = Callable[[StepPlan, float], tuple[np.ndarray, np.ndarray, np.ndarray]]
@@ -172,7 +227,7 @@ def _rollout(plan: Plan, step: int, t: float, com: np.ndarray, ts: np.ndarray,
     for s in plan.steps:
         if s.index < step:
             continue
-        w, f = s.omega, np.asarray(s.foot[0:2], float)
+        w, f = s.omega, np.asarray(s.pivot[0:2], float)
         ref0 = np.asarray(s.start_state, float)
         last = s.index == index
         end = float(np.max(ts)) if last else s.t_end
@@ -209,7 +264,8 @@ def _rollout(plan: Plan, step: int, t: float, com: np.ndarray, ts: np.ndarray,
 def predict(biped: Biped, control: Control, plan: Plan, reference: Reference, step: int,
             t: float, q: np.ndarray, v: np.ndarray, horizon: int,
             com_offset: np.ndarray | None = None, rollout: bool = True,
-            error: bool = True, cop_reach: tuple[float, float] = (0.0, 0.0)) -> Prospect:
+            error: bool = True, cop_reach: tuple[float, float] = (0.0, 0.0),
+            functions: PredictionFunctions | None = None) -> Prospect:
     """The prospects of tracking ``plan``'s references from (q, v) at t over steps
     ``step`` .. ``step + horizon`` (module docstring).
 
@@ -232,6 +288,8 @@ def predict(biped: Biped, control: Control, plan: Plan, reference: Reference, st
         cop_reach: The sole's centre-of-pressure reach (sagittal, lateral) the roll-out may use to
             pull the CoM back onto the plan [m] (:func:`_rollout`); zeros: the point-foot
             flow.
+        functions: What the samples are evaluated with (e.g. generated twins); None: the
+            symbolic Functions kept on the robot.
     """
     steps = [s for s in plan.steps if step <= s.index <= step + horizon]
     cur = steps[0]
@@ -257,7 +315,9 @@ def predict(biped: Biped, control: Control, plan: Plan, reference: Reference, st
         if rollout:
             hp, hdp, hddp = _rollout(plan, step, t, com, ts, s.index, cop_reach)
             p[0:3], dp[0:3], ddp[0:3] = hp - delta[:, None], hdp, hddp
-        out = np.asarray(_wrench_function(biped, s.stance, n)(p, dp, ddp, np.asarray(s.foot)))
+        fn = (_wrench_function(biped, s.stance, n) if functions is None
+              else functions(s.stance, n))
+        out = np.asarray(fn(p, dp, ddp, np.asarray(s.foot)))
         bad = ~np.all(np.isfinite(out), axis=0)
         if bad.any():
             first_bad = int(np.argmax(bad))

@@ -57,8 +57,11 @@ from phasewalk.planner.keyframes import Plan
 from phasewalk.planner.replan import ReplanSolver
 from phasewalk.problem import Adoption, LatencyModel, Problem, ReplanStrategy, Stance
 from phasewalk.sim.adoption import AdoptionRule
-from phasewalk.sim.candidates import Candidate, candidates, capture_residual, unreachable_landing
-from phasewalk.sim.prospects import Prospect, predict
+from phasewalk.sim import candidates as candidate_set
+from phasewalk.sim.candidates import (Candidate, candidates, capture_residual,
+                                     unreachable_landings)
+from phasewalk.codegen import compiled_or_fallback
+from phasewalk.sim.prospects import PredictionFunctions, Prospect, generated_samples, predict
 from phasewalk.sim.reference import Retarget, StepReference, TickState
 from phasewalk.sim.replan_record import Pending, ReplanRecord, Solvers
 from phasewalk.sim.result import Event, EventKind
@@ -98,6 +101,8 @@ class ReplanPath:
             None before the first adoption check.
         last_choice: The text of the last adopted candidate's choice ("" before one).
         last_data: Its numbers (event data).
+        prediction: What the adoption check's predictions evaluate their samples with (set by
+            :meth:`build`; None: the symbolic Functions).
     """
 
     problem: Problem
@@ -109,6 +114,7 @@ class ReplanPath:
     last_prospects: tuple[Prospect, Prospect] | None = None
     last_choice: str = ""
     last_data: dict[str, float] = field(default_factory=dict)
+    prediction: PredictionFunctions | None = None
 
     def build(self, replacements: Solvers) -> None:
         """Build every solver a re-plan uses (before the loop starts).
@@ -125,6 +131,13 @@ class ReplanPath:
                 r.horizon, r.strategy, g, replacements.replan)}
         self.algorithm2 = {stance: algorithm2(self.biped, stance, replacements.algorithm2)
                            for stance in Stance}
+        samples = replacements.prospects
+        if samples is None and not isinstance(replacements.algorithm2, str):
+            samples = compiled_or_fallback(lambda: generated_samples(self.biped),
+                                           required=False,
+                                           what="the adoption check's generated predictions",
+                                           fallback="symbolic predictions", log=_LOG)
+        self.prediction = PredictionFunctions(self.biped, samples)
 
     def warm_up(self, plan: Plan, nominal: NominalTrajectory) -> None:
         """One dry re-plan of the undisturbed nominal in the middle of its second step, on
@@ -154,14 +167,18 @@ class ReplanPath:
                                    solver=a2, steps=n_first)
                 ref = StepReference(first, result.plan)
                 if judged:
+                    unreachable_landings(self.biped, [result.plan], rec.index, n_first,
+                                         nominal.com_offset,
+                                         self.problem.trajectory.min_touchdown_speed)
                     q, v = self.biped.solve_inverse_kinematics(rec.stance, p, dp,
                                                                rec.stance_ankle)
                     args = (rec.index, t, q, v, h_max + 2, nominal.com_offset)
                     for pl, rf in ((plan, StepReference(nominal, plan)),
                                    (result.plan, ref)):
-                        predict(self.biped, self.problem.control, pl, rf, *args)
                         predict(self.biped, self.problem.control, pl, rf, *args,
-                                rollout=False, error=False)
+                                functions=self.prediction)
+                        predict(self.biped, self.problem.control, pl, rf, *args,
+                                rollout=False, error=False, functions=self.prediction)
                 complete(first, self.biped, solver=a2, previous=nominal)
             except PhasewalkError as e:
                 _LOG.debug("warm-up re-plan (%s, H = %d) failed: %s", strategy.value, h, e)
@@ -200,15 +217,17 @@ class ReplanPath:
         built = candidates(self.solvers, plan, self.problem.planner, r, state.t, start, k,
                            swing_foot, judged, errors,
                            ground=nominal.ground if len(nominal.ground) else None,
-                           sole_length=self.biped.foot.length)
+                           sole_length=self.biped.foot.length,
+                           cop_reach=self._cop_reach())
         chosen: tuple[Candidate, NominalTrajectory, StepReference] | None = None
         if judged:  # every candidate built (cheap), then checked best first (module docstring)
             com = nominal.com_state(state.q, state.v)
             ranked = []
-            for i, cand in enumerate(built):
-                why = unreachable_landing(self.biped, cand.plan, k, n_first,
-                                          nominal.com_offset,
-                                          self.problem.trajectory.min_touchdown_speed)
+            every = list(built)
+            whys = unreachable_landings(self.biped, [c.plan for c in every], k, n_first,
+                                        nominal.com_offset,
+                                        self.problem.trajectory.min_touchdown_speed)
+            for i, (cand, why) in enumerate(zip(every, whys, strict=True)):
                 if why is not None:
                     errors.append(f"{cand.name}: {why}")
                     continue
@@ -283,6 +302,16 @@ class ReplanPath:
                           "candidates": float(total)}
         return found
 
+    def _cop_reach(self) -> tuple[float, float] | None:
+        """The centre-of-pressure reach the sole-pivot candidates plan with (sagittal, lateral)
+        [m]: the enforced sole's half sizes less ``control.cop_margin``, times
+        :data:`~phasewalk.sim.candidates.COP_FRACTION` (None when both are 0)."""
+        fx, fy = candidate_set.COP_FRACTION
+        if not (fx > 0 or fy > 0):
+            return None
+        foot, margin = self.biped.foot, self.problem.control.cop_margin
+        return (fx * (0.5 * foot.length - margin[0]), fy * (0.5 * foot.width - margin[1]))
+
     def _residual(self, cand: Candidate, plan: Plan, step: int, t: float, com: np.ndarray,
                   horizon: int) -> float:
         """The reduced model's ranking of a candidate (:func:`~phasewalk.sim.candidates.
@@ -325,8 +354,10 @@ class ReplanPath:
         its event."""
         args = (state.step, state.t, state.q, state.v, horizon + 2, nominal.com_offset)
         ctl, old_ref = self.problem.control, StepReference(nominal, plan)
-        keep = predict(self.biped, ctl, plan, old_ref, *args)
-        keep_d = predict(self.biped, ctl, plan, old_ref, *args, rollout=False, error=False)
+        fns = self.prediction
+        keep = predict(self.biped, ctl, plan, old_ref, *args, functions=fns)
+        keep_d = predict(self.biped, ctl, plan, old_ref, *args, rollout=False, error=False,
+                         functions=fns)
         best: tuple[Candidate, Prospect] | None = None
         reasons, rule, tried, new = [], self.rule, 0, keep
         stages = ([[c for _, _, c in ranked if c.horizon and "capture" not in c.name],
@@ -346,9 +377,9 @@ class ReplanPath:
                     continue
                 tried += 1
                 ref = found[2]
-                new = predict(self.biped, ctl, found[0].plan, ref, *args)
+                new = predict(self.biped, ctl, found[0].plan, ref, *args, functions=fns)
                 new_d = predict(self.biped, ctl, found[0].plan, ref, *args, rollout=False,
-                                error=False)
+                                error=False, functions=fns)
                 why = rule.veto(new, new_d, keep, keep_d)
                 if why is not None:
                     reasons.append(f"{cand.name}: {why}")

@@ -31,11 +31,16 @@ class Solvers:
         qp_data: The controller's QP data per stance, or None for ``run_walk``'s default
             (the one-call generated tick where a C compiler exists, else the symbolic
             condensed QP; ``sim.walk.prepared_controller``).
+        prospects: The adoption check's per-sample prediction Function per stance
+            (``sim.prospects.prediction_sample``'s twins), or None: its generated twins
+            (``sim.prospects.generated_samples``) when ``algorithm2`` holds generated solvers
+            and a C compiler exists, else the symbolic Functions.
     """
 
     replan: str | ca.Function = "ipopt"
     algorithm2: str | Mapping[Stance, ca.Function] = "ipopt"
     qp_data: Mapping[Stance, ca.Function] | None = None
+    prospects: Mapping[Stance, ca.Function] | None = None
 
 
 @dataclass(frozen=True, slots=True)

@@ -188,7 +188,7 @@ class StepRecord:
         st = self.plan_step
         x = st.start_state
         return np.concatenate([[self.t_start, self.t_end, self.t_upright],
-                               [x[0], x[1], x[3], x[4], st.omega], st.foot, st.surface,
+                               [x[0], x[1], x[3], x[4], st.omega], st.pivot, st.surface,
                                self.com_offset,
                                np.asarray(self.swing_control, float).ravel(order="F"),
                                np.asarray(self.trunk_control, float).ravel(order="F")])

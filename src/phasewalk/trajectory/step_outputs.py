@@ -187,6 +187,7 @@ def com_samples(step: StepPlan, ts: Sequence[float]) -> np.ndarray:
     x = step.start_state
     w, tau = step.omega, np.asarray(ts, float) - step.t_start
     ch, sh = np.cosh(w * tau), np.sinh(w * tau)
-    xy = [step.foot[j] + (x[j] - step.foot[j]) * ch + x[3 + j] / w * sh for j in (0, 1)]
+    f = step.pivot
+    xy = [f[j] + (x[j] - f[j]) * ch + x[3 + j] / w * sh for j in (0, 1)]
     a, b, c = step.surface
     return np.stack([xy[0], xy[1], a * xy[0] + b * xy[1] + c], axis=1)
