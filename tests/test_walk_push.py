@@ -169,14 +169,20 @@ def test_lateral_push_survived_only_with_replanning(problem: Problem,
 
 def test_lateral_contrast_with_the_default_adoption_adopts_lateral_capture(
         problem: Problem) -> None:
-    """Issue 21: with the default adoption check the lateral contrast's re-plan is the NLP's
-    with its lateral feet re-placed from the pushed lateral state (planner/recapture.py), and
-    the walk completes (without re-planning it falls: the test above)."""
+    """Issue 21: with the default adoption check the lateral contrast's re-plan has its
+    lateral feet re-placed from the pushed lateral state (planner/recapture.py), and the walk
+    completes (without re-planning it falls: the test above). Since the candidates on the sole
+    (session 6) the one adopted keeps the footholds, re-times the switches and plans step 3
+    about the pivot moved 38 mm sideways on the sole; before, it was the keyframe NLP's
+    (H = 1) with lateral capture, predicted within reach as long (1.570 s)."""
     pushed = _with(_lateral(problem, LATERAL_CONTRAST), ReplanStrategy.KEYFRAME)
     on = run_walk(pushed, replan_on=True)
     assert on.result.outcome.completed and len(on.replans) == 1
     (event,) = on.result.events_of(EventKind.REPLAN)
-    assert "chosen: keyframe (H = 1) + lateral capture" in event.text
+    assert ("chosen: footholds kept, switches re-timed + lateral capture (widths ≤ 0.50 m) "
+            "on the sole (u = +0, +38 mm)") in event.text
+    s3 = next(s for s in on.replans[0].plan.steps if s.index == 3)
+    assert s3.cop == pytest.approx((0.0, 0.0385))
     assert event.data["reach_new"] > event.data["reach_keep"] + 0.05
 
 

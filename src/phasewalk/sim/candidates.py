@@ -85,6 +85,7 @@ class Candidate:
         cost: The re-planning NLP's optimal cost (0 without the NLP) [-].
         strategy: The NLP's strategy (the problem's for the candidate without NLP).
         horizon: The NLP's H (0 without the NLP).
+        on_sole: Planned about step k's pivot moved on the sole (``StepPlan.cop``).
     """
 
     name: str
@@ -92,6 +93,7 @@ class Candidate:
     cost: float
     strategy: ReplanStrategy
     horizon: int
+    on_sole: bool = False
 
 
 def candidates(solvers: Mapping[tuple[ReplanStrategy, int], ReplanSolver], plan: Plan,
@@ -127,7 +129,7 @@ def candidates(solvers: Mapping[tuple[ReplanStrategy, int], ReplanSolver], plan:
         except PhasewalkError as e:
             errors.append(f"{cand.name}{tag}: {e}")
             continue
-        yield dataclasses.replace(cand, name=cand.name + tag, plan=new)
+        yield dataclasses.replace(cand, name=cand.name + tag, plan=new, on_sole=True)
     errors.extend(f"{e.split(': ', 1)[0]}{tag}: {e.split(': ', 1)[-1]}" for e in inner)
 
 

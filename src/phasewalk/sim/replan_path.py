@@ -74,10 +74,12 @@ _LOG = logging.getLogger(__name__)
 AUTO_CANDIDATES = ((ReplanStrategy.KEYFRAME, 1), (ReplanStrategy.COM_SURFACE, 1),
                    (ReplanStrategy.COM_SURFACE, 2))
 """(strategy, H) the supervisor chooses among under ``replanning.strategy = "auto"``."""
-FULL_CHECKS = 2
+FULL_CHECKS = 3
 """Candidates (the reduced model's best first) taken through Algorithm 2 and the full-order
 check at a re-plan, besides ``strategy = "auto"``'s own NLPs (each costs Algorithm 2 over
-H + 3 steps, more when its swing fails, and two predictions)."""
+H + 3 steps, more when its swing fails, and two predictions). 3 since the candidates on the
+sole: with 2 they took the lateral contrast's second check, and its adopted point-foot
+candidate was not checked (the walk fell)."""
 FIRST_STEPS = 2
 """Steps regenerated before a re-plan's first references are ready: the re-planned one and
 the next."""
