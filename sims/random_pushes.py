@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 PROBLEM = Path(__file__).resolve().parents[1] / "problems" / "push_recovery.toml"
-VARIANTS = ("off", "predicted", "point_foot", "always", "detection", "auto", "auto_detection",
+VARIANTS = ("off", "predicted", "point_foot", "sole_veto", "always", "detection", "auto", "auto_detection",
             "best")
 
 
@@ -70,7 +70,8 @@ def walk(job: tuple[dict[str, float], str]) -> dict[str, object]:
                                if variant.startswith("cop") else DEFAULT_COP_FRACTION)
     # "best" (calibration): the best candidate, not compared with the plan in effect; the
     # worker process runs other variants too, so the rule is set for every job
-    adoption.DEFAULT_RULE = adoption.AdoptionRule(compare=variant != "best")
+    adoption.DEFAULT_RULE = adoption.AdoptionRule(compare=variant != "best",
+                                                  sole_joint_margin=variant == "sole_veto")
     pr = load_problem(PROBLEM)
     pr = pr.replace(push=Push((push["dx"], push["dy"], 0.0), at_time=push["time"]))
     if variant == "always":

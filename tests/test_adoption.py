@@ -36,3 +36,18 @@ def test_adopt_needs_the_calibrated_reach_gain():
     assert rule.adopt(_p(cop=0.03), _p(cop=0.02)) is (rule.score_gain < 0.5)
     assert not rule.adopt(_p(cop=0.01), _p(cop=0.02))
     assert AdoptionRule(compare=False).adopt(_p(reach=0.1), _p())
+
+
+def test_the_sole_joint_margin_veto_only_for_candidates_on_the_sole():
+    """AdoptionRule(sole_joint_margin=True) vetoes a candidate on the sole that takes a joint
+    closer to its limit than the plan in effect, and nothing else; off by default."""
+    from phasewalk.sim.adoption import AdoptionRule
+    from phasewalk.sim.prospects import Prospect
+
+    new = Prospect(0.128, 0.01, 10.0, 10.0, 3.0)
+    keep = Prospect(0.171, 0.01, 10.0, 10.0, 3.0, reach=0.27)
+    strict = AdoptionRule(sole_joint_margin=True)
+    assert "closer than the plan in effect (0.171 rad)" in strict.veto(new, new, keep, keep,
+                                                                       on_sole=True)
+    assert strict.veto(new, new, keep, keep, on_sole=False) is None
+    assert AdoptionRule().veto(new, new, keep, keep, on_sole=True) is None

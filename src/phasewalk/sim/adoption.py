@@ -44,6 +44,11 @@ class AdoptionRule:
         score_gain: How much higher its score must be when both stay within reach [-].
         compare: False: adopt the best candidate that passes the vetoes without comparing it
             with the plan in effect (for calibration only).
+        sole_joint_margin: Veto a candidate planned on the sole that takes a joint closer to
+            its limit than the plan in effect (measured, not the default; README, *Re-plans on
+            the sole*: it restored three lateral push-map cells, whose walks fall without
+            re-planning too just after the map's horizon, and lost three seed-1 random walks
+            that survive without re-planning).
     """
 
     torque_veto: float = 5.0
@@ -51,9 +56,10 @@ class AdoptionRule:
     reach_gain: float = 0.05
     score_gain: float = 0.0
     compare: bool = True
+    sole_joint_margin: bool = False
 
-    def veto(self, new: Prospect, new_refs: Prospect, keep: Prospect, keep_refs: Prospect
-             ) -> str | None:
+    def veto(self, new: Prospect, new_refs: Prospect, keep: Prospect, keep_refs: Prospect,
+             on_sole: bool = False) -> str | None:
         """Why a candidate is out (None: it is not).
 
         Args:
@@ -61,7 +67,13 @@ class AdoptionRule:
             new_refs: Its references alone (``rollout=False, error=False``).
             keep: The plan in effect's prospect.
             keep_refs: The plan in effect's references alone.
+            on_sole: The candidate is planned on the sole (``Candidate.on_sole``): with
+                :attr:`sole_joint_margin` it is out when it takes a joint closer to its limit
+                than the plan in effect does.
         """
+        if on_sole and self.sole_joint_margin and new.joint_margin < keep.joint_margin:
+            return (f"on the sole, it takes a joint within {new.joint_margin:.3f} rad of its "
+                    f"limit, closer than the plan in effect ({keep.joint_margin:.3f} rad)")
         if new_refs.torque_ratio > max(self.torque_veto, keep_refs.torque_ratio):
             return (f"its references demand {new_refs.torque_ratio:.1f} times a joint's torque "
                     f"limit (the plan in effect's {keep_refs.torque_ratio:.2f})")

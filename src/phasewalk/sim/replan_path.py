@@ -382,7 +382,7 @@ class ReplanPath:
                 new = predict(self.biped, ctl, found[0].plan, ref, *args, functions=fns)
                 new_d = predict(self.biped, ctl, found[0].plan, ref, *args, rollout=False,
                                 error=False, functions=fns)
-                why = rule.veto(new, new_d, keep, keep_d)
+                why = rule.veto(new, new_d, keep, keep_d, on_sole=cand.on_sole)
                 if why is not None:
                     reasons.append(f"{cand.name}: {why}")
                     continue
