@@ -11,9 +11,14 @@ from scipy.integrate import solve_ivp
 
 from phasewalk.exceptions import PlanningError
 from phasewalk.planner import plan
-from phasewalk.planner.recapture import (advanced_keyframes, capture_replan, ground_foothold,
-                                         lateral_flow, on_sole, recapture_lateral,
-                                         sole_pivot)
+from phasewalk.planner.recapture import (
+    advanced_keyframes,
+    capture_replan,
+    ground_foothold,
+    lateral_flow,
+    recapture_lateral,
+)
+from phasewalk.planner.sole import on_sole, sole_pivot
 from phasewalk.problem import load_problem
 
 PROBLEM = Path(__file__).resolve().parents[1] / "problems" / "push_recovery.toml"

@@ -119,7 +119,7 @@ class StepPlan:
         cop: The planned centre of pressure on the stance sole, relative to the ankle
             (sagittal, lateral) [m]: the PIPM's pivot is ``pivot`` = foot + cop (a constant
             ankle torque, a moved pivot of Eq. 4). Zero (the point foot) except in a re-plan
-            that uses the sole against a push (:mod:`phasewalk.planner.recapture`).
+            that uses the sole against a push (:mod:`phasewalk.planner.sole`).
     """
 
     index: int

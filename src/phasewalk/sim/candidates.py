@@ -39,13 +39,14 @@ import numpy as np
 from phasewalk.exceptions import PhasewalkError
 from phasewalk.model import Biped
 from phasewalk.planner.keyframes import Plan
-from phasewalk.planner.recapture import capture_replan, on_sole, sole_pivot
+from phasewalk.planner.recapture import capture_replan
 from phasewalk.planner.replan import ReplanSolver
+from phasewalk.planner.sole import on_sole, sole_pivot
 from phasewalk.problem import Planner, Replanning, ReplanStrategy
 from phasewalk.trajectory.step_outputs import unreachable_samples
 
-__all__ = ["COP_FRACTION", "MIN_SWING_LEFT", "RISER_MARGIN", "SWITCH_FRACTIONS", "WIDTH_CAPS", "Candidate",
-           "LANDING_BATCH", "candidates", "capture_residual", "point_foot_candidates",
+__all__ = ["COP_FRACTION", "LANDING_BATCH", "MIN_SWING_LEFT", "RISER_MARGIN", "SWITCH_FRACTIONS",
+           "WIDTH_CAPS", "Candidate", "candidates", "capture_residual", "point_foot_candidates",
            "unreachable_landing", "unreachable_landings"]
 
 WIDTH_CAPS = (0.5, 0.4, 0.3)
@@ -104,7 +105,7 @@ def candidates(solvers: Mapping[tuple[ReplanStrategy, int], ReplanSolver], plan:
     """The candidate re-plans at a disturbance (module docstring), lazily: those of
     :func:`point_foot_candidates`, then, when judged and ``cop_reach`` is given, the same
     built about step k's pivot moved on the sole against the push
-    (:func:`~phasewalk.planner.recapture.sole_pivot`, named "... on the sole (u = ...)").
+    (:func:`~phasewalk.planner.sole.sole_pivot`, named "... on the sole (u = ...)").
 
     Args: as :func:`point_foot_candidates`, and
         cop_reach: The centre of pressure's reach from the ankle the sole-pivot candidates

@@ -50,17 +50,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from phasewalk.codegen import compiled_or_fallback
 from phasewalk.exceptions import PhasewalkError
 from phasewalk.model.biped import Biped
 from phasewalk.planner.automaton import Automaton, Classification
 from phasewalk.planner.keyframes import Plan
 from phasewalk.planner.replan import ReplanSolver
 from phasewalk.problem import Adoption, LatencyModel, Problem, ReplanStrategy, Stance
-from phasewalk.sim.adoption import AdoptionRule
 from phasewalk.sim import candidates as candidate_set
-from phasewalk.sim.candidates import (Candidate, candidates, capture_residual,
-                                     unreachable_landings)
-from phasewalk.codegen import compiled_or_fallback
+from phasewalk.sim.adoption import AdoptionRule
+from phasewalk.sim.candidates import Candidate, candidates, capture_residual, unreachable_landings
 from phasewalk.sim.prospects import PredictionFunctions, Prospect, generated_samples, predict
 from phasewalk.sim.reference import Retarget, StepReference, TickState
 from phasewalk.sim.replan_record import Pending, ReplanRecord, Solvers
