@@ -112,3 +112,43 @@ def test_tracking_error_decay_matches_integration(kp, kd):
         np.testing.assert_allclose(y[i], sol.y[0], atol=1e-9)
         np.testing.assert_allclose(dy[i], sol.y[1], atol=1e-8)
         np.testing.assert_allclose(ddy[i], -kp * sol.y[0] - kd * sol.y[1], atol=1e-6)
+
+
+def test_generated_prediction_samples_match_the_symbolic_ones():
+    """The adoption check's generated prediction twins (compiled once into the user's cache)
+    give the symbolic Function's IK, inputs and contact wrench on perturbed reference samples,
+    and a prediction through them equals the symbolic one."""
+    from phasewalk.codegen import c_compiler
+    from phasewalk.problem import Stance
+    from phasewalk.sim.prospects import (PredictionFunctions, generated_samples,
+                                         prediction_sample)
+
+    if c_compiler() is None:
+        pytest.skip("no C compiler")
+    problem = load_problem(PROBLEM)
+    biped = load_biped(problem.urdf_path())
+    twins = generated_samples(biped)
+    pl = plan(problem)
+    nominal = generate(pl, biped, problem.trajectory)
+    s3 = next(s for s in pl.steps if s.index == 3)
+    rng = np.random.default_rng(5)
+    for t in np.linspace(s3.t_start + 0.05, s3.t_end - 0.05, 4):
+        p, dp, ddp = nominal.step_reference(3, float(t))
+        p = p + rng.normal(0.0, 0.005, 9)
+        args = (p, dp, ddp, np.asarray(s3.foot))
+        ref = np.asarray(prediction_sample(biped, s3.stance)(*args)).ravel()
+        out = np.asarray(twins[s3.stance](*args)).ravel()
+        np.testing.assert_allclose(out, ref, rtol=1e-9, atol=1e-9)
+    q, v = biped.solve_inverse_kinematics(s3.stance, *nominal.step_reference(3, 1.3)[:2],
+                                          np.asarray(s3.foot))
+    v = v.copy()
+    v[1] += 0.3
+    r = StepReference(nominal, pl)
+    args = (3, 1.3, q, v, 3, nominal.com_offset)
+    a = predict(biped, problem.control, pl, r, *args)
+    b = predict(biped, problem.control, pl, r, *args,
+                functions=PredictionFunctions(biped, twins))
+    assert b.joint_margin == pytest.approx(a.joint_margin, abs=1e-9)
+    assert b.torque_margin == pytest.approx(a.torque_margin, abs=1e-7)
+    assert b.reach == a.reach and b.cop_margin == pytest.approx(a.cop_margin, abs=1e-9)
+    assert Stance.RIGHT in twins
