@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from phasewalk.model.biped import load_biped
 from phasewalk.planner import plan
 from phasewalk.problem import load_problem
-from phasewalk.model.biped import load_biped
 from phasewalk.sim.prospects import _rollout, predict
 from phasewalk.sim.reference import StepReference
 from phasewalk.trajectory import generate
@@ -120,8 +120,7 @@ def test_generated_prediction_samples_match_the_symbolic_ones():
     and a prediction through them equals the symbolic one."""
     from phasewalk.codegen import c_compiler
     from phasewalk.problem import Stance
-    from phasewalk.sim.prospects import (PredictionFunctions, generated_samples,
-                                         prediction_sample)
+    from phasewalk.sim.prospects import PredictionFunctions, generated_samples, prediction_sample
 
     if c_compiler() is None:
         pytest.skip("no C compiler")
