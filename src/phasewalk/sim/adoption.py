@@ -46,9 +46,9 @@ class AdoptionRule:
             with the plan in effect (for calibration only).
         sole_joint_margin: Veto a candidate planned on the sole that takes a joint closer to
             its limit than the plan in effect (measured, not the default; README, *Re-plans on
-            the sole*: it restored three lateral push-map cells, whose walks fall without
-            re-planning too just after the map's horizon, and lost three seed-1 random walks
-            that survive without re-planning).
+            the sole*: at their off limits the walks of three lateral push-map cells then reach
+            the map's horizon, as without re-planning, but three seed-1 random walks that
+            survive without re-planning fall).
     """
 
     torque_veto: float = 5.0
