@@ -43,7 +43,7 @@ from phasewalk.planner.recapture import capture_replan
 from phasewalk.planner.replan import ReplanSolver
 from phasewalk.planner.sole import on_sole, sole_pivot
 from phasewalk.problem import Planner, Replanning, ReplanStrategy
-from phasewalk.trajectory.step_outputs import unreachable_samples
+from phasewalk.trajectory.output_functions import unreachable_samples
 
 __all__ = ["COP_FRACTION", "LANDING_BATCH", "MIN_SWING_LEFT", "RISER_MARGIN", "SWITCH_FRACTIONS",
            "WIDTH_CAPS", "Candidate", "candidates", "capture_residual", "point_foot_candidates",
