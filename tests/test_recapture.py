@@ -198,7 +198,7 @@ def test_sole_pivot_cancels_a_small_push_at_the_landing(nominal):
 def test_pivot_flow_of_a_planned_step_matches_integration(nominal):
     """A step with a planned centre of pressure: the plan's CoM (``com_at``, the ``com``
     Function, the trajectory's ``com_samples``) is the flow about foot + cop (scipy)."""
-    from phasewalk.trajectory.step_outputs import com_samples
+    from phasewalk.trajectory.output_functions import com_samples
 
     s3 = nominal.steps[2]
     cop = (0.04, -0.03)
