@@ -26,7 +26,7 @@ Conventions of the plan:
 * Across a switch the CoM position, ẋ and ẏ are continuous; ż = a ẋ + b ẏ jumps by the slope
   change, which the middle layer absorbs at the impact.
 
-All of it is one symbolic Function, :func:`phasewalk.planner.algorithm1.algorithm1` (the fixed
+All of it is one symbolic Function, :func:`phasewalk.planner.state_space_planner.algorithm1` (the fixed
 point unrolled); :func:`plan` and :func:`plan_from_state` evaluate it and turn its outputs into
 a :class:`Plan`, raising a :class:`PlanningError` that names the step where a check fails.
 :func:`phasewalk.trajectory.reach.terrain_plan` first chooses keyframes the robot's legs can
@@ -382,7 +382,7 @@ def _solve(pl: Planner, kf: Keyframes, *, x0: float, y0: float, xd0: float | Non
 
 def _com_function(plan: Plan) -> ca.Function:
     """The ``com`` Function of a plan: each step's PIPM flow (Eq. 4) in its window
-    (:func:`~phasewalk.planner.algorithm1.com_function`)."""
+    (:func:`~phasewalk.planner.state_space_planner.com_function`)."""
     steps = plan.steps
     return com_function([list(s.start_state) for s in steps], [s.t_end for s in steps],
                         steps[0].t_start, [s.omega for s in steps],
