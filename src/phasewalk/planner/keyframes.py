@@ -28,7 +28,8 @@ Conventions of the plan:
 
 All of it is one symbolic Function,
 :func:`phasewalk.planner.state_space_planner.algorithm1` (the fixed point unrolled);
-:func:`plan` and :func:`plan_from_state` evaluate it and turn its outputs into a :class:`Plan`, raising a :class:`PlanningError` that names the step where a check fails.
+:func:`plan` and :func:`plan_from_state` evaluate it and turn its outputs into a :class:`Plan`,
+raising a :class:`PlanningError` that names the step where a check fails.
 :func:`phasewalk.trajectory.reach.terrain_plan` first chooses keyframes the robot's legs can
 walk (:mod:`phasewalk.planner.keyframe_optimization`); :func:`plan` takes them verbatim.
 """
