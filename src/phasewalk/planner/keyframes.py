@@ -26,9 +26,10 @@ Conventions of the plan:
 * Across a switch the CoM position, ẋ and ẏ are continuous; ż = a ẋ + b ẏ jumps by the slope
   change, which the middle layer absorbs at the impact.
 
-All of it is one symbolic Function, :func:`phasewalk.planner.algorithm1.algorithm1` (the fixed
-point unrolled); :func:`plan` and :func:`plan_from_state` evaluate it and turn its outputs into
-a :class:`Plan`, raising a :class:`PlanningError` that names the step where a check fails.
+All of it is one symbolic Function,
+:func:`phasewalk.planner.state_space_planner.algorithm1` (the fixed point unrolled);
+:func:`plan` and :func:`plan_from_state` evaluate it and turn its outputs into a :class:`Plan`,
+raising a :class:`PlanningError` that names the step where a check fails.
 :func:`phasewalk.trajectory.reach.terrain_plan` first chooses keyframes the robot's legs can
 walk (:mod:`phasewalk.planner.keyframe_optimization`); :func:`plan` takes them verbatim.
 """
@@ -116,6 +117,10 @@ class StepPlan:
         t_end: Landing instant ζ_k, when the next foot lands [s].
         start_state: CoM (x, y, z, ẋ, ẏ, ż) at t_start, on this step's surface [m, m/s].
         switch_state: CoM state at t_end, still on this step's surface (pre-impact).
+        cop: The planned centre of pressure on the stance sole, relative to the ankle
+            (sagittal, lateral) [m]: the PIPM's pivot is ``pivot`` = foot + cop (a constant
+            ankle torque, a moved pivot of Eq. 4). Zero (the point foot) except in a re-plan
+            that uses the sole against a push (:mod:`phasewalk.planner.sole`).
     """
 
     index: int
@@ -128,11 +133,19 @@ class StepPlan:
     t_end: float
     start_state: tuple[float, ...]
     switch_state: tuple[float, ...]
+    cop: tuple[float, float] = (0.0, 0.0)
 
     @property
     def duration(self) -> float:
         """ζ_k − ζ_{k−1} [s]."""
         return self.t_end - self.t_start
+
+    @property
+    def pivot(self) -> tuple[float, float, float]:
+        """The PIPM's pivot, the stance foot moved by the planned centre of pressure [m]."""
+        if self.cop == (0.0, 0.0):
+            return self.foot
+        return (self.foot[0] + self.cop[0], self.foot[1] + self.cop[1], self.foot[2])
 
 
 @dataclass(frozen=True, slots=True)
@@ -208,10 +221,11 @@ class Plan:
         s = self.step_at(t)
         x, w, tau = s.start_state, s.omega, float(t) - s.t_start
         ch, sh = np.cosh(w * tau), np.sinh(w * tau)
-        d = [(x[j] - s.foot[j]) * ch + x[3 + j] / w * sh for j in (0, 1)]
-        v = [(x[j] - s.foot[j]) * w * sh + x[3 + j] * ch for j in (0, 1)]
+        f = s.pivot
+        d = [(x[j] - f[j]) * ch + x[3 + j] / w * sh for j in (0, 1)]
+        v = [(x[j] - f[j]) * w * sh + x[3 + j] * ch for j in (0, 1)]
         a, b, c = s.surface
-        px, py = s.foot[0] + d[0], s.foot[1] + d[1]
+        px, py = f[0] + d[0], f[1] + d[1]
         return (np.array([px, py, a * px + b * py + c]),
                 np.array([v[0], v[1], a * v[0] + b * v[1]]),
                 w**2 * np.array([d[0], d[1], a * d[0] + b * d[1]]))
@@ -369,8 +383,8 @@ def _solve(pl: Planner, kf: Keyframes, *, x0: float, y0: float, xd0: float | Non
 
 def _com_function(plan: Plan) -> ca.Function:
     """The ``com`` Function of a plan: each step's PIPM flow (Eq. 4) in its window
-    (:func:`~phasewalk.planner.algorithm1.com_function`)."""
+    (:func:`~phasewalk.planner.state_space_planner.com_function`)."""
     steps = plan.steps
     return com_function([list(s.start_state) for s in steps], [s.t_end for s in steps],
                         steps[0].t_start, [s.omega for s in steps],
-                        [s.foot for s in steps], [s.surface for s in steps])
+                        [s.pivot for s in steps], [s.surface for s in steps])
