@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from phasewalk.model.biped import load_biped
 from phasewalk.planner import plan
 from phasewalk.problem import load_problem
-from phasewalk.model.biped import load_biped
 from phasewalk.sim.prospects import _rollout, predict
 from phasewalk.sim.reference import StepReference
 from phasewalk.trajectory import generate
@@ -90,3 +90,64 @@ def test_predict_uses_the_point_foot_unless_given_the_sole():
     held = predict(*args, cop_reach=(0.09, 0.055))
     assert np.isfinite(point.reach)
     assert held.reach > point.reach + 0.05
+
+
+@pytest.mark.parametrize("kp, kd", [(400.0, 40.0), (400.0, 25.0), (100.0, 40.0)])
+def test_tracking_error_decay_matches_integration(kp, kd):
+    """The closed-form error of ÿ = −K_P y − K_D ẏ (critically, under- and over-damped)
+    against scipy's integration of the same ODE."""
+    from scipy.integrate import solve_ivp
+
+    from phasewalk.problem import Control
+    from phasewalk.sim.prospects import _error
+
+    control = Control(kp=kp, kd=kd)
+    y0 = np.linspace(-0.05, 0.04, 9)
+    dy0 = np.linspace(0.3, -0.2, 9)
+    tau = np.array([0.0, 0.013, 0.05, 0.12, 0.3])
+    y, dy, ddy = _error(control, y0, dy0, tau)
+    for i in range(9):
+        sol = solve_ivp(lambda _, x: [x[1], -kp * x[0] - kd * x[1]], (0.0, tau[-1]),
+                        [y0[i], dy0[i]], t_eval=tau, rtol=1e-11, atol=1e-13)
+        np.testing.assert_allclose(y[i], sol.y[0], atol=1e-9)
+        np.testing.assert_allclose(dy[i], sol.y[1], atol=1e-8)
+        np.testing.assert_allclose(ddy[i], -kp * sol.y[0] - kd * sol.y[1], atol=1e-6)
+
+
+def test_generated_prediction_samples_match_the_symbolic_ones():
+    """The adoption check's generated prediction twins (compiled once into the user's cache)
+    give the symbolic Function's IK, inputs and contact wrench on perturbed reference samples,
+    and a prediction through them equals the symbolic one."""
+    from phasewalk.codegen import c_compiler
+    from phasewalk.problem import Stance
+    from phasewalk.sim.prospects import PredictionFunctions, generated_samples, prediction_sample
+
+    if c_compiler() is None:
+        pytest.skip("no C compiler")
+    problem = load_problem(PROBLEM)
+    biped = load_biped(problem.urdf_path())
+    twins = generated_samples(biped)
+    pl = plan(problem)
+    nominal = generate(pl, biped, problem.trajectory)
+    s3 = next(s for s in pl.steps if s.index == 3)
+    rng = np.random.default_rng(5)
+    for t in np.linspace(s3.t_start + 0.05, s3.t_end - 0.05, 4):
+        p, dp, ddp = nominal.step_reference(3, float(t))
+        p = p + rng.normal(0.0, 0.005, 9)
+        args = (p, dp, ddp, np.asarray(s3.foot))
+        ref = np.asarray(prediction_sample(biped, s3.stance)(*args)).ravel()
+        out = np.asarray(twins[s3.stance](*args)).ravel()
+        np.testing.assert_allclose(out, ref, rtol=1e-9, atol=1e-9)
+    q, v = biped.solve_inverse_kinematics(s3.stance, *nominal.step_reference(3, 1.3)[:2],
+                                          np.asarray(s3.foot))
+    v = v.copy()
+    v[1] += 0.3
+    r = StepReference(nominal, pl)
+    args = (3, 1.3, q, v, 3, nominal.com_offset)
+    a = predict(biped, problem.control, pl, r, *args)
+    b = predict(biped, problem.control, pl, r, *args,
+                functions=PredictionFunctions(biped, twins))
+    assert b.joint_margin == pytest.approx(a.joint_margin, abs=1e-9)
+    assert b.torque_margin == pytest.approx(a.torque_margin, abs=1e-7)
+    assert b.reach == a.reach and b.cop_margin == pytest.approx(a.cop_margin, abs=1e-9)
+    assert Stance.RIGHT in twins

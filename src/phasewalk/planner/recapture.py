@@ -382,3 +382,4 @@ def _widest(plan: Plan, step: int) -> float:
     """The widest step width of the feet after step k [m]."""
     feet = [s.foot[1] for s in plan.steps if s.index >= step] + [plan.next_foot[1]]
     return float(np.max(np.abs(np.diff(feet)))) if len(feet) > 1 else 0.0
+
