@@ -1,0 +1,340 @@
+r"""Consecutive Algorithm 2 steps in one native call: a re-plan's steps without Python between.
+
+A re-plan regenerates steps k, k+1, … (:mod:`phasewalk.trajectory.regenerate`); step k+1's
+NLP depends on step k's solution only through its lift-off swing velocity ṽ_Sw,k (an entry of
+its parameter vector, and the start of its sole-clearance heights), everything else comes from
+the plan. :func:`chain_function` is one ``casadi.Function`` whose graph chains, for n steps of
+alternating stance,
+
+    h⁰_j = h(v⁰_j; ṽ_Sw,j−1)            (sole heights of the fixed point's start, SoleGround)
+    x_j  = sqpmethod_j(x0_j, p_j(ṽ_Sw,j−1, h⁰_j))   (the generated Algorithm 2 solver)
+    (residual, ṽ_j, Λ_j, θ_j, θ̇⁻_j, θ̇⁺_j) = evaluate_j(x_j, p_j)
+    KKT residuals of x_j, and whether h(x_j) = h⁰_j (the fixed point holds after one solve)
+
+and is code-generated with the solvers it calls (:func:`chained_algorithm2`, the cached
+compile of :func:`phasewalk.codegen.cached_library`). The re-plan path through it is
+:func:`phasewalk.trajectory.chain_run.run_chained`: it packs the steps' parameters from the
+plan as ``nominal._run`` does, makes one call per chunk of steps (``CHAIN_LENGTHS``), accepts
+a step when it is certified (the same KKT tolerances as :meth:`Algorithm2.solve`), keeps its
+sole heights and its swing is within reach (the same check as ``_run``), and hands every step
+from the first one that is not accepted on to ``_run``, which then does what it always did
+(the restart, the other starts and swing shapes, its error messages). So the chained path
+gives the Python path's solutions whenever it accepts a step (the same generated solver from
+the same start, to rounding), and the Python path's behaviour otherwise.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from phasewalk.kkt import nlp_certificate
+from phasewalk.model import Biped
+from phasewalk.model.ik import leg_geometry
+from phasewalk.problem import Stance, Trajectory
+from phasewalk.trajectory.algorithm2 import (
+    PARAMETERS,
+    SOLE_PHASES,
+    SOLE_REACH_MARGIN,
+    Algorithm2,
+    algorithm2,
+    sole_subset_problem,
+)
+from phasewalk.trajectory.chain_solve import (
+    _FAR,
+    _N_SOLE,
+    MAX_PATCHES,
+    SUBSET_ROWS,
+    retry_function,
+    sole_selection,
+    subset_first_function,
+)
+from phasewalk.trajectory.curves import CLEARANCE_WINDOW
+from phasewalk.trajectory.output_functions import (
+    _LIMIT_TOL,
+    _SINGULAR,
+    STEP_REFERENCE,
+    curve_points,
+    ik_check,
+    step_samples,
+)
+from phasewalk.trajectory.sole import _RAMP, _ankle_x_matrix, ground_patches
+
+__all__ = ["CHAIN_LENGTHS", "MAX_PATCHES", "SUBSET_ROWS", "ChainedAlgorithm2",
+           "chain_function", "chained_algorithm2", "reach_function", "retry_function",
+           "sole_heights_function", "sole_selection", "subset_first_function"]
+
+CHAIN_LENGTHS = (1, 2, 3)
+"""Numbers of consecutive steps one generated call solves (per starting stance); a longer
+run of steps is split into calls of the longest that fits."""
+_N_P = sum(n for _, n in PARAMETERS)
+_N_EVAL = 1 + 9 + 3 + 12 + 12 + 12  # residual, post velocity, impulse, q, v⁻, v⁺
+_N_REF = sum(n for _, n in STEP_REFERENCE)
+_N_CURVES = 21 + 18  # the swing's and the trunk's control points
+# x, p, evaluation, KKT residuals, heights kept, curves, reach certainly kept
+_N_OUT = 6 + _N_P + _N_EVAL + 3 + 1 + _N_CURVES + 1
+# p, x0, v0, sole data, θ, trunk start and rate, t_p − t_start, whether x0 is the old solution
+_N_STEP = _N_P + 6 + 3 + _N_SOLE + _N_REF + 6 + 1 + 1
+_REACH_SAMPLES = 11  # as nominal._check_reach
+
+
+def _entries(name: str) -> slice:
+    names = [n for n, _ in PARAMETERS]
+    i = sum(n for _, n in PARAMETERS[:names.index(name)])
+    return slice(i, i + PARAMETERS[names.index(name)][1])
+
+
+_LIFT_V, _SOLE = _entries("lift_off_velocity"), _entries("sole_heights")
+
+
+def sole_heights_function() -> ca.Function:
+    """:meth:`SoleGround.heights` as one SX Function ``sole_heights``: inputs ``v_td_x`` (the
+    touchdown velocity's x [m/s]), ``sole`` = (has_sole, lift x, lift ẋ, landing x, T,
+    has_window), ``patches`` (``MAX_PATCHES``×3) and ``consts`` = (R, c, ankle clearance);
+    output ``h``, the heights at ``SOLE_PHASES`` [m] (24), for the first (even) swing shape."""
+    v_td_x, sole = ca.SX.sym("v_td_x"), ca.SX.sym("sole", _N_SOLE)
+    patches, consts = ca.SX.sym("patches", MAX_PATCHES, 3), ca.SX.sym("consts", 3)
+    t = sole[4]
+    x = ca.DM(_ankle_x_matrix()) @ ca.vertcat(sole[1], t * sole[2], sole[3], t * v_td_x)
+    n = len(SOLE_PHASES)
+    step = ca.fabs(x[1:] - x[:-1])
+    travel = ca.fmax(ca.vertcat(step[0], step), ca.vertcat(step, step[n - 2]))
+
+    def highest(reach: ca.SX) -> ca.SX:
+        rows = []
+        for j in range(n):
+            over = ca.logic_and(patches[:, 1] > x[j] - reach[j], patches[:, 0] < x[j] + reach[j])
+            rows.append(ca.mmax(ca.if_else(over, patches[:, 2], -_FAR)))
+        return ca.vertcat(*rows)
+
+    h = highest(consts[0] + travel) + consts[1] * ca.DM(_RAMP)
+    s = np.asarray(SOLE_PHASES)
+    gap = s[1] - s[0]
+    inside = ((s > CLEARANCE_WINDOW[0] - 1e-12) & (s < CLEARANCE_WINDOW[1] + gap + 1e-12))
+    ankle = highest(travel) + consts[2]
+    rows = [ca.if_else(sole[5], ca.fmax(h[j], ankle[j]), h[j]) if inside[j] else h[j]
+            for j in range(n)]
+    return ca.Function("sole_heights", [v_td_x, sole, patches, consts], [ca.vertcat(*rows)],
+                       ["v_td_x", "sole", "patches", "consts"], ["h"])
+
+
+def reach_function(biped: Biped, stance: Stance) -> ca.Function:
+    """The checks of ``output_functions.unreachable_samples`` at ``nominal._check_reach``'s
+    samples as one SX Function ``reach_<stance>``: input ``theta`` (a step's θ_k); output 1
+    when every sample certainly passes (finite, within the joint limits and the leg's reach,
+    and the lower bound |det J| / ‖J‖_F² of each leg Jacobian's smallest singular value at
+    least the singularity threshold), else 0 (the caller then runs the exact check, whose SVD
+    may still pass it)."""
+    n = _REACH_SAMPLES
+    theta = ca.SX.sym("theta", _N_REF)
+    ts = ca.linspace(theta[0], theta[1], n).T
+    pos, vel, _ = step_samples(n)(ts, theta)
+    out = ik_check(biped, stance, n)(pos, vel, theta[8:11])
+    ok = []
+    lo, hi = np.asarray(biped.joint_lower), np.asarray(biped.joint_upper)
+    for k in range(n):
+        col = out[:, k]
+        conds = [ca.logic_and(col[i] == col[i], ca.fabs(col[i]) < np.inf)
+                 for i in range(col.numel())]
+        conds += [ca.logic_and(col[6 + i] >= lo[i] - _LIMIT_TOL, col[6 + i] <= hi[i] + _LIMIT_TOL)
+                  for i in range(6)]
+        for side, row in ((stance, 24), (stance.other, 36)):
+            g = leg_geometry(biped, side)
+            conds += [col[row] <= g.thigh + g.shank + 1e-12, col[row + 1] >= 1e-9]
+            jac = ca.reshape(col[row + 3:row + 12], 3, 3)
+            bound = ca.fabs(ca.det(jac)) / ca.fmax(ca.sumsqr(jac), 1e-300)
+            conds.append(bound >= _SINGULAR)
+        ok.append(ca.mmin(ca.vertcat(*conds)))
+    return ca.Function(f"reach_{stance.value}", [theta], [ca.mmin(ca.vertcat(*ok))],
+                       ["theta"], ["ok"])
+
+
+def chain_function(biped: Biped, first: Stance, n: int, solvers: Mapping[Stance, Algorithm2],
+                   name: str | None = None,
+                   subsets: Mapping[Stance, tuple[ca.Function, int]] | None = None,
+                   retry: bool = True) -> ca.Function:
+    """The n-step chain of the module docstring as one Function.
+
+    Args:
+        biped: The robot.
+        first: Stance of the first step (they alternate).
+        n: Number of steps.
+        solvers: Per stance the (symbolic, code-generatable) Algorithm 2 whose ``solver``
+            and ``evaluate`` the chain calls.
+        name: Function name; None for ``algorithm2_chain_<first>_<n>``.
+        subsets: Per stance the solver of :func:`sole_subset_problem` and its k: each step
+            first solves with only the k sole rows of least slack at its start (QPs of 6 +
+            19 + k instead of 6 + 43 rows), the full NLP only when that point fails the full
+            KKT certificate. None: the full NLP.
+        retry: Whether a step whose solve is not certified restarts from its iterate
+            (``Algorithm2.solve``'s restart) and a step whose solution does not keep its sole
+            heights solves once more for its own heights, warm (the fixed point's second
+            pass), as the step-by-step path does (:func:`retry_function`).
+
+    Returns:
+        Function with one input ``inputs`` (dense: per step p (68), x0 (6), the fixed point's
+        start velocity (3), the sole data (6), θ_k without its curves (``STEP_REFERENCE``,
+        the curves' entries unread), the trunk's start angles and rates (6; the first step's,
+        the later ones' come from the impacts), t_p − ζ_{k−1} (1), 1 when x0 is the step's
+        old solution (1; ``subsets``); then the patches
+        (``MAX_PATCHES``×3, column-major), (R, c, ankle clearance), lbx, ubx, lbg, ubg) and
+        one output ``outputs`` (per step x (6), p (68), the evaluation (49), the KKT
+        residuals (3), 1 when the step keeps its sole heights, the swing's and the trunk's
+        control points (21 + 18, column-major), and 1 when its swing is certainly within
+        reach (:func:`reach_function`)).
+    """
+    per = _N_STEP
+    a0 = solvers[first]
+    ng = a0.problem["g"].numel()
+    size = n * per + 3 * MAX_PATCHES + 3 + 12 + 2 * ng
+    inp = ca.MX.sym("inputs", size)
+    o = n * per
+    patches = ca.reshape(inp[o:o + 3 * MAX_PATCHES], MAX_PATCHES, 3)
+    o += 3 * MAX_PATCHES
+    consts = inp[o:o + 3]
+    o += 3
+    lbx, ubx = inp[o:o + 6], inp[o + 6:o + 12]
+    lbg, ubg = inp[o + 12:o + 12 + ng], inp[o + 12 + ng:o + 12 + 2 * ng]
+    outs, lift_v, trunk_rate = [], None, None
+    stance = first
+    heights = sole_heights_function()
+    curves = curve_points()
+    reach = {st: reach_function(biped, st) for st in Stance}
+    certs = {st: nlp_certificate(a.problem, f"algorithm2_kkt_{st.value}")
+             for st, a in solvers.items()}
+    firsts = None if subsets is None else {
+        st: subset_first_function(subsets[st], solvers[st], certs[st]) for st in Stance}
+    retries = {st: retry_function(solvers[st], certs[st], heights) for st in Stance} \
+        if retry else None
+    for j in range(n):
+        a2 = solvers[stance]
+        b = j * per
+        p = inp[b:b + _N_P]
+        x0 = inp[b + _N_P:b + _N_P + 6]
+        v0 = inp[b + _N_P + 6:b + _N_P + 9]
+        c = b + _N_P + 9
+        sole = inp[c:c + _N_SOLE]
+        theta = inp[c + _N_SOLE:c + _N_SOLE + _N_REF]
+        c += _N_SOLE + _N_REF
+        trunk0, trunk_v, tp, at_old = inp[c:c + 3], inp[c + 3:c + 6], inp[c + 6], inp[c + 7]
+        if lift_v is not None:
+            p = ca.vertcat(p[:_LIFT_V.start], lift_v, p[_LIFT_V.stop:])
+            sole = ca.vertcat(sole[:2], lift_v[0], sole[3:])
+            trunk0, trunk_v = ca.MX.zeros(3), trunk_rate
+        h0 = heights(v0[0], sole, patches, consts)
+        p = ca.vertcat(p[:_SOLE.start], ca.if_else(sole[0], h0, p[_SOLE]))
+        if subsets is None:
+            sol = a2.solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+            x, lam_x, lam_g = sol["x"], sol["lam_x"], sol["lam_g"]
+        else:
+            both = firsts[stance](x0, p, lbx, ubx, lbg, ubg, at_old)
+            x, lam_x, lam_g = both[:6], both[6:12], both[12:]
+        if retries is not None:
+            # Algorithm2.solve's restart, then the sole heights' second pass (both only when
+            # needed; retry_function)
+            y = retries[stance](ca.vertcat(x, lam_x, lam_g), p, lbx, ubx, lbg, ubg, sole,
+                                patches, consts, h0)
+            x, lam_x, lam_g = y[:6], y[6:12], y[12:12 + ng]
+            p, h0 = y[12 + ng:12 + ng + _N_P], y[12 + ng + _N_P:]
+        ev = a2.evaluate(x, p)
+        cert = certs[stance](x, p, lam_x, lam_g, lbx, ubx, lbg, ubg)
+        h1 = heights(x[0], sole, patches, consts)
+        kept = ca.if_else(sole[0], ca.mmin(h1 == h0), 1)
+        pv = _entries
+        swing, trunk = curves(p[pv("lift_off")], p[pv("lift_off_velocity")], p[pv("landing")],
+                              x[:3], x[3:], p[pv("duration")], trunk0, trunk_v, tp,
+                              p[pv("swing_advance")])
+        cv = ca.vertcat(ca.vec(swing), ca.vec(trunk))
+        theta = ca.vertcat(theta[:_N_REF - _N_CURVES], cv)
+        outs += [x, p, *ev, *cert, kept, cv, reach[stance](theta)]
+        lift_v, trunk_rate = ev[1][6:9], ev[1][3:6]
+        stance = stance.other
+    return ca.Function(name or f"algorithm2_chain_{first.value}_{n}", [inp],
+                       [ca.vertcat(*outs)], ["inputs"], ["outputs"])
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class ChainedAlgorithm2(Mapping[Stance, Algorithm2]):
+    """Algorithm 2 per stance (the generated twins, for the steps the chain does not accept)
+    plus the generated chains: a ``solver`` for ``generate``/``regenerate``/``complete``, which
+    take the chained path (:func:`~phasewalk.trajectory.chain_run.run_chained`) with it.
+
+    Attributes:
+        solvers: Algorithm 2 per stance.
+        chains: The chain per (first stance, number of steps): a generated Function, or an
+            :class:`~phasewalk.trajectory.chain_ipopt.IpoptChain` (same inputs and outputs).
+    """
+
+    solvers: Mapping[Stance, Algorithm2]
+    chains: Mapping[tuple[Stance, int], Callable[[np.ndarray], Any]] = field(repr=False)
+    _tails: dict[tuple[bytes, Trajectory, float], tuple[np.ndarray, np.ndarray] | None] = \
+        field(default_factory=dict, repr=False)
+
+    def tail(self, ground: np.ndarray, settings: Trajectory, sole_length: float
+             ) -> tuple[np.ndarray, np.ndarray] | None:
+        """The ground's patches and the inputs after the steps' (patches, R, c, ankle
+        clearance, bounds) for a ground and settings, kept for the next call (a walk's
+        re-plans share them), or None for a ground of more than ``MAX_PATCHES`` patches."""
+        key = (np.ascontiguousarray(ground, float).tobytes(), settings, sole_length)
+        if key not in self._tails:
+            if len(self._tails) >= 8:  # a few grounds and settings at a time
+                self._tails.clear()
+            padded = _patches(ground)
+            b = Algorithm2.bounds(settings)
+            self._tails[key] = None if padded is None else (ground_patches(ground), np.concatenate(
+                [padded.ravel(order="F"),
+                 [sole_length / 2 + SOLE_REACH_MARGIN, settings.sole_clearance,
+                  settings.clearance], b["lbx"], b["ubx"], b["lbg"], b["ubg"]]))
+        return self._tails[key]
+
+    def __getitem__(self, stance: Stance) -> Algorithm2:
+        return self.solvers[stance]
+
+    def __iter__(self) -> Iterator[Stance]:
+        return iter(self.solvers)
+
+    def __len__(self) -> int:
+        return len(self.solvers)
+
+
+def chained_algorithm2(biped: Biped, lengths: tuple[int, ...] = CHAIN_LENGTHS,
+                       subset_rows: int | None = SUBSET_ROWS) -> ChainedAlgorithm2:
+    """The generated Algorithm 2 twins and chains of a robot, from one cached library
+    (``phasewalk.codegen.cached_library``: compiled once per source, ~1–2 min);
+    ``subset_rows``: k of the chains' first solves (:func:`chain_function`), None for the
+    full NLP only.
+
+    Raises:
+        CodegenError: If there is no C compiler or generating or compiling fails (callers
+            fall back with ``phasewalk.codegen.compiled_or_fallback``).
+    """
+    from phasewalk.codegen import algorithm2_sqp_options, cached_library
+
+    opts = algorithm2_sqp_options()
+    sym = {s: algorithm2(biped, s, "sqpmethod", opts) for s in Stance}
+    subsets = None if subset_rows is None else {
+        s: (ca.nlpsol(f"algorithm2_subset_{s.value}", "sqpmethod",
+                      sole_subset_problem(a.problem, subset_rows), opts), subset_rows)
+        for s, a in sym.items()}
+    chains = [chain_function(biped, s, n, sym, subsets=subsets) for s in Stance
+              for n in lengths]
+    lib = cached_library([*(a.solver for a in sym.values()), *chains], "phasewalk_chain")
+    twins = {s: algorithm2(biped, s, lib.load(a.solver.name())) for s, a in sym.items()}
+    loaded = {(s, n): lib.load(f"algorithm2_chain_{s.value}_{n}") for s in Stance
+              for n in lengths}
+    return ChainedAlgorithm2(twins, loaded)
+
+
+def _patches(ground: np.ndarray) -> np.ndarray | None:
+    """The ground's patches padded to ``MAX_PATCHES`` rows (±inf as ±``_FAR``; padding never
+    overlaps a swing), or None if there are more."""
+    p = ground_patches(ground)
+    if len(p) > MAX_PATCHES:
+        return None
+    p = np.clip(p, -_FAR, _FAR)
+    pad = np.tile([_FAR, _FAR, -_FAR], (MAX_PATCHES - len(p), 1))
+    return np.vstack([p, pad])
