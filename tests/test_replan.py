@@ -167,3 +167,59 @@ def test_a_failed_ipopt_replan_prints_nothing(capfd) -> None:
            lbg=-np.inf, ubg=np.inf)
     assert solver.stats()["return_status"] == "Invalid_Number_Detected"
     assert "Failed to calculate multipliers" not in capfd.readouterr().err
+
+
+def _reference_solve(solver: ReplanSolver, nominal: Plan, problem: Problem, r: Replanning,
+                     t: float, state: np.ndarray, swing: np.ndarray | None) -> tuple[float, np.ndarray]:
+    """The route before the solver kept its bounds: every argument built here from the NLP's
+    own data as plain lists, the NLP called directly (cold start)."""
+    from phasewalk.planner.replan import ReplanWeights, _parameters
+
+    built, kf, j, h = solver.built, nominal.keyframes, 2, solver.horizon
+    s = [float(v) for v in state]
+    p, surfaces, omegas = _parameters(nominal, r, ReplanWeights(), j, t, s, swing, h)
+    lbg = [0.0] * built.n_equalities + list(built.lbg_switch) \
+        + [r.step_length_min] * built.n_lengths + [r.step_width_min] * built.n_widths
+    if swing is None:
+        lbg[built.reach_row] = -np.inf
+    ubg = [0.0] * built.n_equalities + list(built.ubg_switch) \
+        + [r.step_length_max] * built.n_lengths + [r.step_width_max] * built.n_widths
+    x0, lbx, ubx = [], [], []
+    for name in built.variables:
+        kind, i = name.rsplit("_", 1)
+        q = j + int(i)
+        value, lo, hi = {
+            "x_foot": (kf.foot_x[q], -np.inf, np.inf),
+            "apex_velocity": (kf.apex_velocity[q], r.apex_velocity_min, r.apex_velocity_max),
+            "a": (surfaces[q][0], -np.inf, np.inf), "c": (surfaces[q][2], -np.inf, np.inf),
+            "omega": (omegas[q], r.omega_min, r.omega_max)}[kind]
+        x0.append(value)
+        lbx.append(lo)
+        ubx.append(hi)
+    sol = built.solver(x0=x0, p=list(p), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    assert built.solver.stats()["success"]
+    return float(sol["f"]), np.asarray(sol["x"]).ravel()
+
+
+def test_kept_bounds_follow_the_settings(case) -> None:
+    """One solver re-planning with bounds that change between re-plans (a binding apex
+    velocity maximum, the default, with and without the swing reach) gives bit for bit the
+    cost and solution of the NLP called with every argument built afresh."""
+    problem, nominal, t, state = case
+    strategy = ReplanStrategy.COMBINED
+    base = _settings(strategy, horizon=2)
+    solver = ReplanSolver(2, strategy, problem.planner.gravity)
+    free = solver.solve(nominal, problem.planner, base, t, state, step=3, warm_start=False)
+    v_max = max(free.keyframes.apex_velocity[1:3]) - 0.02  # binds: the solution moves
+    tight = dataclasses.replace(base, apex_velocity_max=v_max)
+    swing = np.array(nominal.steps[1].foot)  # the lift-off foothold of step 3's swing
+    costs = []
+    for r, sw in ((tight, None), (base, None), (base, swing), (tight, swing), (tight, None)):
+        res = solver.solve(nominal, problem.planner, r, t, state, step=3, warm_start=False,
+                           swing_foot=sw)
+        cost, x = _reference_solve(solver, nominal, problem, r, t, state, sw)
+        assert res.cost == cost
+        assert np.array_equal(np.asarray(solver._warm[0]).ravel(), x)
+        assert max(res.keyframes.apex_velocity[1:3]) <= r.apex_velocity_max + 1e-8
+        costs.append(cost)
+    assert costs[0] > free.cost + 1e-6 and costs[1] == free.cost  # the bound binds

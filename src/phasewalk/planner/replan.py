@@ -75,19 +75,23 @@ class ReplanResult:
     solve_time: float
 
 
-def _solve(nlp: ca.Function, args: dict[str, object], certificate: BufferedFunction | None
-           ) -> tuple[dict[str, ca.DM], bool, str]:
-    """One NLP solve: (solution, success, status); evaluation errors become a failure.
-    ``certificate``: a replacement solver's KKT certificate (None: the solver's own status)."""
+def _solve(nlp: ca.Function, args: dict[str, object], certificate: BufferedFunction | None,
+           cert_args: dict[str, object] | None = None
+           ) -> tuple[dict[str, ca.DM], bool, str, dict[str, object]]:
+    """One NLP solve: (solution, success, status, statistics); evaluation errors become a
+    failure. ``certificate``: a replacement solver's KKT certificate (None: the solver's own
+    status), evaluated on ``cert_args`` (the same values as ``args``; default ``args``)."""
     try:
         sol = nlp(**args)
     except RuntimeError as e:  # e.g. a generated twin whose evaluation fails
-        return {}, False, f"exception: {' '.join(str(e).split())[:200]}"
-    if certificate is not None and "success" not in nlp.stats():
-        success, status = certify(certificate, sol, args, dual_tol=1e-7)
-        return sol, success, status
+        return {}, False, f"exception: {' '.join(str(e).split())[:200]}", {}
     stats = nlp.stats()
-    return sol, bool(stats.get("success", False)), str(stats.get("return_status", "unknown"))
+    if certificate is not None and "success" not in stats:
+        success, status = certify(certificate, sol, args if cert_args is None else cert_args,
+                                  dual_tol=1e-7)
+        return sol, success, status, stats
+    return (sol, bool(stats.get("success", False)), str(stats.get("return_status", "unknown")),
+            stats)
 
 
 class ReplanSolver:
@@ -108,8 +112,8 @@ class ReplanSolver:
         ProblemError: Strategy NONE.
     """
 
-    __slots__ = ("_algorithm1", "_certificate", "_outputs", "_warm", "built", "horizon", "nlp",
-                 "replacement", "solver_name", "strategy")
+    __slots__ = ("_algorithm1", "_bounds", "_certificate", "_kinds", "_outputs", "_warm", "built",
+                 "horizon", "nlp", "replacement", "solver_name", "strategy")
 
     def __init__(self, horizon: int, strategy: ReplanStrategy, gravity: float,
                  solver: str | ca.Function = "ipopt") -> None:
@@ -126,7 +130,15 @@ class ReplanSolver:
                                    "sqpmethod" if self.replacement else str(solver))
         self.nlp: ca.Function = solver if self.replacement else self.built.solver
         self.solver_name = solver.name() if self.replacement else str(solver)
-        self._warm: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._warm: tuple[ca.DM, ca.DM, ca.DM] | None = None  # the last x, lam_x, lam_g
+        # Each variable's kind and keyframe (x_foot_1 -> ("x_foot", 1)), and the bounds of the
+        # last solve (by the Replanning bounds they come from and the reach row's state), as
+        # DM for the solver and as arrays for the certificate: the same values every re-plan
+        # of one setting, converted once (~0.1 ms of conversion per re-plan otherwise).
+        self._kinds = [(kind, int(i)) for kind, i in
+                       (name.rsplit("_", 1) for name in self.built.variables)]
+        self._bounds: tuple[tuple[object, ...], dict[str, ca.DM], dict[str, np.ndarray]] \
+            | None = None
         # The certificate and the outputs reader through preallocated buffers (their plain
         # calls cost ~0.1 ms of argument conversion per re-plan); the solver as usual
         # (IPOPT's statistics, a generated twin's one work memory: phasewalk.buffered).
@@ -186,40 +198,68 @@ class ReplanSolver:
         s = [float(v) for v in state]
         p, surfaces, omegas = _parameters(nominal, r, weights or ReplanWeights(), j, t, s,
                                           swing_foot, h)
-        args = self._arguments(nominal, r, j, p, surfaces, omegas, swing_foot is not None)
+        bounds, cert_bounds = self._bounds_of(r, swing_foot is not None)
+        p_dm = ca.DM(p)
+        args: dict[str, object] = {"x0": ca.DM(self._guess(nominal, j, surfaces, omegas)),
+                                   "p": p_dm, **bounds}
         cold = dict(args)
+        cert_args = {"p": p, **cert_bounds}
         warm = warm_start and self._warm is not None
         if warm and self._warm is not None:
             args["x0"], args["lam_x0"], args["lam_g0"] = self._warm
         cur = nominal.steps[j]
         start = time.perf_counter()
-        sol, success, status = _solve(self.nlp, args, self._certificate)
+        sol, success, status, stats = _solve(self.nlp, args, self._certificate, cert_args)
         if not success and warm:
             # The stored start belongs to another state (or run): try once from the keyframes.
             self._warm = None
-            sol, success, status = _solve(self.nlp, cold, self._certificate)
+            sol, success, status, stats = _solve(self.nlp, cold, self._certificate, cert_args)
         elapsed = time.perf_counter() - start
         if not success:
             self._warm = None
             raise ReplanError(self.solver_name, status, f"{h}-step {self.strategy.value} "
                               f"re-plan from step {cur.index} at t = {t:.4f} s (x = "
                               f"{s[0]:.4f} m, ẋ = {s[3]:.4f} m/s)")
-        self._warm = tuple(np.asarray(sol[k]).ravel() for k in ("x", "lam_x", "lam_g"))
+        self._warm = (sol["x"], sol["lam_x"], sol["lam_g"])
         m = len(nominal.keyframes.foot_x) - j
         if m not in self._algorithm1:
             self._algorithm1[m] = BufferedFunction(algorithm1(m))
         new_plan, new_kf = _new_plan(nominal, planner, self._outputs(sol["x"], p), j, h,
                                      s, t, surfaces, self.solver_name, self._algorithm1[m])
+        cost = float(sol["f"])
         _log.info("re-plan %s H=%d from step %d: cost %.4g, %s in %.2f ms", self.strategy.value,
-                  h, cur.index, float(sol["f"]), status, 1e3 * elapsed)
-        return ReplanResult(new_plan, new_kf, self.strategy, h, float(sol["f"]), status,
-                            int(self.nlp.stats().get("iter_count", 0)), elapsed)
+                  h, cur.index, cost, status, 1e3 * elapsed)
+        return ReplanResult(new_plan, new_kf, self.strategy, h, cost, status,
+                            int(stats.get("iter_count", 0)), elapsed)
 
-    def _arguments(self, nominal: Plan, r: Replanning, j: int, p: np.ndarray,
-                   surfaces: list[tuple[float, float, float]], omegas: list[float],
-                   reach_on: bool) -> dict[str, object]:
-        """x0 (the keyframes), p and the bounds of one solve."""
-        built, kf = self.built, nominal.keyframes
+    def _guess(self, nominal: Plan, j: int, surfaces: list[tuple[float, float, float]],
+               omegas: list[float]) -> list[float]:
+        """x0 of one solve: the keyframes' values of the variables."""
+        kf, out = nominal.keyframes, []
+        for kind, i in self._kinds:
+            q = j + i
+            out.append(kf.foot_x[q] if kind == "x_foot" else
+                       kf.apex_velocity[q] if kind == "apex_velocity" else
+                       surfaces[q][0] if kind == "a" else surfaces[q][2] if kind == "c" else
+                       omegas[q])
+        return out
+
+    def _bounds_of(self, r: Replanning, reach_on: bool
+                   ) -> tuple[dict[str, ca.DM], dict[str, np.ndarray]]:
+        """lbx, ubx, lbg, ubg of one solve (as DM, and as arrays), kept while the bounds of
+        ``r`` and the reach row's state stay those of the last solve."""
+        key = (r.apex_velocity_min, r.apex_velocity_max, r.omega_min, r.omega_max,
+               r.step_length_min, r.step_length_max, r.step_width_min, r.step_width_max,
+               reach_on)
+        if self._bounds is None or self._bounds[0] != key:
+            a = self._arguments(r, reach_on)
+            arrays = {k: np.asarray(a[k], float) for k in ("lbx", "ubx", "lbg", "ubg")}
+            self._bounds = (key, {k: ca.DM(v) for k, v in arrays.items()}, arrays)
+        return self._bounds[1], self._bounds[2]
+
+    def _arguments(self, r: Replanning, reach_on: bool) -> dict[str, object]:
+        """The bounds of one solve (those of ``r``; the reach row off without ``reach_on``)."""
+        built = self.built
         lbg = np.r_[np.zeros(built.n_equalities), built.lbg_switch,
                     np.full(built.n_lengths, r.step_length_min),
                     np.full(built.n_widths, r.step_width_min)]
@@ -228,20 +268,15 @@ class ReplanSolver:
         ubg = np.r_[np.zeros(built.n_equalities), built.ubg_switch,
                     np.full(built.n_lengths, r.step_length_max),
                     np.full(built.n_widths, r.step_width_max)]
-        guess, lbx, ubx = [], [], []
-        for name in built.variables:
-            kind, i = name.rsplit("_", 1)
-            q = j + int(i)
-            value, lo, hi = {
-                "x_foot": (kf.foot_x[q], -np.inf, np.inf),
-                "apex_velocity": (kf.apex_velocity[q], r.apex_velocity_min,
-                                  r.apex_velocity_max),
-                "a": (surfaces[q][0], -np.inf, np.inf), "c": (surfaces[q][2], -np.inf, np.inf),
-                "omega": (omegas[q], r.omega_min, r.omega_max)}[kind]
-            guess.append(value)
+        lbx, ubx = [], []
+        for kind, _ in self._kinds:
+            lo, hi = {"x_foot": (-np.inf, np.inf),
+                      "apex_velocity": (r.apex_velocity_min, r.apex_velocity_max),
+                      "a": (-np.inf, np.inf), "c": (-np.inf, np.inf),
+                      "omega": (r.omega_min, r.omega_max)}[kind]
             lbx.append(lo)
             ubx.append(hi)
-        return {"x0": guess, "p": p, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
+        return {"lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
 
 
 def _parameters(nominal: Plan, r: Replanning, wts: ReplanWeights, j: int, t: float,
