@@ -38,7 +38,8 @@ class BufferedFunction:
             (module docstring).
     """
 
-    __slots__ = ("_buf", "_eval", "_index", "defaults", "function", "inputs", "outputs")
+    __slots__ = ("_buf", "_eval", "_index", "_shapes", "defaults", "function", "inputs",
+                 "outputs")
 
     def __init__(self, function: ca.Function) -> None:
         if function.class_name() == "External":
@@ -54,6 +55,8 @@ class BufferedFunction:
         self.outputs = [np.zeros(function.nnz_out(i)) for i in range(function.n_out())]
         self.defaults = [float(function.default_in(i)) for i in range(function.n_in())]
         self._index = {name: i for i, name in enumerate(function.name_in())}
+        self._shapes = [(function.name_out(i), function.size_out(i))
+                        for i in range(function.n_out())]
         self._buf, self._eval = function.buffer()
         for i, a in enumerate(self.inputs):
             self._buf.set_arg(i, memoryview(a))
@@ -86,9 +89,8 @@ class BufferedFunction:
 
     def shaped(self, *args: Any, **named: Any) -> dict[str, np.ndarray]:
         """As a call, the outputs by name in their own shapes (size1 × size2)."""
-        f = self.function
-        return {f.name_out(i): o.reshape(f.size_out(i), order="F")
-                for i, o in enumerate(self(*args, **named))}
+        return {name: o.reshape(shape, order="F")
+                for (name, shape), o in zip(self._shapes, self(*args, **named), strict=True)}
 
     def _set(self, i: int, value: Any) -> None:
         a = self.inputs[i]
