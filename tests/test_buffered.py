@@ -42,3 +42,16 @@ def test_buffered_call_refuses_wrong_sizes_and_sparse_functions() -> None:
     x = ca.SX.sym("x", ca.Sparsity.diag(3))
     with pytest.raises(ValueError, match="not dense"):
         BufferedFunction(ca.Function("g", [x], [ca.sum1(x)]))
+
+
+def test_shaped_outputs_have_the_plain_call_names_and_shapes() -> None:
+    """``shaped`` gives every output under its name in the plain call's shape and values."""
+    f, rng = _function(), np.random.default_rng(1)
+    fb = BufferedFunction(f)
+    a, b = rng.normal(size=(2, 3)), rng.normal(size=3)
+    want = f.call({"a": a, "b": b})
+    got = fb.shaped(a, b=b)
+    assert list(got) == ["y", "z"]
+    for name, value in got.items():
+        assert value.shape == want[name].shape
+        np.testing.assert_array_equal(value, np.asarray(want[name]))
