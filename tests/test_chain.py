@@ -291,3 +291,37 @@ def test_supervisor_with_chains_walks_as_step_by_step(setup, monkeypatch):
     assert len(walks[0].replans) == len(walks[1].replans) == 1
     assert np.asarray(a.q).shape == np.asarray(b.q).shape
     np.testing.assert_allclose(np.asarray(b.q), np.asarray(a.q), rtol=0, atol=1e-9)
+
+
+@needs_cc
+def test_buffered_chain_call_equals_the_plain_call(setup, monkeypatch):
+    """A generated chain called through its one-call buffer (chain_run._call) gives the plain
+    call's outputs bit for bit on the chained re-plan's own inputs (both chain lengths), and
+    leaves the function's work memory free for plain calls after it."""
+    problem, biped, nominal = setup
+    chained = chain_module.chained_algorithm2(biped)
+    r = problem.replanning
+    solver = ReplanSolver(r.horizon, r.strategy, problem.planner.gravity)
+    s3 = next(s for s in nominal.plan.steps if s.index == 3)
+    t = s3.t_start + 0.5 * s3.duration
+    p, dp, _ = nominal.step_reference(3, t)
+    start = np.r_[p[0:3] + nominal.com_offset, dp[0:3] + [0.2, 0.0, 0.0]]
+    res = solver.solve(nominal.plan, problem.planner, r, t, start, step=3, swing_foot=p[6:9])
+    seen, buffered = [], chain_run._call
+
+    def recorded(fn, x):
+        seen.append((fn, x.copy()))
+        return buffered(fn, x)
+
+    monkeypatch.setattr(chain_run, "_call", recorded)
+    complete(regenerate(nominal, res.plan, biped, from_step=3, solver=chained, steps=2), biped,
+             solver=chained, previous=nominal)
+    assert len(seen) == 2 and seen[0][0].nnz_in(0) != seen[1][0].nnz_in(0)  # 2 and 3 steps
+    for fn, x in seen:
+        plain = np.asarray(fn(x)).ravel()
+        out = buffered(fn, x)
+        assert out.shape == plain.shape and np.array_equal(out, plain)
+        assert np.array_equal(np.asarray(fn(x)).ravel(), plain)  # a plain call after it
+    lengths: list[int] = []
+    assert np.array_equal(buffered(lambda x: lengths.append(x.size) or x[::-1], np.arange(3.0)),
+                          [2.0, 1.0, 0.0]) and lengths == [3]  # other callables: as called
