@@ -170,7 +170,8 @@ def test_a_failed_ipopt_replan_prints_nothing(capfd) -> None:
 
 
 def _reference_solve(solver: ReplanSolver, nominal: Plan, problem: Problem, r: Replanning,
-                     t: float, state: np.ndarray, swing: np.ndarray | None) -> tuple[float, np.ndarray]:
+                     t: float, state: np.ndarray, swing: np.ndarray | None
+                     ) -> tuple[float, np.ndarray]:
     """The route before the solver kept its bounds: every argument built here from the NLP's
     own data as plain lists, the NLP called directly (cold start)."""
     from phasewalk.planner.replan import ReplanWeights, _parameters
