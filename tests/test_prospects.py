@@ -151,3 +151,37 @@ def test_generated_prediction_samples_match_the_symbolic_ones():
     assert b.torque_margin == pytest.approx(a.torque_margin, abs=1e-7)
     assert b.reach == a.reach and b.cop_margin == pytest.approx(a.cop_margin, abs=1e-9)
     assert Stance.RIGHT in twins
+
+
+def test_predict_carries_the_point_flow_as_the_rollout_computes_it(nominal, monkeypatch):
+    """predict's step-to-step point-foot roll-out (no sole law) gives the prospect that
+    _rollout (checked against scipy above) gives when called for every step."""
+    import phasewalk.sim.prospects as pros
+
+    problem = load_problem(PROBLEM)
+    biped = load_biped(problem.urdf_path())
+    pl = nominal.plan if hasattr(nominal, "plan") else nominal
+    traj = generate(pl, biped, problem.trajectory)
+    s3 = next(s for s in pl.steps if s.index == 3)
+    t = s3.t_start + 0.4 * s3.duration
+    p, dp, _ = traj.step_reference(3, t)
+    q, v = biped.solve_inverse_kinematics(s3.stance, p, dp, np.asarray(s3.foot))
+    v = v.copy()
+    v[0:2] += (0.1, -0.25)
+    ref = StepReference(traj, pl)
+    args = (3, t, q, v, 3, traj.com_offset)
+    fast = predict(biped, problem.control, pl, ref, *args)
+    calls = []
+
+    def spy(*a, **k):
+        calls.append(a[-1] if len(a) > 6 else k.get("cop"))
+        return _rollout(*a, **k)
+
+    # the same prediction with every step through _rollout: a tiny sole reach takes that path
+    # (its law's clip keeps u within 1e-12 m, far below what moves the margins)
+    monkeypatch.setattr(pros, "_rollout", spy)
+    slow = predict(biped, problem.control, pl, ref, *args, cop_reach=(1e-12, 1e-12))
+    assert calls
+    assert fast.reach == pytest.approx(slow.reach, abs=1e-9)
+    for name in ("joint_margin", "cop_margin", "friction_margin", "torque_margin"):
+        assert getattr(fast, name) == pytest.approx(getattr(slow, name), abs=1e-6)

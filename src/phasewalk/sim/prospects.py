@@ -302,6 +302,10 @@ def predict(biped: Biped, control: Control, plan: Plan, reference: Reference, st
     com = np.r_[np.asarray(q[0:3], float) + delta, np.asarray(v[0:3], float)]
     joint, cop, fric, torque, ratio = np.inf, np.inf, np.inf, np.inf, 0.0
     lim = biped.foot
+    # without the sole's law the roll-out is the plain flow: carried from step to step here
+    # (what _rollout computes from t for every step again)
+    point_flow = not np.any(np.asarray(cop_reach, float))
+    start = (t, np.array([com[0], com[1], com[3], com[4]], float))
     for s in steps:
         n = _FIRST if s is cur else _LATER
         lo = t if s is cur else s.t_start
@@ -312,7 +316,18 @@ def predict(biped: Biped, control: Control, plan: Plan, reference: Reference, st
         if s is cur and error:
             ey, edy, eddy = _error(control, y0, dy0, ts - t)
             p, dp, ddp = p + ey, dp + edy, ddp + eddy
-        if rollout:
+        if rollout and point_flow:  # the flow about the pivots, one step at a time
+            t_s, x_s = start
+            pv = np.asarray(s.pivot[0:2], float)
+            pos, vel = _flow(x_s, pv, s.omega, ts - t_s)
+            sa, sb, sc = s.surface
+            acc = s.omega**2 * (pos - pv[:, None])
+            p[0:3] = np.vstack([pos, sa * pos[0] + sb * pos[1] + sc]) - delta[:, None]
+            dp[0:3] = np.vstack([vel, sa * vel[0] + sb * vel[1]])
+            ddp[0:3] = np.vstack([acc, sa * acc[0] + sb * acc[1]])
+            end, vend = _flow(x_s, pv, s.omega, np.array([s.t_end - t_s]))
+            start = (s.t_end, np.r_[end[:, 0], vend[:, 0]])
+        elif rollout:
             hp, hdp, hddp = _rollout(plan, step, t, com, ts, s.index, cop_reach)
             p[0:3], dp[0:3], ddp[0:3] = hp - delta[:, None], hdp, hddp
         fn = (_wrench_function(biped, s.stance, n) if functions is None
