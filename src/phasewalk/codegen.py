@@ -39,6 +39,7 @@ from typing import TYPE_CHECKING, Any, TypeVar
 import casadi as ca
 import numpy as np
 
+from phasewalk.codegen_ipopt import compiled_ipopt_algorithm2
 from phasewalk.codegen_library import (
     CodegenError,
     GeneratedLibrary,
@@ -64,6 +65,7 @@ __all__ = [
     "Pipeline",
     "algorithm2_sqp_options",
     "build",
+    "compiled_ipopt_algorithm2",
     "c_compiler",
     "cached_library",
     "certify",
