@@ -317,14 +317,14 @@ def test_rise_window_drops_by_half_the_rise(biped: Biped, nominals: dict,
     and the (A2) residuals, touchdown and post-impact velocities are unchanged (1e-8): the
     window shapes only the swing's path. Step 2 rises 0.05 m over the 0.1 m stance patch,
     where the sole rows hold the ankle: its swing stays (30.9 m/s² both)."""
-    import phasewalk.trajectory.nominal as nominal_module
+    import phasewalk.trajectory.clearance as clearance_module
     from phasewalk.trajectory.algorithm2 import PARAMETERS
     from phasewalk.trajectory.sole import peak_vertical_acceleration
 
     problem, nom, _ = nominals["uneven"]
     names = [n for n, _ in PARAMETERS]
     at = sum(n for _, n in PARAMETERS[:names.index("clear_height")])
-    monkeypatch.setattr(nominal_module, "RISE_WINDOW_FRACTION", 0.0)
+    monkeypatch.setattr(clearance_module, "RISE_WINDOW_FRACTION", 0.0)
     landing_window = generate(nom.plan, biped, problem.trajectory)
     rises = 0
     for rec, ref in zip(nom.steps, landing_window.steps, strict=True):

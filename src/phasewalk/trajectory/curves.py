@@ -18,7 +18,7 @@ Swing ankle p_Sw,k: degree 6, control points P_0..P_6 (columns of a 3×7 matrix)
   control points of the restricted curve (convex hull), so it holds on the whole middle part.
   The window [s_a, s_b] is an NLP parameter (:func:`clearance_matrix_symbolic`): a swing
   re-generated mid-step (re-planning) clears the terrain only over the part of its remaining
-  curve that lies in the middle of the step's swing (see :mod:`phasewalk.trajectory.nominal`).
+  curve that lies in the middle of the step's swing (see :mod:`phasewalk.trajectory.clearance`).
 
 Trunk p_Tr,k (roll, pitch, yaw): degree 5 on [ζ_{k−1}, t_p], t_p = ζ_{k−1} + λ T (condition (v)),
 with P_0 = 0 (upright at the switch, from the previous step), P_1 = P_0 + ω_0 λT/5 (the previous

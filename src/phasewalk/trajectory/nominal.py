@@ -15,30 +15,8 @@ height; or zero, the paper's hip-as-CoM). δ is constant over a walk, so ṗ_H =
 Algorithm 2's velocity targets are the plan's; only positions shift (the pre-impact pose, the
 reach samples). The measured CoM state the planner layer sees is p_H + δ, ṗ_H.
 
-Swing clearance. On level ground a step's swing clears the terrain + ``clearance`` over the
-middle of its swing, s ∈ ``CLEARANCE_WINDOW`` of [ζ_{k−1}, ζ_k] (the window's one height).
-Over uneven ground the clearance is terrain-aware: at Algorithm 2's sole samples in the window
-(and the one after it) the ankle keeps ``clearance`` above the terrain actually under it
-(:meth:`SoleGround.heights`), and the window's one height drops to the landing foothold's +
-``clearance``, on a rise ``RISE_WINDOW_FRACTION`` (half) of the rise lower
-(:func:`aware_window_height`); so a swing onto a drop descends once it is over the lower patch
-instead of after s = 0.75, and a swing onto a rise climbs only half the rise before it is over
-it (rough terrain: 47/50 walks, against 43/50 with the landing foothold's height). The whole
-rise (the lowest foothold's height) spares the rises' swings more (rough terrain run 0's rise
-swing 261 → 41 m/s² peak vertical acceleration) but measurably moves the closed loop's lateral
-state where the centre of pressure is saturated: on ``push_recovery`` step 1's lower swing
-(peak 29.8 → 9.4 m/s²; same touchdown and post-impact velocities) ends step 1 with a lateral
-capture-point error of +24 mm instead of −1 mm, which step 2, CoP-y row on 81 % of its ticks,
-cannot take back (hip RMS 21 mm under MuJoCo). The sole's box still clears the terrain profile
-by its rows over the whole swing.
-A step re-generated from inside step k (:func:`regenerate` at a re-planning time t_r) keeps
-the window's one height, over max(lift-off, stance, landing terrain), for the swing that is
-already under way: the lift-off terrain is the terrain height of the foothold the swing foot left (foot k−1), not the ankle's current height, and the
-clearance applies only to the part of the remaining curve [t_r, ζ_k'] that lies in the middle
-of the whole swing [ζ_{k−1}, ζ_k'] (ζ_k' the re-planned landing). When t_r is past that middle
-part, no clearance is required any more — the swing is coming down onto its foothold, and only
-the downward touchdown (the guard) matters; the remaining curve is then only kept from dipping
-more than ``clearance`` below the lower of its end points.
+Swing clearance follows :mod:`phasewalk.trajectory.clearance` (the window's height over
+uneven ground, and the rule for a swing re-generated from inside its step).
 
 Step 1's swing foot lifts off from rest at the foothold behind step 1's foot, mirrored across
 the walking line, at terrain height 0: (x_1 − (x_2 − x_1), 2 y_line − y_1, 0) with x_2 the
@@ -50,7 +28,6 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
@@ -74,6 +51,11 @@ from phasewalk.trajectory.algorithm2 import (
     Touchdown,
     algorithm2,
 )
+from phasewalk.trajectory.clearance import (
+    RISE_WINDOW_FRACTION,
+    aware_window_height,
+    partial_clearance,
+)
 from phasewalk.trajectory.curves import CLEARANCE_WINDOW
 from phasewalk.trajectory.output_functions import (
     STEP_REFERENCE,
@@ -86,6 +68,7 @@ from phasewalk.trajectory.output_functions import (
     step_samples,
     unreachable_samples,
 )
+from phasewalk.trajectory.records import NominalTrajectory, StepRecord
 from phasewalk.trajectory.sole import (
     SWING_SHAPES,
     SoleGround,
@@ -108,15 +91,6 @@ SWING_JOINT_MARGIN = 0.0
 """[rad] In the shape search, a shape whose nominal comes nearer than this to a leg joint's
 limit is kept only if no other solves. 0 (off): 0.2 rad was measured worse (±0.15 m sweep 77 %,
 rough terrains 25 against 28 of the same 33 walks)."""
-RISE_WINDOW_FRACTION = 0.5
-"""Terrain-aware window height on a rise: the fraction of the rise (landing above lift-off
-foothold) by which the window's one height drops below the landing foothold (module docstring,
-:func:`aware_window_height`). 1 (the lift-off foothold) spares a rise's swing most (rough
-terrain 47/50 walks) but left ``push_recovery``'s step 2 under MuJoCo with a lateral
-capture-point error of 24 mm (hip RMS 21 mm > issue 13's 2 cm); 0 (the landing foothold) is
-43/50. Measured on ``push_recovery`` (hip RMS after the first landing, Pinocchio / MuJoCo [mm]):
-0 → 11.8 / 12.4, 0.25 → 11.9 / 12.2, 0.5 → 13.6 / 13.1, 0.6 → 15.7 / 14.5, 0.75 → 19.3 / 17.3,
-1 → 19.6 / 21.0; 0.5 keeps rough terrain's 47/50 (the same three failures as 1)."""
 
 
 def _entries(name: str) -> slice:
@@ -127,185 +101,6 @@ def _entries(name: str) -> slice:
 
 
 _ADVANCE, _SLOPE = _entries("swing_advance"), _entries("touchdown_slope")
-
-@dataclass(frozen=True, slots=True)
-class StepRecord:
-    """Algorithm 2's result for one step k (from t_start = ζ_{k−1} to t_end = ζ_k).
-
-    Attributes:
-        index: k.
-        stance: Stance foot of the step; ``stance.other`` lands at t_end.
-        t_start: ζ_{k−1} (or the re-planning time) [s].
-        t_end: ζ_k [s].
-        t_upright: t_p = t_start + λ (t_end − t_start) [s].
-        stance_ankle: p_foot,k [m].
-        landing: p_foot,k+1 [m].
-        swing_control: 3×7 Bézier control points of p_Sw,k [m].
-        trunk_control: 3×6 Bézier control points of p_Tr,k on [t_start, t_upright] [rad].
-        touchdown_velocity: ṗ_Sw,k(ζ_k⁻) [m/s].
-        target_velocity: ṗ_CoM,k+1(ζ_k), the next step's CoM velocity after the switch [m/s].
-        post_velocity: (ṽ_H, ṽ_Tr, ṽ_Sw) = J_r(θ⁺) θ̇⁺ [m/s, rad/s, m/s] (9).
-        residual: ‖ṽ_H − ṗ_CoM,k+1(ζ_k)‖, Algorithm 2's cost [m/s].
-        impulse: Ground impulse Λ on the landing ankle [N·s].
-        q: θ⁻ = θ⁺ at ζ_k [m, rad] (12).
-        v_minus: θ̇⁻ [m/s, rad/s] (12).
-        v_plus: θ̇⁺ [m/s, rad/s] (12).
-        touchdown: How the touchdown velocity was chosen.
-        status: Solver status.
-        com_offset: δ: the hip reference is p_CoM − δ [m] (3).
-        parameters: The NLP parameter vector p of the step (see ``PARAMETERS``), e.g. to
-            solve the same step with another ``nlpsol`` plugin.
-        plan_step: The plan's step this record's hip part comes from (its CoM flow).
-    """
-
-    index: int
-    stance: Stance
-    t_start: float
-    t_end: float
-    t_upright: float
-    stance_ankle: np.ndarray
-    landing: np.ndarray
-    swing_control: np.ndarray
-    trunk_control: np.ndarray
-    touchdown_velocity: np.ndarray
-    target_velocity: np.ndarray
-    post_velocity: np.ndarray
-    residual: float
-    impulse: np.ndarray
-    q: np.ndarray
-    v_minus: np.ndarray
-    v_plus: np.ndarray
-    touchdown: Touchdown
-    status: str
-    com_offset: np.ndarray
-    parameters: np.ndarray = field(repr=False)
-    plan_step: StepPlan = field(repr=False)
-
-    @property
-    def reference(self) -> np.ndarray:
-        """θ_k: the step's reference parameters (:data:`STEP_REFERENCE`, for
-        :func:`step_outputs`)."""
-        st = self.plan_step
-        x = st.start_state
-        return np.concatenate([[self.t_start, self.t_end, self.t_upright],
-                               [x[0], x[1], x[3], x[4], st.omega], st.pivot, st.surface,
-                               self.com_offset,
-                               np.asarray(self.swing_control, float).ravel(order="F"),
-                               np.asarray(self.trunk_control, float).ravel(order="F")])
-
-    @property
-    def post_swing_velocity(self) -> np.ndarray:
-        """ṽ_Sw,k: the next step's initial swing velocity [m/s]."""
-        return self.post_velocity[6:9]
-
-    @property
-    def post_trunk_rate(self) -> np.ndarray:
-        """ṽ_Tr,k: the next step's initial trunk rates [rad/s]."""
-        return self.post_velocity[3:6]
-
-    @property
-    def post_hip_velocity(self) -> np.ndarray:
-        """ṽ_H,k [m/s]."""
-        return self.post_velocity[0:3]
-
-
-@dataclass(frozen=True, slots=True)
-class NominalTrajectory:
-    """Nominal p(t) of Eq. 20 for a plan, and Algorithm 2's per-step records.
-
-    Attributes:
-        plan: The plan (the latest one after a re-plan).
-        steps: Per-step records, in order of k.
-        settings: The trajectory-generator settings used.
-        com_offset: δ [m] (3): the hip references are p_CoM(t) − δ, the measured CoM state is
-            (p_H + δ, ṗ_H).
-        ground: Sagittal position and height (x, z) of the footholds whose patches make the
-            ground (``physics.ground``) [m] (N×2): those of the plan first generated; a re-plan
-            moves footholds, not the ground.
-
-    A trajectory regenerated for its first steps only (:func:`regenerate` with ``steps``)
-    has no records for the plan's later steps yet (:attr:`complete` is False) until
-    :func:`complete` adds them.
-    """
-
-    plan: Plan
-    steps: tuple[StepRecord, ...]
-    settings: Trajectory
-    com_offset: np.ndarray
-    ground: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)), repr=False)
-    _lazy: dict[str, ca.Function] = field(default_factory=dict, init=False, repr=False,
-                                          compare=False)
-
-    @property
-    def outputs(self) -> ca.Function:
-        """Function ``outputs``: input ``t`` [s]; outputs ``p`` (9), ``dp`` (9), ``ddp`` (9):
-        p(t), ṗ(t), p̈(t) in the order of Eq. 20 for the step containing t (built on first
-        use; the simulator evaluates :func:`step_outputs` per step instead)."""
-        if "outputs" not in self._lazy:
-            self._lazy["outputs"] = _outputs_function(self.steps)
-        return self._lazy["outputs"]
-
-    @property
-    def complete(self) -> bool:
-        """Whether every step of the plan has its record."""
-        return self.steps[-1].index == self.plan.steps[-1].index
-
-    def record(self, index: int) -> StepRecord:
-        """The record of step k = ``index``.
-
-        Raises:
-            TrajectoryError: If there is none (e.g. not regenerated yet).
-        """
-        for rec in reversed(self.steps):
-            if rec.index == index:
-                return rec
-        raise TrajectoryError("nominal", "no_record",
-                              f"step {index} has no record (steps {self.steps[0].index}.."
-                              f"{self.steps[-1].index})")
-
-    def step_reference(self, index: int, t: float
-                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """p, ṗ, p̈ of step k = ``index`` at t, extended linearly outside its window
-        [ζ_{k−1}, ζ_k) (p̈ = 0: what the simulator tracks around early or late landings)."""
-        rec = self.record(index)
-        lo, hi = rec.t_start, rec.t_end - WINDOW_EDGE
-        th = rec.reference
-        if lo <= t <= hi:
-            return tuple(np.asarray(o).ravel() for o in step_outputs()(t, th))  # type: ignore[return-value]
-        edge = hi if t > hi else lo
-        p, dp, _ = (np.asarray(o).ravel() for o in step_outputs()(edge, th))
-        return p + dp * (t - edge), dp, np.zeros(9)
-
-    @property
-    def landing_instants(self) -> tuple[float, ...]:
-        """(ζ_1, ..., ζ_N) [s]."""
-        return tuple(r.t_end for r in self.steps)
-
-    def step_at(self, t: float) -> StepRecord:
-        """The record whose interval [ζ_{k−1}, ζ_k) holds t (the first/last outside)."""
-        i = int(np.searchsorted(self.landing_instants, t, side="right"))
-        return self.steps[min(i, len(self.steps) - 1)]
-
-    def stance_at(self, t: float) -> Stance:
-        """Stance foot at time t (the new stance at exactly ζ_k)."""
-        return self.step_at(t).stance
-
-    def at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Numeric p(t), ṗ(t), p̈(t) (9 each) of the record holding t (as ``outputs``)."""
-        p, dp, ddp = step_outputs()(t, self.step_at(t).reference)
-        return np.array(p).ravel(), np.array(dp).ravel(), np.array(ddp).ravel()
-
-    def com_state(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """The CoM state (x, y, z, ẋ, ẏ, ż) the plan is compared with: (p_H + δ, ṗ_H)
-        from the floating-base coordinates q[0:3], v[0:3]."""
-        # np.concatenate, not np.r_ (which costs ~10 µs of index parsing on every tick)
-        return np.concatenate((np.asarray(q[0:3], float) + self.com_offset,
-                               np.asarray(v[0:3], float)))
-
-    @property
-    def residuals(self) -> tuple[float, ...]:
-        """Algorithm 2's residual per step [m/s]."""
-        return tuple(r.residual for r in self.steps)
 
 
 def initial_swing_foot(plan: Plan) -> np.ndarray:
@@ -367,61 +162,6 @@ def _joint_margin(biped: Biped, rec: StepRecord) -> float:
     lo, hi = np.asarray(biped.joint_lower)[:, None], np.asarray(biped.joint_upper)[:, None]
     return float(np.min(np.minimum(q - lo, hi - q)))
 
-
-def _outputs_function(records: Sequence[StepRecord]) -> ca.Function:
-    t = ca.SX.sym("t")
-    out = list(step_outputs()(t, ca.DM(records[-1].reference)))
-    for rec in reversed(records[:-1]):
-        mine = step_outputs()(t, ca.DM(rec.reference))
-        out = [ca.if_else(t < rec.t_end, mine[i], out[i]) for i in range(3)]
-    return ca.Function("outputs", [t], out, ["t"], ["p", "dp", "ddp"])
-
-
-def aware_window_height(lift_terrain: float, landing_terrain: float) -> float:
-    """The terrain-aware clearance window's one height, before the clearance is added.
-
-    The landing foothold's height on a drop or level ground; on a rise, the landing foothold's
-    height less ``RISE_WINDOW_FRACTION`` of the rise (the sole rows keep the ankle
-    ``clearance`` above the terrain actually under it, so a rise's swing need not climb to the
-    rise before it is over it).
-
-    Args:
-        lift_terrain: Terrain height of the lift-off foothold [m].
-        landing_terrain: Terrain height of the landing foothold [m].
-
-    Returns:
-        The height [m].
-    """
-    return landing_terrain - RISE_WINDOW_FRACTION * max(0.0, landing_terrain - lift_terrain)
-
-
-def partial_clearance(lift_off_time: float, t_start: float, t_end: float, lift_terrain: float,
-                      stance_terrain: float, landing: np.ndarray, start_height: float,
-                      clearance: float) -> tuple[float, tuple[float, float]]:
-    """Clearance height and window of a swing re-generated from inside its step.
-
-    The module docstring states the rule: the middle part ``CLEARANCE_WINDOW`` of the whole
-    swing [lift_off_time, t_end], mapped onto the remaining curve's phase on [t_start, t_end].
-
-    Args:
-        lift_off_time: ζ_{k−1}, when the swing foot lifted off [s].
-        t_start: Start of the re-generated curve (the re-planning time) [s].
-        t_end: Re-planned landing instant ζ_k [s].
-        lift_terrain: Terrain height of the lift-off foothold [m].
-        stance_terrain: Terrain height of the stance foothold [m].
-        landing: Landing foothold [m] (3).
-        start_height: Ankle height at t_start [m].
-        clearance: Required clearance [m].
-
-    Returns:
-        The required height [m] and the window (s_a, s_b) in the remaining curve's phase.
-    """
-    whole, rest = t_end - lift_off_time, t_end - t_start
-    s_a, s_b = (float(np.clip((lift_off_time + w * whole - t_start) / rest, 0.0, 1.0))
-                for w in CLEARANCE_WINDOW)
-    if s_b - s_a > 1e-3:
-        return max(lift_terrain, stance_terrain, float(landing[2])) + clearance, (s_a, s_b)
-    return min(start_height, float(landing[2])) - clearance, (0.0, 1.0)
 
 
 def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, start: int,

@@ -158,7 +158,7 @@ class SoleGround:
         terrain under the ankle point itself on its way to the neighbouring samples (the
         dilation of D without the sole's R): the ankle clearance over the terrain actually
         under the ankle, which replaces the window's one height over the highest foothold
-        on uneven ground (see :mod:`phasewalk.trajectory.nominal`). Between samples the
+        on uneven ground (see :mod:`phasewalk.trajectory.clearance`). Between samples the
         rising ankle may be a few millimetres lower at the window's start (s_a = 0.25, the
         first sample inside 0.28; measured ≤ 5.5 mm on the rough terrains; the sample before,
         0.24, as a row made the ``sqpmethod`` solve of the uneven problem's first step stop
