@@ -18,6 +18,9 @@ q     coordinate                                   constant
 The trunk rotation is R = R_z(yaw) R_y(pitch) R_x(roll). Signs: hip roll about +x (positive
 moves the foot to +y), hip pitch and knee about +y (negative hip pitch swings the leg forward;
 the knee bends only positively, the foot moving backward).
+
+Module cache (``_load``): one Biped per (resolved URDF, source, foot), as :func:`load_biped`
+documents; each robot keeps its own built Functions (``Biped.cached``).
 """
 
 from __future__ import annotations

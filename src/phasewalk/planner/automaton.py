@@ -23,6 +23,9 @@ H_PSP = (Q, X, Σ, W, U, I, D, R, B, E, G, T) for a :class:`~phasewalk.planner.P
 Classification of a measured state is one call of the cached ``casadi.Function``
 :func:`classifier`, whose per-step data is a numeric table built once per plan, so it is cheap
 enough for every control tick.
+
+Module cache (``classifier``): a symbolic template per plan length N, a pure function of N,
+immutable once built; the per-plan data is the table on the automaton.
 """
 
 from __future__ import annotations

@@ -60,6 +60,9 @@ R_y is the set of states for which the pointwise-greedy torque τ_x = −τ_max 
 opposed by the disturbance τ_d,x = +d_max sign(σ_y ẏ) (the net authority ū − w̄), applied in
 closed form over the remaining time T (piecewise constant with at most one switch, at ẏ = 0),
 ends with |σ_y| ≤ ε.
+
+Module cache: every Function here takes no argument, a symbolic constant built once; the robot
+and plan enter as its inputs.
 """
 
 from __future__ import annotations

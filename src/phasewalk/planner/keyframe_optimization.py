@@ -26,6 +26,10 @@ Algorithm 1 constructs it), the apex velocities, ω_k and the switch positions x
 Eq. 5 and Φ's curve intersection as equality constraints. Its result is a set of explicit
 surfaces (a_k, 0, c_k) and apex velocities that :func:`phasewalk.planner.keyframes.plan`
 turns into the plan (the surfaces meet at the switches to the NLP's tolerance).
+
+Module cache (``_solver``): the NLP per keyframe count M is a pure function of M and carries no
+state between calls (start, parameters and bounds are passed each call; its stats are read
+straight after it).
 """
 
 from __future__ import annotations

@@ -27,6 +27,9 @@ is closed form (the sagittal/lateral equivalence the paper notes after Algorithm
 The orbital energy E = ½ ẋ² − ½ ω² (x − x_e)² is conserved along it, so the phase-space curve
 of a step through its apex (x_e, ẋ_apex) is ẋ² = ẋ_apex² + ω² (x − x_e)². The same Functions
 serve the lateral axis with y in place of x.
+
+Module cache: each Function here is a symbolic constant of its hashable arguments (none, or m
+and g), built once and immutable; the plan enters as its inputs.
 """
 
 from __future__ import annotations

@@ -20,6 +20,9 @@ Two start modes share the Function (input ``from_state``):
   crosses the walking line at ζ_1.
 * 1 — a re-plan from a CoM state (x0, y0, ẋ0, ẏ0): step 1's apex velocity is replaced by that
   of the curve through the state, ẋ_apex² = ẋ0² − ω_1² (x0 − x_foot,1)².
+
+Module cache: each Function here is a symbolic template of its size M (or of nothing), built
+once and immutable; keyframes enter as its inputs.
 """
 
 from __future__ import annotations

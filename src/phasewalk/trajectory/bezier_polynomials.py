@@ -8,6 +8,8 @@ with dB/ds = n Σ_i b_{n−1,i}(s) (P_{i+1} − P_i). Over a time interval [t_0,
 is s = (t − t_0)/T, so d/dt = (1/T) d/ds. The curve is C^∞ in t, lies in the convex hull of its
 control points (used for the clearance constraint through :func:`subdivision_matrix`), starts
 at P_0 with velocity n (P_1 − P_0)/T and ends at P_n with velocity n (P_n − P_{n−1})/T.
+
+Module cache (``_basis``): the Bernstein basis of degree n, a symbolic constant of n.
 """
 
 from __future__ import annotations

@@ -7,6 +7,10 @@ Function. With it live the one-call checks the trajectory generator runs on ever
 step: the IK of many output samples at once (reach, joint limits, singularity, as
 ``Biped.solve_inverse_kinematics`` checks one), the control points of a step's curves, and the
 CoM flow at sample times.
+
+Module cache: ``step_outputs``, ``step_samples(n)`` and ``curve_points`` are symbolic templates
+(of nothing, or of the sample count n), immutable once built; the robot's Functions and their
+buffered calls live on the Biped (``Biped.cached``).
 """
 
 from __future__ import annotations

@@ -30,6 +30,9 @@ advances), P_4 above P_5 (it lowers once it has arrived: a heel over a drop's ed
 touchdown) and ``LIFT_FIRST`` = (0, 1/2, 1), both. A shape whose swing leaves the joint limits
 (the caller's check) counts as failed. The clearance rows themselves are unchanged: the toe
 still clears the terrain.
+
+Module cache (``_ankle_x_matrix``): a numeric constant of the swing shape ``advance`` (a tuple),
+read-only for its callers.
 """
 
 from __future__ import annotations
