@@ -19,23 +19,28 @@ A third engine is a new module implementing these, not a new loop.
 :class:`PinocchioEngine` is the paper's ideal foot: the stance ankle a rigid point contact held
 by a constraint (:class:`~phasewalk.sim.dynamics.StanceDynamics`, RK4), the touchdown located to
 ``touchdown_tolerance`` on the ankle-height guard, and the rigid impact map Δ_f of Eq. 11.
+:func:`make_engine` builds the engine a problem names (``physics.engine``).
 """
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 import casadi as ca
 import numpy as np
 
 from phasewalk.model.biped import Biped
-from phasewalk.problem import Stance
+from phasewalk.planner.keyframes import Plan
+from phasewalk.problem import EngineKind, Problem, Stance
 from phasewalk.sim.dynamics import StanceDynamics
 from phasewalk.sim.events import apply_impact, locate_touchdown
 
-__all__ = ["GUARD_ARM", "Engine", "Landing", "PinocchioEngine"]
+__all__ = ["GUARD_ARM", "Engine", "Landing", "PinocchioEngine", "make_engine"]
+
+_LOG = logging.getLogger(__name__)
 
 GUARD_ARM = 1e-3
 """Swing-ankle height above the landing terrain that arms the guard after lift-off [m]."""
@@ -211,3 +216,48 @@ class PinocchioEngine:
     def anchor(self) -> np.ndarray:
         """Where the stance ankle is held [m] (3)."""
         return self.dyn.anchor
+
+
+def make_engine(problem: Problem, biped: Biped, plan: Plan,
+                generated_steps: bool | None = False) -> Engine:
+    """The engine ``problem.physics.engine`` names, for the terrain of ``plan``'s footholds.
+
+    The MuJoCo terrain is built once from these footholds (a later re-plan moves footholds,
+    not the ground).
+
+    Args:
+        problem: Engine, step and contact settings.
+        biped: The robot.
+        plan: The plan whose footholds are the terrain.
+        generated_steps: The Pinocchio engine's RK4 sub-steps: False (default) Pinocchio's
+            numeric algorithms from Python; True the generated sub-step
+            (:func:`~phasewalk.sim.dynamics.generated_rk4_steps`, one native call each; a
+            failed compile raises); None the generated one where a C compiler exists and
+            compiling succeeds, else (logged) the numeric one. Ignored by MuJoCo.
+
+    Raises:
+        CodegenError: If ``generated_steps`` is True and the steps cannot be compiled.
+    """
+    if problem.physics.engine is EngineKind.MUJOCO:
+        from phasewalk.sim.mjcf import MjcfOptions
+        from phasewalk.sim.mujoco_engine import MujocoEngine
+
+        footholds = np.array([s.foot for s in plan.steps] + [plan.next_foot], dtype=float)
+        options = MjcfOptions(problem.simulation.sim_step, problem.control.friction,
+                              problem.physics.contact_time_constant,
+                              problem.physics.elliptic_cone)
+        return MujocoEngine(biped, footholds, options)
+    steps = None if generated_steps is False else _steps(biped, generated_steps is True)
+    return PinocchioEngine(biped, problem.simulation.sim_step,
+                           problem.simulation.touchdown_tolerance, steps=steps)
+
+
+def _steps(biped: Biped, required: bool) -> Any:
+    """The generated RK4 sub-steps, or None (logged) without a compiler unless ``required``."""
+    from phasewalk.codegen import compiled_or_fallback
+    from phasewalk.sim.dynamics import generated_rk4_steps
+
+    return compiled_or_fallback(lambda: generated_rk4_steps(biped), required=required,
+                                what="the generated RK4 steps",
+                                fallback="the Pinocchio engine runs Pinocchio's RK4 from Python",
+                                log=_LOG)

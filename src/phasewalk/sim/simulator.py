@@ -35,8 +35,8 @@ from phasewalk.model.biped import Biped, load_biped
 from phasewalk.model.impact_checks import check_impact
 from phasewalk.model.layout import PITCH, ROLL, BipedFrame
 from phasewalk.planner.keyframes import Plan, StepPlan
-from phasewalk.problem import ContactModel, EngineKind, Problem, Stance
-from phasewalk.sim.engine import GUARD_ARM, Engine, Landing, PinocchioEngine
+from phasewalk.problem import ContactModel, Problem, Stance
+from phasewalk.sim.engine import GUARD_ARM, Engine, Landing, make_engine
 from phasewalk.sim.events import FailureLimits, OutputResetMap, output_state
 from phasewalk.sim.push import apply_push, push_due
 from phasewalk.sim.reference import Retarget, StepReference, Supervisor, TickState
@@ -123,51 +123,6 @@ def simulate(problem: Problem, nominal: Any, *, plan: Plan | None = None,
     engine = engine if engine is not None else make_engine(problem, biped, plan)
     return _Run(problem, plan, StepReference(nominal, plan), biped, policy, supervisor,
                 duration, limits if limits is not None else FailureLimits(), engine).run()
-
-
-def make_engine(problem: Problem, biped: Biped, plan: Plan,
-                generated_steps: bool | None = False) -> Engine:
-    """The engine ``problem.physics.engine`` names, for the terrain of ``plan``'s footholds.
-
-    The MuJoCo terrain is built once from these footholds (a later re-plan moves footholds,
-    not the ground).
-
-    Args:
-        problem: Engine, step and contact settings.
-        biped: The robot.
-        plan: The plan whose footholds are the terrain.
-        generated_steps: The Pinocchio engine's RK4 sub-steps: False (default) Pinocchio's
-            numeric algorithms from Python; True the generated sub-step
-            (:func:`~phasewalk.sim.dynamics.generated_rk4_steps`, one native call each; a
-            failed compile raises); None the generated one where a C compiler exists and
-            compiling succeeds, else (logged) the numeric one. Ignored by MuJoCo.
-
-    Raises:
-        CodegenError: If ``generated_steps`` is True and the steps cannot be compiled.
-    """
-    if problem.physics.engine is EngineKind.MUJOCO:
-        from phasewalk.sim.mjcf import MjcfOptions
-        from phasewalk.sim.mujoco_engine import MujocoEngine
-
-        footholds = np.array([s.foot for s in plan.steps] + [plan.next_foot], dtype=float)
-        options = MjcfOptions(problem.simulation.sim_step, problem.control.friction,
-                              problem.physics.contact_time_constant,
-                              problem.physics.elliptic_cone)
-        return MujocoEngine(biped, footholds, options)
-    steps = None if generated_steps is False else _steps(biped, generated_steps is True)
-    return PinocchioEngine(biped, problem.simulation.sim_step,
-                           problem.simulation.touchdown_tolerance, steps=steps)
-
-
-def _steps(biped: Biped, required: bool) -> Any:
-    """The generated RK4 sub-steps, or None (logged) without a compiler unless ``required``."""
-    from phasewalk.codegen import compiled_or_fallback
-    from phasewalk.sim.dynamics import generated_rk4_steps
-
-    return compiled_or_fallback(lambda: generated_rk4_steps(biped), required=required,
-                                what="the generated RK4 steps",
-                                fallback="the Pinocchio engine runs Pinocchio's RK4 from Python",
-                                log=_LOG)
 
 
 class _Run:

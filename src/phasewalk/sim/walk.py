@@ -87,7 +87,7 @@ def run_walk(problem: Problem, *, replan_on: bool | None = None, biped: Biped | 
             :func:`prepared_controller`): default the one-call generated tick where a C
             compiler exists, else the symbolic condensed QP + ProxSuite.
         generated_steps: The Pinocchio engine's RK4 sub-steps (see
-            :func:`~phasewalk.sim.simulator.make_engine`): default the generated sub-step where
+            :func:`~phasewalk.sim.engine.make_engine`): default the generated sub-step where
             a C compiler exists, else Pinocchio's RK4 from Python.
 
     Raises:
