@@ -16,6 +16,10 @@ Rows, each measured beside its baseline in the same run:
   model, checked best first until one passes), over lateral and sagittal pushes of step 3 fed
   to a :class:`~phasewalk.sim.walk.Replanner` tick by tick, beside the single re-plan above
   (measured in the same run);
+* the same detection → references through the generated chains (one generated call for the
+  re-planned step and the next, :mod:`phasewalk.trajectory.chain`) and IPOPT over compiled
+  callbacks (:mod:`phasewalk.codegen_ipopt`, with the re-plan options, and chained), beside the
+  step-by-step paths of the same run (:mod:`phasewalk.bench.replan_chained`);
 * the control tick in the loop: the controller's and the supervisor's time per tick over the
   Section 7.3 walk with its re-plan, the default controller (the one-call generated tick where
   a C compiler exists) beside generated 24-variable QP data + ProxSuite, the cyclic garbage
@@ -29,7 +33,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 
 import casadi as ca
 import numpy as np
@@ -45,9 +49,15 @@ from phasewalk.sim import simulate
 from phasewalk.sim.prospects import predict
 from phasewalk.sim.reference import StepReference
 from phasewalk.sim.result import SimResult
-from phasewalk.sim.walk import (FIRST_STEPS, Replanner, Solvers, collector_paused,
-                                prepared_controller)
+from phasewalk.sim.walk import (
+    FIRST_STEPS,
+    Replanner,
+    Solvers,
+    collector_paused,
+    prepared_controller,
+)
 from phasewalk.trajectory import NominalTrajectory, algorithm2, complete, generate, regenerate
+from phasewalk.trajectory.algorithm2 import Algorithm2
 
 __all__ = ["suite"]
 
@@ -85,17 +95,20 @@ def _events(problem: Problem, nominal: NominalTrajectory) -> list[tuple[float, n
 
 
 def _replan_samples(problem: Problem, biped: Biped, nominal: NominalTrajectory,
-                    solvers: Solvers, rounds: int, adoption: bool = False
+                    solvers: Solvers, rounds: int, adoption: bool = False,
+                    a2_solver: Mapping[Stance, Algorithm2] | None = None
                     ) -> dict[str, list[float]]:
     """Wall and thread CPU times [s] of detection → first references (``first``,
     ``first_cpu``) and of the rest of the horizon (``rest``, ``rest_cpu``). With
     ``adoption`` the first part is the supervisor's with the adoption check (H + 3 steps
-    regenerated, four predictions from the measured state)."""
+    regenerated, four predictions from the measured state). ``a2_solver``: Algorithm 2 per
+    stance instead of ``solvers.algorithm2``'s (e.g. the generated chains)."""
     r = problem.replanning
     old_ref = StepReference(nominal, nominal.plan)
     s3 = next(s for s in nominal.plan.steps if s.index == 3)
     n_first = r.horizon + 3 if adoption else FIRST_STEPS
-    a2 = {st: algorithm2(biped, st, solvers.algorithm2) for st in Stance}  # as the Replanner
+    a2 = a2_solver if a2_solver is not None else {  # as the Replanner
+        st: algorithm2(biped, st, solvers.algorithm2) for st in Stance}
     # built once, as the Replanner's; each event a cold solve (forget: no warm start)
     solver = ReplanSolver(r.horizon, r.strategy, problem.planner.gravity, solvers.replan)
     out: dict[str, list[float]] = {k: [] for k in ("first", "rest", "first_cpu", "rest_cpu")}
@@ -262,6 +275,8 @@ def suite(quick: bool) -> list[Row]:
     Args:
         quick: Fewer repeats (for CI smoke runs).
     """
+    from phasewalk.bench.replan_chained import chained_rows, ipopt_rows
+
     problem = load_problem(bundled_problem(_PROBLEM))
     biped = load_biped(problem.urdf_path())
     nominal_plan = plan(problem)
@@ -304,6 +319,9 @@ def suite(quick: bool) -> list[Row]:
     n = len(_PUSHES)
     both = "median <= 2 ms, p99 <= 5 ms"
 
+    def samples(solvers: Solvers, **named: object) -> dict[str, list[float]]:
+        return _replan_samples(problem, biped, nominal, solvers, rounds, **named)  # type: ignore[arg-type]
+
     def total(d: dict[str, list[float]], cpu: str = "") -> Timing:
         return Timing.of([a + b for a, b in zip(d["first" + cpu], d["rest" + cpu],
                                                  strict=True)])
@@ -343,8 +361,10 @@ def suite(quick: bool) -> list[Row]:
                      "single re-plan, generated, thread CPU", Timing.of(g["first_cpu"]),
                      "<= 10 ms (replanning.latency)", 10e-3)]
         rows += _loop_rows(problem, biped, gen)
+        rows += chained_rows(biped, gen, samples, g, ga, r.horizon)
     ip_first = f"detection -> references of the re-planned step and the next, IPOPT ({n} pushes)"
     rows += [Row(ip_first + ", wall", Timing.of(ip["first"]), "", None, "<= 10 ms", 10e-3),
              Row(ip_first + ", thread CPU", Timing.of(ip["first_cpu"]), "", None, "<= 10 ms",
                  10e-3)]
+    rows += ipopt_rows(biped, ipopt, samples, ip)
     return rows

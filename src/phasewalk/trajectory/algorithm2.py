@@ -84,7 +84,7 @@ from phasewalk.trajectory.curves import (
 __all__ = ["KNEE_MARGIN", "LIFT_OFF_TOLERANCE", "PARAMETERS", "REACH_PHASES", "SHAPE_WEIGHT",
            "SOLE_PHASES", "SOLE_RAMP", "SOLE_REACH_MARGIN",
            "Algorithm2", "SolverChoice", "StepSolution", "Touchdown", "algorithm2",
-           "default_options"]
+           "default_options", "replan_ipopt_options", "sole_subset_problem"]
 
 SolverChoice: TypeAlias = "str | ca.Function | Mapping[Stance, ca.Function | Algorithm2]"
 """An ``nlpsol`` plugin name, a solver Function (e.g. a generated twin), or one per stance;
@@ -452,6 +452,49 @@ def default_options(solver: str) -> dict[str, Any]:
                                                             "print_header": False,
                                                             "error_on_fail": False}}
     return {"print_time": False}
+
+
+def sole_subset_problem(problem: Mapping[str, ca.SX], k: int) -> dict[str, ca.SX]:
+    """The NLP with only k of its sole-clearance rows, chosen by a parameter.
+
+    g keeps every row before the sole rows and replaces the ``len(SOLE_PHASES)`` sole rows by
+    S (z_Sw(s_j) − h_j)_j, S a k × ``len(SOLE_PHASES)`` selection matrix (one 1 per row)
+    appended to p (column-major): the QP sub-problems of an SQP then have k instead of 24
+    sole rows (the 6 × 43 problem's QR is dense, 49 × 49). A point this NLP solves is a
+    solution of the full NLP when it passes the full NLP's KKT certificate with the
+    dropped rows' multipliers zero (the sole rows are linear in x, so a row that holds with a
+    zero multiplier changes neither stationarity nor feasibility).
+
+    Args:
+        problem: The Algorithm 2 problem dict (:attr:`Algorithm2.problem`).
+        k: Number of sole rows kept.
+
+    Returns:
+        The problem dict {x, p, f, g}; bounds of its rows: those of the full problem's rows
+        before the sole rows, then 0 ≤ row (k).
+    """
+    g, n = problem["g"], len(SOLE_PHASES)
+    head = g.numel() - n
+    select = ca.SX.sym("sole_rows", k, n)
+    return {"x": problem["x"], "p": ca.vertcat(problem["p"], ca.vec(select)),
+            "f": problem["f"], "g": ca.vertcat(g[:head], select @ g[head:])}
+
+
+def replan_ipopt_options() -> dict[str, Any]:
+    """IPOPT options for a re-plan's Algorithm 2 solves started at the old solution: the
+    defaults with the adaptive barrier update from μ₀ = 1e-4 (the default monotone update
+    starts at 0.1, far from a start that is nearly optimal).
+
+    Measured on the re-plan bench's 30 solves: 9.5 iterations (median; 18 at most) against
+    25.5, 3.3 against 5.4 ms per solve with compiled callbacks; stationarity ≤ 3.4e-13 (the
+    KKT certificate of a generated solver accepts 1e-8); touchdown velocities within 7.3e-9
+    m/s of the default's, the free swing heights within 1.2e-4 m (their cost weight is
+    ``SHAPE_WEIGHT`` = 1e-6: a height moved by 1e-4 m changes the cost by ~1e-14, below
+    IPOPT's ``tol`` of 1e-12, so either solution is an optimum to that tolerance).
+    ``tests/test_chain.py`` checks both against the KKT certificate and each other.
+    """
+    return {**default_options("ipopt"), "ipopt.mu_strategy": "adaptive",
+            "ipopt.mu_init": 1e-4}
 
 
 def algorithm2(biped: Biped, stance: Stance, solver: SolverChoice = "ipopt",

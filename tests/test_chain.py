@@ -1,0 +1,293 @@
+"""The chained Algorithm 2 path (trajectory/chain.py) against the step-by-step Python path."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from phasewalk.bundled import bundled_problem
+from phasewalk.codegen import c_compiler
+from phasewalk.model import load_biped
+from phasewalk.planner import ReplanSolver, plan
+from phasewalk.problem import Stance, load_problem
+from phasewalk.trajectory import chain as chain_module
+from phasewalk.trajectory import chain_run, complete, generate, regenerate
+from phasewalk.trajectory.sole import SoleGround
+
+needs_cc = pytest.mark.skipif(c_compiler() is None, reason="no C compiler found (gcc/cc/$CC)")
+
+
+@pytest.fixture(scope="module")
+def setup():
+    """The push problem, its robot and its IPOPT nominal."""
+    problem = load_problem(bundled_problem("push_recovery.toml"))
+    biped = load_biped(problem.urdf_path())
+    nominal = generate(plan(problem), biped, problem.trajectory)
+    return problem, biped, nominal
+
+
+def test_sole_heights_function_matches_sole_ground(setup):
+    """The generated heights' expression is SoleGround.heights (numpy) on the push problem's
+    ground, with and without the ankle window, over a range of touchdown velocities."""
+    problem, biped, nominal = setup
+    fn = chain_module.sole_heights_function()
+    patches = chain_module._patches(nominal.ground)
+    consts = [biped.foot.length / 2 + chain_module.SOLE_REACH_MARGIN,
+              problem.trajectory.sole_clearance, problem.trajectory.clearance]
+    rng = np.random.default_rng(3)
+    checked = 0
+    for _ in range(40):
+        lift_x = rng.uniform(-0.1, 1.2)
+        land_x = lift_x + rng.uniform(0.2, 0.45)
+        lift_v = rng.uniform(-0.5, 1.5, 3)
+        duration = rng.uniform(0.25, 0.45)
+        for window in (None, (0.25, 0.75)):
+            sole = SoleGround.of(nominal.ground, biped.foot.length,
+                                 problem.trajectory.sole_clearance, [lift_x, 0, 0], lift_v,
+                                 [land_x, 0, 0], duration, problem.trajectory.clearance,
+                                 window)
+            if sole is None:
+                continue
+            v = np.array([rng.uniform(-1.0, 2.0), 0.0, -0.3])
+            data = [1.0, lift_x, lift_v[0], land_x, duration, 0.0 if window is None else 1.0]
+            got = np.asarray(fn(v[0], data, patches, consts)).ravel()
+            np.testing.assert_allclose(got, sole.heights(v), rtol=0, atol=1e-12)
+            checked += 1
+    assert checked > 20
+
+
+@needs_cc
+def test_chained_replan_gives_the_python_paths_references(setup, monkeypatch):
+    """Re-plans of pushes in step 3: the re-planned step and the next (one chained call), then
+    the rest of the horizon, through the generated chains, give the same records as the
+    step-by-step path with the same generated solver (references to 1e-9); the chains accept
+    the steps themselves (the step-by-step path is called only for a step a chain does not
+    accept: here on none of the six pushes)."""
+    problem, biped, nominal = setup
+    chained = chain_module.chained_algorithm2(biped)
+    r = problem.replanning
+    solver = ReplanSolver(r.horizon, r.strategy, problem.planner.gravity)
+    s3 = next(s for s in nominal.plan.steps if s.index == 3)
+    compared, fallbacks = 0, []
+    stepwise_run = chain_run._run
+    # (0.25, 0.3) and (0.3, 0.3): a step whose first solve stalls (the restart) and one whose
+    # sole heights change (the second pass), both in the chain since retry_function
+    pushes = ((0.15, 0.3), (0.2, 0.5), (0.25, 0.7), (0.3, 0.5), (0.25, 0.3), (0.3, 0.3))
+    for mag, phase in pushes:
+        t = s3.t_start + phase * s3.duration
+        p, dp, _ = nominal.step_reference(3, t)
+        start = np.r_[p[0:3] + nominal.com_offset, dp[0:3] + [mag, 0.0, 0.0]]
+        res = solver.solve(nominal.plan, problem.planner, r, t, start, step=3,
+                           swing_foot=p[6:9])
+        stepwise = dict(chained.solvers)
+        ref_first = regenerate(nominal, res.plan, biped, from_step=3, solver=stepwise, steps=2)
+        ref_full = complete(ref_first, biped, solver=stepwise, previous=nominal)
+        calls: list[int] = []
+
+        def counted(*args, calls=calls, **kwargs):
+            calls.append(args[4])  # the plan step it starts from
+            return stepwise_run(*args, **kwargs)
+
+        with monkeypatch.context() as m:
+            m.setattr(chain_run, "_run", counted)
+            first = regenerate(nominal, res.plan, biped, from_step=3, solver=chained, steps=2)
+            full = complete(first, biped, solver=chained, previous=nominal)
+        fallbacks.append(calls)
+        assert [s.index for s in first.steps] == [s.index for s in ref_first.steps]
+        assert len(full.steps) == len(ref_full.steps) == len(nominal.steps)
+        for a, b in zip(full.steps, ref_full.steps, strict=True):
+            np.testing.assert_allclose(a.reference, b.reference, rtol=0, atol=1e-9)
+            np.testing.assert_allclose(a.v_plus, b.v_plus, rtol=0, atol=1e-9)
+            if a.index >= 3:  # the regenerated steps (1 and 2 are the nominal's, kept)
+                assert a.status.startswith("KKT_certified")
+                compared += 1
+    assert compared == len(pushes) * 5
+    assert not any(fallbacks), fallbacks
+
+
+@needs_cc
+def test_reach_function_agrees_with_the_exact_check(setup):
+    """reach_<stance> is 1 only where unreachable_samples finds nothing, over the nominal's
+    steps and the same steps with the landing foot moved out of the legs' reach."""
+    from phasewalk.trajectory.output_functions import sampled_outputs, unreachable_samples
+
+    problem, biped, nominal = setup
+    fns = {s: chain_module.reach_function(biped, s) for s in Stance}
+    seen = {0: 0, 1: 0}
+    for rec in nominal.steps:
+        for dx in (0.0, 0.6):
+            theta = rec.reference.copy()
+            theta[-39:-18] = (np.asarray(rec.swing_control) + [[dx], [0.0], [0.0]]).ravel("F")
+            ok = float(fns[rec.stance](theta))
+            ts = np.linspace(theta[0], theta[1], 11)
+            p, dp, _ = sampled_outputs(biped, ts, theta)
+            bad = unreachable_samples(biped, rec.stance, p, dp, rec.stance_ankle)
+            if ok == 1.0:
+                assert not bad
+            seen[int(ok)] += 1
+            if dx == 0.0:
+                assert ok == 1.0  # the nominal is within reach, its bound clear
+            else:
+                assert bad and ok == 0.0
+    assert seen[0] > 0 and seen[1] > 0
+
+
+@needs_cc
+def test_compiled_ipopt_algorithm2(setup):
+    """IPOPT over the generated callbacks gives the symbolic IPOPT's solution (same
+    iterates); with the re-plan options (adaptive barrier) a KKT point to the generated
+    solvers' tolerance whose touchdown velocity is the default's to 1e-7 m/s and whose nearly
+    free swing heights are within 1 mm."""
+    from phasewalk.codegen import compiled_ipopt_algorithm2
+    from phasewalk.kkt import certify, nlp_certificate
+    from phasewalk.trajectory import Algorithm2, algorithm2
+    from phasewalk.trajectory.algorithm2 import replan_ipopt_options
+
+    problem, biped, nominal = setup
+    default = compiled_ipopt_algorithm2(biped)
+    warm = compiled_ipopt_algorithm2(biped, replan_ipopt_options())
+    bounds = Algorithm2.bounds(problem.trajectory)
+    for rec in nominal.steps[2:5]:
+        a = algorithm2(biped, rec.stance)
+        x0 = np.r_[rec.touchdown_velocity + [0.1, 0.0, 0.0], np.asarray(rec.swing_control)[2, 2:5]]
+        args = {"x0": x0, "p": rec.parameters, **bounds}
+        ref = a.solver(**args)
+        got = default[rec.stance].solver(**args)
+        assert default[rec.stance].solver.stats()["success"]
+        np.testing.assert_allclose(np.asarray(got["x"]), np.asarray(ref["x"]), rtol=0,
+                                   atol=1e-12)
+        out = warm[rec.stance].solver(**args)
+        assert warm[rec.stance].solver.stats()["success"]
+        ok, status = certify(nlp_certificate(a.problem, "kkt"), out, args, dual_tol=1e-8,
+                             complementarity_tol=1e-6)
+        assert ok, status
+        x, xr = np.asarray(out["x"]).ravel(), np.asarray(ref["x"]).ravel()
+        np.testing.assert_allclose(x[:3], xr[:3], rtol=0, atol=1e-7)
+        np.testing.assert_allclose(x[3:], xr[3:], rtol=0, atol=1e-3)
+
+
+@needs_cc
+def test_ipopt_chain_gives_the_step_by_step_ipopt_records(setup):
+    """The chained path with IPOPT (chain_ipopt, compiled callbacks, re-plan options) gives
+    the step-by-step path's records with the same solvers: references to 1e-9, the same
+    statuses."""
+    from phasewalk.codegen import compiled_ipopt_algorithm2
+    from phasewalk.trajectory.algorithm2 import replan_ipopt_options
+    from phasewalk.trajectory.chain_ipopt import ipopt_chained
+
+    problem, biped, nominal = setup
+    solvers = compiled_ipopt_algorithm2(biped, replan_ipopt_options())
+    lean = ipopt_chained(biped, solvers)
+    r = problem.replanning
+    replan = ReplanSolver(r.horizon, r.strategy, problem.planner.gravity)
+    s3 = next(s for s in nominal.plan.steps if s.index == 3)
+    for mag, phase in ((0.15, 0.3), (0.25, 0.7)):
+        t = s3.t_start + phase * s3.duration
+        p, dp, _ = nominal.step_reference(3, t)
+        start = np.r_[p[0:3] + nominal.com_offset, dp[0:3] + [mag, 0.0, 0.0]]
+        res = replan.solve(nominal.plan, problem.planner, r, t, start, step=3,
+                           swing_foot=p[6:9])
+        out = []
+        for solver in (solvers, lean):
+            first = regenerate(nominal, res.plan, biped, from_step=3, solver=solver, steps=2)
+            out.append(complete(first, biped, solver=solver, previous=nominal))
+        for a, b in zip(*(o.steps for o in out), strict=True):
+            np.testing.assert_allclose(a.reference, b.reference, rtol=0, atol=1e-9)
+            assert a.status == b.status
+        assert out[1].steps[-1].status == "Solve_Succeeded"
+
+
+@needs_cc
+@pytest.mark.parametrize("rejected", [0, 1, 3])
+def test_chain_hands_over_to_the_step_by_step_path(setup, monkeypatch, rejected):
+    """A step the chain does not accept (here forced: the re-planned step, the next, or the
+    second of the rest) and the ones after it come from the step-by-step path, with the
+    lift-off state, trunk rates and starts of the accepted steps: the same records."""
+    problem, biped, nominal = setup
+    chained = chain_module.chained_algorithm2(biped)
+    r = problem.replanning
+    replan = ReplanSolver(r.horizon, r.strategy, problem.planner.gravity)
+    s3 = next(s for s in nominal.plan.steps if s.index == 3)
+    t = s3.t_start + 0.5 * s3.duration
+    p, dp, _ = nominal.step_reference(3, t)
+    start = np.r_[p[0:3] + nominal.com_offset, dp[0:3] + [0.2, 0.0, 0.0]]
+    res = replan.solve(nominal.plan, problem.planner, r, t, start, step=3, swing_foot=p[6:9])
+    stepwise = dict(chained.solvers)
+    ref = complete(regenerate(nominal, res.plan, biped, from_step=3, solver=stepwise, steps=2),
+                   biped, solver=stepwise, previous=nominal)
+    record = chain_run._record
+    handed: list[int] = []
+
+    def refuse(plan, j, *args, **kwargs):
+        if j == rejected and not handed:
+            handed.append(j)
+            return None
+        return record(plan, j, *args, **kwargs)
+
+    monkeypatch.setattr(chain_run, "_record", refuse)
+    got = complete(regenerate(nominal, res.plan, biped, from_step=3, solver=chained, steps=2),
+                   biped, solver=chained, previous=nominal)
+    assert handed == [rejected]
+    for a, b in zip(got.steps, ref.steps, strict=True):
+        np.testing.assert_allclose(a.reference, b.reference, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(a.v_plus, b.v_plus, rtol=0, atol=1e-9)
+
+
+def test_sole_selection_picks_the_least_slack_rows():
+    """The selection matrix's rows are the k smallest slacks in order, the first of equal
+    ones (numpy's stable argsort), one 1 per row."""
+    k = chain_module.SUBSET_ROWS
+    fn = chain_module.sole_selection(k)
+    rng = np.random.default_rng(5)
+    for trial in range(20):
+        slack = rng.uniform(-0.01, 0.2, 24)
+        if trial % 2:
+            slack[[3, 17]] = slack.min() - 0.001  # a tie at the least
+        got = np.asarray(fn(slack))
+        want = np.zeros((k, 24))
+        want[np.arange(k), np.argsort(slack, kind="stable")[:k]] = 1.0
+        np.testing.assert_array_equal(got, want)
+
+
+def test_packed_parameters_are_algorithm2s(setup):
+    """The chained path's parameter vector of a step is Algorithm2.parameters' (the records'
+    own, packed by nominal._run) for the nominal's steps after the first."""
+    problem, biped, nominal = setup
+    patches = chain_module.ground_patches(nominal.ground)
+    for i in range(1, len(nominal.steps)):
+        prev, rec = nominal.steps[i - 1], nominal.steps[i]
+        p, *_ = chain_run._pack_step(nominal.plan, i, biped, problem.trajectory,
+                                     nominal.com_offset, np.array(prev.stance_ankle),
+                                     prev.post_swing_velocity, None, patches)
+        np.testing.assert_array_equal(p[:-24], rec.parameters[:-24])
+
+
+@needs_cc
+def test_supervisor_with_chains_walks_as_step_by_step(setup, monkeypatch):
+    """The Section 7.3 push walk with the chains as the loop's Algorithm 2 (kept as given by
+    the re-planning path, whose re-plans then run through them) is the walk with the same
+    generated solvers step by step: the same re-plan, the same joint trajectory to 1e-9."""
+    import sys
+
+    from phasewalk.sim.walk import Solvers, run_walk
+
+    problem, biped, _ = setup
+    chained = chain_module.chained_algorithm2(biped)
+    regen = sys.modules["phasewalk.trajectory.regenerate"]
+    calls: list[int] = []
+    original = regen.run_chained
+
+    def counted(*args, **kwargs):
+        calls.append(1)
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(regen, "run_chained", counted)
+    walks = []
+    for a2 in (dict(chained.solvers), chained):
+        walks.append(run_walk(problem, biped=biped, solvers=Solvers(algorithm2=a2)))
+        assert bool(calls) == (a2 is chained)  # the warm-up and the re-plan: chained
+    a, b = (w.result for w in walks)
+    assert a.outcome.completed and b.outcome.completed
+    assert len(walks[0].replans) == len(walks[1].replans) == 1
+    assert np.asarray(a.q).shape == np.asarray(b.q).shape
+    np.testing.assert_allclose(np.asarray(b.q), np.asarray(a.q), rtol=0, atol=1e-9)
