@@ -30,6 +30,9 @@ advances), P_4 above P_5 (it lowers once it has arrived: a heel over a drop's ed
 touchdown) and ``LIFT_FIRST`` = (0, 1/2, 1), both. A shape whose swing leaves the joint limits
 (the caller's check) counts as failed. The clearance rows themselves are unchanged: the toe
 still clears the terrain.
+
+Module cache (``_ankle_x_matrix``): a numeric constant of the swing shape ``advance`` (a tuple),
+read-only for its callers.
 """
 
 from __future__ import annotations
@@ -158,7 +161,7 @@ class SoleGround:
         terrain under the ankle point itself on its way to the neighbouring samples (the
         dilation of D without the sole's R): the ankle clearance over the terrain actually
         under the ankle, which replaces the window's one height over the highest foothold
-        on uneven ground (see :mod:`phasewalk.trajectory.nominal`). Between samples the
+        on uneven ground (see :mod:`phasewalk.trajectory.clearance`). Between samples the
         rising ankle may be a few millimetres lower at the window's start (s_a = 0.25, the
         first sample inside 0.28; measured ≤ 5.5 mm on the rough terrains; the sample before,
         0.24, as a row made the ``sqpmethod`` solve of the uneven problem's first step stop
