@@ -142,6 +142,22 @@ def test_swing_clears_terrain(biped: Biped, nominals: dict, terrain: str) -> Non
     assert worst_sole > -1e-3
 
 
+def test_flat_swing_touches_its_clearance(nominals: dict) -> None:
+    """On flat ground the clearance row is active: over the middle part ``CLEARANCE_WINDOW`` of
+    every swing the ankle's lowest point (201 samples) is the clearance above the ground, from
+    above by ≤ 1e-6 m (measured 1.6e-7 m). A swing held higher than the rule asks (a wrong
+    ``clearance.step_clearance``) fails here, which the ≥ checks above cannot see."""
+    problem, nom, _ = nominals["flat"]
+    ground = float(nom.plan.steps[0].foot[2])
+    assert all(s.foot[2] == ground for s in nom.plan.steps)
+    s_a, s_b = CLEARANCE_WINDOW
+    for rec in nom.steps:
+        dur = rec.t_end - rec.t_start
+        lowest = min(float(nom.at(rec.t_start + float(s) * dur)[0][8])
+                     for s in np.linspace(s_a, s_b, 201))
+        assert lowest - ground - problem.trajectory.clearance == pytest.approx(0.0, abs=1e-6)
+
+
 @pytest.mark.parametrize("terrain", TERRAINS)
 def test_touchdown_is_downward(nominals: dict, terrain: str) -> None:
     """The swing ankle reaches the ground with ż ≤ −min_touchdown_speed (to 1e-9 m/s)."""

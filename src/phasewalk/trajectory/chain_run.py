@@ -33,7 +33,8 @@ from phasewalk.trajectory.chain import (
     ChainedAlgorithm2,
 )
 from phasewalk.trajectory.chain_solve import _STATIONARITY_TOL
-from phasewalk.trajectory.curves import CLEARANCE_WINDOW, SWING_ADVANCE
+from phasewalk.trajectory.clearance import step_clearance
+from phasewalk.trajectory.curves import SWING_ADVANCE
 from phasewalk.trajectory.nominal import (
     StepRecord,
     _check_reach,
@@ -42,7 +43,6 @@ from phasewalk.trajectory.nominal import (
     _next_com_velocity,
     _run,
     aware_window_height,
-    partial_clearance,
 )
 from phasewalk.trajectory.output_functions import com_samples
 
@@ -65,13 +65,8 @@ def _pack_step(plan: Plan, i: int, biped: Biped, settings: Trajectory, offset: n
     sw = np.array(s.switch_state)
     sw[:3] -= offset
     target = _next_com_velocity(plan, i)
-    if partial_lift is not None:
-        clear, window = partial_clearance(partial_lift[0], s.t_start, s.t_end, partial_lift[1],
-                                          s.foot[2], landing, float(lift[2]),
-                                          settings.clearance)
-    else:
-        clear, window = max(lift[2], s.foot[2], landing[2]) + settings.clearance, \
-            CLEARANCE_WINDOW
+    clear, window = step_clearance(lift, s.foot[2], landing, s.t_start, s.t_end,
+                                   settings.clearance, partial_lift)
     aware = partial_lift is None
     # SoleGround.of's test: the swing passes patches of more than one height
     reach = biped.foot.length

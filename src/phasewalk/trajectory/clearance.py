@@ -34,7 +34,7 @@ import numpy as np
 
 from phasewalk.trajectory.curves import CLEARANCE_WINDOW
 
-__all__ = ["RISE_WINDOW_FRACTION", "aware_window_height", "partial_clearance"]
+__all__ = ["RISE_WINDOW_FRACTION", "aware_window_height", "partial_clearance", "step_clearance"]
 
 RISE_WINDOW_FRACTION = 0.5
 """Terrain-aware window height on a rise: the fraction of the rise (landing above lift-off
@@ -92,3 +92,32 @@ def partial_clearance(lift_off_time: float, t_start: float, t_end: float, lift_t
     if s_b - s_a > 1e-3:
         return max(lift_terrain, stance_terrain, float(landing[2])) + clearance, (s_a, s_b)
     return min(start_height, float(landing[2])) - clearance, (0.0, 1.0)
+
+
+def step_clearance(lift: np.ndarray, stance_terrain: float, landing: np.ndarray, t_start: float,
+                   t_end: float, clearance: float,
+                   partial_lift: tuple[float, float] | None = None
+                   ) -> tuple[float, tuple[float, float]]:
+    """Clearance height and window of a step's swing before the terrain-aware rule (the one
+    home of this rule for ``nominal._run`` and the chained steps of ``chain_run``).
+
+    From inside the step (``partial_lift`` given) :func:`partial_clearance`; else the highest of
+    the lift-off, stance and landing footholds plus ``clearance`` over ``CLEARANCE_WINDOW``.
+
+    Args:
+        lift: The swing foot's position at the start of the curve [m] (3).
+        stance_terrain: Terrain height of the stance foothold [m].
+        landing: Landing foothold [m] (3).
+        t_start: Start of the curve [s].
+        t_end: Landing instant ζ_k [s].
+        clearance: Required clearance [m].
+        partial_lift: (ζ_{k−1} [s], lift-off foothold's terrain height [m]) of a swing
+            re-generated from inside its step, or None for a whole swing.
+
+    Returns:
+        The required height [m] and the window (s_a, s_b) in the curve's phase.
+    """
+    if partial_lift is not None:
+        return partial_clearance(partial_lift[0], t_start, t_end, partial_lift[1],
+                                 stance_terrain, landing, float(lift[2]), clearance)
+    return max(lift[2], stance_terrain, landing[2]) + clearance, CLEARANCE_WINDOW

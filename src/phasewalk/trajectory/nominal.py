@@ -55,8 +55,8 @@ from phasewalk.trajectory.clearance import (
     RISE_WINDOW_FRACTION,
     aware_window_height,
     partial_clearance,
+    step_clearance,
 )
-from phasewalk.trajectory.curves import CLEARANCE_WINDOW
 from phasewalk.trajectory.output_functions import (
     STEP_REFERENCE,
     WINDOW_EDGE,
@@ -195,13 +195,8 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
         sw[:3] -= offset  # the hip's pre-impact state
         target = _next_com_velocity(plan, i)
         partial = i == start and first_lift is not None
-        if partial:
-            clear, window = partial_clearance(first_lift[0], s.t_start, s.t_end, first_lift[1],
-                                              s.foot[2], landing, float(lift[2]),
-                                              settings.clearance)
-        else:
-            clear, window = max(lift[2], s.foot[2], landing[2]) + settings.clearance, \
-                CLEARANCE_WINDOW
+        clear, window = step_clearance(lift, s.foot[2], landing, s.t_start, s.t_end,
+                                       settings.clearance, first_lift if partial else None)
         start_height = clear + 0.05  # the cold start's swing heights [m]
         aware = not partial  # a swing re-generated mid-step keeps partial_clearance's rule
         sole = SoleGround.of(_ground(plan) if ground is None else ground, biped.foot.length,
