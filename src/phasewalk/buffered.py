@@ -11,7 +11,8 @@ shared between threads).
 
 Not for generated code (``casadi.external``): its C keeps one work memory per function
 (``CASADI_MAX_NUM_THREADS`` = 1), which a buffer holds for its lifetime, so every other call
-of the same function — another buffer's, or a plain call — would get none and crash.
+of the same function — another buffer's, or a plain call — would get none and crash; for it,
+:func:`call_once` evaluates through a buffer made for one call.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-__all__ = ["BufferedFunction"]
+__all__ = ["BufferedFunction", "call_once"]
 
 
 class BufferedFunction:
@@ -98,3 +99,31 @@ class BufferedFunction:
             value = value.full()
         v = np.asarray(value, dtype=float)
         a[:] = v.ravel(order="F") if v.ndim > 1 else v
+
+
+def call_once(fn: Any, x: np.ndarray) -> np.ndarray:
+    """``fn``'s output (flat) for its input vector ``x``. A Function of one dense input and
+    output, generated code included, is evaluated through a buffer made for this call alone:
+    its one work memory is held only during the evaluation, as in a plain call, without
+    converting the arguments to and from DM (~90 µs per call of a re-plan chain's ~470 inputs
+    and ~330 outputs); the same values as the plain call, which every other callable gets.
+
+    Raises:
+        RuntimeError: The generated evaluation failed (as the plain call).
+    """
+    if not isinstance(fn, ca.Function) or fn.n_in() != 1 or fn.n_out() != 1 \
+            or fn.nnz_in(0) != x.size or fn.numel_in(0) != x.size \
+            or fn.nnz_out(0) != fn.numel_out(0) or fn.size2_out(0) != 1:
+        return np.asarray(fn(x)).ravel()
+    arg = np.ascontiguousarray(x, dtype=float)
+    res = np.empty(fn.nnz_out(0))
+    buf, evaluate = fn.buffer()
+    buf.set_arg(0, memoryview(arg))
+    buf.set_res(0, memoryview(res))
+    evaluate()
+    ret = buf.ret()
+    del buf, evaluate  # release the work memory now
+    if ret != 0:
+        raise RuntimeError(f"Error in Function::call for '{fn.name()}': evaluation failed "
+                           f"(return {ret})")
+    return res

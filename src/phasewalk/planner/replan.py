@@ -248,9 +248,7 @@ class ReplanSolver:
                    ) -> tuple[dict[str, ca.DM], dict[str, np.ndarray]]:
         """lbx, ubx, lbg, ubg of one solve (as DM, and as arrays), kept while the bounds of
         ``r`` and the reach row's state stay those of the last solve."""
-        key = (r.apex_velocity_min, r.apex_velocity_max, r.omega_min, r.omega_max,
-               r.step_length_min, r.step_length_max, r.step_width_min, r.step_width_max,
-               reach_on)
+        key = (r, reach_on)  # the whole (frozen) settings: no bound can be left out of it
         if self._bounds is None or self._bounds[0] != key:
             a = self._arguments(r, reach_on)
             arrays = {k: np.asarray(a[k], float) for k in ("lbx", "ubx", "lbg", "ubg")}

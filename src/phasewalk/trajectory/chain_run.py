@@ -10,11 +10,9 @@ swing is within reach, and hands every step from the first one it does not accep
 
 from __future__ import annotations
 
-from typing import Any
-
-import casadi as ca
 import numpy as np
 
+from phasewalk.buffered import call_once as _call
 from phasewalk.exceptions import UnreachableError
 from phasewalk.kkt import certify
 from phasewalk.model import Biped
@@ -150,34 +148,6 @@ def run_chained(chained: ChainedAlgorithm2, plan: Plan, biped: Biped, settings: 
             trunk0, trunk_v = np.zeros(3), rec.post_trunk_rate.copy()
         i += n
     return records
-
-
-def _call(fn: Any, x: np.ndarray) -> np.ndarray:
-    """One chain's output (flat) for its input vector ``x``. A generated chain (one dense
-    input and output) is evaluated through a buffer made for this call alone: its one work
-    memory is held only during the evaluation, as in a plain call, without converting the
-    ~470 inputs and ~330 outputs to and from DM (~90 µs per call); the same values as the
-    plain call, which every other callable gets.
-
-    Raises:
-        RuntimeError: The generated evaluation failed (as the plain call).
-    """
-    if not isinstance(fn, ca.Function) or fn.n_in() != 1 or fn.n_out() != 1 \
-            or fn.nnz_in(0) != x.size or fn.numel_in(0) != x.size \
-            or fn.nnz_out(0) != fn.numel_out(0) or fn.size2_out(0) != 1:
-        return np.asarray(fn(x)).ravel()
-    arg = np.ascontiguousarray(x, dtype=float)
-    res = np.empty(fn.nnz_out(0))
-    buf, evaluate = fn.buffer()
-    buf.set_arg(0, memoryview(arg))
-    buf.set_res(0, memoryview(res))
-    evaluate()
-    ret = buf.ret()
-    del buf, evaluate  # release the work memory now
-    if ret != 0:
-        raise RuntimeError(f"Error in Function::call for '{fn.name()}': evaluation failed "
-                           f"(return {ret})")
-    return res
 
 
 def _record(plan: Plan, j: int, biped: Biped, settings: Trajectory, offset: np.ndarray,
