@@ -144,7 +144,7 @@ def generated_samples(biped: Biped) -> dict[Stance, ca.Function]:
 class PredictionFunctions:
     """What a prediction evaluates its samples with: the per-sample Function per stance (the
     symbolic :func:`prediction_sample`, or generated twins) and its maps over n samples,
-    built on first use and kept here.
+    built on first use and kept here (the symbolic ones on the robot).
 
     Args:
         biped: The robot.
@@ -157,10 +157,11 @@ class PredictionFunctions:
 
     def __call__(self, stance: Stance, n: int) -> ca.Function:
         """The map of the stance's sample Function over n samples (the stance ankle shared)."""
+        if self.samples is None:  # the symbolic maps, kept on the robot
+            return _wrench_function(self.biped, stance, n)
         key = (stance, n)
         if key not in self._maps:
-            one = (self.samples[stance] if self.samples is not None
-                   else prediction_sample(self.biped, stance))
+            one = self.samples[stance]
             self._maps[key] = one.map(f"{one.name()}_{n}", "serial", n, [3], [])
         return self._maps[key]
 
