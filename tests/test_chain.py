@@ -167,6 +167,54 @@ def test_compiled_ipopt_algorithm2(setup):
 
 
 @needs_cc
+def test_replan_ipopt_options_start_at_the_old_solution(setup):
+    """The re-planned step and the next of five pushes, solved from the old solution with
+    the re-plan options (probing oracle, IPOPT's primal warm start): KKT points whose
+    touchdown velocities are the default options' to 1e-7 m/s (measured 7e-9) and whose
+    nearly free heights are within 1 mm (measured 2e-4 m), in 101 iterations (measured;
+    111 without the warm start, 128 with the quality-function oracle, 111 with the options
+    before, 266 with the defaults)."""
+    from phasewalk.codegen import compiled_ipopt_algorithm2
+    from phasewalk.kkt import certify, nlp_certificate
+    from phasewalk.trajectory import Algorithm2, algorithm2
+    from phasewalk.trajectory.algorithm2 import replan_ipopt_options
+    from phasewalk.trajectory.regenerate import _guesses
+
+    problem, biped, nominal = setup
+    default = compiled_ipopt_algorithm2(biped)
+    warm = compiled_ipopt_algorithm2(biped, replan_ipopt_options())
+    bounds = Algorithm2.bounds(problem.trajectory)
+    certificates = {s: nlp_certificate(algorithm2(biped, s).problem, "kkt") for s in Stance}
+    old = _guesses(nominal)
+    r = problem.replanning
+    replan = ReplanSolver(r.horizon, r.strategy, problem.planner.gravity)
+    s3 = next(s for s in nominal.plan.steps if s.index == 3)
+    iterations = []
+    for mag, phase in ((0.15, 0.3), (0.25, 0.7), (0.3, 0.5), (0.2, 0.9), (0.3, 0.3)):
+        t = s3.t_start + phase * s3.duration
+        p, dp, _ = nominal.step_reference(3, t)
+        start = np.r_[p[0:3] + nominal.com_offset, dp[0:3] + [mag, 0.0, 0.0]]
+        res = replan.solve(nominal.plan, problem.planner, r, t, start, step=3,
+                           swing_foot=p[6:9])
+        first = regenerate(nominal, res.plan, biped, from_step=3, solver=default, steps=2)
+        for rec in (q for q in first.steps if q.index >= 3):
+            args = {"x0": old[rec.index], "p": rec.parameters, **bounds}
+            solver = warm[rec.stance].solver
+            out = solver(**args)
+            assert solver.stats()["success"]
+            iterations.append(solver.stats()["iter_count"])
+            ok, status = certify(certificates[rec.stance], out, args, dual_tol=1e-8,
+                                 complementarity_tol=1e-6)
+            assert ok, status
+            ref = np.asarray(default[rec.stance].solver(**args)["x"]).ravel()
+            x = np.asarray(out["x"]).ravel()
+            np.testing.assert_allclose(x[:3], ref[:3], rtol=0, atol=1e-7)
+            np.testing.assert_allclose(x[3:], ref[3:], rtol=0, atol=1e-3)
+    assert len(iterations) == 10
+    assert sum(iterations) <= 105, iterations
+
+
+@needs_cc
 def test_ipopt_chain_gives_the_step_by_step_ipopt_records(setup):
     """The chained path with IPOPT (chain_ipopt, compiled callbacks, re-plan options) gives
     the step-by-step path's records with the same solvers: references to 1e-9, the same

@@ -482,19 +482,29 @@ def sole_subset_problem(problem: Mapping[str, ca.SX], k: int) -> dict[str, ca.SX
 
 def replan_ipopt_options() -> dict[str, Any]:
     """IPOPT options for a re-plan's Algorithm 2 solves started at the old solution: the
-    defaults with the adaptive barrier update from μ₀ = 1e-4 (the default monotone update
-    starts at 0.1, far from a start that is nearly optimal).
+    defaults with the adaptive barrier update (the default monotone update starts at
+    μ = 0.1, far from a start that is nearly optimal), its probing (Mehrotra) oracle and
+    IPOPT's warm start of the primal point (``warm_start_init_point``: the start moved into
+    the bounds' interior by 1e-5 only, the bound multipliers started at 1e-5, instead of
+    the default push of 1e-2 and unit multipliers; with it the adaptive update's first μ
+    comes from the oracle: μ₀ = 1e-1 and 1e-5 gave the same iterations on the bench's solves).
 
-    Measured on the re-plan bench's 30 solves: 9.5 iterations (median; 18 at most) against
-    25.5, 3.3 against 5.4 ms per solve with compiled callbacks; stationarity ≤ 3.4e-13 (the
-    KKT certificate of a generated solver accepts 1e-8); touchdown velocities within 7.3e-9
-    m/s of the default's, the free swing heights within 1.2e-4 m (their cost weight is
-    ``SHAPE_WEIGHT`` = 1e-6: a height moved by 1e-4 m changes the cost by ~1e-14, below
-    IPOPT's ``tol`` of 1e-12, so either solution is an optimum to that tolerance).
-    ``tests/test_chain.py`` checks both against the KKT certificate and each other.
+    Measured on the re-plan bench's 32 solves of the re-planned step and the next
+    (session 7, compiled callbacks, thread CPU): 9.5 and 8 iterations (median; 18 at most)
+    against 13.5 and 8 with the adaptive update from 1e-4 and its quality-function oracle
+    (whose section search was ~60 % of IPOPT's time per iteration) and 29.5 and 21 with the
+    defaults; both solves 4.9–5.1 against 6.5–7.0 ms; the rest of the horizon's 48 solves
+    13 against 14.5 iterations. Every solution passes the KKT certificate of a generated
+    solver (stationarity 1e-8); touchdown velocities within 7.3e-9 m/s of the default's, the
+    free swing heights within 2e-4 m (their cost weight is ``SHAPE_WEIGHT`` = 1e-6: a height
+    moved by 2e-4 m changes the cost by ~4e-14, below IPOPT's ``tol`` of 1e-12, so either
+    solution is an optimum to that tolerance). ``tests/test_chain.py`` checks both against
+    the KKT certificate and each other.
     """
     return {**default_options("ipopt"), "ipopt.mu_strategy": "adaptive",
-            "ipopt.mu_init": 1e-4}
+            "ipopt.mu_oracle": "probing", "ipopt.mu_init": 1e-4,
+            "ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-5,
+            "ipopt.warm_start_mult_bound_push": 1e-5}
 
 
 def algorithm2(biped: Biped, stance: Stance, solver: SolverChoice = "ipopt",
