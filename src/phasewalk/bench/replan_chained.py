@@ -99,8 +99,8 @@ def ipopt_rows(biped: Biped, ipopt: Solvers, samples: Samples, ip: dict[str, lis
         return rows
     cw = samples(ipopt, a2_solver=warm)
     what = ("detection -> references of the re-planned step and the next, IPOPT over "
-            "compiled callbacks with the re-plan options (adaptive barrier from 1e-5, probing "
-            "oracle, primal warm start)")
+            "compiled callbacks with the re-plan options (adaptive barrier, probing oracle, "
+            "primal warm start, MUMPS without permuting scaling)")
     rows += [Row(what + ", thread CPU", Timing.of(cw["first_cpu"]),
                  "IPOPT (SX virtual machine, default options), thread CPU",
                  Timing.of(ip["first_cpu"]), *target),
