@@ -215,6 +215,59 @@ def test_replan_ipopt_options_start_at_the_old_solution(setup):
 
 
 @needs_cc
+def test_ipopt_chain_starts_the_next_step_at_the_old_multipliers(setup):
+    """A re-plan by IPOPT with the re-plan options (chained path) starts the step after the
+    re-planned one at the old solution's multipliers, which the nominal's records keep: the
+    same solutions as from the primal start alone (touchdown velocities and swing control
+    points to 1e-10, measured 5e-12 m/s and 5e-13 m on the bench's 16 pushes) in fewer
+    iterations (measured 6 against 7-9 per push), on the chained and the step-by-step path;
+    the re-planned step, which starts
+    mid-swing, takes none (from its old multipliers, of a swing from lift-off: 187 against
+    172 iterations over the bench's 16 pushes)."""
+    import dataclasses
+
+    from phasewalk.codegen import compiled_ipopt_algorithm2
+    from phasewalk.trajectory import NominalTrajectory
+    from phasewalk.trajectory.algorithm2 import replan_ipopt_options
+    from phasewalk.trajectory.chain_ipopt import ipopt_chained
+
+    problem, biped, nominal = setup
+    assert all(r.multipliers is not None and r.multipliers[0].shape == (6,)
+               and r.multipliers[1].shape == (43,) for r in nominal.steps)
+    bare = NominalTrajectory(nominal.plan, tuple(dataclasses.replace(r, multipliers=None)
+                                                 for r in nominal.steps),
+                             nominal.settings, nominal.com_offset, nominal.ground)
+    solvers = compiled_ipopt_algorithm2(biped, replan_ipopt_options())
+    lean = ipopt_chained(biped, solvers)
+    r = problem.replanning
+    replan = ReplanSolver(r.horizon, r.strategy, problem.planner.gravity)
+    s3 = next(s for s in nominal.plan.steps if s.index == 3)
+    chain = lean.chains[(s3.stance, 2)]
+    for mag, phase in ((0.15, 0.3), (0.25, 0.7), (0.3, 0.5)):
+        t = s3.t_start + phase * s3.duration
+        p, dp, _ = nominal.step_reference(3, t)
+        start = np.r_[p[0:3] + nominal.com_offset, dp[0:3] + [mag, 0.0, 0.0]]
+        res = replan.solve(nominal.plan, problem.planner, r, t, start, step=3,
+                           swing_foot=p[6:9])
+        out, iterations = [], []
+        for old in (nominal, bare):
+            first = regenerate(old, res.plan, biped, from_step=3, solver=lean, steps=2)
+            out.append([q for q in first.steps if q.index >= 3])
+            iterations.append(list(chain.iterations))
+        (warm, cold), (it_warm, it_cold) = out, iterations
+        regenerate(nominal, res.plan, biped, from_step=3, solver=solvers, steps=2)
+        assert solvers[s3.stance.other].solver.stats()["iter_count"] == it_warm[1]  # _run too
+        assert len(warm) == len(cold) == 2 and len(it_warm) == len(it_cold) == 2
+        assert it_warm[0] == it_cold[0]  # the re-planned step: the same start
+        assert it_warm[1] < it_cold[1], (it_warm, it_cold)
+        for a, b in zip(warm, cold, strict=True):
+            np.testing.assert_allclose(a.touchdown_velocity, b.touchdown_velocity, rtol=0,
+                                       atol=1e-10)
+            np.testing.assert_allclose(a.swing_control, b.swing_control, rtol=0, atol=1e-10)
+            assert a.multipliers is not None and a.status == "Solve_Succeeded"
+
+
+@needs_cc
 def test_ipopt_chain_gives_the_step_by_step_ipopt_records(setup):
     """The chained path with IPOPT (chain_ipopt, compiled callbacks, re-plan options) gives
     the step-by-step path's records with the same solvers: references to 1e-9, the same

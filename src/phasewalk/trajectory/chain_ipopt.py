@@ -16,7 +16,7 @@ bookkeeping, the reach check's numpy), not the solver's time.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -65,16 +65,21 @@ class IpoptChain:
 
     Attributes:
         statuses: The solver's return status of each step solved in the last call.
+        iterations: The solver's iterations of each step solved in the last call.
+        multipliers: The solver's multipliers (lam_x, lam_g) of each step solved in the last
+            call (for the records: the start of a later re-plan's solve of the same step).
     """
 
-    __slots__ = ("_certificates", "_heights", "_reach", "biped", "first", "n", "solvers",
-                 "statuses")
+    __slots__ = ("_certificates", "_heights", "_reach", "biped", "first", "iterations",
+                 "multipliers", "n", "solvers", "statuses")
 
     def __init__(self, biped: Biped, first: Stance, n: int,
                  solvers: Mapping[Stance, Algorithm2], shared: IpoptChain | None = None
                  ) -> None:
         self.biped, self.first, self.n, self.solvers = biped, first, n, solvers
         self.statuses: list[str] = []
+        self.iterations: list[int] = []
+        self.multipliers: list[tuple[np.ndarray, np.ndarray]] = []
         if shared is not None:
             self._heights, self._reach = shared._heights, shared._reach
             self._certificates = shared._certificates
@@ -84,8 +89,12 @@ class IpoptChain:
         self._certificates = {s: BufferedFunction(nlp_certificate(
             a.problem, f"algorithm2_kkt_{s.value}")) for s, a in solvers.items()}
 
-    def __call__(self, inputs: np.ndarray) -> np.ndarray:
-        """The chain's output vector for its input vector (see ``chain_function``)."""
+    def __call__(self, inputs: np.ndarray,
+                 starts: Sequence[tuple[np.ndarray, np.ndarray] | None] | None = None
+                 ) -> np.ndarray:
+        """The chain's output vector for its input vector (see ``chain_function``);
+        ``starts``: per step the multipliers (lam_x, lam_g) that start its solve with x0 (an
+        old solution's, for IPOPT's primal-dual warm start), or None (none for any step)."""
         inp = np.asarray(inputs, dtype=float).ravel()
         ng = self.solvers[self.first].problem["g"].numel()
         o = self.n * _N_STEP
@@ -95,7 +104,7 @@ class IpoptChain:
         bounds = {"lbx": inp[o:o + 6], "ubx": inp[o + 6:o + 12],
                   "lbg": inp[o + 12:o + 12 + ng], "ubg": inp[o + 12 + ng:o + 12 + 2 * ng]}
         out = np.zeros(self.n * _N_OUT)
-        self.statuses = []
+        self.statuses, self.iterations, self.multipliers = [], [], []
         lift_v = trunk_rate = None
         stance = self.first
         for j in range(self.n):
@@ -114,12 +123,17 @@ class IpoptChain:
                 (h0,) = self._heights(v0[0], sole, patches, consts)
                 p[_SOLE] = h0
             a2 = self.solvers[stance]
-            sol = a2.solver(x0=x0, p=p, **bounds)
+            lam = None if starts is None else starts[j]
+            sol = (a2.solver(x0=x0, p=p, **bounds) if lam is None else
+                   a2.solver(x0=x0, p=p, lam_x0=lam[0], lam_g0=lam[1], **bounds))
             stats = a2.solver.stats()
             self.statuses.append(str(stats.get("return_status", "unknown")))
+            self.iterations.append(int(stats.get("iter_count", -1)))
+            self.multipliers.append((np.asarray(sol["lam_x"]).ravel(),
+                                     np.asarray(sol["lam_g"]).ravel()))
             x = np.asarray(sol["x"]).ravel()
             ev = a2.calls.evaluate(x, p) if a2.calls is not None else []
-            cert = self._certificates[stance](x, p, sol["lam_x"], sol["lam_g"], **bounds)
+            cert = self._certificates[stance](x, p, *self.multipliers[-1], **bounds)
             if not stats.get("success", False):
                 cert = [np.array([np.inf])] * 3
             kept = 1.0

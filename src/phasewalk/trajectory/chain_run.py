@@ -10,6 +10,8 @@ swing is within reach, and hands every step from the first one it does not accep
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 
 from phasewalk.buffered import call_once as _call
@@ -30,6 +32,7 @@ from phasewalk.trajectory.chain import (
     _N_P,
     ChainedAlgorithm2,
 )
+from phasewalk.trajectory.chain_ipopt import IpoptChain
 from phasewalk.trajectory.chain_solve import _STATIONARITY_TOL
 from phasewalk.trajectory.clearance import step_clearance
 from phasewalk.trajectory.curves import SWING_ADVANCE
@@ -93,9 +96,14 @@ def run_chained(chained: ChainedAlgorithm2, plan: Plan, biped: Biped, settings: 
                 trunk0: np.ndarray, trunk_v: np.ndarray, touchdown: Touchdown,
                 first_lift: tuple[float, float] | None = None, stop: int | None = None,
                 guesses: dict[int, np.ndarray] | None = None, ground: np.ndarray | None = None,
-                guess_velocities: int | None = None) -> list[StepRecord]:
+                guess_velocities: int | None = None,
+                guess_multipliers: Mapping[int, tuple[np.ndarray, np.ndarray]] | None = None
+                ) -> list[StepRecord]:
     """``nominal._run`` (same arguments, the solver being ``chained``) through the generated
     chains (module docstring): the steps it accepts, then ``_run`` from the first it does not.
+    An :class:`~phasewalk.trajectory.chain_ipopt.IpoptChain` (an ``nlpsol`` solver) starts
+    the steps at their guess from ``guess_multipliers`` as ``_run`` does; a generated chain
+    takes none.
 
     Raises:
         UnreachableError, TrajectoryError: As ``_run`` (raised by it).
@@ -109,7 +117,7 @@ def run_chained(chained: ChainedAlgorithm2, plan: Plan, biped: Biped, settings: 
         gv = None if guess_velocities is None else max(guess_velocities - (i - start), 0)
         return _run(plan, biped, settings, offset, i, lift, lift_v, trunk0, trunk_v, touchdown,
                     chained.solvers, first_lift=first, stop=stop, guesses=guesses,
-                    ground=ground, guess_velocities=gv)
+                    ground=ground, guess_velocities=gv, guess_multipliers=guess_multipliers)
 
     if (touchdown is not Touchdown.OPTIMAL or guesses is None or cached is None
             or any(plan.steps[i].index not in guesses for i in range(start, end))):
@@ -122,6 +130,7 @@ def run_chained(chained: ChainedAlgorithm2, plan: Plan, biped: Biped, settings: 
         n = next(m for m in lengths if m <= end - i)
         fn = chained.chains[(plan.steps[i].stance, n)]
         packed, meta = [], []
+        starts: list[tuple[np.ndarray, np.ndarray] | None] = []
         for j in range(i, i + n):
             s = plan.steps[j]
             step_lift = lift if j == i else np.array(plan.steps[j - 1].foot)
@@ -135,12 +144,16 @@ def run_chained(chained: ChainedAlgorithm2, plan: Plan, biped: Biped, settings: 
             x0 = guess if at_guess else np.r_[cold_v, guess[3:]]
             packed += [p, x0, guess[:3], data, trunk0, trunk_v, [tp, 1.0 if at_guess else 0.0]]
             meta.append((landing, target))
-        out = _call(fn, np.concatenate([*packed, tail]))
-        statuses = getattr(fn, "statuses", None)  # a solver's own (chain_ipopt)
+            starts.append(guess_multipliers.get(s.index) if at_guess and partial is None
+                          and guess_multipliers else None)
+        inputs = np.concatenate([*packed, tail])
+        ipopt = isinstance(fn, IpoptChain)  # a solver's own statuses and multipliers
+        out = fn(inputs, starts) if ipopt else _call(fn, inputs)
         for j in range(i, i + n):
             o = out[(j - i) * _N_OUT:(j - i + 1) * _N_OUT]
             rec = _record(plan, j, biped, settings, offset, o, touchdown, *meta[j - i],
-                          status=None if statuses is None else statuses[j - i])
+                          status=fn.statuses[j - i] if ipopt else None,
+                          multipliers=fn.multipliers[j - i] if ipopt else None)
             if rec is None:
                 return records + rest(j, first_lift if j == start else None)
             records.append(rec)
@@ -152,10 +165,12 @@ def run_chained(chained: ChainedAlgorithm2, plan: Plan, biped: Biped, settings: 
 
 def _record(plan: Plan, j: int, biped: Biped, settings: Trajectory, offset: np.ndarray,
             o: np.ndarray, touchdown: Touchdown, landing: np.ndarray, target: np.ndarray,
-            status: str | None = None) -> StepRecord | None:
+            status: str | None = None,
+            multipliers: tuple[np.ndarray, np.ndarray] | None = None) -> StepRecord | None:
     """Plan step j's record from its chained output ``o``, or None when the step is not
     accepted (uncertified, its sole heights not kept, or its swing out of reach);
-    ``status``: the solver's own status to record (else the certificate's)."""
+    ``status``: the solver's own status to record (else the certificate's), ``multipliers``
+    its multipliers (lam_x, lam_g)."""
     x, p = o[:6], o[6:6 + _N_P]
     e = o[6 + _N_P:6 + _N_P + _N_EVAL]
     c = 6 + _N_P + _N_EVAL
@@ -174,7 +189,8 @@ def _record(plan: Plan, j: int, biped: Biped, settings: Trajectory, offset: np.n
                      np.array(s.foot), landing, curves[:21].reshape((3, 7), order="F"),
                      curves[21:].reshape((3, 6), order="F"), x[:3].copy(), target,
                      e[1:10].copy(), float(e[0]), e[10:13].copy(), e[13:25].copy(),
-                     e[25:37].copy(), e[37:49].copy(), touchdown, status, offset, p.copy(), s)
+                     e[25:37].copy(), e[37:49].copy(), touchdown, status, offset, p.copy(), s,
+                     multipliers)
     if o[c + 4 + _N_CURVES] != 1.0:  # not certainly within reach: the exact check decides
         try:
             _check_reach(biped, rec)

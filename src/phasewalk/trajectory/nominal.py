@@ -27,7 +27,7 @@ are extended (polynomials, so p, ṗ, p̈ stay consistent).
 from __future__ import annotations
 
 import logging
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import casadi as ca
 import numpy as np
@@ -169,7 +169,8 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
          touchdown: Touchdown,
          solver: SolverChoice, first_lift: tuple[float, float] | None = None,
          stop: int | None = None, guesses: dict[int, np.ndarray] | None = None,
-         ground: np.ndarray | None = None, guess_velocities: int | None = None
+         ground: np.ndarray | None = None, guess_velocities: int | None = None,
+         guess_multipliers: Mapping[int, tuple[np.ndarray, np.ndarray]] | None = None
          ) -> list[StepRecord]:
     """Algorithm 2 for plan steps ``start`` ≤ i < ``stop`` (None: to the end); ``first_lift``
     = (ζ_{k−1} [s], lift-off terrain height [m]) when the first step starts mid-swing (see
@@ -184,7 +185,9 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
     touchdown velocity with the guess's heights, the guess's touchdown velocity starting only
     the fixed point (a re-plan's steps after the re-planned one and the next: from their old
     touchdown velocity the generated SQP diverged on most pushes of the re-plan bench, from
-    the naive one it reached IPOPT's optimum)."""
+    the naive one it reached IPOPT's optimum). ``guess_multipliers``: the old solutions'
+    multipliers (lam_x, lam_g) by step index, which start the steps at their guess with an
+    ``nlpsol`` solver (:func:`_start_multipliers`: IPOPT's primal-dual warm start)."""
     records: list[StepRecord] = []
     warm: dict[Stance, dict[str, np.ndarray]] = {}
     end = len(plan.steps) if stop is None else min(stop, len(plan.steps))
@@ -219,8 +222,11 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
         guess = None if guesses is None else guesses.get(s.index)
         if guess is not None:  # the old solution of the same step (a re-plan changes little)
             at_guess = guess_velocities is None or i - start < guess_velocities
+            lam = (_start_multipliers(a2, guess_multipliers, s.index)
+                   if at_guess and not partial else None)
             prev = {"x": guess if at_guess else np.r_[cold[:3], guess[3:]],
-                    "lam_x": None, "lam_g": None}
+                    "lam_x": None if lam is None else lam[0],
+                    "lam_g": None if lam is None else lam[1]}
         solved: dict[str, object] = {}
         search = SHAPE_SEARCH and guesses is None and settings.shaped_swings  # not in a re-plan
 
@@ -256,10 +262,12 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
             swing, trunk, tp = _step_curves(biped, s.t_start, s.t_end,
                                             settings.upright_fraction, lift, lift_v, trunk0,
                                             trunk_v, landing, sol, p[_ADVANCE])
+            raw = solved["raw"]
             rec = StepRecord(s.index, s.stance, s.t_start, s.t_end, tp, np.array(s.foot),
                              landing, swing, trunk, sol.touchdown_velocity, target,
                              sol.post_velocity, sol.residual, sol.impulse, sol.q, sol.v_minus,
-                             sol.v_plus, touchdown, sol.status, offset, p.copy(), s)
+                             sol.v_plus, touchdown, sol.status, offset, p.copy(), s,
+                             (raw["lam_x"], raw["lam_g"]))  # type: ignore[index]
             _check_reach(biped, rec)
             solved["rec"] = rec
             peak = peak_vertical_acceleration(swing, s.duration)
@@ -288,6 +296,18 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
         lift, lift_v = np.array(s.foot), rec.post_swing_velocity.copy()
         trunk0, trunk_v = np.zeros(3), rec.post_trunk_rate.copy()
     return records
+
+
+def _start_multipliers(a2: Algorithm2,
+                       multipliers: Mapping[int, tuple[np.ndarray, np.ndarray]] | None,
+                       index: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """The old solution's multipliers of step ``index`` as the start of ``a2``'s solve, for an
+    ``nlpsol`` solver only (IPOPT takes them with ``warm_start_init_point``, else ignores
+    them: the same iterates bit for bit, measured); a generated SQP gets none (from a step's
+    old multipliers it stalled or took 100 ms, measured: see :func:`_run`)."""
+    if multipliers is None or a2.certificate is not None:
+        return None
+    return multipliers.get(index)
 
 
 def _ground(plan: Plan) -> np.ndarray:

@@ -52,6 +52,10 @@ class StepRecord:
         parameters: The NLP parameter vector p of the step (see ``PARAMETERS``), e.g. to
             solve the same step with another ``nlpsol`` plugin.
         plan_step: The plan's step this record's hip part comes from (its CoM flow).
+        multipliers: The solver's multipliers (lam_x, lam_g) at the solution, or None where
+            the path that solved it does not keep them (a generated chain): a re-plan's
+            solver that takes a primal-dual start (IPOPT with ``warm_start_init_point``)
+            starts the same step there (:func:`~phasewalk.trajectory.regenerate`).
     """
 
     index: int
@@ -76,6 +80,7 @@ class StepRecord:
     com_offset: np.ndarray
     parameters: np.ndarray = field(repr=False)
     plan_step: StepPlan = field(repr=False)
+    multipliers: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
 
     @property
     def reference(self) -> np.ndarray:

@@ -90,7 +90,8 @@ def regenerate(nominal: NominalTrajectory, new_plan: Plan, biped: Biped, *,
     records = kept + _steps(solver, new_plan, biped, settings, offset, 0, p[6:9], dp[6:9],
                             p[3:6], dp[3:6], touchdown, first_lift=lift_off, stop=steps,
                             guesses=_guesses(nominal), ground=ground,
-                            guess_velocities=GUESSED_VELOCITIES)
+                            guess_velocities=GUESSED_VELOCITIES,
+                            guess_multipliers=_multipliers(nominal))
     return NominalTrajectory(new_plan, tuple(records), settings, offset, ground)
 
 
@@ -110,6 +111,14 @@ def _guesses(nominal: NominalTrajectory) -> dict[int, np.ndarray]:
     steps, by index: the start points of its re-generation."""
     return {r.index: np.concatenate((r.touchdown_velocity, np.asarray(r.swing_control)[2, 2:5]))
             for r in nominal.steps}
+
+
+def _multipliers(nominal: NominalTrajectory) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """The multipliers (lam_x, lam_g) of a trajectory's solutions, by index, where its records
+    keep them: with the solutions of :func:`_guesses` the primal-dual start of a solver that
+    takes one (IPOPT with ``warm_start_init_point``, e.g.
+    :func:`~phasewalk.trajectory.algorithm2.replan_ipopt_options`)."""
+    return {r.index: r.multipliers for r in nominal.steps if r.multipliers is not None}
 
 
 def complete(nominal: NominalTrajectory, biped: Biped, *, touchdown: Touchdown = Touchdown.OPTIMAL,
