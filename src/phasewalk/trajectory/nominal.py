@@ -254,7 +254,8 @@ def _run(plan: Plan, biped: Biped, settings: Trajectory, offset: np.ndarray, sta
         def record(s: StepPlan = s, p: np.ndarray = p, lift: np.ndarray = lift,
                    lift_v: np.ndarray = lift_v, trunk0: np.ndarray = trunk0,
                    trunk_v: np.ndarray = trunk_v, landing: np.ndarray = landing,
-                   target: np.ndarray = target) -> tuple[float, dict[str, object]]:
+                   target: np.ndarray = target, solved: dict[str, object] = solved
+                   ) -> tuple[float, dict[str, object]]:
             """The step's record from the last solve, its swing's peak vertical acceleration
             [m/s²] and a snapshot; raises UnreachableError if a pose along it is out of the
             legs' reach or joint limits."""
