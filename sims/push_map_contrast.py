@@ -19,13 +19,7 @@ import sys
 from pathlib import Path
 
 from phasewalk.problem import load_problem, problem_to_dict
-from phasewalk.robustness.push_map import (
-    Direction,
-    PushMap,
-    PushMapConfig,
-    Strategy,
-    push_map,
-)
+from phasewalk.robustness import Direction, PushMap, PushMapConfig, Strategy, push_map
 from phasewalk.robustness.command import _PUSH_GROWABLE
 from phasewalk.robustness.runs import RunStore
 

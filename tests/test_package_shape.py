@@ -15,7 +15,6 @@ import phasewalk
 SHADOWED_ALLOWED = {
     "phasewalk.trajectory.algorithm2": "the Algorithm 2 NLP; its module is being edited elsewhere",
     "phasewalk.trajectory.regenerate": "re-generation after a re-plan; edited elsewhere",
-    "phasewalk.robustness.push_map": "the push map; edited elsewhere",
 }
 
 # Modules that need an optional dependency which a test machine may lack.

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from phasewalk.robustness.push_map import Direction, Strategy, _Bisection
+from phasewalk.robustness.bisection import _Bisection
+from phasewalk.robustness.push_cells import Direction, Strategy
 from phasewalk.robustness.runs import RunRecord
 
 

@@ -30,7 +30,7 @@ from phasewalk.robustness import (
     run_one,
     terrain_sweep,
 )
-from phasewalk.robustness.push_map import _duration, strategy_problem
+from phasewalk.robustness.push_cells import probe_duration, strategy_problem
 from phasewalk.robustness.recoverability import nominal_time_at
 from phasewalk.sim.result import EventKind
 from phasewalk.sim.simulator import simulate
@@ -51,7 +51,7 @@ def _probe(problem, cell, magnitude: float):
     dv[cell.direction.axis] = cell.sign * magnitude
     p = p.replace(push=Push(tuple(dv), at_x=cell.at_x))
     return run_one(RunSpec("check", problem_to_dict(p), p.base_dir, on,
-                           _duration(plan(problem), cell.step)))
+                           probe_duration(plan(problem), cell.step)))
 
 
 def test_push_map_bisection_is_consistent_and_resumes(pushed, tmp_path):

@@ -5,8 +5,10 @@
 - :mod:`~phasewalk.robustness.pool`: where jobs run (local processes, or a Dask cluster via
   :mod:`~phasewalk.robustness.cluster`, the optional ``phasewalk[cluster]``), jobs of dead
   workers re-run or recorded lost;
-- :mod:`~phasewalk.robustness.push_map`: the largest survived CoM velocity jump by phase and
-  re-planning strategy (bisection);
+- :mod:`~phasewalk.robustness.push_cells`: the push map's grid (steps, phases, directions,
+  strategies) and its results;
+- :mod:`~phasewalk.robustness.bisection`: :func:`push_map`, the largest survived CoM velocity
+  jump by phase and re-planning strategy (bisection);
 - :mod:`~phasewalk.robustness.recoverability`: the analytic bundle R's prediction at the same
   pushes, and where it is conservative;
 - :mod:`~phasewalk.robustness.rough_terrain`: seeded random terrains and keyframe speeds;
@@ -14,13 +16,13 @@
 """
 
 from phasewalk.robustness.plots import record_push_map
-from phasewalk.robustness.push_map import (
+from phasewalk.robustness.bisection import push_map
+from phasewalk.robustness.push_cells import (
     Direction,
     PushCell,
     PushMap,
     PushMapConfig,
     Strategy,
-    push_map,
     push_phases,
     strategy_problem,
 )

@@ -25,7 +25,7 @@ from phasewalk.bundled import bundled_problem
 from phasewalk.exceptions import PhasewalkError
 from phasewalk.problem import Problem, load_problem, problem_to_dict
 from phasewalk.robustness.pool import Pool
-from phasewalk.robustness.push_map import Direction, PushMapConfig, Strategy
+from phasewalk.robustness.push_cells import Direction, PushMapConfig, Strategy
 from phasewalk.robustness.runs import RunRecord, RunStore
 
 __all__ = ["PUSH_DEFAULTS", "TERRAIN_DEFAULTS", "sweep"]
@@ -134,7 +134,7 @@ def sweep(args: argparse.Namespace, progress: Callable[[str], None]) -> tuple[st
     problem = _problem(args)
     t0 = time.perf_counter()
     if args.sweep == "push":
-        from phasewalk.robustness.push_map import push_map
+        from phasewalk.robustness.bisection import push_map
 
         out = Path(args.out or f"runs/push_map_{problem.name}{'_quick' if args.quick else ''}"
                    ".json")

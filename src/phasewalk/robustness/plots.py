@@ -14,7 +14,7 @@ from pathlib import Path
 import rerun as rr
 
 from phasewalk.atomic import atomic_path
-from phasewalk.robustness.push_map import PushMap
+from phasewalk.robustness.push_cells import PushMap
 from phasewalk.robustness.recoverability import BoundComparison
 
 __all__ = ["record_push_map"]

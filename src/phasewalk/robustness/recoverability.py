@@ -32,7 +32,7 @@ from phasewalk.planner.automaton import Automaton
 from phasewalk.planner.bundles import sagittal_bundles
 from phasewalk.planner.keyframes import Plan
 from phasewalk.problem import Robustness
-from phasewalk.robustness.push_map import Direction, PushMap, Strategy
+from phasewalk.robustness.push_cells import Direction, PushMap, Strategy
 
 __all__ = ["BoundComparison", "RBound", "compare", "comparison_table", "nominal_time_at",
            "predicted_bound"]
