@@ -49,7 +49,6 @@ from phasewalk.robustness.runs import RunRecord, RunSpec, RunStore
 __all__ = ["push_map"]
 
 
-
 @dataclass(slots=True)
 class _Bisection:
     """Bisection state of one cell on the integer grid of ``tol``."""
