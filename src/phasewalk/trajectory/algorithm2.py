@@ -487,7 +487,8 @@ def replan_ipopt_options() -> dict[str, Any]:
     IPOPT's warm start of the primal point (``warm_start_init_point``: the start moved into
     the bounds' interior by 1e-5 only, the bound multipliers started at 1e-5, instead of
     the default push of 1e-2 and unit multipliers; with it the adaptive update's first μ
-    comes from the oracle: μ₀ = 1e-1 and 1e-5 gave the same iterations on the bench's solves);
+    comes from the oracle: μ₀ = 1e-1 and 1e-5 gave the same iterations on five pushes'
+    solves of the re-planned step and the next);
     and MUMPS without its permuting scaling (``mumps_permuting_scaling`` 0: the weighted
     matching it computes for every factorization of the 92-row KKT system was ~0.4 ms of a
     2.5 ms solve; the same iterations, iterates within 9e-13 on the bench's 80 solves).
