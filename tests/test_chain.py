@@ -334,6 +334,67 @@ def test_chain_hands_over_to_the_step_by_step_path(setup, monkeypatch, rejected)
         np.testing.assert_allclose(a.v_plus, b.v_plus, rtol=0, atol=1e-9)
 
 
+def test_retry_restarts_through_the_subset_solve(setup):
+    """The stalled step of the bench's p99 push (+0.25 m/s at 30 % of step 3: step 4's full
+    solve from its old solution stops at primal 5e-3): the retry restarted through the
+    subset-first solve reaches the point of the full restart (to 1e-12, measured 9e-17) and
+    passes the full KKT certificate (symbolic sqpmethod, the generated solver's options)."""
+    import casadi as ca
+
+    from phasewalk.codegen import algorithm2_sqp_options
+    from phasewalk.kkt import certify, nlp_certificate
+    from phasewalk.trajectory import Algorithm2, algorithm2
+    from phasewalk.trajectory.algorithm2 import sole_subset_problem
+    from phasewalk.trajectory.regenerate import _guesses
+
+    problem, biped, nominal = setup
+    opts = algorithm2_sqp_options()
+    r = problem.replanning
+    replan = ReplanSolver(r.horizon, r.strategy, problem.planner.gravity)
+    s3 = next(s for s in nominal.plan.steps if s.index == 3)
+    t = s3.t_start + 0.3 * s3.duration
+    p, dp, _ = nominal.step_reference(3, t)
+    start = np.r_[p[0:3] + nominal.com_offset, dp[0:3] + [0.25, 0.0, 0.0]]
+    res = replan.solve(nominal.plan, problem.planner, r, t, start, step=3, swing_foot=p[6:9])
+    first = regenerate(nominal, res.plan, biped, from_step=3, steps=2)
+    rec = next(q for q in first.steps if q.index == 4)
+    a2 = algorithm2(biped, rec.stance, "sqpmethod", opts)
+    sub = ca.nlpsol("subset", "sqpmethod",
+                    sole_subset_problem(a2.problem, chain_module.SUBSET_ROWS), opts)
+    cert = nlp_certificate(a2.problem, "kkt")
+    heights = chain_module.sole_heights_function()
+    b = Algorithm2.bounds(problem.trajectory)
+    args = {"x0": _guesses(nominal)[4], "p": rec.parameters, **b}
+    stalled = a2.solver(**args)
+    assert not certify(cert, stalled, args, dual_tol=1e-8, complementarity_tol=1e-6)[0]
+    y = np.concatenate([np.asarray(stalled[k]).ravel() for k in ("x", "lam_x", "lam_g")])
+    rest = [rec.parameters, b["lbx"], b["ubx"], b["lbg"], b["ubg"], np.zeros(6),
+            np.zeros((chain_module.MAX_PATCHES, 3)), np.zeros(3), rec.parameters[-24:]]
+    subset_first = chain_module.subset_first_function((sub, chain_module.SUBSET_ROWS), a2,
+                                                      cert)
+    outs = [np.asarray(chain_module.retry_function(a2, cert, heights, f)(y, *rest)).ravel()
+            for f in (None, subset_first)]
+    full, through = outs
+    # the subset solve from the stalled point is itself certified, so the retry keeps it
+    k, head = chain_module.SUBSET_ROWS, len(b["lbg"]) - 24
+    rows = ca.Function("rows", [a2.problem["x"], a2.problem["p"]], [a2.problem["g"][head:]])
+    select = np.asarray(chain_module.sole_selection(k)(
+        rows(y[:6], rec.parameters) - b["lbg"][head:]))
+    alone = sub(x0=y[:6], p=np.r_[rec.parameters, select.ravel(order="F")], lbx=b["lbx"],
+                ubx=b["ubx"], lbg=np.r_[b["lbg"][:head], np.zeros(k)],
+                ubg=np.r_[b["ubg"][:head], np.full(k, np.inf)])
+    lam = np.asarray(alone["lam_g"]).ravel()
+    assert certify(cert, {"x": alone["x"], "lam_x": alone["lam_x"],
+                          "lam_g": np.r_[lam[:head], select.T @ lam[head:]]}, args,
+                   dual_tol=1e-8, complementarity_tol=1e-6)[0]
+    np.testing.assert_allclose(np.asarray(alone["x"]).ravel(), through[:6], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(through[:6], full[:6], rtol=0, atol=1e-12)
+    x, lam_x, lam_g = through[:6], through[6:12], through[12:12 + len(b["lbg"])]
+    ok, status = certify(cert, {"x": x, "lam_x": lam_x, "lam_g": lam_g}, args, dual_tol=1e-8,
+                         complementarity_tol=1e-6)
+    assert ok, status
+
+
 def test_sole_selection_picks_the_least_slack_rows():
     """The selection matrix's rows are the k smallest slacks in order, the first of equal
     ones (numpy's stable argsort), one 1 per row."""

@@ -208,8 +208,9 @@ def chain_function(biped: Biped, first: Stance, n: int, solvers: Mapping[Stance,
              for st, a in solvers.items()}
     firsts = None if subsets is None else {
         st: subset_first_function(subsets[st], solvers[st], certs[st]) for st in Stance}
-    retries = {st: retry_function(solvers[st], certs[st], heights) for st in Stance} \
-        if retry else None
+    retries = {st: retry_function(solvers[st], certs[st], heights,
+                                  None if firsts is None else firsts[st])
+               for st in Stance} if retry else None
     for j in range(n):
         a2 = solvers[stance]
         b = j * per

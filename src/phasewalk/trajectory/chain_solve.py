@@ -97,13 +97,19 @@ def _ok(cert: ca.Function, x: ca.MX, p: ca.MX, lam_x: ca.MX, lam_g: ca.MX,
     return ca.logic_and(ca.logic_and(primal <= 1e-8, dual <= _STATIONARITY_TOL), comp <= 1e-6)
 
 
-def retry_function(a2: Algorithm2, cert: ca.Function, heights: ca.Function) -> ca.Function:
+def retry_function(a2: Algorithm2, cert: ca.Function, heights: ca.Function,
+                   first: ca.Function | None = None) -> ca.Function:
     """``retry_<stance>``: what the step-by-step path does after a step's first solve, for
     the two cases measured on the re-plan bench (its p99): inputs y = (x, λ_x, λ_g) of the
     first solve, p, lbx, ubx, lbg, ubg, the sole data, patches and constants
     (:func:`sole_heights_function`) and the heights h⁰ solved with; output (x, λ_x, λ_g, p,
     h) of the step. When y is not certified: the solve restarted from its x without
-    multipliers (``Algorithm2.solve``). Then, when the step has sole rows and its solution's
+    multipliers (``Algorithm2.solve``), through ``first`` (the step's
+    :func:`subset_first_function`, as if x were an old solution: the k sole rows of least
+    slack there, the full NLP only when that point fails the full certificate) when given
+    (measured on the bench's restart, +0.25 m/s at 30 % of step 3: the same 9 SQP iterations
+    to the same point, 9e-17, on QPs of 28 instead of 49 rows). Then, when the step has sole
+    rows and its solution's
     heights h¹ are not h⁰: the solve for h¹ from that solution with its multipliers (the
     second pass of ``sole_heights_fixed_point``), with p and h the second pass's. Each is a
     ``Function.if_else`` branch, evaluated only when taken; whatever still fails (a third
@@ -124,7 +130,8 @@ def retry_function(a2: Algorithm2, cert: ca.Function, heights: ca.Function) -> c
 
     keep = ca.Function("keep_y", args, [y])
     restart = ca.Function("restart", args, [out(a2.solver(
-        x0=y[:nx], p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg))])
+        x0=y[:nx], p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)) if first is None else
+        first(y[:nx], p, lbx, ubx, lbg, ubg, 1)])
     ok = _ok(cert, y[:nx], p, y[nx:2 * nx], y[2 * nx:], bounds)
     y1 = ca.Function.if_else(f"restart_{a2.stance.value}", keep, restart)(ok, *args)
     h1 = heights(y1[0], sole, patches, consts)
