@@ -171,7 +171,8 @@ def chain_function(biped: Biped, first: Stance, n: int, solvers: Mapping[Stance,
             19 + k instead of 6 + 43 rows), the full NLP only when that point fails the full
             KKT certificate. None: the full NLP.
         retry: Whether a step whose solve is not certified restarts from its iterate
-            (``Algorithm2.solve``'s restart) and a step whose solution does not keep its sole
+            (``Algorithm2.solve``'s restart; with ``subsets`` through the subset-first solve
+            from there) and a step whose solution does not keep its sole
             heights solves once more for its own heights, warm (the fixed point's second
             pass), as the step-by-step path does (:func:`retry_function`).
 

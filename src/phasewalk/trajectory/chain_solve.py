@@ -4,7 +4,8 @@ and the step-by-step path's retries, as generatable Functions.
 From its old solution a step first solves the NLP with only the sole rows of least slack there
 (:func:`~phasewalk.trajectory.algorithm2.sole_subset_problem`, :func:`subset_first_function`),
 kept when the full NLP's KKT certificate accepts it; then, as ``Algorithm2.solve`` and the
-sole heights' fixed point do, an uncertified solve restarts from its iterate and a solution
+sole heights' fixed point do, an uncertified solve restarts from its iterate (through the
+same subset-first solve, from that iterate) and a solution
 that does not keep its heights solves once more for its own (:func:`retry_function`). Every
 alternative is a ``Function.if_else`` branch, evaluated only when taken.
 """
