@@ -167,6 +167,107 @@ def test_compiled_ipopt_algorithm2(setup):
 
 
 @needs_cc
+def test_replan_ipopt_options_start_at_the_old_solution(setup):
+    """The re-planned step and the next of five pushes, solved from the old solution with
+    the re-plan options (probing oracle, IPOPT's primal warm start): KKT points whose
+    touchdown velocities are the default options' to 1e-7 m/s (measured 7e-9) and whose
+    nearly free heights are within 1 mm (measured 2e-4 m), in 101 iterations (measured;
+    111 without the warm start, 128 with the quality-function oracle, 111 with the options
+    before, 266 with the defaults)."""
+    from phasewalk.codegen import compiled_ipopt_algorithm2
+    from phasewalk.kkt import certify, nlp_certificate
+    from phasewalk.trajectory import Algorithm2, algorithm2
+    from phasewalk.trajectory.algorithm2 import replan_ipopt_options
+    from phasewalk.trajectory.regenerate import _guesses
+
+    problem, biped, nominal = setup
+    default = compiled_ipopt_algorithm2(biped)
+    warm = compiled_ipopt_algorithm2(biped, replan_ipopt_options())
+    bounds = Algorithm2.bounds(problem.trajectory)
+    certificates = {s: nlp_certificate(algorithm2(biped, s).problem, "kkt") for s in Stance}
+    old = _guesses(nominal)
+    r = problem.replanning
+    replan = ReplanSolver(r.horizon, r.strategy, problem.planner.gravity)
+    s3 = next(s for s in nominal.plan.steps if s.index == 3)
+    iterations = []
+    for mag, phase in ((0.15, 0.3), (0.25, 0.7), (0.3, 0.5), (0.2, 0.9), (0.3, 0.3)):
+        t = s3.t_start + phase * s3.duration
+        p, dp, _ = nominal.step_reference(3, t)
+        start = np.r_[p[0:3] + nominal.com_offset, dp[0:3] + [mag, 0.0, 0.0]]
+        res = replan.solve(nominal.plan, problem.planner, r, t, start, step=3,
+                           swing_foot=p[6:9])
+        first = regenerate(nominal, res.plan, biped, from_step=3, solver=default, steps=2)
+        for rec in (q for q in first.steps if q.index >= 3):
+            args = {"x0": old[rec.index], "p": rec.parameters, **bounds}
+            solver = warm[rec.stance].solver
+            out = solver(**args)
+            assert solver.stats()["success"]
+            iterations.append(solver.stats()["iter_count"])
+            ok, status = certify(certificates[rec.stance], out, args, dual_tol=1e-8,
+                                 complementarity_tol=1e-6)
+            assert ok, status
+            ref = np.asarray(default[rec.stance].solver(**args)["x"]).ravel()
+            x = np.asarray(out["x"]).ravel()
+            np.testing.assert_allclose(x[:3], ref[:3], rtol=0, atol=1e-7)
+            np.testing.assert_allclose(x[3:], ref[3:], rtol=0, atol=1e-3)
+    assert len(iterations) == 10
+    assert sum(iterations) <= 105, iterations
+
+
+@needs_cc
+def test_ipopt_chain_starts_the_next_step_at_the_old_multipliers(setup):
+    """A re-plan by IPOPT with the re-plan options (chained path) starts the step after the
+    re-planned one at the old solution's multipliers, which the nominal's records keep: the
+    same solutions as from the primal start alone (touchdown velocities and swing control
+    points to 1e-10, measured 5e-12 m/s and 5e-13 m on the bench's 16 pushes) in fewer
+    iterations (measured 6 against 7-9 per push), on the chained and the step-by-step path;
+    the re-planned step, which starts
+    mid-swing, takes none (from its old multipliers, of a swing from lift-off: 187 against
+    172 iterations over the bench's 16 pushes)."""
+    import dataclasses
+
+    from phasewalk.codegen import compiled_ipopt_algorithm2
+    from phasewalk.trajectory import NominalTrajectory
+    from phasewalk.trajectory.algorithm2 import replan_ipopt_options
+    from phasewalk.trajectory.chain_ipopt import ipopt_chained
+
+    problem, biped, nominal = setup
+    assert all(r.multipliers is not None and r.multipliers[0].shape == (6,)
+               and r.multipliers[1].shape == (43,) for r in nominal.steps)
+    bare = NominalTrajectory(nominal.plan, tuple(dataclasses.replace(r, multipliers=None)
+                                                 for r in nominal.steps),
+                             nominal.settings, nominal.com_offset, nominal.ground)
+    solvers = compiled_ipopt_algorithm2(biped, replan_ipopt_options())
+    lean = ipopt_chained(biped, solvers)
+    r = problem.replanning
+    replan = ReplanSolver(r.horizon, r.strategy, problem.planner.gravity)
+    s3 = next(s for s in nominal.plan.steps if s.index == 3)
+    chain = lean.chains[(s3.stance, 2)]
+    for mag, phase in ((0.15, 0.3), (0.25, 0.7), (0.3, 0.5)):
+        t = s3.t_start + phase * s3.duration
+        p, dp, _ = nominal.step_reference(3, t)
+        start = np.r_[p[0:3] + nominal.com_offset, dp[0:3] + [mag, 0.0, 0.0]]
+        res = replan.solve(nominal.plan, problem.planner, r, t, start, step=3,
+                           swing_foot=p[6:9])
+        out, iterations = [], []
+        for old in (nominal, bare):
+            first = regenerate(old, res.plan, biped, from_step=3, solver=lean, steps=2)
+            out.append([q for q in first.steps if q.index >= 3])
+            iterations.append(list(chain.iterations))
+        (warm, cold), (it_warm, it_cold) = out, iterations
+        regenerate(nominal, res.plan, biped, from_step=3, solver=solvers, steps=2)
+        assert solvers[s3.stance.other].solver.stats()["iter_count"] == it_warm[1]  # _run too
+        assert len(warm) == len(cold) == 2 and len(it_warm) == len(it_cold) == 2
+        assert it_warm[0] == it_cold[0]  # the re-planned step: the same start
+        assert it_warm[1] < it_cold[1], (it_warm, it_cold)
+        for a, b in zip(warm, cold, strict=True):
+            np.testing.assert_allclose(a.touchdown_velocity, b.touchdown_velocity, rtol=0,
+                                       atol=1e-10)
+            np.testing.assert_allclose(a.swing_control, b.swing_control, rtol=0, atol=1e-10)
+            assert a.multipliers is not None and a.status == "Solve_Succeeded"
+
+
+@needs_cc
 def test_ipopt_chain_gives_the_step_by_step_ipopt_records(setup):
     """The chained path with IPOPT (chain_ipopt, compiled callbacks, re-plan options) gives
     the step-by-step path's records with the same solvers: references to 1e-9, the same
@@ -231,6 +332,67 @@ def test_chain_hands_over_to_the_step_by_step_path(setup, monkeypatch, rejected)
     for a, b in zip(got.steps, ref.steps, strict=True):
         np.testing.assert_allclose(a.reference, b.reference, rtol=0, atol=1e-9)
         np.testing.assert_allclose(a.v_plus, b.v_plus, rtol=0, atol=1e-9)
+
+
+def test_retry_restarts_through_the_subset_solve(setup):
+    """The stalled step of the bench's p99 push (+0.25 m/s at 30 % of step 3: step 4's full
+    solve from its old solution stops at primal 5e-3): the retry restarted through the
+    subset-first solve reaches the point of the full restart (to 1e-12, measured 9e-17) and
+    passes the full KKT certificate (symbolic sqpmethod, the generated solver's options)."""
+    import casadi as ca
+
+    from phasewalk.codegen import algorithm2_sqp_options
+    from phasewalk.kkt import certify, nlp_certificate
+    from phasewalk.trajectory import Algorithm2, algorithm2
+    from phasewalk.trajectory.algorithm2 import sole_subset_problem
+    from phasewalk.trajectory.regenerate import _guesses
+
+    problem, biped, nominal = setup
+    opts = algorithm2_sqp_options()
+    r = problem.replanning
+    replan = ReplanSolver(r.horizon, r.strategy, problem.planner.gravity)
+    s3 = next(s for s in nominal.plan.steps if s.index == 3)
+    t = s3.t_start + 0.3 * s3.duration
+    p, dp, _ = nominal.step_reference(3, t)
+    start = np.r_[p[0:3] + nominal.com_offset, dp[0:3] + [0.25, 0.0, 0.0]]
+    res = replan.solve(nominal.plan, problem.planner, r, t, start, step=3, swing_foot=p[6:9])
+    first = regenerate(nominal, res.plan, biped, from_step=3, steps=2)
+    rec = next(q for q in first.steps if q.index == 4)
+    a2 = algorithm2(biped, rec.stance, "sqpmethod", opts)
+    sub = ca.nlpsol("subset", "sqpmethod",
+                    sole_subset_problem(a2.problem, chain_module.SUBSET_ROWS), opts)
+    cert = nlp_certificate(a2.problem, "kkt")
+    heights = chain_module.sole_heights_function()
+    b = Algorithm2.bounds(problem.trajectory)
+    args = {"x0": _guesses(nominal)[4], "p": rec.parameters, **b}
+    stalled = a2.solver(**args)
+    assert not certify(cert, stalled, args, dual_tol=1e-8, complementarity_tol=1e-6)[0]
+    y = np.concatenate([np.asarray(stalled[k]).ravel() for k in ("x", "lam_x", "lam_g")])
+    rest = [rec.parameters, b["lbx"], b["ubx"], b["lbg"], b["ubg"], np.zeros(6),
+            np.zeros((chain_module.MAX_PATCHES, 3)), np.zeros(3), rec.parameters[-24:]]
+    subset_first = chain_module.subset_first_function((sub, chain_module.SUBSET_ROWS), a2,
+                                                      cert)
+    outs = [np.asarray(chain_module.retry_function(a2, cert, heights, f)(y, *rest)).ravel()
+            for f in (None, subset_first)]
+    full, through = outs
+    # the subset solve from the stalled point is itself certified, so the retry keeps it
+    k, head = chain_module.SUBSET_ROWS, len(b["lbg"]) - 24
+    rows = ca.Function("rows", [a2.problem["x"], a2.problem["p"]], [a2.problem["g"][head:]])
+    select = np.asarray(chain_module.sole_selection(k)(
+        rows(y[:6], rec.parameters) - b["lbg"][head:]))
+    alone = sub(x0=y[:6], p=np.r_[rec.parameters, select.ravel(order="F")], lbx=b["lbx"],
+                ubx=b["ubx"], lbg=np.r_[b["lbg"][:head], np.zeros(k)],
+                ubg=np.r_[b["ubg"][:head], np.full(k, np.inf)])
+    lam = np.asarray(alone["lam_g"]).ravel()
+    assert certify(cert, {"x": alone["x"], "lam_x": alone["lam_x"],
+                          "lam_g": np.r_[lam[:head], select.T @ lam[head:]]}, args,
+                   dual_tol=1e-8, complementarity_tol=1e-6)[0]
+    np.testing.assert_allclose(np.asarray(alone["x"]).ravel(), through[:6], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(through[:6], full[:6], rtol=0, atol=1e-12)
+    x, lam_x, lam_g = through[:6], through[6:12], through[12:12 + len(b["lbg"])]
+    ok, status = certify(cert, {"x": x, "lam_x": lam_x, "lam_g": lam_g}, args, dual_tol=1e-8,
+                         complementarity_tol=1e-6)
+    assert ok, status
 
 
 def test_sole_selection_picks_the_least_slack_rows():
