@@ -141,7 +141,7 @@ def test_compiled_ipopt_algorithm2(setup):
     from phasewalk.codegen import compiled_ipopt_algorithm2
     from phasewalk.kkt import certify, nlp_certificate
     from phasewalk.trajectory import Algorithm2, algorithm2
-    from phasewalk.trajectory.algorithm2 import replan_ipopt_options
+    from phasewalk.trajectory.solver_options import replan_ipopt_options
 
     problem, biped, nominal = setup
     default = compiled_ipopt_algorithm2(biped)
@@ -177,8 +177,8 @@ def test_replan_ipopt_options_start_at_the_old_solution(setup):
     from phasewalk.codegen import compiled_ipopt_algorithm2
     from phasewalk.kkt import certify, nlp_certificate
     from phasewalk.trajectory import Algorithm2, algorithm2
-    from phasewalk.trajectory.algorithm2 import replan_ipopt_options
-    from phasewalk.trajectory.regenerate import _guesses
+    from phasewalk.trajectory.regeneration import _guesses
+    from phasewalk.trajectory.solver_options import replan_ipopt_options
 
     problem, biped, nominal = setup
     default = compiled_ipopt_algorithm2(biped)
@@ -228,8 +228,8 @@ def test_ipopt_chain_starts_the_next_step_at_the_old_multipliers(setup):
 
     from phasewalk.codegen import compiled_ipopt_algorithm2
     from phasewalk.trajectory import NominalTrajectory
-    from phasewalk.trajectory.algorithm2 import replan_ipopt_options
     from phasewalk.trajectory.chain_ipopt import ipopt_chained
+    from phasewalk.trajectory.solver_options import replan_ipopt_options
 
     problem, biped, nominal = setup
     assert all(r.multipliers is not None and r.multipliers[0].shape == (6,)
@@ -273,8 +273,8 @@ def test_ipopt_chain_gives_the_step_by_step_ipopt_records(setup):
     the step-by-step path's records with the same solvers: references to 1e-9, the same
     statuses."""
     from phasewalk.codegen import compiled_ipopt_algorithm2
-    from phasewalk.trajectory.algorithm2 import replan_ipopt_options
     from phasewalk.trajectory.chain_ipopt import ipopt_chained
+    from phasewalk.trajectory.solver_options import replan_ipopt_options
 
     problem, biped, nominal = setup
     solvers = compiled_ipopt_algorithm2(biped, replan_ipopt_options())
@@ -344,8 +344,8 @@ def test_retry_restarts_through_the_subset_solve(setup):
     from phasewalk.codegen import algorithm2_sqp_options
     from phasewalk.kkt import certify, nlp_certificate
     from phasewalk.trajectory import Algorithm2, algorithm2
-    from phasewalk.trajectory.algorithm2 import sole_subset_problem
-    from phasewalk.trajectory.regenerate import _guesses
+    from phasewalk.trajectory.algorithm2_nlp import sole_subset_problem
+    from phasewalk.trajectory.regeneration import _guesses
 
     problem, biped, nominal = setup
     opts = algorithm2_sqp_options()
@@ -435,7 +435,7 @@ def test_supervisor_with_chains_walks_as_step_by_step(setup, monkeypatch):
 
     problem, biped, _ = setup
     chained = chain_module.chained_algorithm2(biped)
-    regen = sys.modules["phasewalk.trajectory.regenerate"]
+    regen = sys.modules["phasewalk.trajectory.regeneration"]
     calls: list[int] = []
     original = regen.run_chained
 

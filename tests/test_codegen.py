@@ -302,7 +302,7 @@ def test_generated_sqp_certifies_from_the_naive_touchdown(name: str) -> None:
     optimized uneven plan)."""
     from phasewalk.codegen import algorithm2_sqp_options
     from phasewalk.kkt import nlp_certificate
-    from phasewalk.trajectory.algorithm2 import Algorithm2
+    from phasewalk.trajectory.algorithm2_solver import Algorithm2
     from phasewalk.trajectory.reach import terrain_plan
 
     problem = load_problem(PROBLEMS / f"{name}.toml")

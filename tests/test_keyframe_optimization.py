@@ -13,7 +13,7 @@ from phasewalk.model import KNEE, Biped, load_biped
 from phasewalk.planner import Plan, plan
 from phasewalk.problem import Problem
 from phasewalk.trajectory import generate
-from phasewalk.trajectory.algorithm2 import KNEE_MARGIN
+from phasewalk.trajectory.algorithm2_nlp import KNEE_MARGIN
 from phasewalk.trajectory.reach import leg_reach, terrain_plan
 from phasewalk.trajectory.residual import a2_residuals
 

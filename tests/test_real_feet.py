@@ -156,7 +156,7 @@ def test_controls_default_margins() -> None:
 def test_sole_ground_is_off_on_level_ground_and_exact_on_steps() -> None:
     """Level ground needs no sole rows; on a 0.1 m rise the required height is the upper
     patch's once the dilated toe reaches the riser, and the lower patch's before."""
-    from phasewalk.trajectory.algorithm2 import SOLE_REACH_MARGIN
+    from phasewalk.trajectory.algorithm2_nlp import SOLE_REACH_MARGIN
     from phasewalk.trajectory.sole import SoleGround
 
     flat = np.array([[0.0, 0.0], [0.3, 0.0], [0.6, 0.0]])

@@ -205,7 +205,7 @@ def test_auto_strategy_chooses_by_predicted_prospects(case) -> None:
 def test_sole_ankle_x_is_the_swing_curve_at_the_sole_phases() -> None:
     """The sole heights' x_Sw(s_j) (one product with a matrix read off the curve once) equals
     the swing Bézier curve evaluated at each of ``SOLE_PHASES`` (1e-12 m)."""
-    from phasewalk.trajectory.algorithm2 import SOLE_PHASES
+    from phasewalk.trajectory.algorithm2_nlp import SOLE_PHASES
     from phasewalk.trajectory.bezier_polynomials import bezier
     from phasewalk.trajectory.curves import swing_control_points
     from phasewalk.trajectory.curves import CLEARANCE_WINDOW
@@ -233,7 +233,7 @@ def test_replanned_steps_start_from_the_old_solution_and_reach_the_cold_fixed_po
     same sole heights, and those heights are the solution's own (the fixed point holds)."""
     import sys
 
-    from phasewalk.trajectory.algorithm2 import SOLE_PHASES
+    from phasewalk.trajectory.algorithm2_nlp import SOLE_PHASES
     from phasewalk.trajectory.curves import CLEARANCE_WINDOW
     from phasewalk.trajectory.sole import SoleGround
 
@@ -242,7 +242,7 @@ def test_replanned_steps_start_from_the_old_solution_and_reach_the_cold_fixed_po
     res = solve_replan(p, problem.planner, problem.replanning, t, state, step=3,
                        swing_foot=nom.at(t)[0][6:9])
     fast = regenerate(nom, res.plan, biped, from_step=3, steps=2)
-    module = sys.modules["phasewalk.trajectory.regenerate"]
+    module = sys.modules["phasewalk.trajectory.regeneration"]
     monkeypatch.setattr(module, "_guesses", lambda nominal: {})
     cold = regenerate(nom, res.plan, biped, from_step=3, steps=2)
     n = len(SOLE_PHASES)
@@ -311,7 +311,7 @@ def test_completed_steps_start_at_the_naive_touchdown_and_reach_the_cold_solutio
     from phasewalk.codegen import algorithm2_sqp_options
     from phasewalk.problem import Stance
     from phasewalk.trajectory import algorithm2
-    from phasewalk.trajectory.algorithm2 import Algorithm2
+    from phasewalk.trajectory.algorithm2_solver import Algorithm2
 
     problem, biped, p, nom = case
     s3 = next(s for s in p.steps if s.index == 3)

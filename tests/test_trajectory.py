@@ -15,7 +15,7 @@ from phasewalk.planner import Plan, plan
 from phasewalk.planner.keyframes import plan_from_state
 from phasewalk.problem import HipReference, Problem, Trajectory
 from phasewalk.sim.mjcf import terrain_boxes
-from phasewalk.trajectory.algorithm2 import SOLE_PHASES
+from phasewalk.trajectory.algorithm2_nlp import SOLE_PHASES
 from phasewalk.trajectory import (
     CLEARANCE_WINDOW,
     LIFT_OFF_TOLERANCE,
@@ -334,7 +334,7 @@ def test_rise_window_drops_by_half_the_rise(biped: Biped, nominals: dict,
     window shapes only the swing's path. Step 2 rises 0.05 m over the 0.1 m stance patch,
     where the sole rows hold the ankle: its swing stays (30.9 m/s² both)."""
     import phasewalk.trajectory.clearance as clearance_module
-    from phasewalk.trajectory.algorithm2 import PARAMETERS
+    from phasewalk.trajectory.algorithm2_nlp import PARAMETERS
     from phasewalk.trajectory.sole import peak_vertical_acceleration
 
     problem, nom, _ = nominals["uneven"]

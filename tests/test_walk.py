@@ -194,7 +194,7 @@ def test_uneven_lift_off_violations_stay_within_algorithm2_tolerance(
         uneven_assumed: Walk) -> None:
     """On uneven ground Algorithm 2 lets the next swing start at −LIFT_OFF_TOLERANCE (1 mm/s):
     the impact checks report those touchdowns, with the trailing ankle's velocity no lower."""
-    from phasewalk.trajectory.algorithm2 import LIFT_OFF_TOLERANCE
+    from phasewalk.trajectory.algorithm2_nlp import LIFT_OFF_TOLERANCE
 
     found = [e for e in uneven_assumed.result.events_of(EventKind.CONTACT_VIOLATION)
              if "impact:" in e.text]

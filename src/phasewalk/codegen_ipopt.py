@@ -69,7 +69,7 @@ def compiled_ipopt_algorithm2(biped: Biped, options: Mapping[str, Any] | None = 
         biped: The robot.
         options: IPOPT options of the solvers (they live on the solver Function, i.e. on the
             returned objects); None for Algorithm 2's defaults, e.g.
-            :func:`~phasewalk.trajectory.algorithm2.replan_ipopt_options` for a re-plan.
+            :func:`~phasewalk.trajectory.solver_options.replan_ipopt_options` for a re-plan.
 
     Returns:
         Per stance an :class:`~phasewalk.trajectory.Algorithm2` whose solver is the compiled

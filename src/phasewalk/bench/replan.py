@@ -57,7 +57,7 @@ from phasewalk.sim.walk import (
     prepared_controller,
 )
 from phasewalk.trajectory import NominalTrajectory, algorithm2, complete, generate, regenerate
-from phasewalk.trajectory.algorithm2 import Algorithm2
+from phasewalk.trajectory.algorithm2_solver import Algorithm2
 
 __all__ = ["suite"]
 

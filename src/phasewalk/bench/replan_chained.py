@@ -11,9 +11,10 @@ from phasewalk.bench.core import Row, Timing
 from phasewalk.model import Biped
 from phasewalk.problem import Stance
 from phasewalk.sim.replan_record import Solvers
-from phasewalk.trajectory.algorithm2 import Algorithm2, replan_ipopt_options
+from phasewalk.trajectory.algorithm2_solver import Algorithm2
 from phasewalk.trajectory.chain import ChainedAlgorithm2, chained_algorithm2
 from phasewalk.trajectory.chain_ipopt import ipopt_chained
+from phasewalk.trajectory.solver_options import replan_ipopt_options
 
 __all__ = ["chained_rows", "ipopt_rows"]
 

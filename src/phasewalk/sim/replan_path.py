@@ -66,7 +66,7 @@ from phasewalk.sim.reference import Retarget, StepReference, TickState
 from phasewalk.sim.replan_record import Pending, ReplanRecord, Solvers
 from phasewalk.sim.result import Event, EventKind
 from phasewalk.trajectory import NominalTrajectory, algorithm2, complete, regenerate
-from phasewalk.trajectory.algorithm2 import Algorithm2
+from phasewalk.trajectory.algorithm2_solver import Algorithm2
 from phasewalk.trajectory.chain import ChainedAlgorithm2
 
 __all__ = ["AUTO_CANDIDATES", "FIRST_STEPS", "FULL_CHECKS", "ReplanPath"]

@@ -4,14 +4,12 @@
 gives p(t), ṗ(t), p̈(t) of Eq. 20; :func:`regenerate` re-plans from a step on.
 """
 
-from phasewalk.trajectory.algorithm2 import (
-    LIFT_OFF_TOLERANCE,
-    PARAMETERS,
+from phasewalk.trajectory.algorithm2_nlp import LIFT_OFF_TOLERANCE, PARAMETERS
+from phasewalk.trajectory.algorithm2_solver import (
     Algorithm2,
     StepSolution,
     Touchdown,
     algorithm2,
-    default_options,
 )
 from phasewalk.trajectory.bezier_polynomials import (
     bernstein,
@@ -36,7 +34,8 @@ from phasewalk.trajectory.nominal import (
     initial_swing_foot,
     step_outputs,
 )
-from phasewalk.trajectory.regenerate import complete, regenerate
+from phasewalk.trajectory.regeneration import complete, regenerate
+from phasewalk.trajectory.solver_options import default_options
 
 __all__ = [
     "CLEARANCE_WINDOW",

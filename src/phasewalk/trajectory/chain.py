@@ -1,6 +1,6 @@
 r"""Consecutive Algorithm 2 steps in one native call: a re-plan's steps without Python between.
 
-A re-plan regenerates steps k, k+1, … (:mod:`phasewalk.trajectory.regenerate`); step k+1's
+A re-plan regenerates steps k, k+1, … (:mod:`phasewalk.trajectory.regeneration`); step k+1's
 NLP depends on step k's solution only through its lift-off swing velocity ṽ_Sw,k (an entry of
 its parameter vector, and the start of its sole-clearance heights), everything else comes from
 the plan. :func:`chain_function` is one ``casadi.Function`` whose graph chains, for n steps of
@@ -36,14 +36,13 @@ from phasewalk.kkt import nlp_certificate
 from phasewalk.model import Biped
 from phasewalk.model.ik import leg_geometry
 from phasewalk.problem import Stance, Trajectory
-from phasewalk.trajectory.algorithm2 import (
+from phasewalk.trajectory.algorithm2_nlp import (
     PARAMETERS,
     SOLE_PHASES,
     SOLE_REACH_MARGIN,
-    Algorithm2,
-    algorithm2,
     sole_subset_problem,
 )
+from phasewalk.trajectory.algorithm2_solver import Algorithm2, algorithm2
 from phasewalk.trajectory.chain_solve import (
     _FAR,
     _N_SOLE,

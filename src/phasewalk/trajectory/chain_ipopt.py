@@ -24,7 +24,7 @@ from phasewalk.buffered import BufferedFunction
 from phasewalk.kkt import nlp_certificate
 from phasewalk.model import Biped
 from phasewalk.problem import Stance
-from phasewalk.trajectory.algorithm2 import Algorithm2
+from phasewalk.trajectory.algorithm2_solver import Algorithm2
 from phasewalk.trajectory.chain import (
     _LIFT_V,
     _N_CURVES,

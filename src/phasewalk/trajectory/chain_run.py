@@ -20,11 +20,8 @@ from phasewalk.kkt import certify
 from phasewalk.model import Biped
 from phasewalk.planner import Plan
 from phasewalk.problem import Trajectory
-from phasewalk.trajectory.algorithm2 import (
-    REACH_PHASES,
-    SOLE_PHASES,
-    Touchdown,
-)
+from phasewalk.trajectory.algorithm2_nlp import REACH_PHASES, SOLE_PHASES
+from phasewalk.trajectory.algorithm2_solver import Touchdown
 from phasewalk.trajectory.chain import (
     _N_CURVES,
     _N_EVAL,

@@ -2,7 +2,7 @@
 and the step-by-step path's retries, as generatable Functions.
 
 From its old solution a step first solves the NLP with only the sole rows of least slack there
-(:func:`~phasewalk.trajectory.algorithm2.sole_subset_problem`, :func:`subset_first_function`),
+(:func:`~phasewalk.trajectory.algorithm2_nlp.sole_subset_problem`, :func:`subset_first_function`),
 kept when the full NLP's KKT certificate accepts it; then, as ``Algorithm2.solve`` and the
 sole heights' fixed point do, an uncertified solve restarts from its iterate (through the
 same subset-first solve, from that iterate) and a solution
@@ -14,7 +14,8 @@ from __future__ import annotations
 
 import casadi as ca
 
-from phasewalk.trajectory.algorithm2 import SOLE_PHASES, Algorithm2
+from phasewalk.trajectory.algorithm2_nlp import SOLE_PHASES
+from phasewalk.trajectory.algorithm2_solver import Algorithm2
 
 __all__ = ["MAX_PATCHES", "SUBSET_ROWS", "retry_function", "sole_selection",
            "subset_first_function"]

@@ -41,10 +41,8 @@ from phasewalk.model import Biped
 from phasewalk.model.posture import com_offset as model_com_offset
 from phasewalk.planner import Plan, StepPlan, pipm
 from phasewalk.problem import HipReference, Stance, Trajectory
-from phasewalk.trajectory.algorithm2 import (
-    PARAMETERS,
-    REACH_PHASES,
-    SOLE_PHASES,
+from phasewalk.trajectory.algorithm2_nlp import PARAMETERS, REACH_PHASES, SOLE_PHASES
+from phasewalk.trajectory.algorithm2_solver import (
     Algorithm2,
     SolverChoice,
     StepSolution,

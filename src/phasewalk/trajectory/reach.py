@@ -21,7 +21,7 @@ from phasewalk.model.posture import com_offset as model_com_offset
 from phasewalk.planner.keyframe_optimization import KeyframeResult, LegReach, optimize_keyframes
 from phasewalk.planner.keyframes import Keyframes, Plan, plan_keyframes
 from phasewalk.problem import HipReference, Problem, Stance, Trajectory
-from phasewalk.trajectory.algorithm2 import KNEE_MARGIN
+from phasewalk.trajectory.algorithm2_nlp import KNEE_MARGIN
 
 __all__ = ["TerrainPlan", "leg_reach", "terrain_plan"]
 

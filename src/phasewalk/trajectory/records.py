@@ -18,7 +18,7 @@ import numpy as np
 from phasewalk.exceptions import TrajectoryError
 from phasewalk.planner import Plan, StepPlan
 from phasewalk.problem import Stance, Trajectory
-from phasewalk.trajectory.algorithm2 import Touchdown
+from phasewalk.trajectory.algorithm2_solver import Touchdown
 from phasewalk.trajectory.output_functions import WINDOW_EDGE, step_outputs
 
 __all__ = ["NominalTrajectory", "StepRecord"]

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from phasewalk.trajectory.algorithm2 import PARAMETERS
+from phasewalk.trajectory.algorithm2_nlp import PARAMETERS
 from phasewalk.trajectory.nominal import NominalTrajectory, StepRecord
 
 __all__ = ["A2Residual", "a2_residual", "a2_residuals"]

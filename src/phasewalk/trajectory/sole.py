@@ -47,7 +47,7 @@ import casadi as ca
 import numpy as np
 
 from phasewalk.exceptions import TrajectoryError, UnreachableError
-from phasewalk.trajectory.algorithm2 import SOLE_PHASES, SOLE_RAMP, SOLE_REACH_MARGIN
+from phasewalk.trajectory.algorithm2_nlp import SOLE_PHASES, SOLE_RAMP, SOLE_REACH_MARGIN
 from phasewalk.trajectory.bezier_polynomials import bezier
 from phasewalk.trajectory.curves import SWING_ADVANCE, swing_control_points
 

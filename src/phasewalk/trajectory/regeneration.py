@@ -18,7 +18,7 @@ from phasewalk.exceptions import PhasewalkError
 from phasewalk.model import Biped
 from phasewalk.planner import Plan
 from phasewalk.problem import Trajectory
-from phasewalk.trajectory.algorithm2 import SolverChoice, Touchdown
+from phasewalk.trajectory.algorithm2_solver import SolverChoice, Touchdown
 from phasewalk.trajectory.chain import ChainedAlgorithm2
 from phasewalk.trajectory.chain_run import run_chained
 from phasewalk.trajectory.nominal import NominalTrajectory, StepRecord, _ground, _run
@@ -117,7 +117,7 @@ def _multipliers(nominal: NominalTrajectory) -> dict[int, tuple[np.ndarray, np.n
     """The multipliers (lam_x, lam_g) of a trajectory's solutions, by index, where its records
     keep them: with the solutions of :func:`_guesses` the primal-dual start of a solver that
     takes one (IPOPT with ``warm_start_init_point``, e.g.
-    :func:`~phasewalk.trajectory.algorithm2.replan_ipopt_options`)."""
+    :func:`~phasewalk.trajectory.solver_options.replan_ipopt_options`)."""
     return {r.index: r.multipliers for r in nominal.steps if r.multipliers is not None}
 
 
