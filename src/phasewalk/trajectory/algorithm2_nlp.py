@@ -61,9 +61,9 @@ from typing import Any, TypeVar
 import casadi as ca
 import numpy as np
 
-from phasewalk.exceptions import ProblemError
 from phasewalk.model import KNEE, Biped, BipedFrame
 from phasewalk.model.ik import leg_geometry
+from phasewalk.packing import Layout, entries, layout_size, pack, unpack
 from phasewalk.problem import Stance, Trajectory
 from phasewalk.trajectory.bezier_polynomials import bezier
 from phasewalk.trajectory.curves import (
@@ -75,10 +75,10 @@ from phasewalk.trajectory.curves import (
     swing_control_points,
 )
 
-__all__ = ["CONSTRAINT_NAMES", "KNEE_MARGIN", "LIFT_OFF_TOLERANCE", "N_PARAMETERS",
-           "N_X", "PARAMETERS", "REACH_PHASES", "SHAPE_WEIGHT", "SOLE_PHASES", "SOLE_RAMP",
-           "SOLE_REACH_MARGIN", "build_problem", "constraint_bounds", "pack_parameters",
-           "parameter_entries", "sole_subset_problem", "unpack_parameters"]
+__all__ = ["CONSTRAINT_NAMES", "EVALUATION", "KNEE_MARGIN", "LIFT_OFF_TOLERANCE", "N_G",
+           "N_PARAMETERS", "N_X", "PARAMETERS", "REACH_PHASES", "SHAPE_WEIGHT", "SOLE_PHASES",
+           "SOLE_RAMP", "SOLE_REACH_MARGIN", "build_problem", "constraint_bounds",
+           "pack_parameters", "parameter_entries", "sole_subset_problem", "unpack_parameters"]
 
 LIFT_OFF_TOLERANCE = 1e-3
 """ϵ: how fast the lifting (old stance) ankle may move down right after the impact [m/s]."""
@@ -98,7 +98,7 @@ SOLE_REACH_MARGIN = 0.005
 """How far beyond the sole's toe and heel the terrain profile is dilated [m]."""
 _NO_TERRAIN = {"sole_heights": np.full(len(SOLE_PHASES), -1e3), "swing_advance": SWING_ADVANCE}
 
-PARAMETERS: tuple[tuple[str, int], ...] = (
+PARAMETERS: Layout = (
     ("com_position", 3), ("com_velocity", 3), ("next_com_velocity", 3), ("stance_ankle", 3),
     ("landing", 3), ("lift_off", 3), ("lift_off_velocity", 3), ("duration", 1),
     ("clear_height", 1), ("hip_samples", 3 * len(REACH_PHASES)), ("clearance_window", 2),
@@ -114,7 +114,7 @@ nominal hip p_CoM,k − δ at the phases ``REACH_PHASES`` [m] (3 each), the clea
 between P_1 and P_5 [-] (default ``SWING_ADVANCE``, see :mod:`phasewalk.trajectory.curves`;
 last but one), the heights h_j the ankle must keep at ``SOLE_PHASES``
 for the sole to clear the ground [m] (default −1000: no ground; last)."""
-N_PARAMETERS = sum(n for _, n in PARAMETERS)
+N_PARAMETERS = layout_size(PARAMETERS)
 """Size of the parameter vector p."""
 
 N_X = 6
@@ -131,8 +131,17 @@ CONSTRAINT_NAMES: tuple[str, ...] = tuple(
     + [f"sole clearance at s = {s:.2f} (m above the terrain profile)"
        for s in SOLE_PHASES])
 """What each row of the constraint vector g is, in order (for a failed solve's message)."""
+N_G = len(CONSTRAINT_NAMES)
+"""Size of the constraint vector g."""
+
+EVALUATION: Layout = (("residual", 1), ("post_velocity", 9), ("impulse", 3), ("q", 12),
+                      ("v_minus", 12), ("v_plus", 12))
+"""The outputs of :func:`build_problem`'s evaluation, in order, as one vector: ‖ṽ_H −
+ṗ_CoM,k+1(ζ_k)‖ [m/s], (ṽ_H, ṽ_Tr, ṽ_Sw) [m/s, rad/s, m/s], Λ [N·s], θ⁻ [m, rad], θ̇⁻ and
+θ̇⁺ [m/s, rad/s]."""
 
 _Vector = TypeVar("_Vector", np.ndarray, ca.SX, ca.MX)
+
 
 
 def parameter_entries(name: str) -> slice:
@@ -141,18 +150,12 @@ def parameter_entries(name: str) -> slice:
     Raises:
         ValueError: If :data:`PARAMETERS` has no entry ``name``.
     """
-    names = [n for n, _ in PARAMETERS]
-    i = sum(n for _, n in PARAMETERS[:names.index(name)])
-    return slice(i, i + PARAMETERS[names.index(name)][1])
+    return entries(PARAMETERS, name)
 
 
 def unpack_parameters(p: _Vector) -> dict[str, _Vector]:
     """The named entries of a parameter vector p (numpy, SX or MX), by :data:`PARAMETERS`."""
-    named, i = {}, 0
-    for name, size in PARAMETERS:
-        named[name] = p[i:i + size]
-        i += size
-    return named
+    return unpack(PARAMETERS, p)
 
 
 def pack_parameters(**values: Any) -> np.ndarray:
@@ -163,18 +166,8 @@ def pack_parameters(**values: Any) -> np.ndarray:
     Raises:
         ProblemError: If an entry is missing or has the wrong size.
     """
-    values = {"clearance_window": CLEARANCE_WINDOW, **_NO_TERRAIN, **values}
-    parts = []
-    for name, size in PARAMETERS:
-        if name not in values:
-            raise ProblemError(f"Algorithm2.parameters {name}", None,
-                               f"must be given ({size} entries)")
-        v = np.atleast_1d(np.asarray(values[name], dtype=float)).ravel()
-        if v.size != size:
-            raise ProblemError(f"Algorithm2.parameters {name}", v.tolist(),
-                               f"must have {size} entries")
-        parts.append(v)
-    return np.concatenate(parts)
+    return pack(PARAMETERS, {"clearance_window": CLEARANCE_WINDOW, **_NO_TERRAIN, **values},
+                "Algorithm2.parameters")
 
 
 def constraint_bounds(settings: Trajectory) -> dict[str, np.ndarray]:
@@ -263,8 +256,7 @@ def build_problem(biped: Biped, stance: Stance) -> tuple[dict[str, ca.SX], ca.Fu
     problem = {"x": x, "p": p, "f": f, "g": g}
     evaluate = ca.Function(f"algorithm2_eval_{stance.value}", [x, p],
                            [ca.norm_2(err), post, impulse, q, v_minus, v_plus],
-                           ["x", "p"], ["residual", "post_velocity", "impulse", "q", "v_minus",
-                                        "v_plus"])
+                           ["x", "p"], [n for n, _ in EVALUATION])
     return problem, evaluate
 
 

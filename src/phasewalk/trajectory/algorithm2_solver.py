@@ -3,10 +3,10 @@ with a solver, solved per step.
 
 :func:`algorithm2` builds the NLP once per robot and stance; :attr:`Algorithm2.problem` is
 the ``nlpsol`` problem dict so another plugin (``sqpmethod`` + ``qrqp``, fatrop) can be
-swapped in, and :meth:`Algorithm2.with_solver` (or ``algorithm2(..., solver=<Function>)``) takes any solver
-Function of the same signature, e.g. a generated twin (``casadi.external``). Such a solver
-reports no statistics; its solutions are accepted by a KKT certificate
-(:func:`phasewalk.codegen.certify`).
+swapped in, and :meth:`Algorithm2.with_solver` (or ``algorithm2(..., solver=<Function>)``)
+takes any solver Function of the same signature, e.g. a generated twin
+(``casadi.external``). Such a solver reports no statistics; its solutions are accepted by a
+KKT certificate (:func:`phasewalk.codegen.certify`).
 """
 
 from __future__ import annotations

@@ -35,11 +35,16 @@ import numpy as np
 from phasewalk.kkt import nlp_certificate
 from phasewalk.model import Biped
 from phasewalk.model.ik import leg_geometry
+from phasewalk.packing import Layout, layout_size, unpack
 from phasewalk.problem import Stance, Trajectory
 from phasewalk.trajectory.algorithm2_nlp import (
-    PARAMETERS,
+    EVALUATION,
+    N_G,
+    N_PARAMETERS,
+    N_X,
     SOLE_PHASES,
     SOLE_REACH_MARGIN,
+    parameter_entries,
     sole_subset_problem,
 )
 from phasewalk.trajectory.algorithm2_solver import Algorithm2, algorithm2
@@ -63,31 +68,46 @@ from phasewalk.trajectory.output_functions import (
 )
 from phasewalk.trajectory.sole import _RAMP, _ankle_x_matrix, ground_patches
 
-__all__ = ["CHAIN_LENGTHS", "MAX_PATCHES", "SUBSET_ROWS", "ChainedAlgorithm2",
+__all__ = ["CHAIN_LENGTHS", "MAX_PATCHES", "STEP_INPUTS", "STEP_OUTPUTS", "SUBSET_ROWS",
+           "TAIL_INPUTS", "ChainedAlgorithm2",
            "chain_function", "chained_algorithm2", "reach_function", "retry_function",
            "sole_heights_function", "sole_selection", "subset_first_function"]
 
 CHAIN_LENGTHS = (1, 2, 3)
 """Numbers of consecutive steps one generated call solves (per starting stance); a longer
 run of steps is split into calls of the longest that fits."""
-_N_P = sum(n for _, n in PARAMETERS)
-_N_EVAL = 1 + 9 + 3 + 12 + 12 + 12  # residual, post velocity, impulse, q, v⁻, v⁺
-_N_REF = sum(n for _, n in STEP_REFERENCE)
+_N_P = N_PARAMETERS
+_N_EVAL = layout_size(EVALUATION)
+_N_REF = layout_size(STEP_REFERENCE)
 _N_CURVES = 21 + 18  # the swing's and the trunk's control points
-# x, p, evaluation, KKT residuals, heights kept, curves, reach certainly kept
-_N_OUT = 6 + _N_P + _N_EVAL + 3 + 1 + _N_CURVES + 1
-# p, x0, v0, sole data, θ, trunk start and rate, t_p − t_start, whether x0 is the old solution
-_N_STEP = _N_P + 6 + 3 + _N_SOLE + _N_REF + 6 + 1 + 1
+
+STEP_INPUTS: Layout = (
+    ("p", _N_P), ("x0", N_X), ("v0", 3), ("sole", _N_SOLE), ("theta", _N_REF),
+    ("trunk0", 3), ("trunk_rate", 3), ("tp", 1), ("at_old", 1),
+)
+"""A chain's inputs per step (:func:`chain_function`): the parameter vector p, x0, the sole
+heights' start velocity v⁰ [m/s], the sole data (has_sole, lift x [m], lift ẋ [m/s], landing
+x [m], T [s], has_window), θ_k (``STEP_REFERENCE``, the curves' entries unread), the trunk's
+start angles [rad] and rates [rad/s], t_p − ζ_{k−1} [s], 1 when x0 is the old solution."""
+TAIL_INPUTS: Layout = (
+    ("patches", 3 * MAX_PATCHES), ("consts", 3), ("lbx", N_X), ("ubx", N_X), ("lbg", N_G),
+    ("ubg", N_G),
+)
+"""A chain's inputs after its steps': the ground patches (``MAX_PATCHES``×3, column-major)
+[m], (R [m], c [m], ankle clearance [m]) and the NLP's bounds."""
+STEP_OUTPUTS: Layout = (
+    ("x", N_X), ("p", _N_P), ("evaluation", _N_EVAL), ("certificate", 3), ("kept", 1),
+    ("curves", _N_CURVES), ("reach", 1),
+)
+"""A chain's outputs per step: x, p, the evaluation (``EVALUATION``), the KKT residuals
+(primal, dual, complementarity), 1 when the step keeps its sole heights, the swing's and the
+trunk's control points (21 + 18, column-major) [m, rad], 1 when its swing is certainly within
+reach."""
+_N_OUT = layout_size(STEP_OUTPUTS)
+_N_STEP = layout_size(STEP_INPUTS)
 _REACH_SAMPLES = 11  # as nominal._check_reach
 
-
-def _entries(name: str) -> slice:
-    names = [n for n, _ in PARAMETERS]
-    i = sum(n for _, n in PARAMETERS[:names.index(name)])
-    return slice(i, i + PARAMETERS[names.index(name)][1])
-
-
-_LIFT_V, _SOLE = _entries("lift_off_velocity"), _entries("sole_heights")
+_LIFT_V, _SOLE = parameter_entries("lift_off_velocity"), parameter_entries("sole_heights")
 
 
 def sole_heights_function() -> ca.Function:
@@ -176,29 +196,17 @@ def chain_function(biped: Biped, first: Stance, n: int, solvers: Mapping[Stance,
             pass), as the step-by-step path does (:func:`retry_function`).
 
     Returns:
-        Function with one input ``inputs`` (dense: per step p (68), x0 (6), the fixed point's
-        start velocity (3), the sole data (6), θ_k without its curves (``STEP_REFERENCE``,
-        the curves' entries unread), the trunk's start angles and rates (6; the first step's,
-        the later ones' come from the impacts), t_p − ζ_{k−1} (1), 1 when x0 is the step's
-        old solution (1; ``subsets``); then the patches
-        (``MAX_PATCHES``×3, column-major), (R, c, ankle clearance), lbx, ubx, lbg, ubg) and
-        one output ``outputs`` (per step x (6), p (68), the evaluation (49), the KKT
-        residuals (3), 1 when the step keeps its sole heights, the swing's and the trunk's
-        control points (21 + 18, column-major), and 1 when its swing is certainly within
-        reach (:func:`reach_function`)).
+        Function with one input ``inputs`` (dense: per step :data:`STEP_INPUTS`, whose θ_k
+        curve entries are unread, whose trunk start and rates are read for the first step
+        only (the later ones' come from the impacts) and whose ``at_old`` is read with
+        ``subsets`` only; then :data:`TAIL_INPUTS`) and one output ``outputs`` (per step
+        :data:`STEP_OUTPUTS`, its reach entry :func:`reach_function`'s).
     """
-    per = _N_STEP
-    a0 = solvers[first]
-    ng = a0.problem["g"].numel()
-    size = n * per + 3 * MAX_PATCHES + 3 + 12 + 2 * ng
-    inp = ca.MX.sym("inputs", size)
-    o = n * per
-    patches = ca.reshape(inp[o:o + 3 * MAX_PATCHES], MAX_PATCHES, 3)
-    o += 3 * MAX_PATCHES
-    consts = inp[o:o + 3]
-    o += 3
-    lbx, ubx = inp[o:o + 6], inp[o + 6:o + 12]
-    lbg, ubg = inp[o + 12:o + 12 + ng], inp[o + 12 + ng:o + 12 + 2 * ng]
+    ng = solvers[first].problem["g"].numel()
+    inp = ca.MX.sym("inputs", n * _N_STEP + layout_size(TAIL_INPUTS))
+    tail = unpack(TAIL_INPUTS, inp, n * _N_STEP)
+    patches = ca.reshape(tail["patches"], MAX_PATCHES, 3)
+    consts, lbx, ubx, lbg, ubg = (tail[k] for k in ("consts", "lbx", "ubx", "lbg", "ubg"))
     outs, lift_v, trunk_rate = [], None, None
     stance = first
     heights = sole_heights_function()
@@ -213,15 +221,9 @@ def chain_function(biped: Biped, first: Stance, n: int, solvers: Mapping[Stance,
                for st in Stance} if retry else None
     for j in range(n):
         a2 = solvers[stance]
-        b = j * per
-        p = inp[b:b + _N_P]
-        x0 = inp[b + _N_P:b + _N_P + 6]
-        v0 = inp[b + _N_P + 6:b + _N_P + 9]
-        c = b + _N_P + 9
-        sole = inp[c:c + _N_SOLE]
-        theta = inp[c + _N_SOLE:c + _N_SOLE + _N_REF]
-        c += _N_SOLE + _N_REF
-        trunk0, trunk_v, tp, at_old = inp[c:c + 3], inp[c + 3:c + 6], inp[c + 6], inp[c + 7]
+        step = unpack(STEP_INPUTS, inp, j * _N_STEP)
+        p, x0, v0, sole, theta = (step[k] for k in ("p", "x0", "v0", "sole", "theta"))
+        trunk0, trunk_v, tp, at_old = (step[k] for k in ("trunk0", "trunk_rate", "tp", "at_old"))
         if lift_v is not None:
             p = ca.vertcat(p[:_LIFT_V.start], lift_v, p[_LIFT_V.stop:])
             sole = ca.vertcat(sole[:2], lift_v[0], sole[3:])
@@ -245,7 +247,7 @@ def chain_function(biped: Biped, first: Stance, n: int, solvers: Mapping[Stance,
         cert = certs[stance](x, p, lam_x, lam_g, lbx, ubx, lbg, ubg)
         h1 = heights(x[0], sole, patches, consts)
         kept = ca.if_else(sole[0], ca.mmin(h1 == h0), 1)
-        pv = _entries
+        pv = parameter_entries
         swing, trunk = curves(p[pv("lift_off")], p[pv("lift_off_velocity")], p[pv("landing")],
                               x[:3], x[3:], p[pv("duration")], trunk0, trunk_v, tp,
                               p[pv("swing_advance")])

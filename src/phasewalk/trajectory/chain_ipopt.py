@@ -23,21 +23,21 @@ import numpy as np
 from phasewalk.buffered import BufferedFunction
 from phasewalk.kkt import nlp_certificate
 from phasewalk.model import Biped
+from phasewalk.packing import pack, unpack
 from phasewalk.problem import Stance
+from phasewalk.trajectory.algorithm2_nlp import parameter_entries
 from phasewalk.trajectory.algorithm2_solver import Algorithm2
 from phasewalk.trajectory.chain import (
     _LIFT_V,
     _N_CURVES,
     _N_OUT,
-    _N_P,
-    _N_REF,
-    _N_SOLE,
     _N_STEP,
     _SOLE,
     CHAIN_LENGTHS,
-    MAX_PATCHES,
+    STEP_INPUTS,
+    STEP_OUTPUTS,
+    TAIL_INPUTS,
     ChainedAlgorithm2,
-    _entries,
     reach_function,
     sole_heights_function,
 )
@@ -45,8 +45,8 @@ from phasewalk.trajectory.output_functions import step_curve_points
 
 __all__ = ["IpoptChain", "ipopt_chained"]
 
-_LIFT, _LANDING = _entries("lift_off"), _entries("landing")
-_DURATION, _ADVANCE = _entries("duration"), _entries("swing_advance")
+_LIFT, _LANDING = parameter_entries("lift_off"), parameter_entries("landing")
+_DURATION, _ADVANCE = parameter_entries("duration"), parameter_entries("swing_advance")
 
 
 class IpoptChain:
@@ -96,26 +96,18 @@ class IpoptChain:
         ``starts``: per step the multipliers (lam_x, lam_g) that start its solve with x0 (an
         old solution's, for IPOPT's primal-dual warm start), or None (none for any step)."""
         inp = np.asarray(inputs, dtype=float).ravel()
-        ng = self.solvers[self.first].problem["g"].numel()
-        o = self.n * _N_STEP
-        patches = inp[o:o + 3 * MAX_PATCHES]
-        consts = inp[o + 3 * MAX_PATCHES:o + 3 * MAX_PATCHES + 3]
-        o += 3 * MAX_PATCHES + 3
-        bounds = {"lbx": inp[o:o + 6], "ubx": inp[o + 6:o + 12],
-                  "lbg": inp[o + 12:o + 12 + ng], "ubg": inp[o + 12 + ng:o + 12 + 2 * ng]}
+        tail = unpack(TAIL_INPUTS, inp, self.n * _N_STEP)
+        patches, consts = tail["patches"], tail["consts"]
+        bounds = {k: tail[k] for k in ("lbx", "ubx", "lbg", "ubg")}
         out = np.zeros(self.n * _N_OUT)
         self.statuses, self.iterations, self.multipliers = [], [], []
         lift_v = trunk_rate = None
         stance = self.first
         for j in range(self.n):
-            b = j * _N_STEP
-            p = inp[b:b + _N_P].copy()
-            x0, v0 = inp[b + _N_P:b + _N_P + 6], inp[b + _N_P + 6:b + _N_P + 9]
-            c = b + _N_P + 9
-            sole = inp[c:c + _N_SOLE].copy()
-            theta = inp[c + _N_SOLE:c + _N_SOLE + _N_REF].copy()
-            c += _N_SOLE + _N_REF
-            trunk0, trunk_v, tp = inp[c:c + 3], inp[c + 3:c + 6], float(inp[c + 6])
+            step = unpack(STEP_INPUTS, inp, j * _N_STEP)
+            p, sole, theta = step["p"].copy(), step["sole"].copy(), step["theta"].copy()
+            x0, v0 = step["x0"], step["v0"]
+            trunk0, trunk_v, tp = step["trunk0"], step["trunk_rate"], float(step["tp"][0])
             if lift_v is not None:
                 p[_LIFT_V], sole[2] = lift_v, lift_v[0]
                 trunk0, trunk_v = np.zeros(3), trunk_rate
@@ -146,8 +138,10 @@ class IpoptChain:
             curves = np.r_[swing.ravel(order="F"), trunk.ravel(order="F")]
             theta[-_N_CURVES:] = curves
             (reach,) = self._reach[stance](theta)
-            out[j * _N_OUT:(j + 1) * _N_OUT] = np.concatenate(
-                [x, p, *ev, *cert, [kept], curves, reach])
+            out[j * _N_OUT:(j + 1) * _N_OUT] = pack(STEP_OUTPUTS, {
+                "x": x, "p": p, "evaluation": np.concatenate(ev),
+                "certificate": np.concatenate(cert), "kept": kept, "curves": curves,
+                "reach": reach}, "IpoptChain output")
             if cert[0][0] == np.inf:  # the later steps are not read (run_chained stops here)
                 break
             lift_v, trunk_rate = ev[1][6:9], ev[1][3:6]

@@ -18,21 +18,21 @@ from phasewalk.buffered import call_once as _call
 from phasewalk.exceptions import UnreachableError
 from phasewalk.kkt import certify
 from phasewalk.model import Biped
+from phasewalk.packing import pack, unpack
 from phasewalk.planner import Plan
 from phasewalk.problem import Trajectory
-from phasewalk.trajectory.algorithm2_nlp import REACH_PHASES, SOLE_PHASES
+from phasewalk.trajectory.algorithm2_nlp import EVALUATION, REACH_PHASES, pack_parameters
 from phasewalk.trajectory.algorithm2_solver import Touchdown
 from phasewalk.trajectory.chain import (
     _N_CURVES,
-    _N_EVAL,
     _N_OUT,
-    _N_P,
+    STEP_INPUTS,
+    STEP_OUTPUTS,
     ChainedAlgorithm2,
 )
 from phasewalk.trajectory.chain_ipopt import IpoptChain
 from phasewalk.trajectory.chain_solve import _STATIONARITY_TOL
 from phasewalk.trajectory.clearance import step_clearance
-from phasewalk.trajectory.curves import SWING_ADVANCE
 from phasewalk.trajectory.nominal import (
     StepRecord,
     _check_reach,
@@ -46,18 +46,16 @@ from phasewalk.trajectory.output_functions import com_samples
 
 __all__ = ["run_chained"]
 
-# Algorithm2.parameters' defaults of its last entries, swing_advance and sole_heights
-_TAIL = np.r_[SWING_ADVANCE, np.full(len(SOLE_PHASES), -1e3)]
-
 
 def _pack_step(plan: Plan, i: int, biped: Biped, settings: Trajectory, offset: np.ndarray,
                lift: np.ndarray, lift_v: np.ndarray, partial_lift: tuple[float, float] | None,
                patches: np.ndarray
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
-    """Plan step i's parameter vector p, sole data and θ_k without its curves, landing
-    foothold, target velocity and t_p − ζ_{k−1}, as ``nominal._run`` packs them (``lift_v``
-    the lift-off swing velocity, a placeholder for a chained step after the first, whose
-    chain fills in its predecessor's)."""
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
+    """Plan step i's parameter vector p, sole data, θ_k without its curves (the entries
+    ``p``, ``sole``, ``theta`` of ``STEP_INPUTS``), landing foothold, target velocity and
+    t_p − ζ_{k−1}, as ``nominal._run`` packs them (``lift_v`` the lift-off swing velocity, a
+    placeholder for a chained step after the first, whose chain fills in its
+    predecessor's)."""
     s = plan.steps[i]
     landing = _landing_foot(plan, i)
     sw = np.array(s.switch_state)
@@ -73,19 +71,19 @@ def _pack_step(plan: Plan, i: int, biped: Biped, settings: Trajectory, offset: n
     has_sole = under.size > 0 and np.ptp(under) != 0.0
     if has_sole and aware:
         clear = aware_window_height(float(lift[2]), float(landing[2])) + settings.clearance
-    # Algorithm2.parameters' vector, packed in PARAMETERS' order without its checks (every
-    # entry here has its size by construction; tests/test_chain.py compares the two)
     hips = com_samples(s, [s.t_start + ph * s.duration for ph in REACH_PHASES]) - offset
-    p = np.concatenate([sw, target, s.foot, landing, lift, lift_v,
-                        [s.duration, clear], hips.ravel(), window,
-                        [settings.max_touchdown_slope], _TAIL])
+    p = pack_parameters(com_position=sw[:3], com_velocity=sw[3:], next_com_velocity=target,
+                        stance_ankle=s.foot, landing=landing, lift_off=lift,
+                        lift_off_velocity=lift_v, duration=s.duration, clear_height=clear,
+                        hip_samples=hips, clearance_window=window,
+                        touchdown_slope=settings.max_touchdown_slope)
     data = np.array([1.0 if has_sole else 0.0, lift[0], lift_v[0], landing[0], s.duration,
                      1.0 if aware else 0.0])
     tp = settings.upright_fraction * (s.t_end - s.t_start)
     x = s.start_state
     theta = np.concatenate([[s.t_start, s.t_end, s.t_start + tp, x[0], x[1], x[3], x[4],
                              s.omega], s.foot, s.surface, offset, np.zeros(_N_CURVES)])
-    return p, np.concatenate([data, theta]), landing, target, tp
+    return p, data, theta, landing, target, tp
 
 
 def run_chained(chained: ChainedAlgorithm2, plan: Plan, biped: Biped, settings: Trajectory,
@@ -132,14 +130,16 @@ def run_chained(chained: ChainedAlgorithm2, plan: Plan, biped: Biped, settings: 
             s = plan.steps[j]
             step_lift = lift if j == i else np.array(plan.steps[j - 1].foot)
             partial = first_lift if j == start else None
-            p, data, landing, target, tp = _pack_step(plan, j, biped, settings, offset,
-                                                      step_lift,
-                                                      lift_v if j == i else np.zeros(3),
-                                                      partial, patches)
+            p, sole, theta, landing, target, tp = _pack_step(
+                plan, j, biped, settings, offset, step_lift, lift_v if j == i else np.zeros(3),
+                partial, patches)
             guess = guesses[s.index]
             at_guess = guess_velocities is None or j - start < guess_velocities
             x0 = guess if at_guess else np.r_[cold_v, guess[3:]]
-            packed += [p, x0, guess[:3], data, trunk0, trunk_v, [tp, 1.0 if at_guess else 0.0]]
+            packed.append(pack(STEP_INPUTS, {
+                "p": p, "x0": x0, "v0": guess[:3], "sole": sole, "theta": theta,
+                "trunk0": trunk0, "trunk_rate": trunk_v, "tp": tp,
+                "at_old": 1.0 if at_guess else 0.0}, "chain inputs"))
             meta.append((landing, target))
             starts.append(guess_multipliers.get(s.index) if at_guess and partial is None
                           and guess_multipliers else None)
@@ -168,10 +168,9 @@ def _record(plan: Plan, j: int, biped: Biped, settings: Trajectory, offset: np.n
     accepted (uncertified, its sole heights not kept, or its swing out of reach);
     ``status``: the solver's own status to record (else the certificate's), ``multipliers``
     its multipliers (lam_x, lam_g)."""
-    x, p = o[:6], o[6:6 + _N_P]
-    e = o[6 + _N_P:6 + _N_P + _N_EVAL]
-    c = 6 + _N_P + _N_EVAL
-    primal, dual, comp, kept = o[c:c + 4]
+    out = unpack(STEP_OUTPUTS, o)
+    x, p, e = out["x"], out["p"], unpack(EVALUATION, out["evaluation"])
+    (primal, dual, comp), (kept,) = out["certificate"], out["kept"]
     ok, cert_status = certify(lambda *_: (primal, dual, comp), {"x": None, "lam_x": None,
                                                          "lam_g": None},
                          {k: None for k in ("p", "lbx", "ubx", "lbg", "ubg")},
@@ -180,15 +179,15 @@ def _record(plan: Plan, j: int, biped: Biped, settings: Trajectory, offset: np.n
         return None
     status = status if status is not None else cert_status
     s = plan.steps[j]
-    curves = o[c + 4:c + 4 + _N_CURVES]
+    curves = out["curves"]
     rec = StepRecord(s.index, s.stance, s.t_start, s.t_end,
                      s.t_start + settings.upright_fraction * (s.t_end - s.t_start),
                      np.array(s.foot), landing, curves[:21].reshape((3, 7), order="F"),
                      curves[21:].reshape((3, 6), order="F"), x[:3].copy(), target,
-                     e[1:10].copy(), float(e[0]), e[10:13].copy(), e[13:25].copy(),
-                     e[25:37].copy(), e[37:49].copy(), touchdown, status, offset, p.copy(), s,
-                     multipliers)
-    if o[c + 4 + _N_CURVES] != 1.0:  # not certainly within reach: the exact check decides
+                     e["post_velocity"].copy(), float(e["residual"][0]), e["impulse"].copy(),
+                     e["q"].copy(), e["v_minus"].copy(), e["v_plus"].copy(), touchdown, status,
+                     offset, p.copy(), s, multipliers)
+    if out["reach"][0] != 1.0:  # not certainly within reach: the exact check decides
         try:
             _check_reach(biped, rec)
         except UnreachableError:

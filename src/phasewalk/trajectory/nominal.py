@@ -41,7 +41,7 @@ from phasewalk.model import Biped
 from phasewalk.model.posture import com_offset as model_com_offset
 from phasewalk.planner import Plan, StepPlan, pipm
 from phasewalk.problem import HipReference, Stance, Trajectory
-from phasewalk.trajectory.algorithm2_nlp import PARAMETERS, REACH_PHASES, SOLE_PHASES
+from phasewalk.trajectory.algorithm2_nlp import REACH_PHASES, SOLE_PHASES, parameter_entries
 from phasewalk.trajectory.algorithm2_solver import (
     Algorithm2,
     SolverChoice,
@@ -91,14 +91,7 @@ limit is kept only if no other solves. 0 (off): 0.2 rad was measured worse (±0.
 rough terrains 25 against 28 of the same 33 walks)."""
 
 
-def _entries(name: str) -> slice:
-    """The entries of Algorithm 2's parameter vector p named ``name``."""
-    names = [n for n, _ in PARAMETERS]
-    i = sum(n for _, n in PARAMETERS[:names.index(name)])
-    return slice(i, i + PARAMETERS[names.index(name)][1])
-
-
-_ADVANCE, _SLOPE = _entries("swing_advance"), _entries("touchdown_slope")
+_ADVANCE, _SLOPE = parameter_entries("swing_advance"), parameter_entries("touchdown_slope")
 
 
 def initial_swing_foot(plan: Plan) -> np.ndarray:

@@ -14,22 +14,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from phasewalk.trajectory.algorithm2_nlp import PARAMETERS
+from phasewalk.trajectory.algorithm2_nlp import parameter_entries
 from phasewalk.trajectory.nominal import NominalTrajectory, StepRecord
 
 __all__ = ["A2Residual", "a2_residual", "a2_residuals"]
 
 
-def _slice(name: str) -> slice:
-    i = 0
-    for n, size in PARAMETERS:
-        if n == name:
-            return slice(i, i + size)
-        i += size
-    raise KeyError(name)  # pragma: no cover - PARAMETERS names it
-
-
-_COM_VELOCITY = _slice("com_velocity")
+_COM_VELOCITY = parameter_entries("com_velocity")
 
 
 @dataclass(frozen=True, slots=True)
