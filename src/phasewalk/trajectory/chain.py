@@ -52,6 +52,8 @@ from phasewalk.trajectory.chain_solve import (
     _FAR,
     _N_SOLE,
     MAX_PATCHES,
+    RETRIED,
+    SOLVED,
     SUBSET_ROWS,
     retry_function,
     sole_selection,
@@ -202,7 +204,6 @@ def chain_function(biped: Biped, first: Stance, n: int, solvers: Mapping[Stance,
         ``subsets`` only; then :data:`TAIL_INPUTS`) and one output ``outputs`` (per step
         :data:`STEP_OUTPUTS`, its reach entry :func:`reach_function`'s).
     """
-    ng = solvers[first].problem["g"].numel()
     inp = ca.MX.sym("inputs", n * _N_STEP + layout_size(TAIL_INPUTS))
     tail = unpack(TAIL_INPUTS, inp, n * _N_STEP)
     patches = ca.reshape(tail["patches"], MAX_PATCHES, 3)
@@ -234,15 +235,14 @@ def chain_function(biped: Biped, first: Stance, n: int, solvers: Mapping[Stance,
             sol = a2.solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
             x, lam_x, lam_g = sol["x"], sol["lam_x"], sol["lam_g"]
         else:
-            both = firsts[stance](x0, p, lbx, ubx, lbg, ubg, at_old)
-            x, lam_x, lam_g = both[:6], both[6:12], both[12:]
+            both = unpack(SOLVED, firsts[stance](x0, p, lbx, ubx, lbg, ubg, at_old))
+            x, lam_x, lam_g = both["x"], both["lam_x"], both["lam_g"]
         if retries is not None:
             # Algorithm2.solve's restart, then the sole heights' second pass (both only when
             # needed; retry_function)
-            y = retries[stance](ca.vertcat(x, lam_x, lam_g), p, lbx, ubx, lbg, ubg, sole,
-                                patches, consts, h0)
-            x, lam_x, lam_g = y[:6], y[6:12], y[12:12 + ng]
-            p, h0 = y[12 + ng:12 + ng + _N_P], y[12 + ng + _N_P:]
+            y = unpack(RETRIED, retries[stance](ca.vertcat(x, lam_x, lam_g), p, lbx, ubx, lbg,
+                                                ubg, sole, patches, consts, h0))
+            x, lam_x, lam_g, p, h0 = (y[k] for k in ("x", "lam_x", "lam_g", "p", "h"))
         ev = a2.evaluate(x, p)
         cert = certs[stance](x, p, lam_x, lam_g, lbx, ubx, lbg, ubg)
         h1 = heights(x[0], sole, patches, consts)

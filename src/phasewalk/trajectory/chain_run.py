@@ -22,7 +22,7 @@ from phasewalk.packing import pack, unpack
 from phasewalk.planner import Plan
 from phasewalk.problem import Trajectory
 from phasewalk.trajectory.algorithm2_nlp import EVALUATION, REACH_PHASES, pack_parameters
-from phasewalk.trajectory.algorithm2_solver import Touchdown
+from phasewalk.trajectory.algorithm2_solver import _STATIONARITY_TOL, Touchdown
 from phasewalk.trajectory.chain import (
     _N_CURVES,
     _N_OUT,
@@ -31,7 +31,6 @@ from phasewalk.trajectory.chain import (
     ChainedAlgorithm2,
 )
 from phasewalk.trajectory.chain_ipopt import IpoptChain
-from phasewalk.trajectory.chain_solve import _STATIONARITY_TOL
 from phasewalk.trajectory.clearance import step_clearance
 from phasewalk.trajectory.nominal import (
     StepRecord,

@@ -14,11 +14,12 @@ from __future__ import annotations
 
 import casadi as ca
 
-from phasewalk.trajectory.algorithm2_nlp import SOLE_PHASES
-from phasewalk.trajectory.algorithm2_solver import Algorithm2
+from phasewalk.packing import Layout
+from phasewalk.trajectory.algorithm2_nlp import N_G, N_PARAMETERS, N_X, SOLE_PHASES
+from phasewalk.trajectory.algorithm2_solver import _STATIONARITY_TOL, Algorithm2
 
-__all__ = ["MAX_PATCHES", "SUBSET_ROWS", "retry_function", "sole_selection",
-           "subset_first_function"]
+__all__ = ["MAX_PATCHES", "RETRIED", "SOLVED", "SUBSET_ROWS", "retry_function",
+           "sole_selection", "subset_first_function"]
 
 MAX_PATCHES = 24
 """Ground patches the generated heights take (padded); a ground with more is not chained."""
@@ -29,8 +30,13 @@ solves (symbolic sqpmethod): k = 2–6 all give points the full NLP's certificat
 (the 30th fails with all rows too), 0.88–0.97 against 1.40 ms per solve, the same points to
 2.3e-10."""
 
+SOLVED: Layout = (("x", N_X), ("lam_x", N_X), ("lam_g", N_G))
+"""The output of :func:`subset_first_function`: a step's x and multipliers λ_x, λ_g."""
+RETRIED: Layout = (*SOLVED, ("p", N_PARAMETERS), ("h", len(SOLE_PHASES)))
+"""The output of :func:`retry_function`: :data:`SOLVED`, then the step's p and sole heights
+[m]."""
+
 _N_SOLE = 6  # has_sole, lift x, lift ẋ, landing x, T, has_window
-_STATIONARITY_TOL = 1e-8  # as Algorithm2.solve for a solver without statistics
 _FAR = 1e9  # [m] stands for ±inf in the generated patches
 
 
