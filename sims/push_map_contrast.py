@@ -46,7 +46,7 @@ def main() -> int:
     problem = load_problem(PROBLEM)
     dirs = tuple(Direction(d) for d in args.directions.split(",") if d)
     off_cfg = PushMapConfig(steps=(3,), phases=args.phases, strategies=(Strategy.OFF,),
-                            directions=(Direction.X, Direction.Y), max_speed=1.0, tol=args.tol)
+                            directions=dirs, max_speed=1.0, tol=args.tol)
     meta = {"sweep": "push", "problem": problem_to_dict(problem.replace(push=None)),
             "config": off_cfg.to_dict()}
     off_store = RunStore.open(args.off, meta, _PUSH_GROWABLE)

@@ -57,6 +57,7 @@ class AdoptionRule:
     score_gain: float = 0.0
     compare: bool = True
     sole_joint_margin: bool = False
+    contact_veto: bool = True
 
     def veto(self, new: Prospect, new_refs: Prospect, keep: Prospect, keep_refs: Prospect,
              on_sole: bool = False) -> str | None:
@@ -74,6 +75,14 @@ class AdoptionRule:
         if on_sole and self.sole_joint_margin and new.joint_margin < keep.joint_margin:
             return (f"on the sole, it takes a joint within {new.joint_margin:.3f} rad of its "
                     f"limit, closer than the plan in effect ({keep.joint_margin:.3f} rad)")
+        extra = new_refs.contact_shortfall - keep_refs.contact_shortfall
+        if self.contact_veto and extra > new_refs.sole_capture:
+            return (f"in step k the sole cannot give what its references ask (up to "
+                    f"{new_refs.contact_ratio:.3g} times its centre-of-pressure and friction "
+                    f"limits; inf: the foot would pull on the ground): a CoM velocity error of "
+                    f"{new_refs.contact_shortfall:.3f} m/s (the plan in effect's "
+                    f"{keep_refs.contact_shortfall:.3f}), more than the "
+                    f"{new_refs.sole_capture:.3f} m/s the sole can stop")
         if new_refs.torque_ratio > max(self.torque_veto, keep_refs.torque_ratio):
             return (f"its references demand {new_refs.torque_ratio:.1f} times a joint's torque "
                     f"limit (the plan in effect's {keep_refs.torque_ratio:.2f})")

@@ -73,6 +73,23 @@ class Prospect:
         reach: How long the predicted motion stays within the legs' reach from t [s] (inf
             when it does over the whole window; the margins then cover that part only).
         torque_ratio: Largest |τ_i| / τ_max,i of the hip/knee joints [-].
+        contact_ratio: Largest demand on the stance contact over step k before its landing,
+            relative to what the ``enforced`` sole gives: max(|CoP_x| / (L/2 − m_x),
+            |CoP_y| / (W/2 − m_y), ‖f_xy‖ / (μ f_z)), inf where f_z ≤ 0 (the foot would have
+            to pull on the ground) [-]. Above 1 the controller cannot realize the outputs'
+            accelerations and their error grows instead.
+        contact_shortfall: What the sole cannot give of that demand over step k before its
+            landing, as the CoM velocity error it leaves: ∫ (ΔM_x + ΔM_y) / (m h) +
+            (ΔF_z + ΔF_xy) / m dt, with ΔM the ankle moments beyond the sole's centre of
+            pressure (about the CoM height h above the ankle), ΔF_z the pull (−f_z) the
+            ground cannot give and ΔF_xy the force beyond the friction cone [m/s].
+        sole_capture: The largest CoM velocity error the sole's centre of pressure can still
+            stop in step k, ω (W/2 − m_y): a divergent-component error Δv/ω within the
+            sole's lateral reach (the smaller half size) [m/s].
+        landing_drift: The position error the shortfall leaves at step k's landing, its
+            velocity error integrated over the step [m]; the pre-impact pose is checked with
+            the hip moved this far along each leg (a pose out of reach then ends
+            :attr:`reach` at the landing).
     """
 
     joint_margin: float
@@ -82,6 +99,10 @@ class Prospect:
     until: float
     reach: float = np.inf
     torque_ratio: float = 0.0
+    contact_ratio: float = 0.0
+    contact_shortfall: float = 0.0
+    sole_capture: float = np.inf
+    landing_drift: float = 0.0
 
     def better_than(self, other: Prospect) -> bool:
         """Longer within reach, or as long and a higher :attr:`score`."""
@@ -102,7 +123,9 @@ class Prospect:
         reach = "" if not np.isfinite(self.reach) else f"out of reach after {self.reach:.3f} s, "
         return (f"{reach}score {self.score:.3g} (joints {self.joint_margin:.3g} rad, CoP "
                 f"{1e3 * self.cop_margin:.1f} mm, friction {self.friction_margin:.3g} N, "
-                f"torque {self.torque_margin:.3g} N·m)")
+                f"torque {self.torque_margin:.3g} N·m; contact {self.contact_ratio:.3g}, "
+                f"shortfall {self.contact_shortfall:.3f} m/s, landing drift "
+                f"{1e3 * self.landing_drift:.1f} mm)")
 
 
 def prediction_sample(biped: Biped, stance: Stance) -> ca.Function:
@@ -266,7 +289,8 @@ def predict(biped: Biped, control: Control, plan: Plan, reference: Reference, st
             t: float, q: np.ndarray, v: np.ndarray, horizon: int,
             com_offset: np.ndarray | None = None, rollout: bool = True,
             error: bool = True, cop_reach: tuple[float, float] = (0.0, 0.0),
-            functions: PredictionFunctions | None = None) -> Prospect:
+            functions: PredictionFunctions | None = None,
+            trace: list[tuple[int, np.ndarray, np.ndarray]] | None = None) -> Prospect:
     """The prospects of tracking ``plan``'s references from (q, v) at t over steps
     ``step`` .. ``step + horizon`` (module docstring).
 
@@ -291,6 +315,8 @@ def predict(biped: Biped, control: Control, plan: Plan, reference: Reference, st
             flow.
         functions: What the samples are evaluated with (e.g. generated twins); None: the
             symbolic Functions kept on the robot.
+        trace: If given, (step index, sample times (n), samples (36×n: q, v, τ, τ_ankle, f))
+            of every step evaluated are appended to it (diagnostics).
     """
     steps = [s for s in plan.steps if step <= s.index <= step + horizon]
     cur = steps[0]
@@ -303,6 +329,13 @@ def predict(biped: Biped, control: Control, plan: Plan, reference: Reference, st
     com = np.r_[np.asarray(q[0:3], float) + delta, np.asarray(v[0:3], float)]
     joint, cop, fric, torque, ratio = np.inf, np.inf, np.inf, np.inf, 0.0
     lim = biped.foot
+    sole = (lim.length / 2 - control.cop_margin[0], lim.width / 2 - control.cop_margin[1])
+    contact, short, drift = 0.0, 0.0, 0.0
+    capture = cur.omega * sole[1]
+
+    def fn1(stance: Stance) -> ca.Function:
+        return (_wrench_function(biped, stance, 1) if functions is None
+                else functions(stance, 1))
     # without the sole's law the roll-out is the plain flow: carried from step to step here
     # (what _rollout computes from t for every step again)
     point_flow = not np.any(np.asarray(cop_reach, float))
@@ -334,11 +367,14 @@ def predict(biped: Biped, control: Control, plan: Plan, reference: Reference, st
         fn = (_wrench_function(biped, s.stance, n) if functions is None
               else functions(s.stance, n))
         out = np.asarray(fn(p, dp, ddp, np.asarray(s.foot)))
+        if trace is not None:
+            trace.append((s.index, ts.copy(), out.copy()))
         bad = ~np.all(np.isfinite(out), axis=0)
         if bad.any():
             first_bad = int(np.argmax(bad))
             if first_bad == 0:
-                return Prospect(joint, cop, fric, torque, s.t_end, float(ts[0] - t), ratio)
+                return Prospect(joint, cop, fric, torque, s.t_end, float(ts[0] - t), ratio,
+                                contact, short, capture, drift)
             out, ts = out[:, :first_bad], ts[:first_bad]
         qq, tau, ta, f = out[6:12], out[24:30], out[30:33], out[33:36]
         joint = min(joint, float(np.min(np.minimum(qq - biped.joint_lower[:, None],
@@ -352,6 +388,66 @@ def predict(biped: Biped, control: Control, plan: Plan, reference: Reference, st
         fric = min(fric, float(np.min(control.friction * fz - np.hypot(f[0], f[1]))))
         torque = min(torque, float(np.min(biped.torque_limit[:, None] - np.abs(tau))))
         ratio = max(ratio, float(np.max(np.abs(tau) / biped.torque_limit[:, None])))
+        if s is cur:
+            # the demand before the landing (the last sample is the pre-impact instant)
+            n_in = out.shape[1] - (0 if bad.any() else 1)
+            contact = _contact_ratio(ta[:, :n_in], f[:, :n_in], sole, control.friction)
+            height = out[2, :n_in] + delta[2] - float(s.foot[2])
+            short, drift = _shortfall(ts[:n_in], ta[:, :n_in], f[:, :n_in], sole,
+                                      control.friction, biped.mass, height)
+            if not bad.any() and drift > 0.0 and not _lands_within_reach(
+                    fn1(s.stance), p[:, -1], dp[:, -1], ddp[:, -1], np.asarray(s.foot), drift):
+                return Prospect(joint, cop, fric, torque, s.t_end, float(ts[-1] - t), ratio,
+                                contact, short, capture, drift)
         if bad.any():
-            return Prospect(joint, cop, fric, torque, s.t_end, float(ts[-1] - t), ratio)
-    return Prospect(joint, cop, fric, torque, steps[-1].t_end, np.inf, ratio)
+            return Prospect(joint, cop, fric, torque, s.t_end, float(ts[-1] - t), ratio,
+                            contact, short, capture, drift)
+    return Prospect(joint, cop, fric, torque, steps[-1].t_end, np.inf, ratio, contact, short,
+                    capture, drift)
+
+
+def _lands_within_reach(fn: ca.Function, p: np.ndarray, dp: np.ndarray, ddp: np.ndarray,
+                        ankle: np.ndarray, drift: float) -> bool:
+    """Whether step k's pre-impact pose (outputs p, ṗ, p̈ (9), stance ankle (3)) is still
+    within the legs' reach with the hip moved ``drift`` [m] away from the landing ankle (along
+    the leg, the worst direction for its reach), and away from the stance ankle."""
+    hip, swing = p[0:3], p[6:9]
+    for end in (swing, ankle):
+        leg = hip - end
+        moved = p.copy()
+        moved[0:3] = hip + drift * leg / max(float(np.linalg.norm(leg)), 1e-9)
+        if not np.all(np.isfinite(np.asarray(fn(moved[:, None], dp[:, None], ddp[:, None],
+                                                ankle)))):
+            return False
+    return True
+
+
+def _shortfall(ts: np.ndarray, ankle: np.ndarray, f: np.ndarray, sole: tuple[float, float],
+               friction: float, mass: float, height: np.ndarray) -> tuple[float, float]:
+    """:attr:`Prospect.contact_shortfall` [m/s] and :attr:`Prospect.landing_drift` [m] of
+    samples at times ts (n) of the ankle torque (3×n), the contact force (3×n) and the CoM
+    height above the ankle (n)."""
+    if len(ts) < 2:
+        return 0.0, 0.0
+    fz = f[2]
+    up = np.maximum(fz, 0.0)
+    moment = (np.maximum(np.abs(ankle[0]) - sole[1] * up, 0.0)
+              + np.maximum(np.abs(ankle[1]) - sole[0] * up, 0.0))
+    force = np.maximum(-fz, 0.0) + np.maximum(np.hypot(f[0], f[1]) - friction * up, 0.0)
+    rate = moment / (mass * np.maximum(height, 1e-3)) + force / mass
+    vel = np.r_[0.0, np.cumsum(0.5 * (rate[1:] + rate[:-1]) * np.diff(ts))]
+    return float(vel[-1]), float(np.sum(0.5 * (vel[1:] + vel[:-1]) * np.diff(ts)))
+
+
+def _contact_ratio(ankle: np.ndarray, f: np.ndarray, sole: tuple[float, float],
+                   friction: float) -> float:
+    """The largest demand on the stance contact (:attr:`Prospect.contact_ratio`) of samples
+    of the ankle torque (3×n, about x, y, z) and the contact force (3×n) [-]."""
+    if f.shape[1] == 0:
+        return 0.0
+    fz = f[2]
+    if np.any(fz <= 0.0):
+        return float("inf")
+    return float(np.max(np.maximum.reduce([np.abs(ankle[1]) / fz / sole[0],
+                                           np.abs(ankle[0]) / fz / sole[1],
+                                           np.hypot(f[0], f[1]) / (friction * fz)])))

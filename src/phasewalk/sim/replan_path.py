@@ -296,14 +296,20 @@ class ReplanPath:
 
     def _chosen(self, found: tuple[Candidate, NominalTrajectory, StepReference], new: Prospect,
                 keep: Prospect, reasons: list[str], rest: list[str], tried: int,
-                total: int) -> tuple[Candidate, NominalTrajectory, StepReference]:
-        """Record the adopted candidate's choice text and numbers; return it."""
+                total: int, refs: tuple[Prospect, Prospect]
+                ) -> tuple[Candidate, NominalTrajectory, StepReference]:
+        """Record the adopted candidate's choice text and numbers (``refs``: its and the plan
+        in effect's references alone); return it."""
         self.last_prospects = (keep, new)
         self.last_choice = (f"{found[0].name}, {new.text()} (the plan in effect: {keep.text()})"
                             + (f"; not {'; '.join(reasons)}" if reasons else "")
                             + (f"; not checked: {', '.join(rest)}" if rest else ""))
         self.last_data = {**_prospect_data(new, keep), "checked": float(tried),
-                          "candidates": float(total)}
+                          "candidates": float(total),
+                          "contact_new": refs[0].contact_ratio,
+                          "contact_keep": refs[1].contact_ratio,
+                          "shortfall_new": refs[0].contact_shortfall,
+                          "shortfall_keep": refs[1].contact_shortfall}
         return found
 
     def _cop_reach(self) -> tuple[float, float] | None:
@@ -369,7 +375,7 @@ class ReplanPath:
                   if self.problem.replanning.strategy is ReplanStrategy.AUTO
                   else [[], [c for _, _, c in ranked]])
         for exhaustive, stage in zip((True, False), stages, strict=True):
-            stage_best: tuple[Candidate, Prospect, tuple] | None = None
+            stage_best: tuple[Candidate, Prospect, tuple, Prospect] | None = None
             for n, cand in enumerate(stage):
                 if not exhaustive and n >= FULL_CHECKS:
                     reasons.append(f"not checked: {', '.join(c.name for c in stage[n:])}")
@@ -395,20 +401,20 @@ class ReplanPath:
                         if stage_best is not None:
                             reasons.append(f"{stage_best[0].name}: predicted "
                                            f"{stage_best[1].text()}")
-                        stage_best = (cand, new, found)
+                        stage_best = (cand, new, found, new_d)
                     else:
                         reasons.append(f"{cand.name}: predicted {new.text()}")
                     continue
                 if rule.adopt(new, keep):
                     rest = [c.name for c in stage[n + 1:]]
                     return self._chosen(found, new, keep, reasons, rest, tried,
-                                        len(ranked)), tried
+                                        len(ranked), (new_d, keep_d)), tried
                 reasons.append(f"{cand.name}: predicted {new.text()}")
             if stage_best is not None:
                 if rule.adopt(stage_best[1], keep):
                     rest = [c.name for c in stages[1]]
                     return self._chosen(stage_best[2], stage_best[1], keep, reasons, rest,
-                                        tried, len(ranked)), tried
+                                        tried, len(ranked), (stage_best[3], keep_d)), tried
                 reasons.append(f"{stage_best[0].name}: predicted {stage_best[1].text()}")
         if not tried:
             return None, 0
