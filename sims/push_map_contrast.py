@@ -8,6 +8,7 @@ on the grid. Prints both maps side by side and the comparison.
 
     python sims/push_map_contrast.py [--off runs/push_map.json] [--out runs/push_map_kf.json]
         [--strategy keyframe] [--phases 8] [--tol 0.01] [--directions x,y] [--workers 1]
+        [--trigger detection]
 
 A map started with fewer directions grows when run again with more (finished probes kept).
 """
@@ -15,10 +16,11 @@ A map started with fewer directions grows when run again with more (finished pro
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
-from phasewalk.problem import load_problem, problem_to_dict
+from phasewalk.problem import ReplanTrigger, load_problem, problem_to_dict
 from phasewalk.robustness.push_map import (
     Direction,
     PushMap,
@@ -42,6 +44,8 @@ def main() -> int:
     ap.add_argument("--tol", type=float, default=0.01)
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--directions", default="x,y", help="of x,y")
+    ap.add_argument("--trigger", default="", help="replanning.trigger of the re-planning map "
+                    "(default the problem's)")
     args = ap.parse_args()
     problem = load_problem(PROBLEM)
     dirs = tuple(Direction(d) for d in args.directions.split(",") if d)
@@ -54,6 +58,9 @@ def main() -> int:
     off = PushMap(off.problem, off_cfg, tuple(c for c in off.cells if c.direction in dirs),
                   off.simulations)
     st = Strategy(args.strategy)
+    if args.trigger:  # the re-planning map's only (the off map does not re-plan)
+        problem = problem.replace(replanning=dataclasses.replace(
+            problem.replanning, trigger=ReplanTrigger(args.trigger)))
     cfg = PushMapConfig(steps=(3,), phases=args.phases, strategies=(st,), directions=dirs,
                         max_speed=1.0, tol=args.tol)
     meta_kf = {"sweep": "push-started", "problem": problem_to_dict(problem.replace(push=None)),
