@@ -3,9 +3,12 @@ r"""When a candidate re-plan is adopted over the plan in effect (``replanning.ad
 
 Two kinds of test, both on the prospects predicted from the measured state:
 
-* vetoes (:meth:`AdoptionRule.veto`), each a reason with its numbers: the candidate's references
-  alone demand more than ``torque_veto`` times a hip/knee torque limit (and more than the plan
-  in effect's); it takes a joint within ``joint_scale`` of its limit while the plan in effect
+* vetoes (:meth:`AdoptionRule.veto`), each a reason with its numbers: in step k (the hand-over)
+  the candidate's references alone ask the stance sole for more than it gives, leaving a CoM
+  velocity error (``Prospect.contact_shortfall``) larger than the plan in effect's by more
+  than the sole can still stop, ω (W/2 − m_y) (``Prospect.sole_capture``); they demand more
+  than ``torque_veto`` times a hip/knee torque limit (and more than the plan in effect's); it
+  takes a joint within ``joint_scale`` of its limit while the plan in effect
   does not come as close; its own predicted CoM leaves the legs' reach with a joint within
   ``joint_scale`` of its limit (no clean prospect to switch to);
 * the comparison (:meth:`AdoptionRule.adopt`): of the candidates that pass, the best (longer
@@ -44,6 +47,9 @@ class AdoptionRule:
         score_gain: How much higher its score must be when both stay within reach [-].
         compare: False: adopt the best candidate that passes the vetoes without comparing it
             with the plan in effect (for calibration only).
+        contact_veto: Veto a candidate whose references leave more of the sole's shortfall
+            than the plan in effect's by more than the sole can stop (module docstring;
+            README, *What the sole cannot give*).
         sole_joint_margin: Veto a candidate planned on the sole that takes a joint closer to
             its limit than the plan in effect (measured, not the default; README, *Re-plans on
             the sole*: at their off limits the walks of three lateral push-map cells then reach

@@ -17,7 +17,12 @@ of the robot over the steps the re-plan changes (k .. k+H):
   they need, M v̇ + h = Sᵀ τ + J_ωᵀ τ_ankle + J_pᵀ f;
 * the margins: the smallest distance of a joint to its limit [rad], the smallest centre of
   pressure margin of the sole (L/2 − |CoP_x|, W/2 − |CoP_y|) [m], the friction margin
-  μ f_z − ‖f_xy‖ [N] and the hip/knee torque margin [N·m].
+  μ f_z − ‖f_xy‖ [N] and the hip/knee torque margin [N·m];
+* what the ``enforced`` sole cannot give of the contact wrench over step k (where a re-plan's
+  references take over from those in effect): as the CoM velocity error it leaves
+  (:attr:`Prospect.contact_shortfall`) and, integrated once more, the position error at the
+  landing (:attr:`Prospect.landing_drift`), with which step k's pre-impact pose is checked
+  for reach again (the hip moved that far along each leg).
 
 :attr:`Prospect.score` folds them into one number (each margin over its scale; the smallest):
 the plan whose references ask the least of the robot's limits where it matters most. All
