@@ -21,6 +21,7 @@ import sys
 from pathlib import Path
 
 from phasewalk.problem import ReplanTrigger, load_problem, problem_to_dict
+from phasewalk.robustness.command import _PUSH_GROWABLE
 from phasewalk.robustness.push_map import (
     Direction,
     PushMap,
@@ -28,7 +29,6 @@ from phasewalk.robustness.push_map import (
     Strategy,
     push_map,
 )
-from phasewalk.robustness.command import _PUSH_GROWABLE
 from phasewalk.robustness.runs import RunStore
 
 PROBLEM = Path(__file__).resolve().parents[1] / "problems" / "push_recovery.toml"

@@ -1,4 +1,4 @@
-"""What the sole cannot give of a prediction's contact demand (sim/prospects.py, issue 21).
+"""What the sole cannot give of a prediction's contact demand (sim/contact_demand.py, issue 21).
 
 The adoption check's predictions ask the stance contact for the wrench tracking the references
 needs; where the ``enforced`` sole cannot give it (a centre of pressure beyond the sole, the
@@ -19,7 +19,8 @@ from phasewalk.model.biped import load_biped
 from phasewalk.model.ik import leg_geometry
 from phasewalk.problem import Stance, load_problem
 from phasewalk.sim.adoption import AdoptionRule
-from phasewalk.sim.prospects import Prospect, _lands_within_reach, _shortfall, _wrench_function
+from phasewalk.sim.contact_demand import contact_shortfall, lands_within_reach
+from phasewalk.sim.prospects import Prospect, _wrench_function
 
 PROBLEM = Path(__file__).resolve().parents[1] / "problems" / "push_recovery.toml"
 G = 9.81
@@ -43,14 +44,14 @@ def test_a_clipped_centre_of_pressure_costs_what_the_pendulum_loses():
     fz = np.full_like(ts, mass * G)
     ankle = np.vstack([demand * fz, np.zeros_like(ts), np.zeros_like(ts)])
     force = np.vstack([np.zeros_like(ts), np.zeros_like(ts), fz])
-    dv, drift = _shortfall(ts, ankle, force, sole, 0.8, mass, np.full_like(ts, h))
+    dv, drift = contact_shortfall(ts, ankle, force, sole, 0.8, mass, np.full_like(ts, h))
     # the CoM at the ankle, at rest: the demanded and the clipped pendulums
     want = _lipm(0.0, 0.0, omega, -demand, tau) - _lipm(0.0, 0.0, omega, -sole[1], tau)
     assert dv == pytest.approx(want[1], rel=0.01)
     assert drift == pytest.approx(want[0], rel=0.01)
     # within the sole: nothing short
     inside = np.vstack([0.05 * fz, np.zeros_like(ts), np.zeros_like(ts)])
-    assert _shortfall(ts, inside, force, sole, 0.8, mass, np.full_like(ts, h)) == (0.0, 0.0)
+    assert contact_shortfall(ts, inside, force, sole, 0.8, mass, np.full_like(ts, h)) == (0.0, 0.0)
 
 
 def test_a_pull_the_ground_cannot_give_is_a_vertical_velocity_error():
@@ -59,7 +60,7 @@ def test_a_pull_the_ground_cannot_give_is_a_vertical_velocity_error():
     mass, tau = 30.0, 0.03
     ts = np.linspace(0.0, tau, 31)
     force = np.vstack([np.zeros_like(ts), np.zeros_like(ts), np.full_like(ts, -200.0)])
-    dv, drift = _shortfall(ts, np.zeros((3, len(ts))), force, (0.09, 0.055), 0.8, mass,
+    dv, drift = contact_shortfall(ts, np.zeros((3, len(ts))), force, (0.09, 0.055), 0.8, mass,
                            np.full_like(ts, 0.7))
     assert dv == pytest.approx(200.0 * tau / mass, rel=1e-9)
     assert drift == pytest.approx(0.5 * 200.0 / mass * tau**2, rel=1e-3)
@@ -84,8 +85,8 @@ def test_a_landing_with_drift_beyond_the_legs_length_is_out_of_reach():
     fn = _wrench_function(biped, stance, 1)
     assert np.all(np.isfinite(np.asarray(fn(p[:, None], zero[:, None], zero[:, None],
                                             stance_ankle))))
-    assert _lands_within_reach(fn, p, zero, zero, stance_ankle, 0.005)
-    assert not _lands_within_reach(fn, p, zero, zero, stance_ankle, 0.015)
+    assert lands_within_reach(fn, p, zero, zero, stance_ankle, 0.005)
+    assert not lands_within_reach(fn, p, zero, zero, stance_ankle, 0.015)
 
 
 def _p(short: float = 0.0, capture: float = 0.25) -> Prospect:

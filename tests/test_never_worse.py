@@ -44,6 +44,8 @@ CELLS = [(6, -0.48, "the sole cannot give"), (4, 0.28, "the sole cannot give")]
 
 @pytest.mark.parametrize("phase, dy, why", CELLS)
 def test_replanning_reaches_the_horizon_at_the_off_limit(problem, phase, dy, why):
+    """With the default re-planning the walk reaches the map's horizon; a re-plan was
+    declined because the sole cannot give what its references ask."""
     walk = _walk(problem, phase, dy, True)
     assert walk.result.outcome.completed, walk.result.outcome.reason
     declined = " ".join(e.text for e in walk.result.events_of(EventKind.REPLAN_FAILED))
@@ -59,6 +61,7 @@ def test_without_replanning_the_walk_reaches_the_horizon(problem, phase, dy, why
 
 @pytest.mark.slow
 def test_without_the_shortfall_veto_the_walk_falls(problem, monkeypatch):
+    """The veto is what keeps the −y walk up (the third pass's fall comes back)."""
     monkeypatch.setattr(adoption, "DEFAULT_RULE", adoption.AdoptionRule(contact_veto=False))
     walk = _walk(problem, 6, -0.48, True)
     assert not walk.result.outcome.completed

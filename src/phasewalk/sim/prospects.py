@@ -44,6 +44,7 @@ from phasewalk.model import Biped
 from phasewalk.model.layout import ACTUATED
 from phasewalk.planner.keyframes import Plan, StepPlan
 from phasewalk.problem import Control, Stance
+from phasewalk.sim.contact_demand import contact_ratio, contact_shortfall, lands_within_reach
 
 __all__ = ["COP_SCALE", "FRICTION_SCALE", "JOINT_SCALE", "TORQUE_SCALE", "PredictionFunctions",
            "Prospect", "generated_samples", "predict", "prediction_sample"]
@@ -396,11 +397,11 @@ def predict(biped: Biped, control: Control, plan: Plan, reference: Reference, st
         if s is cur:
             # the demand before the landing (the last sample is the pre-impact instant)
             n_in = out.shape[1] - (0 if bad.any() else 1)
-            contact = _contact_ratio(ta[:, :n_in], f[:, :n_in], sole, control.friction)
+            contact = contact_ratio(ta[:, :n_in], f[:, :n_in], sole, control.friction)
             height = out[2, :n_in] + delta[2] - float(s.foot[2])
-            short, drift = _shortfall(ts[:n_in], ta[:, :n_in], f[:, :n_in], sole,
+            short, drift = contact_shortfall(ts[:n_in], ta[:, :n_in], f[:, :n_in], sole,
                                       control.friction, biped.mass, height)
-            if not bad.any() and drift > 0.0 and not _lands_within_reach(
+            if not bad.any() and drift > 0.0 and not lands_within_reach(
                     fn1(s.stance), p[:, -1], dp[:, -1], ddp[:, -1], np.asarray(s.foot), drift):
                 return Prospect(joint, cop, fric, torque, s.t_end, float(ts[-1] - t), ratio,
                                 contact, short, capture, drift)
@@ -409,50 +410,3 @@ def predict(biped: Biped, control: Control, plan: Plan, reference: Reference, st
                             contact, short, capture, drift)
     return Prospect(joint, cop, fric, torque, steps[-1].t_end, np.inf, ratio, contact, short,
                     capture, drift)
-
-
-def _lands_within_reach(fn: ca.Function, p: np.ndarray, dp: np.ndarray, ddp: np.ndarray,
-                        ankle: np.ndarray, drift: float) -> bool:
-    """Whether step k's pre-impact pose (outputs p, ṗ, p̈ (9), stance ankle (3)) is still
-    within the legs' reach with the hip moved ``drift`` [m] away from the landing ankle (along
-    the leg, the worst direction for its reach), and away from the stance ankle."""
-    hip, swing = p[0:3], p[6:9]
-    for end in (swing, ankle):
-        leg = hip - end
-        moved = p.copy()
-        moved[0:3] = hip + drift * leg / max(float(np.linalg.norm(leg)), 1e-9)
-        if not np.all(np.isfinite(np.asarray(fn(moved[:, None], dp[:, None], ddp[:, None],
-                                                ankle)))):
-            return False
-    return True
-
-
-def _shortfall(ts: np.ndarray, ankle: np.ndarray, f: np.ndarray, sole: tuple[float, float],
-               friction: float, mass: float, height: np.ndarray) -> tuple[float, float]:
-    """:attr:`Prospect.contact_shortfall` [m/s] and :attr:`Prospect.landing_drift` [m] of
-    samples at times ts (n) of the ankle torque (3×n), the contact force (3×n) and the CoM
-    height above the ankle (n)."""
-    if len(ts) < 2:
-        return 0.0, 0.0
-    fz = f[2]
-    up = np.maximum(fz, 0.0)
-    moment = (np.maximum(np.abs(ankle[0]) - sole[1] * up, 0.0)
-              + np.maximum(np.abs(ankle[1]) - sole[0] * up, 0.0))
-    force = np.maximum(-fz, 0.0) + np.maximum(np.hypot(f[0], f[1]) - friction * up, 0.0)
-    rate = moment / (mass * np.maximum(height, 1e-3)) + force / mass
-    vel = np.r_[0.0, np.cumsum(0.5 * (rate[1:] + rate[:-1]) * np.diff(ts))]
-    return float(vel[-1]), float(np.sum(0.5 * (vel[1:] + vel[:-1]) * np.diff(ts)))
-
-
-def _contact_ratio(ankle: np.ndarray, f: np.ndarray, sole: tuple[float, float],
-                   friction: float) -> float:
-    """The largest demand on the stance contact (:attr:`Prospect.contact_ratio`) of samples
-    of the ankle torque (3×n, about x, y, z) and the contact force (3×n) [-]."""
-    if f.shape[1] == 0:
-        return 0.0
-    fz = f[2]
-    if np.any(fz <= 0.0):
-        return float("inf")
-    return float(np.max(np.maximum.reduce([np.abs(ankle[1]) / fz / sole[0],
-                                           np.abs(ankle[0]) / fz / sole[1],
-                                           np.hypot(f[0], f[1]) / (friction * fz)])))
