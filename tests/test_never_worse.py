@@ -19,7 +19,7 @@ import pytest
 
 from phasewalk.planner import plan
 from phasewalk.problem import Problem, Push, load_problem
-from phasewalk.robustness.push_map import push_phases
+from phasewalk.robustness.push_cells import push_phases
 from phasewalk.sim import adoption
 from phasewalk.sim.result import EventKind
 from phasewalk.sim.walk import run_walk
