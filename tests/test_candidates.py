@@ -93,3 +93,35 @@ def test_batched_landing_check_agrees_with_one_pose_per_call(nominal):
     many = unreachable_landings(biped, plans, 3, 4, delta, speed)
     assert many == one
     assert 3 < sum(w is not None for w in one) < len(one) - 3  # both verdicts occur
+
+
+@pytest.mark.parametrize("phase, expect_sooner", [(0.06, False), (0.6, True)])
+def test_a_quicker_steps_name_says_when_it_lands(phase, expect_sooner):
+    """A quicker step's candidate is named by when its plan lands foot k+1 (its step k's end
+    less t, to 5 ms): late in step 3 the time asked; early in it (the CoM 13 cm behind the
+    stance ankle) foot 4 is clipped to the shortest step and Algorithm 1 lands it later, which
+    the name says ("asked ... ms")."""
+    import re
+
+    from phasewalk.problem import ReplanStrategy
+    from phasewalk.sim.candidates import point_foot_candidates
+
+    problem = load_problem(PROBLEM)
+    pl = plan(problem)
+    s3 = next(s for s in pl.steps if s.index == 3)
+    t = s3.t_start + phase * s3.duration
+    p, v, _ = pl.com_at(t)
+    start = np.r_[p, v] + np.array([0.0, 0.0, 0.0, 0.0, -0.29, 0.0])
+    swing = np.r_[s3.foot[0] - 0.2, pl.steps[3].foot[1], s3.foot[2] + 0.05]
+    errors: list[str] = []
+    quick = [c for c in point_foot_candidates({}, pl, problem.planner, problem.replanning, t,
+                                              start, 3, swing, True, errors)
+             if c.strategy is ReplanStrategy.SWITCHING_INSTANT]
+    assert quick, errors
+    for c in quick:
+        named = float(re.match(r"foot 4 landing in (\d+) ms", c.name).group(1))
+        landing = next(s.t_end for s in c.plan.steps if s.index == 3) - t
+        assert named == pytest.approx(1e3 * landing, abs=5.0)  # within 5 ms: the asked name
+        assert ("asked" not in c.name) is expect_sooner
+        if expect_sooner:
+            assert landing < s3.t_end - t - 0.02

@@ -208,7 +208,13 @@ def point_foot_candidates(solvers: Mapping[tuple[ReplanStrategy, int], ReplanSol
             errors.append(f"{name}: {e}")
         else:
             for cap, new in plans:
-                yield Candidate(f"{name} (widths ≤ {cap:.2f} m)", new, cost,
+                # Algorithm 1 lands it later when foot k+1 was clipped to the step-length
+                # bounds (advanced_keyframes): the name says when it lands
+                landing = next(s.t_end for s in new.steps if s.index == step) - t
+                named = (name if abs(landing - left) < 5e-3 else
+                         f"foot {step + 1} landing in {1e3 * landing:.0f} ms (asked "
+                         f"{1e3 * left:.0f} ms) + lateral capture")
+                yield Candidate(f"{named} (widths ≤ {cap:.2f} m)", new, cost,
                                 ReplanStrategy.SWITCHING_INSTANT, 0)
 
 
