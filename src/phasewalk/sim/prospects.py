@@ -17,7 +17,12 @@ of the robot over the steps the re-plan changes (k .. k+H):
   they need, M v̇ + h = Sᵀ τ + J_ωᵀ τ_ankle + J_pᵀ f;
 * the margins: the smallest distance of a joint to its limit [rad], the smallest centre of
   pressure margin of the sole (L/2 − |CoP_x|, W/2 − |CoP_y|) [m], the friction margin
-  μ f_z − ‖f_xy‖ [N] and the hip/knee torque margin [N·m].
+  μ f_z − ‖f_xy‖ [N] and the hip/knee torque margin [N·m];
+* what the ``enforced`` sole cannot give of the contact wrench over step k (where a re-plan's
+  references take over from those in effect): as the CoM velocity error it leaves
+  (:attr:`Prospect.contact_shortfall`) and, integrated once more, the position error at the
+  landing (:attr:`Prospect.landing_drift`), with which step k's pre-impact pose is checked
+  for reach again (the hip moved that far along each leg).
 
 :attr:`Prospect.score` folds them into one number (each margin over its scale; the smallest):
 the plan whose references ask the least of the robot's limits where it matters most. All
@@ -39,6 +44,7 @@ from phasewalk.model import Biped
 from phasewalk.model.layout import ACTUATED
 from phasewalk.planner.keyframes import Plan, StepPlan
 from phasewalk.problem import Control, Stance
+from phasewalk.sim.contact_demand import contact_ratio, contact_shortfall, lands_within_reach
 
 __all__ = ["COP_SCALE", "FRICTION_SCALE", "JOINT_SCALE", "TORQUE_SCALE", "PredictionFunctions",
            "Prospect", "generated_samples", "predict", "prediction_sample"]
@@ -73,6 +79,23 @@ class Prospect:
         reach: How long the predicted motion stays within the legs' reach from t [s] (inf
             when it does over the whole window; the margins then cover that part only).
         torque_ratio: Largest |τ_i| / τ_max,i of the hip/knee joints [-].
+        contact_ratio: Largest demand on the stance contact over step k before its landing,
+            relative to what the ``enforced`` sole gives: max(|CoP_x| / (L/2 − m_x),
+            |CoP_y| / (W/2 − m_y), ‖f_xy‖ / (μ f_z)), inf where f_z ≤ 0 (the foot would have
+            to pull on the ground) [-]. Above 1 the controller cannot realize the outputs'
+            accelerations and their error grows instead.
+        contact_shortfall: What the sole cannot give of that demand over step k before its
+            landing, as the CoM velocity error it leaves: ∫ (ΔM_x + ΔM_y) / (m h) +
+            (ΔF_z + ΔF_xy) / m dt, with ΔM the ankle moments beyond the sole's centre of
+            pressure (about the CoM height h above the ankle), ΔF_z the pull (−f_z) the
+            ground cannot give and ΔF_xy the force beyond the friction cone [m/s].
+        sole_capture: The largest CoM velocity error the sole's centre of pressure can still
+            stop in step k, ω (W/2 − m_y): a divergent-component error Δv/ω within the
+            sole's lateral reach (the smaller half size) [m/s].
+        landing_drift: The position error the shortfall leaves at step k's landing, its
+            velocity error integrated over the step [m]; the pre-impact pose is checked with
+            the hip moved this far along each leg (a pose out of reach then ends
+            :attr:`reach` at the landing).
     """
 
     joint_margin: float
@@ -82,6 +105,10 @@ class Prospect:
     until: float
     reach: float = np.inf
     torque_ratio: float = 0.0
+    contact_ratio: float = 0.0
+    contact_shortfall: float = 0.0
+    sole_capture: float = np.inf
+    landing_drift: float = 0.0
 
     def better_than(self, other: Prospect) -> bool:
         """Longer within reach, or as long and a higher :attr:`score`."""
@@ -102,7 +129,9 @@ class Prospect:
         reach = "" if not np.isfinite(self.reach) else f"out of reach after {self.reach:.3f} s, "
         return (f"{reach}score {self.score:.3g} (joints {self.joint_margin:.3g} rad, CoP "
                 f"{1e3 * self.cop_margin:.1f} mm, friction {self.friction_margin:.3g} N, "
-                f"torque {self.torque_margin:.3g} N·m)")
+                f"torque {self.torque_margin:.3g} N·m; contact {self.contact_ratio:.3g}, "
+                f"shortfall {self.contact_shortfall:.3f} m/s, landing drift "
+                f"{1e3 * self.landing_drift:.1f} mm)")
 
 
 def prediction_sample(biped: Biped, stance: Stance) -> ca.Function:
@@ -266,7 +295,8 @@ def predict(biped: Biped, control: Control, plan: Plan, reference: Reference, st
             t: float, q: np.ndarray, v: np.ndarray, horizon: int,
             com_offset: np.ndarray | None = None, rollout: bool = True,
             error: bool = True, cop_reach: tuple[float, float] = (0.0, 0.0),
-            functions: PredictionFunctions | None = None) -> Prospect:
+            functions: PredictionFunctions | None = None,
+            trace: list[tuple[int, np.ndarray, np.ndarray]] | None = None) -> Prospect:
     """The prospects of tracking ``plan``'s references from (q, v) at t over steps
     ``step`` .. ``step + horizon`` (module docstring).
 
@@ -291,6 +321,8 @@ def predict(biped: Biped, control: Control, plan: Plan, reference: Reference, st
             flow.
         functions: What the samples are evaluated with (e.g. generated twins); None: the
             symbolic Functions kept on the robot.
+        trace: If given, (step index, sample times (n), samples (36×n: q, v, τ, τ_ankle, f))
+            of every step evaluated are appended to it (diagnostics).
     """
     steps = [s for s in plan.steps if step <= s.index <= step + horizon]
     cur = steps[0]
@@ -303,6 +335,13 @@ def predict(biped: Biped, control: Control, plan: Plan, reference: Reference, st
     com = np.r_[np.asarray(q[0:3], float) + delta, np.asarray(v[0:3], float)]
     joint, cop, fric, torque, ratio = np.inf, np.inf, np.inf, np.inf, 0.0
     lim = biped.foot
+    sole = (lim.length / 2 - control.cop_margin[0], lim.width / 2 - control.cop_margin[1])
+    contact, short, drift = 0.0, 0.0, 0.0
+    capture = cur.omega * sole[1]
+
+    def fn1(stance: Stance) -> ca.Function:
+        return (_wrench_function(biped, stance, 1) if functions is None
+                else functions(stance, 1))
     # without the sole's law the roll-out is the plain flow: carried from step to step here
     # (what _rollout computes from t for every step again)
     point_flow = not np.any(np.asarray(cop_reach, float))
@@ -334,11 +373,14 @@ def predict(biped: Biped, control: Control, plan: Plan, reference: Reference, st
         fn = (_wrench_function(biped, s.stance, n) if functions is None
               else functions(s.stance, n))
         out = np.asarray(fn(p, dp, ddp, np.asarray(s.foot)))
+        if trace is not None:
+            trace.append((s.index, ts.copy(), out.copy()))
         bad = ~np.all(np.isfinite(out), axis=0)
         if bad.any():
             first_bad = int(np.argmax(bad))
             if first_bad == 0:
-                return Prospect(joint, cop, fric, torque, s.t_end, float(ts[0] - t), ratio)
+                return Prospect(joint, cop, fric, torque, s.t_end, float(ts[0] - t), ratio,
+                                contact, short, capture, drift)
             out, ts = out[:, :first_bad], ts[:first_bad]
         qq, tau, ta, f = out[6:12], out[24:30], out[30:33], out[33:36]
         joint = min(joint, float(np.min(np.minimum(qq - biped.joint_lower[:, None],
@@ -352,6 +394,19 @@ def predict(biped: Biped, control: Control, plan: Plan, reference: Reference, st
         fric = min(fric, float(np.min(control.friction * fz - np.hypot(f[0], f[1]))))
         torque = min(torque, float(np.min(biped.torque_limit[:, None] - np.abs(tau))))
         ratio = max(ratio, float(np.max(np.abs(tau) / biped.torque_limit[:, None])))
+        if s is cur:
+            # the demand before the landing (the last sample is the pre-impact instant)
+            n_in = out.shape[1] - (0 if bad.any() else 1)
+            contact = contact_ratio(ta[:, :n_in], f[:, :n_in], sole, control.friction)
+            height = out[2, :n_in] + delta[2] - float(s.foot[2])
+            short, drift = contact_shortfall(ts[:n_in], ta[:, :n_in], f[:, :n_in], sole,
+                                      control.friction, biped.mass, height)
+            if not bad.any() and drift > 0.0 and not lands_within_reach(
+                    fn1(s.stance), p[:, -1], dp[:, -1], ddp[:, -1], np.asarray(s.foot), drift):
+                return Prospect(joint, cop, fric, torque, s.t_end, float(ts[-1] - t), ratio,
+                                contact, short, capture, drift)
         if bad.any():
-            return Prospect(joint, cop, fric, torque, s.t_end, float(ts[-1] - t), ratio)
-    return Prospect(joint, cop, fric, torque, steps[-1].t_end, np.inf, ratio)
+            return Prospect(joint, cop, fric, torque, s.t_end, float(ts[-1] - t), ratio,
+                            contact, short, capture, drift)
+    return Prospect(joint, cop, fric, torque, steps[-1].t_end, np.inf, ratio, contact, short,
+                    capture, drift)
