@@ -2,7 +2,7 @@
 and the step-by-step path's retries, as generatable Functions.
 
 From its old solution a step first solves the NLP with only the sole rows of least slack there
-(:func:`~phasewalk.trajectory.algorithm2.sole_subset_problem`, :func:`subset_first_function`),
+(:func:`~phasewalk.trajectory.algorithm2_nlp.sole_subset_problem`, :func:`subset_first_function`),
 kept when the full NLP's KKT certificate accepts it; then, as ``Algorithm2.solve`` and the
 sole heights' fixed point do, an uncertified solve restarts from its iterate (through the
 same subset-first solve, from that iterate) and a solution
@@ -14,10 +14,12 @@ from __future__ import annotations
 
 import casadi as ca
 
-from phasewalk.trajectory.algorithm2 import SOLE_PHASES, Algorithm2
+from phasewalk.packing import Layout
+from phasewalk.trajectory.algorithm2_nlp import N_G, N_PARAMETERS, N_X, SOLE_PHASES
+from phasewalk.trajectory.algorithm2_solver import _STATIONARITY_TOL, Algorithm2
 
-__all__ = ["MAX_PATCHES", "SUBSET_ROWS", "retry_function", "sole_selection",
-           "subset_first_function"]
+__all__ = ["MAX_PATCHES", "RETRIED", "SOLVED", "SUBSET_ROWS", "retry_function",
+           "sole_selection", "subset_first_function"]
 
 MAX_PATCHES = 24
 """Ground patches the generated heights take (padded); a ground with more is not chained."""
@@ -28,8 +30,13 @@ solves (symbolic sqpmethod): k = 2–6 all give points the full NLP's certificat
 (the 30th fails with all rows too), 0.88–0.97 against 1.40 ms per solve, the same points to
 2.3e-10."""
 
+SOLVED: Layout = (("x", N_X), ("lam_x", N_X), ("lam_g", N_G))
+"""The output of :func:`subset_first_function`: a step's x and multipliers λ_x, λ_g."""
+RETRIED: Layout = (*SOLVED, ("p", N_PARAMETERS), ("h", len(SOLE_PHASES)))
+"""The output of :func:`retry_function`: :data:`SOLVED`, then the step's p and sole heights
+[m]."""
+
 _N_SOLE = 6  # has_sole, lift x, lift ẋ, landing x, T, has_window
-_STATIONARITY_TOL = 1e-8  # as Algorithm2.solve for a solver without statistics
 _FAR = 1e9  # [m] stands for ±inf in the generated patches
 
 
