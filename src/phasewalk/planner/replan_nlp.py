@@ -67,8 +67,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from phasewalk.exceptions import ProblemError
 from phasewalk.kkt import nlp_certificate
+from phasewalk.packing import pack
 from phasewalk.planner import pipm
 from phasewalk.planner.keyframes import keyframe_map, lateral_placement
 from phasewalk.problem import ReplanStrategy
@@ -144,15 +144,7 @@ def pack_parameters(horizon: int, values: dict[str, object]) -> np.ndarray:
     Raises:
         ProblemError: If a name is missing or has the wrong number of entries.
     """
-    parts = []
-    for name, size in replan_parameters(horizon):
-        if name not in values:
-            raise ProblemError(f"replan parameters {name}", None, f"must be given ({size} entries)")
-        v = np.atleast_1d(np.asarray(values[name], dtype=float)).ravel()
-        if v.size != size:
-            raise ProblemError(f"replan parameters {name}", v.tolist(), f"must have {size} entries")
-        parts.append(v)
-    return np.concatenate(parts)
+    return pack(replan_parameters(horizon), values, "replan parameters")
 
 
 def _unpack(p: ca.SX, horizon: int) -> dict[str, ca.SX]:
