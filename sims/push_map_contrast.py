@@ -2,7 +2,7 @@
 
 The off map is ``phasewalk sweep push --strategies off`` (its JSON, resumed if unfinished);
 the re-planning map bisects every cell starting at the off map's limit of that cell
-(``push_map(..., start=...)``, robustness/push_map.py): a cell as good as off costs two
+(``push_map(..., start=...)``, robustness/bisection.py): a cell as good as off costs two
 simulations, and "at least as good within one grid step" and "better by how much" are exact
 on the grid. Prints both maps side by side and the comparison.
 

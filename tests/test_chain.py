@@ -344,7 +344,11 @@ def test_retry_restarts_through_the_subset_solve(setup):
     from phasewalk.codegen import algorithm2_sqp_options
     from phasewalk.kkt import certify, nlp_certificate
     from phasewalk.trajectory import Algorithm2, algorithm2
-    from phasewalk.trajectory.algorithm2_nlp import sole_subset_problem
+    from phasewalk.trajectory.algorithm2_nlp import (
+        SOLE_PHASES,
+        sole_subset_problem,
+        unpack_parameters,
+    )
     from phasewalk.trajectory.regeneration import _guesses
 
     problem, biped, nominal = setup
@@ -369,14 +373,15 @@ def test_retry_restarts_through_the_subset_solve(setup):
     assert not certify(cert, stalled, args, dual_tol=1e-8, complementarity_tol=1e-6)[0]
     y = np.concatenate([np.asarray(stalled[k]).ravel() for k in ("x", "lam_x", "lam_g")])
     rest = [rec.parameters, b["lbx"], b["ubx"], b["lbg"], b["ubg"], np.zeros(6),
-            np.zeros((chain_module.MAX_PATCHES, 3)), np.zeros(3), rec.parameters[-24:]]
+            np.zeros((chain_module.MAX_PATCHES, 3)), np.zeros(3),
+            unpack_parameters(rec.parameters)["sole_heights"]]
     subset_first = chain_module.subset_first_function((sub, chain_module.SUBSET_ROWS), a2,
                                                       cert)
     outs = [np.asarray(chain_module.retry_function(a2, cert, heights, f)(y, *rest)).ravel()
             for f in (None, subset_first)]
     full, through = outs
     # the subset solve from the stalled point is itself certified, so the retry keeps it
-    k, head = chain_module.SUBSET_ROWS, len(b["lbg"]) - 24
+    k, head = chain_module.SUBSET_ROWS, len(b["lbg"]) - len(SOLE_PHASES)
     rows = ca.Function("rows", [a2.problem["x"], a2.problem["p"]], [a2.problem["g"][head:]])
     select = np.asarray(chain_module.sole_selection(k)(
         rows(y[:6], rec.parameters) - b["lbg"][head:]))

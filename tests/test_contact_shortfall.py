@@ -63,7 +63,7 @@ def test_a_pull_the_ground_cannot_give_is_a_vertical_velocity_error():
     dv, drift = contact_shortfall(ts, np.zeros((3, len(ts))), force, (0.09, 0.055), 0.8, mass,
                            np.full_like(ts, 0.7))
     assert dv == pytest.approx(200.0 * tau / mass, rel=1e-9)
-    assert drift == pytest.approx(0.5 * 200.0 / mass * tau**2, rel=1e-3)
+    assert drift == pytest.approx(0.5 * 200.0 / mass * tau**2, rel=1e-9)
 
 
 def test_a_landing_with_drift_beyond_the_legs_length_is_out_of_reach():

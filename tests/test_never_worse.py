@@ -19,7 +19,7 @@ import pytest
 
 from phasewalk.planner import plan
 from phasewalk.problem import Problem, Push, load_problem
-from phasewalk.robustness.push_cells import push_phases
+from phasewalk.robustness.push_cells import probe_duration, push_phases
 from phasewalk.sim import adoption
 from phasewalk.sim.result import EventKind
 from phasewalk.sim.walk import run_walk
@@ -33,7 +33,7 @@ def problem(problems_dir) -> Problem:
 def _walk(problem: Problem, phase: int, dy: float, replan: bool):
     nominal = plan(problem)
     _, x = push_phases(nominal, 3, 8)[phase]
-    horizon = next(s for s in nominal.steps if s.index == 5).t_end - nominal.t_start
+    horizon = probe_duration(nominal, 3)  # the push map's: to the end of step 5
     pushed = problem.replace(push=Push((0.0, dy, 0.0), at_x=x))
     pushed = pushed.replace(simulation=dataclasses.replace(pushed.simulation, replan=replan))
     return run_walk(pushed, replan_on=replan, duration=horizon)

@@ -46,6 +46,8 @@ def test_pack_names_a_missing_or_wrong_sized_entry() -> None:
         pack(layout, {"a": [1.0, 2.0]}, "demo")
     with pytest.raises(ProblemError, match=r"demo a.*\[1\.0\].*must have 2 entries"):
         pack(layout, {"a": [1.0], "b": 3.0}, "demo")
+    with pytest.raises(ProblemError, match="layout entry.*'c'.*must be one of a, b"):
+        entries(layout, "c")
 
 
 def test_layouts_are_the_sizes_of_the_nlp_and_its_evaluation() -> None:

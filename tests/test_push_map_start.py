@@ -1,4 +1,4 @@
-"""The started bisection of the push map (robustness/push_map.py) on synthetic survival."""
+"""The started bisection of the push map (robustness/bisection.py) on synthetic survival."""
 
 from __future__ import annotations
 

@@ -244,10 +244,10 @@ def test_replan_arriving_after_the_landing_is_dropped(problem: Problem, unplanne
 def test_references_change_only_after_the_latency(problem: Problem, unplanned) -> None:
     """With a 20 ms latency the references in effect run until detection + 20 ms (equal to
     the walk without re-planning), then the re-plan's take over (the swing reference moves
-    towards the new foot 4) and the walk completes. Every re-plan adopted (``"always"``):
-    the judged check declines this one at 20 ms (its references ask the stance foot to pull
-    on the ground, a CoM velocity shortfall of 0.45 m/s; it adopts it at the default 10 ms),
-    and the hand-over is what is tested here."""
+    towards the new foot 4) and the walk completes. Every re-plan is adopted (``"always"``):
+    what is tested is the hand-over, not the adoption check's verdict (which may decline a
+    re-plan whose references arrive 20 ms late; measured in session 7: declined, the foot
+    would pull on the ground)."""
     latency = 0.02
     pr = _latency(problem, latency)
     pr = pr.replace(replanning=dataclasses.replace(pr.replanning, adoption=Adoption.ALWAYS))

@@ -38,9 +38,11 @@ def entries(layout: Layout, name: str) -> slice:
     """Where the entry ``name`` lives in a vector of this layout.
 
     Raises:
-        ValueError: If the layout has no entry ``name``.
+        ProblemError: If the layout has no entry ``name``.
     """
     names = [n for n, _ in layout]
+    if name not in names:
+        raise ProblemError("layout entry", name, "must be one of " + ", ".join(names))
     i = sum(n for _, n in layout[:names.index(name)])
     return slice(i, i + layout[names.index(name)][1])
 

@@ -148,7 +148,7 @@ def parameter_entries(name: str) -> slice:
     """The entries of the parameter vector p named ``name`` (see :data:`PARAMETERS`).
 
     Raises:
-        ValueError: If :data:`PARAMETERS` has no entry ``name``.
+        ProblemError: If :data:`PARAMETERS` has no entry ``name``.
     """
     return entries(PARAMETERS, name)
 

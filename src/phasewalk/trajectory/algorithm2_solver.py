@@ -33,14 +33,20 @@ from phasewalk.trajectory.algorithm2_nlp import (
 )
 from phasewalk.trajectory.solver_options import default_options
 
-__all__ = ["Algorithm2", "SolverChoice", "StepSolution", "Touchdown", "algorithm2"]
+__all__ = ["COMPLEMENTARITY_TOL", "PRIMAL_TOL", "STATIONARITY_TOL", "Algorithm2", "SolverChoice",
+           "StepSolution", "Touchdown", "algorithm2"]
 
 SolverChoice: TypeAlias = "str | ca.Function | Mapping[Stance, ca.Function | Algorithm2]"
 """An ``nlpsol`` plugin name, a solver Function (e.g. a generated twin), or one per stance;
 per stance also a prepared :class:`Algorithm2` (what a control loop's supervisor holds, so a
 re-plan pairs nothing)."""
 
-_STATIONARITY_TOL = 1e-8  # [∇f units] KKT certificate of a replacement solver's output
+# The KKT certificate a solver's output without statistics (a generated solver, a chain's
+# step) must pass to count as a solution: bound violation [units of x and g], stationarity
+# [∇f units], complementarity.
+PRIMAL_TOL = 1e-8
+STATIONARITY_TOL = 1e-8
+COMPLEMENTARITY_TOL = 1e-6
 
 
 @dataclass(frozen=True, slots=True)
@@ -209,7 +215,8 @@ class Algorithm2:
             # it stalled at (its own status would say so) must not pass for an optimum.
             assert self.calls is not None
             success, status = certify(self.calls.certificate or self.certificate, out, args,
-                                      dual_tol=_STATIONARITY_TOL, complementarity_tol=1e-6)
+                                      primal_tol=PRIMAL_TOL, dual_tol=STATIONARITY_TOL,
+                                      complementarity_tol=COMPLEMENTARITY_TOL)
         else:
             success, status = bool(stats.get("success", False)), \
                 str(stats.get("return_status", "unknown"))

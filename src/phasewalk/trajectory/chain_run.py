@@ -22,7 +22,12 @@ from phasewalk.packing import pack, unpack
 from phasewalk.planner import Plan
 from phasewalk.problem import Trajectory
 from phasewalk.trajectory.algorithm2_nlp import EVALUATION, REACH_PHASES, pack_parameters
-from phasewalk.trajectory.algorithm2_solver import _STATIONARITY_TOL, Touchdown
+from phasewalk.trajectory.algorithm2_solver import (
+    COMPLEMENTARITY_TOL,
+    PRIMAL_TOL,
+    STATIONARITY_TOL,
+    Touchdown,
+)
 from phasewalk.trajectory.chain import (
     _N_CURVES,
     _N_OUT,
@@ -173,7 +178,8 @@ def _record(plan: Plan, j: int, biped: Biped, settings: Trajectory, offset: np.n
     ok, cert_status = certify(lambda *_: (primal, dual, comp), {"x": None, "lam_x": None,
                                                          "lam_g": None},
                          {k: None for k in ("p", "lbx", "ubx", "lbg", "ubg")},
-                         dual_tol=_STATIONARITY_TOL, complementarity_tol=1e-6)
+                         primal_tol=PRIMAL_TOL, dual_tol=STATIONARITY_TOL,
+                         complementarity_tol=COMPLEMENTARITY_TOL)
     if not ok or kept != 1.0:
         return None
     status = status if status is not None else cert_status

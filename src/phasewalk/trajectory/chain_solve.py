@@ -16,7 +16,12 @@ import casadi as ca
 
 from phasewalk.packing import Layout
 from phasewalk.trajectory.algorithm2_nlp import N_G, N_PARAMETERS, N_X, SOLE_PHASES
-from phasewalk.trajectory.algorithm2_solver import _STATIONARITY_TOL, Algorithm2
+from phasewalk.trajectory.algorithm2_solver import (
+    COMPLEMENTARITY_TOL,
+    PRIMAL_TOL,
+    STATIONARITY_TOL,
+    Algorithm2,
+)
 
 __all__ = ["MAX_PATCHES", "RETRIED", "SOLVED", "SUBSET_ROWS", "retry_function",
            "sole_selection", "subset_first_function"]
@@ -102,7 +107,8 @@ def _ok(cert: ca.Function, x: ca.MX, p: ca.MX, lam_x: ca.MX, lam_g: ca.MX,
         bounds: tuple[ca.MX, ...]) -> ca.MX:
     """1 when the point passes the KKT certificate at ``Algorithm2.solve``'s tolerances."""
     primal, dual, comp = cert(x, p, lam_x, lam_g, *bounds)
-    return ca.logic_and(ca.logic_and(primal <= 1e-8, dual <= _STATIONARITY_TOL), comp <= 1e-6)
+    return ca.logic_and(ca.logic_and(primal <= PRIMAL_TOL, dual <= STATIONARITY_TOL),
+                        comp <= COMPLEMENTARITY_TOL)
 
 
 def retry_function(a2: Algorithm2, cert: ca.Function, heights: ca.Function,

@@ -21,9 +21,9 @@ def default_options(solver: str) -> dict[str, Any]:
         # error_on_fail False: a QP qrqp cannot finish (measured on a drop's swing) lets the
         # SQP go on from its iterate instead of raising; success is still the SQP's own
         return {"qpsol": "qrqp", "print_time": False, "print_header": False,
-                "print_iteration": False, "print_status": False, "qpsol_options": {"print_iter": False,
-                                                            "print_header": False,
-                                                            "error_on_fail": False}}
+                "print_iteration": False, "print_status": False,
+                "qpsol_options": {"print_iter": False, "print_header": False,
+                                  "error_on_fail": False}}
     return {"print_time": False}
 
 
@@ -33,15 +33,16 @@ def replan_ipopt_options() -> dict[str, Any]:
     μ = 0.1, far from a start that is nearly optimal), its probing (Mehrotra) oracle and
     IPOPT's warm start of the primal point (``warm_start_init_point``: the start moved into
     the bounds' interior by 1e-5 only, the bound multipliers started at 1e-5, instead of
-    the default push of 1e-2 and unit multipliers; with it the adaptive update's first μ
-    comes from the oracle: μ₀ = 1e-1 and 1e-5 gave the same iterations on five pushes'
+    the default push of 1e-2 and unit multipliers; ``mu_init`` 1e-4 is kept from session 6,
+    though with the warm start μ₀ = 1e-1 and 1e-5 gave the same iterations on five pushes'
     solves of the re-planned step and the next);
     and MUMPS without its permuting scaling (``mumps_permuting_scaling`` 0: the weighted
     matching it computes for every factorization of the 92-row KKT system was ~0.4 ms of a
     2.5 ms solve; the same iterations, iterates within 9e-13 on the bench's 80 solves).
 
     Measured on the re-plan bench's 32 solves of the re-planned step and the next
-    (session 7, compiled callbacks, thread CPU): 9.5 and 8 iterations (median; 18 at most)
+    (session 7, compiled callbacks, thread CPU): 9.5 and 8 iterations (median; 18 at most;
+    the next step 6 when it also starts at the old plan's multipliers, ``StepRecord.multipliers``)
     against 13.5 and 8 with the adaptive update from 1e-4 and its quality-function oracle
     (whose section search was ~60 % of IPOPT's time per iteration) and 29.5 and 21 with the
     defaults; both solves 4.9–5.3 ms with the permuting scaling against 6.5–7.0 ms with the
