@@ -7,7 +7,9 @@ Two kinds of test, both on the prospects predicted from the measured state:
   alone demand more than ``torque_veto`` times a hip/knee torque limit (and more than the plan
   in effect's); it takes a joint within ``joint_scale`` of its limit while the plan in effect
   does not come as close; its own predicted CoM leaves the legs' reach with a joint within
-  ``joint_scale`` of its limit (no clean prospect to switch to);
+  ``joint_scale`` of its limit (no clean prospect to switch to); a candidate planned on the
+  sole whose predicted centre of pressure leaves the sole more than ``cop_veto`` times as far
+  as the plan in effect's (it plans a pivot the sole cannot hold);
 * the comparison (:meth:`AdoptionRule.adopt`): of the candidates that pass, the best (longer
   within reach, then the higher score) is adopted when its predicted CoM stays within the
   legs' reach at least ``reach_gain`` longer than the plan in effect's, or as long (both over the
@@ -26,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from phasewalk.sim.prospects import JOINT_SCALE, Prospect
+from phasewalk.sim.prospects import COP_SCALE, JOINT_SCALE, Prospect
 
 __all__ = ["DEFAULT_RULE", "AdoptionRule"]
 
@@ -42,6 +44,10 @@ class AdoptionRule:
         reach_gain: How much longer the candidate's predicted CoM must stay within the legs'
             reach than the plan in effect's [s].
         score_gain: How much higher its score must be when both stay within reach [-].
+        cop_veto: How many times farther outside the sole than the plan in effect's the
+            predicted centre of pressure of a candidate planned on the sole may be [-]
+            (a sagittal re-plan at the heel and the sole's lateral edge was predicted 16.7 m
+            outside against 0.64 m and fell; README, *Sagittal re-plans on the sole*).
         compare: False: adopt the best candidate that passes the vetoes without comparing it
             with the plan in effect (for calibration only).
         sole_joint_margin: Veto a candidate planned on the sole that takes a joint closer to
@@ -52,6 +58,7 @@ class AdoptionRule:
     """
 
     torque_veto: float = 5.0
+    cop_veto: float = 10.0
     joint_scale: float = JOINT_SCALE
     reach_gain: float = 0.05
     score_gain: float = 0.0
@@ -74,6 +81,10 @@ class AdoptionRule:
         if on_sole and self.sole_joint_margin and new.joint_margin < keep.joint_margin:
             return (f"on the sole, it takes a joint within {new.joint_margin:.3f} rad of its "
                     f"limit, closer than the plan in effect ({keep.joint_margin:.3f} rad)")
+        if (on_sole and new.cop_margin < 0
+                and new.cop_margin < self.cop_veto * min(keep.cop_margin, -COP_SCALE)):
+            return (f"on the sole, its centre of pressure is predicted {-1e3 * new.cop_margin:.0f}"
+                    f" mm outside the sole (the plan in effect: {-1e3 * keep.cop_margin:.0f} mm)")
         if new_refs.torque_ratio > max(self.torque_veto, keep_refs.torque_ratio):
             return (f"its references demand {new_refs.torque_ratio:.1f} times a joint's torque "
                     f"limit (the plan in effect's {keep_refs.torque_ratio:.2f})")

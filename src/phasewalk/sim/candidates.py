@@ -41,12 +41,13 @@ from phasewalk.model import Biped
 from phasewalk.planner.keyframes import Plan
 from phasewalk.planner.recapture import capture_replan
 from phasewalk.planner.replan import ReplanSolver
-from phasewalk.planner.sole import on_sole, sole_pivot
+from phasewalk.planner.sole import on_sole, sagittal_pivot, sole_pivot
+from phasewalk.sim.sagittal_candidates import apex_candidates, flowed_candidates
 from phasewalk.problem import Planner, Replanning, ReplanStrategy
 from phasewalk.trajectory.output_functions import unreachable_samples
 
-__all__ = ["COP_FRACTION", "LANDING_BATCH", "MIN_SWING_LEFT", "RISER_MARGIN", "SWITCH_FRACTIONS",
-           "WIDTH_CAPS", "Candidate", "candidates", "capture_residual", "point_foot_candidates",
+__all__ = ["COP_FRACTION", "LANDING_BATCH", "MIN_SWING_LEFT", "RISER_MARGIN",
+           "SAGITTAL_COP_FRACTION", "SWITCH_FRACTIONS", "WIDTH_CAPS", "Candidate", "candidates", "capture_residual", "point_foot_candidates",
            "unreachable_landing", "unreachable_landings"]
 
 WIDTH_CAPS = (0.5, 0.4, 0.3)
@@ -70,6 +71,10 @@ they are for are lateral (the CoM ends the step sideways of the feet the legs ca
 with a sagittal pivot as well (0.7 or 0.5 of the sole, or 0.35 sagittally) the seed-0 random
 pushes lost a walk that survives without (a follow-up re-plan in the walk's last step,
 u_x = −34 mm; README, *Re-plans on the sole*)."""
+SAGITTAL_COP_FRACTION = (0.7, 0.9)
+"""Fractions (toe, heel) of the enforced sole's half length (less ``control.cop_margin``) the
+sagittal sole-pivot candidates (:func:`~phasewalk.planner.sole.sagittal_pivot`, besides the
+lateral ones of :data:`COP_FRACTION`) plan their centre of pressure with; (0, 0): none."""
 MIN_SWING_LEFT = 0.1
 """Least time an advanced landing leaves the swing foot after the re-plan takes effect [s]."""
 RISER_MARGIN = 0.02
@@ -101,21 +106,52 @@ def candidates(solvers: Mapping[tuple[ReplanStrategy, int], ReplanSolver], plan:
                planner: Planner, replanning: Replanning, t: float, start: Sequence[float],
                step: int, swing_foot: Sequence[float], judged: bool, errors: list[str], *,
                ground: np.ndarray | None = None, sole_length: float = 0.0,
-               cop_reach: Sequence[float] | None = None) -> Iterator[Candidate]:
+               cop_reach: Sequence[float] | None = None,
+               sagittal_reach: Sequence[float] | None = None) -> Iterator[Candidate]:
     """The candidate re-plans at a disturbance (module docstring), lazily: those of
     :func:`point_foot_candidates`, then, when judged and ``cop_reach`` is given, the same
     built about step k's pivot moved on the sole against the push
-    (:func:`~phasewalk.planner.sole.sole_pivot`, named "... on the sole (u = ...)").
+    (:func:`~phasewalk.planner.sole.sole_pivot`, named "... on the sole (u = ...)"), then,
+    when judged and ``sagittal_reach`` is given, the same about the pivot moved along the sole
+    only, toward the toe or the heel (:func:`~phasewalk.planner.sole.sagittal_pivot`).
 
     Args: as :func:`point_foot_candidates`, and
         cop_reach: The centre of pressure's reach from the ankle the sole-pivot candidates
             plan with (sagittal, lateral) [m]; None: none of them.
+        sagittal_reach: The sagittal pivot's reach (toe, heel) [m]; None: none of those.
     """
     args = (solvers, plan, planner, replanning, t, start, step, swing_foot, judged, errors)
     yield from point_foot_candidates(*args, ground=ground, sole_length=sole_length)
-    if not judged or cop_reach is None:
+    if not judged:
         return
-    moved = sole_pivot(plan, step, t, start, cop_reach)
+    if cop_reach is not None:
+        yield from _about_pivot(sole_pivot(plan, step, t, start, cop_reach), *args,
+                                ground=ground, sole_length=sole_length)
+    if sagittal_reach is not None:
+        moved = sagittal_pivot(plan, step, t, start, *sagittal_reach)
+        yield from _about_pivot(moved, *args, ground=ground, sole_length=sole_length)
+        if moved is not None:
+            for name, new in apex_candidates(plan, *moved, planner, replanning, t, start, step,
+                                             swing_foot, errors, WIDTH_CAPS,
+                                             0.0 if cop_reach is None else cop_reach[1]):
+                yield Candidate(name, new, 0.0, replanning.strategy, 0, on_sole=True)
+        heel_moved = sagittal_pivot(plan, step, t, start, 0.0, sagittal_reach[1])
+        if heel_moved is not None:  # a backward push: step k flowed to the switch
+            for name, new in flowed_candidates(plan, heel_moved[1], planner, replanning, t,
+                                               start, step, swing_foot, errors, WIDTH_CAPS,
+                                               0.0 if cop_reach is None else cop_reach[1],
+                                               sagittal_reach[1], MIN_SWING_LEFT):
+                yield Candidate(name, new, 0.0, ReplanStrategy.SWITCHING_INSTANT, 0,
+                                on_sole=True)
+
+
+def _about_pivot(moved: tuple[Plan, tuple[float, float]] | None,
+                 solvers: Mapping[tuple[ReplanStrategy, int], ReplanSolver], plan: Plan,
+                 planner: Planner, replanning: Replanning, t: float, start: Sequence[float],
+                 step: int, swing_foot: Sequence[float], judged: bool, errors: list[str], *,
+                 ground: np.ndarray | None, sole_length: float) -> Iterator[Candidate]:
+    """The point-foot candidates built about a moved pivot (``moved``: the plan with step k's
+    foot at it and its offset u from the ankle; None: none), the ankle put back under them."""
     if moved is None:
         return
     shifted, u = moved

@@ -222,7 +222,8 @@ class ReplanPath:
                            swing_foot, judged, errors,
                            ground=nominal.ground if len(nominal.ground) else None,
                            sole_length=self.biped.foot.length,
-                           cop_reach=self._cop_reach())
+                           cop_reach=self._cop_reach(),
+                           sagittal_reach=self._sagittal_reach())
         chosen: tuple[Candidate, NominalTrajectory, StepReference] | None = None
         if judged:  # every candidate built (cheap), then checked best first (module docstring)
             com = nominal.com_state(state.q, state.v)
@@ -315,6 +316,16 @@ class ReplanPath:
             return None
         foot, margin = self.biped.foot, self.problem.control.cop_margin
         return (fx * (0.5 * foot.length - margin[0]), fy * (0.5 * foot.width - margin[1]))
+
+    def _sagittal_reach(self) -> tuple[float, float] | None:
+        """The sagittal sole-pivot candidates' reach (toe, heel) [m]: the enforced sole's half
+        length less ``control.cop_margin``, times :data:`~phasewalk.sim.candidates.
+        SAGITTAL_COP_FRACTION` (None when both are 0)."""
+        ft, fh = candidate_set.SAGITTAL_COP_FRACTION
+        if not (ft > 0 or fh > 0):
+            return None
+        half = 0.5 * self.biped.foot.length - self.problem.control.cop_margin[0]
+        return (ft * half, fh * half)
 
     def _residual(self, cand: Candidate, plan: Plan, step: int, t: float, com: np.ndarray,
                   horizon: int) -> float:
