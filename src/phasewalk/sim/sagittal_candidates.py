@@ -29,9 +29,12 @@ from phasewalk.problem import Replanning, Planner
 
 __all__ = ["APEX_SCALES", "apex_candidates", "flowed_candidates"]
 
-APEX_SCALES = {-1: (1.0, 0.6, 0.3), 1: (1.0, 1.4, 1.8)}
+APEX_SCALES = {-1: (1.0, 0.6, 0.3), 1: ()}
 """Factors on step k+1's apex velocity weighed after a backward (−1) and a forward (+1) push
-[-]."""
+[-]. None after a forward push: with (1, 1.4, 1.8) the lateral contrast of
+``tests/test_replan_on_the_sole.py`` adopted ×1.8 on the toe in its follow-up re-plan and
+fell at the knee; the toe-pivot candidates of :mod:`phasewalk.sim.candidates` take forward
+pushes."""
 
 
 def apex_candidates(plan: Plan, shifted: Plan, u: tuple[float, float], planner: Planner,
