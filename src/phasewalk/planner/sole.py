@@ -26,7 +26,7 @@ import numpy as np
 from phasewalk.exceptions import PlanningError
 from phasewalk.planner.keyframes import Plan
 
-__all__ = ["MIN_SAGITTAL_SHIFT", "lateral_retimed_pivot", "next_apex_scaled", "on_sole",
+__all__ = ["MIN_SAGITTAL_SHIFT", "divergent_error", "lateral_retimed_pivot", "next_apex_scaled", "on_sole",
            "sagittal_pivot", "sole_pivot", "with_pivot_y"]
 
 MIN_SAGITTAL_SHIFT = 0.01
@@ -93,6 +93,26 @@ def _moved(plan: Plan, j: int, u: tuple[float, float]) -> Plan | None:
     return dataclasses.replace(plan, steps=tuple(steps),
                                keyframes=dataclasses.replace(kf, foot_x=tuple(fx),
                                                              surfaces=tuple(surf)))
+
+
+def divergent_error(plan: Plan, step: int, t: float, start: Sequence[float]
+                    ) -> tuple[float, float] | None:
+    """How far the disturbed state's divergent component ξ = p + ṗ/ω is ahead of the plan's
+    (sagittal, lateral) [m], with step k's ω; None when step k is not in the plan.
+
+    Args:
+        plan: The plan in effect.
+        step: Current step index k.
+        t: Time of the disturbed state [s].
+        start: The disturbed CoM state (x, y, z, ẋ, ẏ, ż) [m, m/s].
+    """
+    cur = next((st for st in plan.steps if st.index == step), None)
+    if cur is None:
+        return None
+    s = np.asarray(start, float)
+    p_nom, v_nom, _ = plan.com_at(t)
+    e = (s[0:2] - p_nom[0:2]) + (s[3:5] - v_nom[0:2]) / cur.omega
+    return float(e[0]), float(e[1])
 
 
 def sagittal_pivot(plan: Plan, step: int, t: float, start: Sequence[float], toe: float,

@@ -9,7 +9,8 @@ Two kinds of test, both on the prospects predicted from the measured state:
   does not come as close; its own predicted CoM leaves the legs' reach with a joint within
   ``joint_scale`` of its limit (no clean prospect to switch to); a candidate planned on the
   sole whose predicted centre of pressure leaves the sole more than ``cop_veto`` times as far
-  as the plan in effect's (it plans a pivot the sole cannot hold);
+  as the plan in effect's (it plans a pivot the sole cannot hold); a sagittal sole candidate
+  whose predicted score is below ``sagittal_score_ratio`` times the plan in effect's (or −1);
 * the comparison (:meth:`AdoptionRule.adopt`): of the candidates that pass, the best (longer
   within reach, then the higher score) is adopted when its predicted CoM stays within the
   legs' reach at least ``reach_gain`` longer than the plan in effect's, or as long (both over the
@@ -48,6 +49,11 @@ class AdoptionRule:
             predicted centre of pressure of a candidate planned on the sole may be [-]
             (a sagittal re-plan at the heel and the sole's lateral edge was predicted 16.7 m
             outside against 0.64 m and fell; README, *Sagittal re-plans on the sole*).
+        sagittal_score_ratio: A sagittal sole candidate (toe or heel, ``Candidate.sagittal``)
+            is out when its score is below this times the plan in effect's score (or −1,
+            whichever is lower) [-] (the push map's −x cell at 31 % of step 3: a heel re-plan
+            predicted −29.6 against −15.2, within reach longer, was adopted and fell where
+            the walk without re-planning survives).
         compare: False: adopt the best candidate that passes the vetoes without comparing it
             with the plan in effect (for calibration only).
         sole_joint_margin: Veto a candidate planned on the sole that takes a joint closer to
@@ -59,6 +65,7 @@ class AdoptionRule:
 
     torque_veto: float = 5.0
     cop_veto: float = 10.0
+    sagittal_score_ratio: float = 1.5
     joint_scale: float = JOINT_SCALE
     reach_gain: float = 0.05
     score_gain: float = 0.0
@@ -66,7 +73,7 @@ class AdoptionRule:
     sole_joint_margin: bool = False
 
     def veto(self, new: Prospect, new_refs: Prospect, keep: Prospect, keep_refs: Prospect,
-             on_sole: bool = False) -> str | None:
+             on_sole: bool = False, sagittal: bool = False) -> str | None:
         """Why a candidate is out (None: it is not).
 
         Args:
@@ -77,7 +84,12 @@ class AdoptionRule:
             on_sole: The candidate is planned on the sole (``Candidate.on_sole``): with
                 :attr:`sole_joint_margin` it is out when it takes a joint closer to its limit
                 than the plan in effect does.
+            sagittal: A sagittal sole candidate (:attr:`sagittal_score_ratio`).
         """
+        if sagittal and new.score < self.sagittal_score_ratio * min(keep.score, -1.0):
+            return (f"on the sole's length, its predicted score {new.score:.3g} is below "
+                    f"{self.sagittal_score_ratio:g} times the plan in effect's "
+                    f"({keep.score:.3g})")
         if on_sole and self.sole_joint_margin and new.joint_margin < keep.joint_margin:
             return (f"on the sole, it takes a joint within {new.joint_margin:.3f} rad of its "
                     f"limit, closer than the plan in effect ({keep.joint_margin:.3f} rad)")

@@ -41,7 +41,7 @@ from phasewalk.model import Biped
 from phasewalk.planner.keyframes import Plan
 from phasewalk.planner.recapture import capture_replan
 from phasewalk.planner.replan import ReplanSolver
-from phasewalk.planner.sole import on_sole, sagittal_pivot, sole_pivot
+from phasewalk.planner.sole import divergent_error, on_sole, sagittal_pivot, sole_pivot
 from phasewalk.sim.sagittal_candidates import apex_candidates, flowed_candidates
 from phasewalk.problem import Planner, Replanning, ReplanStrategy
 from phasewalk.trajectory.output_functions import unreachable_samples
@@ -92,6 +92,8 @@ class Candidate:
         strategy: The NLP's strategy (the problem's for the candidate without NLP).
         horizon: The NLP's H (0 without the NLP).
         on_sole: Planned about step k's pivot moved on the sole (``StepPlan.cop``).
+        sagittal: One of the sagittal sole candidates (toe or heel; the adoption rule's
+            ``sagittal_score_ratio`` applies).
     """
 
     name: str
@@ -100,6 +102,7 @@ class Candidate:
     strategy: ReplanStrategy
     horizon: int
     on_sole: bool = False
+    sagittal: bool = False
 
 
 def candidates(solvers: Mapping[tuple[ReplanStrategy, int], ReplanSolver], plan: Plan,
@@ -127,22 +130,44 @@ def candidates(solvers: Mapping[tuple[ReplanStrategy, int], ReplanSolver], plan:
     if cop_reach is not None:
         yield from _about_pivot(sole_pivot(plan, step, t, start, cop_reach), *args,
                                 ground=ground, sole_length=sole_length)
-    if sagittal_reach is not None:
-        moved = sagittal_pivot(plan, step, t, start, *sagittal_reach)
-        yield from _about_pivot(moved, *args, ground=ground, sole_length=sole_length)
-        if moved is not None:
-            for name, new in apex_candidates(plan, *moved, planner, replanning, t, start, step,
-                                             swing_foot, errors, WIDTH_CAPS,
-                                             0.0 if cop_reach is None else cop_reach[1]):
-                yield Candidate(name, new, 0.0, replanning.strategy, 0, on_sole=True)
-        heel_moved = sagittal_pivot(plan, step, t, start, 0.0, sagittal_reach[1])
-        if heel_moved is not None:  # a backward push: step k flowed to the switch
-            for name, new in flowed_candidates(plan, heel_moved[1], planner, replanning, t,
-                                               start, step, swing_foot, errors, WIDTH_CAPS,
-                                               0.0 if cop_reach is None else cop_reach[1],
-                                               sagittal_reach[1], MIN_SWING_LEFT):
-                yield Candidate(name, new, 0.0, ReplanStrategy.SWITCHING_INSTANT, 0,
-                                on_sole=True)
+    if sagittal_reach is not None and _sagittal_push(plan, step, t, start):
+        for cand in _sagittal(plan, planner, replanning, t, start, step, swing_foot, errors,
+                              args, ground, sole_length, cop_reach, sagittal_reach):
+            yield dataclasses.replace(cand, sagittal=True)
+
+
+def _sagittal(plan: Plan, planner: Planner, replanning: Replanning, t: float,
+              start: Sequence[float], step: int, swing_foot: Sequence[float],
+              errors: list[str], args: tuple, ground: np.ndarray | None, sole_length: float,
+              cop_reach: Sequence[float] | None, sagittal_reach: Sequence[float]
+              ) -> Iterator[Candidate]:
+    """The sagittal sole candidates (:func:`candidates`, :mod:`phasewalk.sim.
+    sagittal_candidates`)."""
+    lateral = 0.0 if cop_reach is None else cop_reach[1]
+    moved = sagittal_pivot(plan, step, t, start, *sagittal_reach)
+    yield from _about_pivot(moved, *args, ground=ground, sole_length=sole_length)
+    if moved is not None:
+        for name, new in apex_candidates(plan, *moved, planner, replanning, t, start, step,
+                                         swing_foot, errors, WIDTH_CAPS, lateral):
+            yield Candidate(name, new, 0.0, replanning.strategy, 0, on_sole=True)
+    heel_moved = sagittal_pivot(plan, step, t, start, 0.0, sagittal_reach[1])
+    if heel_moved is not None:  # a backward push: step k flowed to the switch
+        for name, new in flowed_candidates(plan, heel_moved[1], planner, replanning, t, start,
+                                           step, swing_foot, errors, WIDTH_CAPS, lateral,
+                                           sagittal_reach[1], MIN_SWING_LEFT):
+            yield Candidate(name, new, 0.0, ReplanStrategy.SWITCHING_INSTANT, 0,
+                            on_sole=True)
+
+
+def _sagittal_push(plan: Plan, step: int, t: float, start: Sequence[float]) -> bool:
+    """Whether the sagittal sole candidates are built: the disturbance's divergent error is
+    mostly sagittal (|e_x| ≥ |e_y|), and step k is not the plan's last (measured on the seed-0
+    random pushes: a toe-pivot follow-up re-plan of a mostly lateral push, and an apex-scaled
+    one in the walk's last step, each lost a walk that survives without re-planning)."""
+    e = divergent_error(plan, step, t, start)
+    if e is None or plan.steps[-1].index == step:
+        return False
+    return abs(e[0]) >= abs(e[1])
 
 
 def _about_pivot(moved: tuple[Plan, tuple[float, float]] | None,

@@ -190,8 +190,8 @@ class ReplanPath:
                 solver.forget()
 
     def replan(self, state: TickState, c: Classification, t0: float, plan: Plan,
-               nominal: NominalTrajectory, start: np.ndarray, swing_foot: np.ndarray
-               ) -> Pending | None:
+               nominal: NominalTrajectory, start: np.ndarray, swing_foot: np.ndarray,
+               follow_up: bool = False) -> Pending | None:
         """Compute a re-plan now (timed); the supervisor hands it over when its time comes.
 
         Args:
@@ -202,6 +202,8 @@ class ReplanPath:
             nominal: Its nominal outputs.
             start: The re-plan's CoM start state (position [m], velocity [m/s]).
             swing_foot: The nominal swing-ankle position of step k now [m].
+            follow_up: A follow-up re-plan (no new jump): the sagittal sole candidates plan
+                no toe pivot (:meth:`_sagittal_reach`).
 
         Returns:
             The computed re-plan, or None (failed or declined: an event says so).
@@ -223,7 +225,7 @@ class ReplanPath:
                            ground=nominal.ground if len(nominal.ground) else None,
                            sole_length=self.biped.foot.length,
                            cop_reach=self._cop_reach(),
-                           sagittal_reach=self._sagittal_reach())
+                           sagittal_reach=self._sagittal_reach(follow_up))
         chosen: tuple[Candidate, NominalTrajectory, StepReference] | None = None
         if judged:  # every candidate built (cheap), then checked best first (module docstring)
             com = nominal.com_state(state.q, state.v)
@@ -317,11 +319,15 @@ class ReplanPath:
         foot, margin = self.biped.foot, self.problem.control.cop_margin
         return (fx * (0.5 * foot.length - margin[0]), fy * (0.5 * foot.width - margin[1]))
 
-    def _sagittal_reach(self) -> tuple[float, float] | None:
+    def _sagittal_reach(self, follow_up: bool = False) -> tuple[float, float] | None:
         """The sagittal sole-pivot candidates' reach (toe, heel) [m]: the enforced sole's half
         length less ``control.cop_margin``, times :data:`~phasewalk.sim.candidates.
-        SAGITTAL_COP_FRACTION` (None when both are 0)."""
+        SAGITTAL_COP_FRACTION` (None when both are 0); no toe in a follow-up re-plan (seed-0
+        random push 42, (+0.10, −0.18) m/s: a toe follow-up in step 5 was adopted and the
+        walk, which survives without re-planning, fell at a hip-roll limit)."""
         ft, fh = candidate_set.SAGITTAL_COP_FRACTION
+        if follow_up:
+            ft = 0.0
         if not (ft > 0 or fh > 0):
             return None
         half = 0.5 * self.biped.foot.length - self.problem.control.cop_margin[0]
@@ -395,7 +401,8 @@ class ReplanPath:
                 new = predict(self.biped, ctl, found[0].plan, ref, *args, functions=fns)
                 new_d = predict(self.biped, ctl, found[0].plan, ref, *args, rollout=False,
                                 error=False, functions=fns)
-                why = rule.veto(new, new_d, keep, keep_d, on_sole=cand.on_sole)
+                why = rule.veto(new, new_d, keep, keep_d, on_sole=cand.on_sole,
+                                sagittal=cand.sagittal)
                 if why is not None:
                     reasons.append(f"{cand.name}: {why}")
                     continue

@@ -228,8 +228,9 @@ class Replanner:
             start = self.nominal.com_state(state.q, state.v)
         else:
             start = np.r_[p_ref[0:3] + self.nominal.com_offset, dp_ref[0:3] + self._jump]
-        self._jump = None
-        return self._path.replan(state, c, t0, self.plan, self.nominal, start, p_ref[6:9])
+        follow_up, self._jump = self._jump is None, None
+        return self._path.replan(state, c, t0, self.plan, self.nominal, start, p_ref[6:9],
+                                 follow_up=follow_up)
 
     def _deliver(self, state: TickState) -> Retarget | None:
         """The pending re-plan's references once their time has come (module docstring)."""
