@@ -178,3 +178,35 @@ def test_a_backward_push_falls_without_replanning_and_walks_with_a_heel_replan(
     monkeypatch.setattr(candidates, "SAGITTAL_COP_FRACTION", (0.0, 0.0))
     lateral_only = run_walk(backward, replan_on=True).result
     assert not lateral_only.outcome.completed
+
+
+def test_the_sole_vetoes_of_the_adoption_rule_on_measured_prospects() -> None:
+    """The numbers of measured adoption decisions (README, *Sagittal re-plans on the sole*):
+    a heel re-plan predicted 16.7 m outside the sole against 0.64 m (cop_veto), and one
+    scoring −29.6 against −15.2 (sagittal_score_ratio) are vetoed; one scoring −7.4 against
+    −15.0 (the −x cell at 81 %, which it saves) is not, nor is a lateral sole candidate."""
+    from phasewalk.sim.adoption import AdoptionRule
+    from phasewalk.sim.prospects import COP_SCALE, Prospect
+
+    def prospect(cop: float, reach: float = np.inf) -> Prospect:
+        return Prospect(0.3, cop, 100.0, 100.0, 3.0, reach, 1.0)
+
+    rule = AdoptionRule()
+    keep = prospect(-0.638, reach=0.364)
+    far = prospect(-16.664)
+    assert "16664 mm outside the sole" in rule.veto(far, far, keep, keep, on_sole=True)
+    assert rule.veto(far, far, keep, keep, on_sole=False) is None
+    keep = prospect(-15.2 * COP_SCALE, reach=0.327)
+    worse = prospect(-29.6 * COP_SCALE, reach=0.924)
+    assert worse.score == pytest.approx(-29.6)
+    assert "below 1.5 times" in rule.veto(worse, worse, keep, keep, on_sole=True,
+                                          sagittal=True)
+    assert rule.veto(worse, worse, keep, keep, on_sole=True) is None  # a lateral candidate
+    better = prospect(-7.4 * COP_SCALE, reach=1.275)
+    keep = prospect(-15.0 * COP_SCALE, reach=0.417)
+    assert rule.veto(better, better, keep, keep, on_sole=True, sagittal=True) is None
+    assert rule.adopt(better, keep)
+    # a plan in effect with a positive score: a sagittal candidate scoring above −1.5 passes
+    ok = prospect(-1.4 * COP_SCALE)
+    assert rule.veto(ok, ok, prospect(0.01, reach=0.4), prospect(0.01), on_sole=True,
+                     sagittal=True) is None

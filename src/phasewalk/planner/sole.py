@@ -26,8 +26,8 @@ import numpy as np
 from phasewalk.exceptions import PlanningError
 from phasewalk.planner.keyframes import Plan
 
-__all__ = ["MIN_SAGITTAL_SHIFT", "divergent_error", "lateral_retimed_pivot", "next_apex_scaled", "on_sole",
-           "sagittal_pivot", "sole_pivot", "with_pivot_y"]
+__all__ = ["MIN_SAGITTAL_SHIFT", "divergent_error", "lateral_retimed_pivot", "next_apex_scaled",
+           "on_sole", "sagittal_pivot", "sole_pivot", "with_pivot_y"]
 
 MIN_SAGITTAL_SHIFT = 0.01
 """Smallest sagittal pivot shift :func:`sagittal_pivot` plans with [m]: a smaller one re-plans

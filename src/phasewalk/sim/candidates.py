@@ -42,13 +42,14 @@ from phasewalk.planner.keyframes import Plan
 from phasewalk.planner.recapture import capture_replan
 from phasewalk.planner.replan import ReplanSolver
 from phasewalk.planner.sole import divergent_error, on_sole, sagittal_pivot, sole_pivot
-from phasewalk.sim.sagittal_candidates import apex_candidates, flowed_candidates
 from phasewalk.problem import Planner, Replanning, ReplanStrategy
+from phasewalk.sim.sagittal_candidates import apex_candidates, flowed_candidates
 from phasewalk.trajectory.output_functions import unreachable_samples
 
 __all__ = ["COP_FRACTION", "LANDING_BATCH", "MIN_SWING_LEFT", "RISER_MARGIN",
-           "SAGITTAL_COP_FRACTION", "SWITCH_FRACTIONS", "WIDTH_CAPS", "Candidate", "candidates", "capture_residual", "point_foot_candidates",
-           "unreachable_landing", "unreachable_landings"]
+           "SAGITTAL_COP_FRACTION", "SWITCH_FRACTIONS", "WIDTH_CAPS", "Candidate", "candidates",
+           "capture_residual", "point_foot_candidates", "unreachable_landing",
+           "unreachable_landings"]
 
 WIDTH_CAPS = (0.5, 0.4, 0.3)
 """Largest step widths the lateral-capture candidates place with [m] (capped by

@@ -25,7 +25,7 @@ from phasewalk.planner.keyframes import Plan
 from phasewalk.planner.recapture import capture_replan, recapture_lateral
 from phasewalk.planner.sagittal import flowed_switch_replan
 from phasewalk.planner.sole import lateral_retimed_pivot, next_apex_scaled, on_sole, with_pivot_y
-from phasewalk.problem import Replanning, Planner
+from phasewalk.problem import Planner, Replanning
 
 __all__ = ["APEX_SCALES", "apex_candidates", "flowed_candidates"]
 
