@@ -47,9 +47,9 @@ from phasewalk.sim.sagittal_candidates import apex_candidates, flowed_candidates
 from phasewalk.trajectory.output_functions import unreachable_samples
 
 __all__ = ["COP_FRACTION", "LANDING_BATCH", "MIN_SWING_LEFT", "RISER_MARGIN",
-           "SAGITTAL_COP_FRACTION", "SWITCH_FRACTIONS", "WIDTH_CAPS", "Candidate", "candidates",
-           "capture_residual", "point_foot_candidates", "unreachable_landing",
-           "unreachable_landings"]
+           "SAGITTAL_COP_FRACTION", "SAGITTAL_DOMINANCE", "SWITCH_FRACTIONS", "WIDTH_CAPS",
+           "Candidate", "candidates", "capture_residual", "point_foot_candidates",
+           "unreachable_landing", "unreachable_landings"]
 
 WIDTH_CAPS = (0.5, 0.4, 0.3)
 """Largest step widths the lateral-capture candidates place with [m] (capped by
@@ -76,6 +76,9 @@ SAGITTAL_COP_FRACTION = (0.7, 0.9)
 """Fractions (toe, heel) of the enforced sole's half length (less ``control.cop_margin``) the
 sagittal sole-pivot candidates (:func:`~phasewalk.planner.sole.sagittal_pivot`, besides the
 lateral ones of :data:`COP_FRACTION`) plan their centre of pressure with; (0, 0): none."""
+SAGITTAL_DOMINANCE = 2.0
+"""The sagittal sole candidates are built when the disturbance's sagittal divergent error is
+at least this many times its lateral one [-]."""
 MIN_SWING_LEFT = 0.1
 """Least time an advanced landing leaves the swing foot after the re-plan takes effect [s]."""
 RISER_MARGIN = 0.02
@@ -162,13 +165,15 @@ def _sagittal(plan: Plan, planner: Planner, replanning: Replanning, t: float,
 
 def _sagittal_push(plan: Plan, step: int, t: float, start: Sequence[float]) -> bool:
     """Whether the sagittal sole candidates are built: the disturbance's divergent error is
-    mostly sagittal (|e_x| ≥ |e_y|), and step k is not the plan's last (measured on the seed-0
-    random pushes: a toe-pivot follow-up re-plan of a mostly lateral push, and an apex-scaled
-    one in the walk's last step, each lost a walk that survives without re-planning)."""
+    mostly sagittal (|e_x| ≥ :data:`SAGITTAL_DOMINANCE` |e_y|), and step k is not the plan's
+    last (measured on the seed-0 random pushes: a toe-pivot follow-up re-plan of a mostly
+    lateral push and an apex-scaled one in the walk's last step each lost a walk that
+    survives without re-planning; with |e_x| ≥ |e_y| a heel re-plan of push 12,
+    (−0.43, +0.35) m/s, took the save of the lateral sole candidates)."""
     e = divergent_error(plan, step, t, start)
     if e is None or plan.steps[-1].index == step:
         return False
-    return abs(e[0]) >= abs(e[1])
+    return abs(e[0]) >= SAGITTAL_DOMINANCE * abs(e[1])
 
 
 def _about_pivot(moved: tuple[Plan, tuple[float, float]] | None,
