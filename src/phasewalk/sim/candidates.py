@@ -18,6 +18,12 @@ plan in effect. The candidates, in order:
   of the time left to the plan in effect's landing, on the terrain patch it lands on
   (:func:`~phasewalk.planner.recapture.advanced_keyframes`), with lateral capture.
 
+* when judged, the same built about step k's pivot moved on the sole laterally
+  (:func:`~phasewalk.planner.sole.sole_pivot`), and, for a mostly sagittal disturbance, along
+  its length toward the toe or the heel (:func:`~phasewalk.planner.sole.sagittal_pivot`),
+  with the heel's own candidates of :mod:`phasewalk.sim.sagittal_candidates` (step k+1's
+  apex velocity scaled, step k flowed to the switch; the lateral pendulum re-timed).
+
 A candidate that cannot be built is an entry of ``errors`` (the supervisor's event text).
 
 Building a candidate costs an NLP or Algorithm 1 (a few ms); checking it on the full-order
