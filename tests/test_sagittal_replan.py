@@ -155,7 +155,7 @@ def test_lateral_retimed_pivot_turns_the_lateral_com_back_in_the_longer_step(pro
 @pytest.fixture(scope="module")
 def backward(problem) -> Problem:
     from phasewalk.problem import Push
-    from phasewalk.robustness.push_map import push_phases
+    from phasewalk.robustness import push_phases
     _, x = push_phases(nominal_plan(problem), 3, 8)[0]
     return problem.replace(push=Push((-0.46, 0.0, 0.0), at_x=x))
 
