@@ -210,3 +210,28 @@ def test_the_sole_vetoes_of_the_adoption_rule_on_measured_prospects() -> None:
     ok = prospect(-1.4 * COP_SCALE)
     assert rule.veto(ok, ok, prospect(0.01, reach=0.4), prospect(0.01), on_sole=True,
                      sagittal=True) is None
+
+
+def test_a_lower_next_apex_velocity_brings_the_switch_back(problem) -> None:
+    """Footholds kept on the heel, step 4's apex velocity scaled: the switch is the crossing of
+    step 3's curve through the state, ẋ² = E + ω² (x − p)², with step 4's,
+    ẋ² = v² + ω'² (x − x_4)² (root found by scipy), and a lower v moves it back."""
+    from scipy.optimize import brentq
+    t = 1.117
+    pl, back = _pushed(problem, t, -0.43)
+    shifted, u = sagittal_pivot(pl, 3, t, back, 0.063, 0.081)
+    p = 0.6 + u[0]
+    switches = []
+    for scale in (1.0, 0.3):
+        plans, _ = capture_replan(next_apex_scaled(shifted, 3, scale, 0.05, 1.5),
+                                  problem.planner, problem.replanning, t, back, 3)
+        new = plans[0][1]
+        s3, s4 = (next(s for s in new.steps if s.index == k) for k in (3, 4))
+        assert s4.apex_velocity == pytest.approx(scale * pl.steps[3].apex_velocity, rel=1e-9)
+        e = back[3] ** 2 - s3.omega**2 * (back[0] - p) ** 2
+        x4 = s4.foot[0]
+        root = brentq(lambda x: e + s3.omega**2 * (x - p) ** 2 - s4.apex_velocity**2
+                      - s4.omega**2 * (x - x4) ** 2, p, x4)
+        assert s3.switch_state[0] == pytest.approx(root, abs=1e-6)
+        switches.append(s3.switch_state[0])
+    assert switches[1] < switches[0] - 0.005
