@@ -3,7 +3,7 @@ r"""Sagittal re-plans on the sole: the candidates against a push along the walki
 Besides the candidates of :mod:`phasewalk.sim.candidates` built about a pivot moved toward the
 toe or the heel (:func:`~phasewalk.planner.sole.sagittal_pivot`), the plan in effect's
 footholds kept with step k+1's apex velocity scaled (:data:`APEX_SCALES`, lower after a
-backward push, higher after a forward one), so that Algorithm 1 re-times the switch through
+backward push; none after a forward one), so that Algorithm 1 re-times the switch through
 the disturbed state where the legs can reach it (:func:`~phasewalk.planner.sole.
 next_apex_scaled`), with lateral capture; and after a backward push (a heel pivot), step k
 flowed about its pivot to the plan's switch position (:func:`~phasewalk.planner.sagittal.
