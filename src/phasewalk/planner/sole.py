@@ -13,7 +13,11 @@ the walking direction): the pivot moved toward the toe against a forward push (t
 on it, ẍ = ω² (x − p)) or toward the heel against a backward one (it pulls the CoM on over the
 stance foot), with separate toe and heel reach, and only when the CoM still passes over the
 moved pivot (its divergent component ξ = x + ẋ/ω ahead of the pivot: otherwise the CoM turns
-back before it, and no forward plan exists).
+back before it, and no forward plan exists). A heel pivot lengthens step k, and the lateral
+pendulum, timed for the planned landing, would end it far sideways:
+:func:`lateral_retimed_pivot` is the lateral centre of pressure that turns it back in time
+(:func:`with_pivot_y` applies it). :func:`next_apex_scaled` scales step k+1's apex velocity
+so that Algorithm 1 re-times the switch (:mod:`phasewalk.sim.sagittal_candidates`).
 """
 
 from __future__ import annotations
