@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 PROBLEM = Path(__file__).resolve().parents[1] / "problems" / "push_recovery.toml"
-VARIANTS = ("off", "predicted", "point_foot", "sole_veto", "always", "detection", "auto",
+VARIANTS = ("off", "predicted", "point_foot", "no_sagittal", "sole_veto", "always", "detection", "auto",
             "auto_detection", "best")
 
 
@@ -35,6 +35,14 @@ def _default_cop_fraction() -> float:
 
 
 DEFAULT_COP_FRACTION = _default_cop_fraction()
+
+
+def _default_sagittal() -> tuple[float, float]:
+    from phasewalk.sim.candidates import SAGITTAL_COP_FRACTION
+    return SAGITTAL_COP_FRACTION
+
+
+DEFAULT_SAGITTAL = _default_sagittal()
 
 
 def pushes(n: int, seed: int) -> list[dict[str, float]]:
@@ -68,6 +76,9 @@ def walk(job: tuple[dict[str, float], str]) -> dict[str, object]:
     candidates.COP_FRACTION = ((0.0, 0.0) if variant == "point_foot"
                                else tuple(float(f) for f in variant[3:].split("_"))
                                if variant.startswith("cop") else DEFAULT_COP_FRACTION)
+    # "no_sagittal": the default without the sagittal sole candidates (session 6's default)
+    candidates.SAGITTAL_COP_FRACTION = ((0.0, 0.0) if variant in ("no_sagittal", "point_foot")
+                                        else DEFAULT_SAGITTAL)
     # "best" (calibration): the best candidate, not compared with the plan in effect; the
     # worker process runs other variants too, so the rule is set for every job
     adoption.DEFAULT_RULE = adoption.AdoptionRule(compare=variant != "best",
