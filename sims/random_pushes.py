@@ -25,8 +25,8 @@ from pathlib import Path
 import numpy as np
 
 PROBLEM = Path(__file__).resolve().parents[1] / "problems" / "push_recovery.toml"
-VARIANTS = ("off", "predicted", "point_foot", "no_sagittal", "sole_veto", "always", "detection", "auto",
-            "auto_detection", "best")
+VARIANTS = ("off", "predicted", "point_foot", "no_sagittal", "sole_veto", "always", "detection",
+            "auto", "auto_detection", "best")
 
 
 def _default_cop_fraction() -> float:
