@@ -3,9 +3,12 @@ r"""When a candidate re-plan is adopted over the plan in effect (``replanning.ad
 
 Two kinds of test, both on the prospects predicted from the measured state:
 
-* vetoes (:meth:`AdoptionRule.veto`), each a reason with its numbers: the candidate's references
-  alone demand more than ``torque_veto`` times a hip/knee torque limit (and more than the plan
-  in effect's); it takes a joint within ``joint_scale`` of its limit while the plan in effect
+* vetoes (:meth:`AdoptionRule.veto`), each a reason with its numbers: in step k (the hand-over)
+  the candidate's references alone ask the stance sole for more than it gives, leaving a CoM
+  velocity error (``Prospect.contact_shortfall``) larger than the plan in effect's by more
+  than the sole can still stop, ω (W/2 − m_y) (``Prospect.sole_capture``); they demand more
+  than ``torque_veto`` times a hip/knee torque limit (and more than the plan in effect's); it
+  takes a joint within ``joint_scale`` of its limit while the plan in effect
   does not come as close; its own predicted CoM leaves the legs' reach with a joint within
   ``joint_scale`` of its limit (no clean prospect to switch to); a candidate planned on the
   sole whose predicted centre of pressure leaves the sole more than ``cop_veto`` times as far
@@ -56,6 +59,9 @@ class AdoptionRule:
             the walk without re-planning survives).
         compare: False: adopt the best candidate that passes the vetoes without comparing it
             with the plan in effect (for calibration only).
+        contact_veto: Veto a candidate whose references leave more of the sole's shortfall
+            than the plan in effect's by more than the sole can stop (module docstring;
+            README, *What the sole cannot give*).
         sole_joint_margin: Veto a candidate planned on the sole that takes a joint closer to
             its limit than the plan in effect (measured, not the default; README, *Re-plans on
             the sole*: at their off limits the walks of three lateral push-map cells then reach
@@ -71,6 +77,7 @@ class AdoptionRule:
     score_gain: float = 0.0
     compare: bool = True
     sole_joint_margin: bool = False
+    contact_veto: bool = True
 
     def veto(self, new: Prospect, new_refs: Prospect, keep: Prospect, keep_refs: Prospect,
              on_sole: bool = False, sagittal: bool = False) -> str | None:
@@ -97,6 +104,14 @@ class AdoptionRule:
                 and new.cop_margin < self.cop_veto * min(keep.cop_margin, -COP_SCALE)):
             return (f"on the sole, its centre of pressure is predicted {-1e3 * new.cop_margin:.0f}"
                     f" mm outside the sole (the plan in effect: {-1e3 * keep.cop_margin:.0f} mm)")
+        extra = new_refs.contact_shortfall - keep_refs.contact_shortfall
+        if self.contact_veto and extra > new_refs.sole_capture:
+            return (f"in step k the sole cannot give what its references ask (up to "
+                    f"{new_refs.contact_ratio:.3g} times its centre-of-pressure and friction "
+                    f"limits; inf: the foot would pull on the ground): a CoM velocity error of "
+                    f"{new_refs.contact_shortfall:.3f} m/s (the plan in effect's "
+                    f"{keep_refs.contact_shortfall:.3f}), more than the "
+                    f"{new_refs.sole_capture:.3f} m/s the sole can stop")
         if new_refs.torque_ratio > max(self.torque_veto, keep_refs.torque_ratio):
             return (f"its references demand {new_refs.torque_ratio:.1f} times a joint's torque "
                     f"limit (the plan in effect's {keep_refs.torque_ratio:.2f})")
