@@ -202,8 +202,8 @@ class ReplanPath:
             nominal: Its nominal outputs.
             start: The re-plan's CoM start state (position [m], velocity [m/s]).
             swing_foot: The nominal swing-ankle position of step k now [m].
-            follow_up: A follow-up re-plan (no new jump): the sagittal sole candidates plan
-                no toe pivot (:meth:`_sagittal_reach`).
+            follow_up: A follow-up re-plan (no new jump): no sagittal sole candidates
+                (:meth:`_sagittal_reach`).
 
         Returns:
             The computed re-plan, or None (failed or declined: an event says so).
@@ -328,13 +328,12 @@ class ReplanPath:
     def _sagittal_reach(self, follow_up: bool = False) -> tuple[float, float] | None:
         """The sagittal sole-pivot candidates' reach (toe, heel) [m]: the enforced sole's half
         length less ``control.cop_margin``, times :data:`~phasewalk.sim.candidates.
-        SAGITTAL_COP_FRACTION` (None when both are 0); no toe in a follow-up re-plan (seed-0
-        random push 42, (+0.10, −0.18) m/s: a toe follow-up in step 5 was adopted and the
-        walk, which survives without re-planning, fell at a hip-roll limit)."""
+        SAGITTAL_COP_FRACTION` (None when both are 0, and in a follow-up re-plan: seed-0
+        random push 42, (+0.10, −0.18) m/s, a toe follow-up in step 5 was adopted and the
+        walk, which survives without re-planning, fell at a hip-roll limit; at −x 31 % of the
+        push map, 0.59 m/s, a heel follow-up in step 4 likewise; none saved a walk)."""
         ft, fh = candidate_set.SAGITTAL_COP_FRACTION
-        if follow_up:
-            ft = 0.0
-        if not (ft > 0 or fh > 0):
+        if follow_up or not (ft > 0 or fh > 0):
             return None
         half = 0.5 * self.biped.foot.length - self.problem.control.cop_margin[0]
         return (ft * half, fh * half)

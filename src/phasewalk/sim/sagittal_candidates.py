@@ -101,7 +101,8 @@ def flowed_candidates(plan: Plan, u: tuple[float, float], planner: Planner,
     (:func:`~phasewalk.planner.sagittal.flowed_switch_replan`), its lateral pendulum re-timed
     and the lateral feet re-placed (per width cap), both ankles put back under their pivots;
     none when Algorithm 1 can start from the state (ẋ > 0 and a positive orbital energy about
-    the pivot: :func:`apex_candidates` and the others cover it).
+    the pivot: :func:`apex_candidates` and the others cover it) or the CoM is behind the
+    stance ankle.
 
     Args: as :func:`apex_candidates` (without ``shifted``), and
         heel: The largest heel shift of step k+1's pivot [m].
@@ -116,6 +117,11 @@ def flowed_candidates(plan: Plan, u: tuple[float, float], planner: Planner,
         return
     if st[3] > 0 and st[3] ** 2 - cur.omega**2 * (st[0] - cur.foot[0] - u[0]) ** 2 > 0:
         return  # Algorithm 1 starts from this state (the other candidates)
+    if st[0] < cur.foot[0]:
+        # behind the ankle the CoM crosses the whole foot slowly on the heel (step k 1.1 s
+        # instead of 0.5 s at −x 31-44 % of the push map): adopted, those walks fell where
+        # the walks without re-planning survive
+        return
     try:
         flowed, u1 = flowed_switch_replan(plan, planner, replanning, t, start, step, u[0], heel,
                                           min_time=replanning.latency + min_swing)
