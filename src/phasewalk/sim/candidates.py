@@ -18,6 +18,12 @@ plan in effect. The candidates, in order:
   of the time left to the plan in effect's landing, on the terrain patch it lands on
   (:func:`~phasewalk.planner.recapture.advanced_keyframes`), with lateral capture.
 
+* when judged, the same built about step k's pivot moved on the sole laterally
+  (:func:`~phasewalk.planner.sole.sole_pivot`), and, for a mostly sagittal disturbance, along
+  its length toward the toe or the heel (:func:`~phasewalk.planner.sole.sagittal_pivot`),
+  with the heel's own candidates of :mod:`phasewalk.sim.sagittal_candidates` (step k+1's
+  apex velocity scaled, step k flowed to the switch; the lateral pendulum re-timed).
+
 A candidate that cannot be built is an entry of ``errors`` (the supervisor's event text).
 
 Building a candidate costs an NLP or Algorithm 1 (a few ms); checking it on the full-order
@@ -41,12 +47,14 @@ from phasewalk.model import Biped
 from phasewalk.planner.keyframes import Plan
 from phasewalk.planner.recapture import capture_replan
 from phasewalk.planner.replan import ReplanSolver
-from phasewalk.planner.sole import on_sole, sole_pivot
+from phasewalk.planner.sole import divergent_error, on_sole, sagittal_pivot, sole_pivot
 from phasewalk.problem import Planner, Replanning, ReplanStrategy
+from phasewalk.sim.sagittal_candidates import apex_candidates, flowed_candidates
 from phasewalk.trajectory.output_functions import unreachable_samples
 
-__all__ = ["COP_FRACTION", "LANDING_BATCH", "MIN_SWING_LEFT", "RISER_MARGIN", "SWITCH_FRACTIONS",
-           "WIDTH_CAPS", "Candidate", "candidates", "capture_residual", "point_foot_candidates",
+__all__ = ["COP_FRACTION", "LANDING_BATCH", "MIN_SWING_LEFT", "RISER_MARGIN",
+           "SAGITTAL_COP_FRACTION", "SAGITTAL_DOMINANCE", "SWITCH_FRACTIONS", "WIDTH_CAPS",
+           "Candidate", "candidates", "capture_residual", "point_foot_candidates",
            "unreachable_landing", "unreachable_landings"]
 
 WIDTH_CAPS = (0.5, 0.4, 0.3)
@@ -70,6 +78,13 @@ they are for are lateral (the CoM ends the step sideways of the feet the legs ca
 with a sagittal pivot as well (0.7 or 0.5 of the sole, or 0.35 sagittally) the seed-0 random
 pushes lost a walk that survives without (a follow-up re-plan in the walk's last step,
 u_x = −34 mm; README, *Re-plans on the sole*)."""
+SAGITTAL_COP_FRACTION = (0.7, 0.9)
+"""Fractions (toe, heel) of the enforced sole's half length (less ``control.cop_margin``) the
+sagittal sole-pivot candidates (:func:`~phasewalk.planner.sole.sagittal_pivot`, besides the
+lateral ones of :data:`COP_FRACTION`) plan their centre of pressure with; (0, 0): none."""
+SAGITTAL_DOMINANCE = 2.0
+"""The sagittal sole candidates are built when the disturbance's sagittal divergent error is
+at least this many times its lateral one [-]."""
 MIN_SWING_LEFT = 0.1
 """Least time an advanced landing leaves the swing foot after the re-plan takes effect [s]."""
 RISER_MARGIN = 0.02
@@ -87,6 +102,8 @@ class Candidate:
         strategy: The NLP's strategy (the problem's for the candidate without NLP).
         horizon: The NLP's H (0 without the NLP).
         on_sole: Planned about step k's pivot moved on the sole (``StepPlan.cop``).
+        sagittal: One of the sagittal sole candidates (toe or heel; the adoption rule's
+            ``sagittal_score_ratio`` applies).
     """
 
     name: str
@@ -95,27 +112,83 @@ class Candidate:
     strategy: ReplanStrategy
     horizon: int
     on_sole: bool = False
+    sagittal: bool = False
 
 
 def candidates(solvers: Mapping[tuple[ReplanStrategy, int], ReplanSolver], plan: Plan,
                planner: Planner, replanning: Replanning, t: float, start: Sequence[float],
                step: int, swing_foot: Sequence[float], judged: bool, errors: list[str], *,
                ground: np.ndarray | None = None, sole_length: float = 0.0,
-               cop_reach: Sequence[float] | None = None) -> Iterator[Candidate]:
+               cop_reach: Sequence[float] | None = None,
+               sagittal_reach: Sequence[float] | None = None) -> Iterator[Candidate]:
     """The candidate re-plans at a disturbance (module docstring), lazily: those of
     :func:`point_foot_candidates`, then, when judged and ``cop_reach`` is given, the same
     built about step k's pivot moved on the sole against the push
-    (:func:`~phasewalk.planner.sole.sole_pivot`, named "... on the sole (u = ...)").
+    (:func:`~phasewalk.planner.sole.sole_pivot`, named "... on the sole (u = ...)"), then,
+    when judged and ``sagittal_reach`` is given, the same about the pivot moved along the sole
+    only, toward the toe or the heel (:func:`~phasewalk.planner.sole.sagittal_pivot`).
 
     Args: as :func:`point_foot_candidates`, and
         cop_reach: The centre of pressure's reach from the ankle the sole-pivot candidates
             plan with (sagittal, lateral) [m]; None: none of them.
+        sagittal_reach: The sagittal pivot's reach (toe, heel) [m]; None: none of those.
     """
     args = (solvers, plan, planner, replanning, t, start, step, swing_foot, judged, errors)
     yield from point_foot_candidates(*args, ground=ground, sole_length=sole_length)
-    if not judged or cop_reach is None:
+    if not judged:
         return
-    moved = sole_pivot(plan, step, t, start, cop_reach)
+    if cop_reach is not None:
+        yield from _about_pivot(sole_pivot(plan, step, t, start, cop_reach), *args,
+                                ground=ground, sole_length=sole_length)
+    if sagittal_reach is not None and _sagittal_push(plan, step, t, start):
+        for cand in _sagittal(plan, planner, replanning, t, start, step, swing_foot, errors,
+                              args, ground, sole_length, cop_reach, sagittal_reach):
+            yield dataclasses.replace(cand, sagittal=True)
+
+
+def _sagittal(plan: Plan, planner: Planner, replanning: Replanning, t: float,
+              start: Sequence[float], step: int, swing_foot: Sequence[float],
+              errors: list[str], args: tuple, ground: np.ndarray | None, sole_length: float,
+              cop_reach: Sequence[float] | None, sagittal_reach: Sequence[float]
+              ) -> Iterator[Candidate]:
+    """The sagittal sole candidates (:func:`candidates`, :mod:`phasewalk.sim.
+    sagittal_candidates`)."""
+    lateral = 0.0 if cop_reach is None else cop_reach[1]
+    moved = sagittal_pivot(plan, step, t, start, *sagittal_reach)
+    yield from _about_pivot(moved, *args, ground=ground, sole_length=sole_length)
+    if moved is not None:
+        for name, new in apex_candidates(plan, *moved, planner, replanning, t, start, step,
+                                         swing_foot, errors, WIDTH_CAPS, lateral):
+            yield Candidate(name, new, 0.0, replanning.strategy, 0, on_sole=True)
+    heel_moved = sagittal_pivot(plan, step, t, start, 0.0, sagittal_reach[1])
+    if heel_moved is not None:  # a backward push: step k flowed to the switch
+        for name, new in flowed_candidates(plan, heel_moved[1], planner, replanning, t, start,
+                                           step, swing_foot, errors, WIDTH_CAPS, lateral,
+                                           sagittal_reach[1], MIN_SWING_LEFT):
+            yield Candidate(name, new, 0.0, ReplanStrategy.SWITCHING_INSTANT, 0,
+                            on_sole=True)
+
+
+def _sagittal_push(plan: Plan, step: int, t: float, start: Sequence[float]) -> bool:
+    """Whether the sagittal sole candidates are built: the disturbance's divergent error is
+    mostly sagittal (|e_x| ≥ :data:`SAGITTAL_DOMINANCE` |e_y|), and step k is not the plan's
+    last (measured on the seed-0 random pushes: a toe-pivot follow-up re-plan of a mostly
+    lateral push and an apex-scaled one in the walk's last step each lost a walk that
+    survives without re-planning; with |e_x| ≥ |e_y| a heel re-plan of push 12,
+    (−0.43, +0.35) m/s, took the save of the lateral sole candidates)."""
+    e = divergent_error(plan, step, t, start)
+    if e is None or plan.steps[-1].index == step:
+        return False
+    return abs(e[0]) >= SAGITTAL_DOMINANCE * abs(e[1])
+
+
+def _about_pivot(moved: tuple[Plan, tuple[float, float]] | None,
+                 solvers: Mapping[tuple[ReplanStrategy, int], ReplanSolver], plan: Plan,
+                 planner: Planner, replanning: Replanning, t: float, start: Sequence[float],
+                 step: int, swing_foot: Sequence[float], judged: bool, errors: list[str], *,
+                 ground: np.ndarray | None, sole_length: float) -> Iterator[Candidate]:
+    """The point-foot candidates built about a moved pivot (``moved``: the plan with step k's
+    foot at it and its offset u from the ankle; None: none), the ankle put back under them."""
     if moved is None:
         return
     shifted, u = moved
