@@ -172,12 +172,29 @@ def _push_ticks(problem, biped, strategy, adoption):
     return sup, reply
 
 
-def test_a_declined_replan_is_an_event_and_hands_nothing_over(case) -> None:
-    """The Section 7.3 CoM-surface re-plan (H = 1) from the Pinocchio-IK state brings a joint
-    within 0.1 rad of its limit (predicted 0.08 rad; the walk with it falls at the left knee):
-    declined, with both predictions in the event; with adoption "always" it is handed over."""
+def test_a_sagittal_sole_candidate_is_adopted_from_the_ik_state(case) -> None:
+    """From the same Pinocchio-IK state (+0.2 m/s forward at x ≈ 0.7 m) the CoM-surface
+    re-plan's candidates include step 3 on the toe (``SAGITTAL_COP_FRACTION``): predicted
+    within reach over the window where the plan in effect is not, it is adopted."""
     from phasewalk.problem import Adoption, ReplanStrategy
 
+    problem, biped, _, _ = case
+    sup, reply = _push_ticks(problem, biped, ReplanStrategy.COM_SURFACE, Adoption.PREDICTED)
+    assert reply is not None and len(sup.replans) == 1
+    (first, *_) = sup.replans[0].plan.steps
+    assert first.index == 3 and first.cop[0] > 0.0  # toward the toe: brakes the forward push
+
+
+def test_a_declined_replan_is_an_event_and_hands_nothing_over(case, monkeypatch) -> None:
+    """The Section 7.3 CoM-surface re-plan (H = 1) from the Pinocchio-IK state, without the
+    sagittal sole candidates (session 7: with them the toe candidate is adopted, the test
+    above), brings a joint within 0.1 rad of its limit (predicted 0.08 rad; the walk with it
+    falls at the left knee): declined, with both predictions in the event; with adoption
+    "always" it is handed over."""
+    from phasewalk.problem import Adoption, ReplanStrategy
+    from phasewalk.sim import candidates
+
+    monkeypatch.setattr(candidates, "SAGITTAL_COP_FRACTION", (0.0, 0.0))
     problem, biped, _, _ = case
     sup, reply = _push_ticks(problem, biped, ReplanStrategy.COM_SURFACE, Adoption.PREDICTED)
     assert reply is None and not sup.replans
