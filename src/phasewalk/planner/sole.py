@@ -63,6 +63,24 @@ def sole_pivot(plan: Plan, step: int, t: float, start: Sequence[float],
         (the plan with the moved pivot, u [m]), or None when step k is not in the plan, its
         landing has passed, or u is under 1 mm on both axes.
     """
+    found = _cancelling_shift(plan, step, t, start)
+    if found is None:
+        return None
+    j, shift = found
+    lim = np.asarray(reach, float)
+    u = np.clip(shift, -lim, lim)
+    if np.all(np.abs(u) < 1e-3):
+        return None
+    moved = _moved(plan, j, (float(u[0]), float(u[1])))
+    return None if moved is None else (moved, (float(u[0]), float(u[1])))
+
+
+def _cancelling_shift(plan: Plan, step: int, t: float, start: Sequence[float]
+                      ) -> tuple[int, np.ndarray] | None:
+    """(position j of step k in the plan, the pivot shift (x, y) [m]) that cancels the
+    divergent component's error e = Δp + Δṗ/ω at step k's landing under Eq. 4 about a moved
+    pivot, u = e · g/(g − 1) with g = exp(ω (t_end − t)), unclipped; None when step k is not
+    in the plan or its landing has passed."""
     j = next((i for i, st in enumerate(plan.steps) if st.index == step), None)
     if j is None or not t < plan.steps[j].t_end:
         return None
@@ -72,12 +90,7 @@ def sole_pivot(plan: Plan, step: int, t: float, start: Sequence[float],
     w = cur.omega
     e = (s[0:2] - p_nom[0:2]) + (s[3:5] - v_nom[0:2]) / w
     grow = np.exp(w * (cur.t_end - t))
-    lim = np.asarray(reach, float)
-    u = np.clip(e * grow / (grow - 1.0), -lim, lim)
-    if np.all(np.abs(u) < 1e-3):
-        return None
-    moved = _moved(plan, j, (float(u[0]), float(u[1])))
-    return None if moved is None else (moved, (float(u[0]), float(u[1])))
+    return j, e * grow / (grow - 1.0)
 
 
 def _moved(plan: Plan, j: int, u: tuple[float, float]) -> Plan | None:
@@ -150,16 +163,12 @@ def sagittal_pivot(plan: Plan, step: int, t: float, start: Sequence[float], toe:
     if toe < 0 or heel < 0:
         raise PlanningError(f"sagittal_pivot: toe = {toe:g} m and heel = {heel:g} m must be "
                             ">= 0")
-    j = next((i for i, st in enumerate(plan.steps) if st.index == step), None)
-    if j is None or not t < plan.steps[j].t_end:
+    found = _cancelling_shift(plan, step, t, start)
+    if found is None:
         return None
-    cur = plan.steps[j]
-    s = np.asarray(start, float)
-    p_nom, v_nom, _ = plan.com_at(t)
-    w = cur.omega
-    e = (s[0] - p_nom[0]) + (s[3] - v_nom[0]) / w
-    grow = np.exp(w * (cur.t_end - t))
-    u = float(np.clip(e * grow / (grow - 1.0), -heel, toe))
+    j, shift = found
+    cur, s, w = plan.steps[j], np.asarray(start, float), plan.steps[j].omega
+    u = float(np.clip(shift[0], -heel, toe))
     if abs(u) < MIN_SAGITTAL_SHIFT:
         return None
     p = cur.foot[0] + u
