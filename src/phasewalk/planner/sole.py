@@ -93,6 +93,18 @@ def _cancelling_shift(plan: Plan, step: int, t: float, start: Sequence[float]
     return j, e * grow / (grow - 1.0)
 
 
+def _position(plan: Plan, step: int, what: str) -> int:
+    """Where step k is in ``plan.steps``.
+
+    Raises:
+        PlanningError: If step k is not in the plan (naming ``what`` asked).
+    """
+    j = next((i for i, st in enumerate(plan.steps) if st.index == step), None)
+    if j is None:
+        raise PlanningError(f"{what}: step {step} is not in the plan")
+    return j
+
+
 def _moved(plan: Plan, j: int, u: tuple[float, float]) -> Plan | None:
     """The plan with the foot of its j-th step (and the keyframe's x) at foot + u, its plane
     kept; None when foot k+1 would not stay ahead of it."""
@@ -222,9 +234,7 @@ def with_pivot_y(plan: Plan, step: int, dy: float) -> Plan:
     Raises:
         PlanningError: If step k is not in the plan.
     """
-    j = next((i for i, st in enumerate(plan.steps) if st.index == step), None)
-    if j is None:
-        raise PlanningError(f"with_pivot_y: step {step} is not in the plan")
+    j = _position(plan, step, "with_pivot_y")
     cur = plan.steps[j]
     steps = list(plan.steps)
     steps[j] = dataclasses.replace(cur, foot=(cur.foot[0], cur.foot[1] + dy, cur.foot[2]))
@@ -275,9 +285,7 @@ def on_sole(plan: Plan, step: int, ankle: Sequence[float], cop: Sequence[float])
     Raises:
         PlanningError: If step k is not in the plan.
     """
-    j = next((i for i, st in enumerate(plan.steps) if st.index == step), None)
-    if j is None:
-        raise PlanningError(f"on_sole: step {step} is not in the plan")
+    j = _position(plan, step, "on_sole")
     cur = plan.steps[j]
     foot = tuple(float(a) for a in ankle)
     steps = list(plan.steps)
