@@ -34,9 +34,11 @@ __all__ = ["main"]
 
 
 def _plan(args: argparse.Namespace) -> int:
-    from phasewalk.plan_command import plan_command
+    from phasewalk.plan_command import plan_report
 
-    return plan_command(args)
+    for line in plan_report(args):
+        print(line)
+    return 0
 
 
 def _say(line: str) -> None:
