@@ -492,3 +492,65 @@ def test_buffered_chain_call_equals_the_plain_call(setup, monkeypatch):
     lengths: list[int] = []
     assert np.array_equal(buffered(lambda x: lengths.append(x.size) or x[::-1], np.arange(3.0)),
                           [2.0, 1.0, 0.0]) and lengths == [3]  # other callables: as called
+
+
+@needs_cc
+def test_chain_inputs_are_written_in_place_as_the_named_entries(setup, monkeypatch):
+    """The chained re-plan's input vector, written in the chain's kept buffer step by step,
+    is element for element the concatenation of each step's named entries in
+    ``STEP_INPUTS`` order (θ_k as its ``STEP_REFERENCE`` entries: window, CoM start, ω, foot,
+    surface, δ, unread curves zero) and the tail, built here independently of the packer;
+    the next re-plan reuses the buffer (none of its old entries left over: its own
+    references) and a tail of the wrong size is refused naming it."""
+    from phasewalk.exceptions import ProblemError
+    from phasewalk.packing import entries
+
+    problem, biped, nominal = setup
+    chained = chain_module.chained_algorithm2(biped)
+    r = problem.replanning
+    solver = ReplanSolver(r.horizon, r.strategy, problem.planner.gravity)
+    s3 = next(s for s in nominal.plan.steps if s.index == 3)
+    seen, buffered = [], chain_run._call
+
+    def recorded(fn, x):
+        seen.append((x, x.copy()))
+        return buffered(fn, x)
+
+    monkeypatch.setattr(chain_run, "_call", recorded)
+    settings = problem.trajectory
+    for mag, phase in ((0.2, 0.5), (0.3, 0.7)):
+        t = s3.t_start + phase * s3.duration
+        p, dp, _ = nominal.step_reference(3, t)
+        start = np.r_[p[0:3] + nominal.com_offset, dp[0:3] + [mag, 0.0, 0.0]]
+        res = solver.solve(nominal.plan, problem.planner, r, t, start, step=3,
+                           swing_foot=p[6:9])
+        seen.clear()
+        regenerate(nominal, res.plan, biped, from_step=3, solver=chained, steps=2)
+        (buf, x), = seen
+        patches, tail = chained.tail(nominal.ground, settings, biped.foot.length)
+        lift, lift_v = p[6:9], dp[6:9]
+        parts = []
+        for j in (0, 1):
+            s = res.plan.steps[j]
+            step_lift = lift if j == 0 else np.array(res.plan.steps[0].foot)
+            partial = (nominal.record(2).t_end, float(nominal.record(2).stance_ankle[2])) \
+                if j == 0 else None
+            pj, sole, _, _, _, tp = chain_run._pack_step(
+                res.plan, j, biped, settings, nominal.com_offset, step_lift,
+                lift_v if j == 0 else np.zeros(3), partial, patches)
+            old = nominal.record(s.index)
+            guess = np.r_[old.touchdown_velocity, old.swing_control[2, 2:5]]
+            xs = s.start_state
+            theta = np.r_[s.t_start, s.t_end, s.t_start + tp, xs[0], xs[1], xs[3], xs[4],
+                          s.omega, s.foot, s.surface, nominal.com_offset, np.zeros(39)]
+            # the chunk's trunk start and rates for both (the chain reads the first step's)
+            parts += [pj, guess, guess[:3], sole, theta, p[3:6], dp[3:6], [tp], [1.0]]
+        want = np.concatenate([*map(np.ravel, parts), tail])
+        assert x.shape == want.shape
+        np.testing.assert_array_equal(x, want)
+        assert np.array_equal(x[entries(chain_module.STEP_INPUTS, "at_old")], [1.0])
+        if mag == 0.2:
+            first_buffer = buf
+    assert buf is first_buffer  # one kept buffer per chain length
+    with pytest.raises(ProblemError, match="chain tail inputs.*must have"):
+        chained.inputs(2, tail[:-1])

@@ -8,7 +8,7 @@ import pytest
 from phasewalk.bundled import bundled_problem
 from phasewalk.exceptions import ProblemError
 from phasewalk.model import load_biped
-from phasewalk.packing import entries, layout_size, pack, unpack
+from phasewalk.packing import Packer, entries, layout_size, pack, unpack
 from phasewalk.problem import Stance, load_problem
 from phasewalk.trajectory import algorithm2
 from phasewalk.trajectory.algorithm2_nlp import (
@@ -48,6 +48,61 @@ def test_pack_names_a_missing_or_wrong_sized_entry() -> None:
         pack(layout, {"a": [1.0], "b": 3.0}, "demo")
     with pytest.raises(ProblemError, match="layout entry.*'c'.*must be one of a, b"):
         entries(layout, "c")
+
+
+def test_packer_writes_the_joined_entries_in_place() -> None:
+    """``Packer.into`` writes Algorithm 2's p from random named entries (scalars, lists,
+    arrays of any shape) into a buffer at an offset: element for element the concatenation
+    of the flattened entries (an independent reference, not ``pack``), nothing outside its
+    window touched; a new vector (``Packer()``, ``pack``) is the same."""
+    rng = np.random.default_rng(11)
+    values = {}
+    for i, (name, size) in enumerate(PARAMETERS):
+        v = rng.normal(size=size)
+        values[name] = float(v[0]) if size == 1 and i % 2 else \
+            v.reshape(-1, 3) if size % 3 == 0 and size > 3 else v.tolist()
+    want = np.concatenate([np.ravel(values[n]) for n, _ in PARAMETERS])
+    packer = Packer(PARAMETERS, "demo p")
+    buf = np.full(packer.size + 7, -5.0)
+    assert packer.into(buf, values, 4) is buf
+    np.testing.assert_array_equal(buf[4:4 + packer.size], want)
+    np.testing.assert_array_equal(np.r_[buf[:4], buf[4 + packer.size:]], np.full(7, -5.0))
+    np.testing.assert_array_equal(packer(values), want)
+    np.testing.assert_array_equal(pack(PARAMETERS, values, "demo"), want)
+
+
+def test_packer_names_a_bad_entry_or_buffer() -> None:
+    """A wrong-length or missing entry raises naming the field and the size allowed, and a
+    buffer too short for the layout at its offset is refused (nothing written past it)."""
+    packer = Packer((("a", 2), ("b", 1)), "demo")
+    buf = np.zeros(3)
+    with pytest.raises(ProblemError, match=r"demo b.*\[1\.0, 2\.0\].*must have 1 entries"):
+        packer.into(buf, {"a": [1.0, 2.0], "b": [1.0, 2.0]})
+    with pytest.raises(ProblemError, match="demo a.*must be given .2 entries"):
+        packer.into(buf, {"b": 1.0})
+    with pytest.raises(ProblemError, match="demo buffer.*at least 4 entries"):
+        packer.into(buf, {"a": [1.0, 2.0], "b": 3.0}, 1)
+    with pytest.raises(ProblemError, match="demo buffer"):
+        packer.into(np.zeros(3, dtype=np.float32), {"a": [1.0, 2.0], "b": 3.0})
+
+
+def test_unpack_refuses_a_vector_too_short_for_its_layout() -> None:
+    """A vector (numpy or SX) shorter than the layout from its start raises ProblemError
+    naming the layout's entries and both lengths (instead of short or empty entries); one
+    that holds the window, longer or exact, unpacks."""
+    import casadi as ca
+
+    layout = (("a", 2), ("b", 3))
+    with pytest.raises(ProblemError, match=r"layout \(a, b\) length.*4.*at least 5"):
+        unpack(layout, np.zeros(4))
+    with pytest.raises(ProblemError, match=r"length.*6.*from entry 2 \(at least 7\)"):
+        unpack(layout, np.zeros(6), 2)
+    with pytest.raises(ProblemError, match=r"layout \(a, b\) length.*4"):
+        unpack(layout, ca.SX.sym("v", 4))
+    assert unpack(layout, ca.SX.sym("v", 5))["b"].numel() == 3
+    assert unpack(layout, np.arange(7.0), 2)["b"].tolist() == [4.0, 5.0, 6.0]
+    with pytest.raises(ProblemError, match=r"x, p, evaluation, certificate, …"):
+        unpack(STEP_OUTPUTS, np.zeros(_N_OUT - 1))
 
 
 def test_layouts_are_the_sizes_of_the_nlp_and_its_evaluation() -> None:

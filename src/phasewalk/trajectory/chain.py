@@ -32,6 +32,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from phasewalk.exceptions import ProblemError
 from phasewalk.kkt import nlp_certificate
 from phasewalk.model import Biped
 from phasewalk.model.ik import leg_geometry
@@ -107,6 +108,7 @@ trunk's control points (21 + 18, column-major) [m, rad], 1 when its swing is cer
 reach."""
 _N_OUT = layout_size(STEP_OUTPUTS)
 _N_STEP = layout_size(STEP_INPUTS)
+_N_TAIL = layout_size(TAIL_INPUTS)
 _REACH_SAMPLES = 11  # as nominal._check_reach
 
 _LIFT_V, _SOLE = parameter_entries("lift_off_velocity"), parameter_entries("sole_heights")
@@ -276,6 +278,26 @@ class ChainedAlgorithm2(Mapping[Stance, Algorithm2]):
     chains: Mapping[tuple[Stance, int], Callable[[np.ndarray], Any]] = field(repr=False)
     _tails: dict[tuple[bytes, Trajectory, float], tuple[np.ndarray, np.ndarray] | None] = \
         field(default_factory=dict, repr=False)
+    _inputs: dict[int, np.ndarray] = field(default_factory=dict, repr=False)
+
+    def inputs(self, n: int, tail: np.ndarray) -> np.ndarray:
+        """The input vector of an n-step chain, kept for the next call (one per n: the
+        re-plan path writes its steps' entries in place, :data:`STEP_INPUTS` from entry 0,
+        instead of joining new arrays each event), its :data:`TAIL_INPUTS` set to ``tail``.
+        Valid until the next call for the same n (one re-plan at a time, as the generated
+        code's one work memory per function allows).
+
+        Raises:
+            ProblemError: If ``tail`` is not :data:`TAIL_INPUTS`' size.
+        """
+        if tail.shape != (_N_TAIL,):
+            raise ProblemError("chain tail inputs", f"shape {tail.shape}",
+                               f"must have {_N_TAIL} entries ({_names(TAIL_INPUTS)})")
+        buf = self._inputs.get(n)
+        if buf is None:
+            buf = self._inputs[n] = np.zeros(n * _N_STEP + _N_TAIL)
+        buf[n * _N_STEP:] = tail
+        return buf
 
     def tail(self, ground: np.ndarray, settings: Trajectory, sole_length: float
              ) -> tuple[np.ndarray, np.ndarray] | None:
@@ -330,6 +352,10 @@ def chained_algorithm2(biped: Biped, lengths: tuple[int, ...] = CHAIN_LENGTHS,
     loaded = {(s, n): lib.load(f"algorithm2_chain_{s.value}_{n}") for s in Stance
               for n in lengths}
     return ChainedAlgorithm2(twins, loaded)
+
+
+def _names(layout: Layout) -> str:
+    return ", ".join(name for name, _ in layout)
 
 
 def _patches(ground: np.ndarray) -> np.ndarray | None:

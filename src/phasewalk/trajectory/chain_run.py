@@ -18,7 +18,7 @@ from phasewalk.buffered import call_once as _call
 from phasewalk.exceptions import UnreachableError
 from phasewalk.kkt import certify
 from phasewalk.model import Biped
-from phasewalk.packing import pack, unpack
+from phasewalk.packing import Packer, unpack
 from phasewalk.planner import Plan
 from phasewalk.problem import Trajectory
 from phasewalk.trajectory.algorithm2_nlp import EVALUATION, REACH_PHASES, pack_parameters
@@ -29,8 +29,8 @@ from phasewalk.trajectory.algorithm2_solver import (
     Touchdown,
 )
 from phasewalk.trajectory.chain import (
-    _N_CURVES,
     _N_OUT,
+    _N_STEP,
     STEP_INPUTS,
     STEP_OUTPUTS,
     ChainedAlgorithm2,
@@ -46,9 +46,13 @@ from phasewalk.trajectory.nominal import (
     _run,
     aware_window_height,
 )
-from phasewalk.trajectory.output_functions import com_samples
+from phasewalk.trajectory.output_functions import STEP_REFERENCE, com_samples
 
 __all__ = ["run_chained"]
+
+_STEP = Packer(STEP_INPUTS, "chain inputs")
+_THETA = Packer(STEP_REFERENCE, "chain inputs theta")
+_NO_CURVES = {"swing_control": np.zeros(21), "trunk_control": np.zeros(18)}  # unread
 
 
 def _pack_step(plan: Plan, i: int, biped: Biped, settings: Trajectory, offset: np.ndarray,
@@ -85,8 +89,9 @@ def _pack_step(plan: Plan, i: int, biped: Biped, settings: Trajectory, offset: n
                      1.0 if aware else 0.0])
     tp = settings.upright_fraction * (s.t_end - s.t_start)
     x = s.start_state
-    theta = np.concatenate([[s.t_start, s.t_end, s.t_start + tp, x[0], x[1], x[3], x[4],
-                             s.omega], s.foot, s.surface, offset, np.zeros(_N_CURVES)])
+    theta = _THETA({"t_start": s.t_start, "t_end": s.t_end, "t_upright": s.t_start + tp,
+                    "com_start": (x[0], x[1], x[3], x[4]), "omega": s.omega, "foot": s.foot,
+                    "surface": s.surface, "com_offset": offset, **_NO_CURVES})
     return p, data, theta, landing, target, tp
 
 
@@ -128,7 +133,8 @@ def run_chained(chained: ChainedAlgorithm2, plan: Plan, biped: Biped, settings: 
     while i < end:
         n = next(m for m in lengths if m <= end - i)
         fn = chained.chains[(plan.steps[i].stance, n)]
-        packed, meta = [], []
+        inputs = chained.inputs(n, tail)  # the chain's buffer, its steps written below
+        meta = []
         starts: list[tuple[np.ndarray, np.ndarray] | None] = []
         for j in range(i, i + n):
             s = plan.steps[j]
@@ -140,14 +146,13 @@ def run_chained(chained: ChainedAlgorithm2, plan: Plan, biped: Biped, settings: 
             guess = guesses[s.index]
             at_guess = guess_velocities is None or j - start < guess_velocities
             x0 = guess if at_guess else np.r_[cold_v, guess[3:]]
-            packed.append(pack(STEP_INPUTS, {
+            _STEP.into(inputs, {
                 "p": p, "x0": x0, "v0": guess[:3], "sole": sole, "theta": theta,
                 "trunk0": trunk0, "trunk_rate": trunk_v, "tp": tp,
-                "at_old": 1.0 if at_guess else 0.0}, "chain inputs"))
+                "at_old": 1.0 if at_guess else 0.0}, (j - i) * _N_STEP)
             meta.append((landing, target))
             starts.append(guess_multipliers.get(s.index) if at_guess and partial is None
                           and guess_multipliers else None)
-        inputs = np.concatenate([*packed, tail])
         ipopt = isinstance(fn, IpoptChain)  # a solver's own statuses and multipliers
         out = fn(inputs, starts) if ipopt else _call(fn, inputs)
         for j in range(i, i + n):
