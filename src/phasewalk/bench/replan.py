@@ -24,7 +24,11 @@ Rows, each measured beside its baseline in the same run:
   Section 7.3 walk with its re-plan, the default controller (the one-call generated tick where
   a C compiler exists) beside generated 24-variable QP data + ProxSuite, the cyclic garbage
   collector paused as in ``run_walk``, as wall time and as the thread's CPU time (the
-  machine's other processes preempt a wall-clock tick; CPU time does not count that).
+  machine's other processes preempt a wall-clock tick; CPU time does not count that), and
+  beside them the machine's share: the walk's first tick call replayed after every tick of a
+  third run of the walk (a fixed computation in the same loop), with how many of its slow
+  samples the OS switched the thread out during (on this virtual machine an involuntary switch,
+  an interrupt or the hypervisor can put 100–200 µs into a sample's thread CPU time too).
 
 The generated solvers are compiled once into the user's cache (``bench.codegen.cached_library``).
 """
@@ -32,6 +36,7 @@ The generated solvers are compiled once into the user's cache (``bench.codegen.c
 from __future__ import annotations
 
 import dataclasses
+import resource
 import time
 from collections.abc import Callable, Mapping
 
@@ -218,14 +223,45 @@ class _TimedPolicy:
         return self._timed(self.inner.tick_at, *args)
 
 
-def _loop_walk(problem: Problem, biped: Biped, solvers: Solvers, qp_data: object
-               ) -> tuple[SimResult, Replanner, _TimedPolicy, list[float]]:
+class _ReplayedTick(_TimedPolicy):
+    """The controller as the loop calls it, untimed, and after each tick the walk's first tick
+    call again (the same inputs and support scale every time: a fixed computation), timed in
+    wall and thread CPU time with whether the OS switched the thread out involuntarily during
+    it (``preempted``, ``getrusage(RUSAGE_THREAD)``): what the machine adds to a fixed
+    computation in the same loop. The replay changes nothing the walk sees (every tick sets
+    its own inputs and support scale; the outputs are copies)."""
+
+    def __init__(self, inner: Controller) -> None:
+        super().__init__(inner)
+        self._first: tuple[object, ...] | None = None
+        self.preempted: list[bool] = []
+
+    def load_transfer(self, stance: Stance, since: float) -> None:
+        self.inner.load_transfer(stance, since)
+
+    def tick_at(self, *args: object) -> object:
+        out = self.inner.tick_at(*args)
+        if self._first is None:
+            self._first = tuple(a.copy() if isinstance(a, np.ndarray) else a for a in args)
+        stance = self._first[0]
+        self.inner.load_transfer(stance, np.inf)  # type: ignore[arg-type]  # the first tick's
+        before = resource.getrusage(resource.RUSAGE_THREAD).ru_nivcsw
+        self._timed(self.inner.tick_at, *self._first)
+        self.preempted.append(resource.getrusage(resource.RUSAGE_THREAD).ru_nivcsw != before)
+        return out
+
+
+def _loop_walk(problem: Problem, biped: Biped, solvers: Solvers, qp_data: object,
+               replay: bool = False) -> tuple[SimResult, Replanner, _TimedPolicy, list[float]]:
     """The Section 7.3 walk (one re-plan) with ``solvers`` and the controller of
-    ``prepared_controller(..., qp_data)``, each tick's controller and supervisor timed."""
+    ``prepared_controller(..., qp_data)``, each tick's controller and supervisor timed
+    (``replay``: instead of the ticks, the first tick's call replayed after each,
+    :class:`_ReplayedTick`)."""
     p = plan(problem)
     nominal = generate(p, biped, problem.trajectory, solver=solvers.algorithm2)
     sup = Replanner(problem, biped, p, nominal, solvers=solvers)
-    policy = _TimedPolicy(prepared_controller(biped, problem, nominal, qp_data))  # type: ignore[arg-type]
+    controller = prepared_controller(biped, problem, nominal, qp_data)  # type: ignore[arg-type]
+    policy = (_ReplayedTick if replay else _TimedPolicy)(controller)
     cpu_sup: list[float] = []
 
     def supervisor(state: object) -> object:
@@ -248,6 +284,9 @@ def _loop_rows(problem: Problem, biped: Biped, solvers: Solvers) -> list[Row]:
     ProxSuite (``solvers.qp_data``), in the same run."""
     res, sup, policy, cpu_sup = _loop_walk(problem, biped, solvers, None)
     _, _, before, _ = _loop_walk(problem, biped, solvers, solvers.qp_data)
+    _, _, replayed, _ = _loop_walk(problem, biped, solvers, None, replay=True)
+    slow = np.asarray(replayed.cpu) > 100e-6
+    switched = int(np.sum(slow & np.asarray(replayed.preempted)))  # type: ignore[attr-defined]
     kind = ("one generated call: references, condensed QP data, Goldfarb-Idnani"
             if hasattr(policy.inner.qp(Stance.LEFT), "solve_at")
             else "symbolic condensed QP + ProxSuite (no C compiler)")
@@ -266,6 +305,11 @@ def _loop_rows(problem: Problem, biped: Biped, solvers: Solvers) -> list[Row]:
             old_cpu, **target),
         Row("supervisor per tick in the loop (classification, detection, hand-over), wall",
             Timing.of(sup.tick_times), "same, thread CPU time", Timing.of(cpu_sup), **target),
+        Row("the machine's share: a fixed computation in the same loop (the walk's first tick "
+            "call replayed after every tick, same inputs), thread CPU; "
+            f"{int(np.sum(slow))} replays over 100 us, {switched} of them switched out by the "
+            "OS (involuntary context switch)", Timing.of(replayed.cpu),
+            "control tick in the loop, thread CPU", cpu),
     ]
 
 
