@@ -554,3 +554,65 @@ def test_chain_inputs_are_written_in_place_as_the_named_entries(setup, monkeypat
     assert buf is first_buffer  # one kept buffer per chain length
     with pytest.raises(ProblemError, match="chain tail inputs.*must have"):
         chained.inputs(2, tail[:-1])
+
+
+def test_row_subset_first_solve_is_the_full_solve(setup):
+    """The chains' default first solve (the ``LEAST_SLACK_ROWS`` rows of least slack among
+    all 43, ``row_subset_problem``) of the re-planned step and the next of three pushes, from
+    the old solutions (symbolic sqpmethod, the generated solver's options): each is the full
+    NLP's solve from the same start (to 2e-12; measured 4e-13 on the bench's 32 such solves),
+    passes the full KKT certificate, and is the subset NLP solved with the rows and bounds
+    picked here in numpy (the k least min(g − lbg, ubg − g) at the start, each row's own
+    lbg, ubg: so the selected rows keep their own bounds, two-sided or not)."""
+    import casadi as ca
+
+    from phasewalk.codegen import algorithm2_sqp_options
+    from phasewalk.kkt import certify, nlp_certificate
+    from phasewalk.trajectory import Algorithm2, algorithm2
+    from phasewalk.trajectory.regeneration import _guesses
+
+    problem, biped, nominal = setup
+    opts = algorithm2_sqp_options()
+    k = chain_module.LEAST_SLACK_ROWS
+    r = problem.replanning
+    replan = ReplanSolver(r.horizon, r.strategy, problem.planner.gravity)
+    s3 = next(s for s in nominal.plan.steps if s.index == 3)
+    b = Algorithm2.bounds(problem.trajectory)
+    solvers = {}
+    checked = 0
+    for mag, phase in ((0.15, 0.3), (0.25, 0.7), (0.3, 0.5)):
+        t = s3.t_start + phase * s3.duration
+        p, dp, _ = nominal.step_reference(3, t)
+        start = np.r_[p[0:3] + nominal.com_offset, dp[0:3] + [mag, 0.0, 0.0]]
+        res = replan.solve(nominal.plan, problem.planner, r, t, start, step=3,
+                           swing_foot=p[6:9])
+        first = regenerate(nominal, res.plan, biped, from_step=3, steps=2)
+        for rec in first.steps[-2:]:
+            if rec.stance not in solvers:
+                a2 = algorithm2(biped, rec.stance, "sqpmethod", opts)
+                sub = ca.nlpsol("rows", "sqpmethod",
+                                chain_module.row_subset_problem(a2.problem, k), opts)
+                cert = nlp_certificate(a2.problem, "kkt")
+                g = ca.Function("g", [a2.problem["x"], a2.problem["p"]], [a2.problem["g"]])
+                solvers[rec.stance] = (a2, sub, cert, g, chain_module.subset_first_function(
+                    (sub, k), a2, cert))
+            a2, sub, cert, g, subset_first = solvers[rec.stance]
+            x0, prm = _guesses(nominal)[rec.index], rec.parameters
+            y = np.asarray(subset_first(x0, prm, b["lbx"], b["ubx"], b["lbg"], b["ubg"], 1)
+                           ).ravel()
+            x, lam_x, lam_g = y[:6], y[6:12], y[12:]
+            full = a2.solver(x0=x0, p=prm, **b)
+            np.testing.assert_allclose(x, np.asarray(full["x"]).ravel(), rtol=0, atol=2e-12)
+            args = {"p": prm, **b}
+            assert certify(cert, {"x": x, "lam_x": lam_x, "lam_g": lam_g}, args,
+                           dual_tol=1e-8, complementarity_tol=1e-6)[0]
+            g0 = np.asarray(g(x0, prm)).ravel()
+            rows = np.argsort(np.minimum(g0 - b["lbg"], b["ubg"] - g0), kind="stable")[:k]
+            select = np.zeros((k, len(g0)))
+            select[np.arange(k), rows] = 1.0
+            alone = sub(x0=x0, p=np.r_[prm, select.ravel(order="F")], lbx=b["lbx"],
+                        ubx=b["ubx"], lbg=b["lbg"][rows], ubg=b["ubg"][rows])
+            np.testing.assert_array_equal(np.asarray(alone["x"]).ravel(), x)
+            np.testing.assert_array_equal(lam_g, select.T @ np.asarray(alone["lam_g"]).ravel())
+            checked += 1
+    assert checked == 6

@@ -52,11 +52,13 @@ from phasewalk.trajectory.algorithm2_solver import Algorithm2, algorithm2
 from phasewalk.trajectory.chain_solve import (
     _FAR,
     _N_SOLE,
+    LEAST_SLACK_ROWS,
     MAX_PATCHES,
     RETRIED,
     SOLVED,
     SUBSET_ROWS,
     retry_function,
+    row_subset_problem,
     sole_selection,
     subset_first_function,
 )
@@ -71,8 +73,8 @@ from phasewalk.trajectory.output_functions import (
 )
 from phasewalk.trajectory.sole import _RAMP, _ankle_x_matrix, ground_patches
 
-__all__ = ["CHAIN_LENGTHS", "MAX_PATCHES", "STEP_INPUTS", "STEP_OUTPUTS", "SUBSET_ROWS",
-           "TAIL_INPUTS", "ChainedAlgorithm2",
+__all__ = ["CHAIN_LENGTHS", "LEAST_SLACK_ROWS", "MAX_PATCHES", "STEP_INPUTS", "STEP_OUTPUTS",
+           "SUBSET_ROWS", "TAIL_INPUTS", "ChainedAlgorithm2",
            "chain_function", "chained_algorithm2", "reach_function", "retry_function",
            "sole_heights_function", "sole_selection", "subset_first_function"]
 
@@ -189,10 +191,11 @@ def chain_function(biped: Biped, first: Stance, n: int, solvers: Mapping[Stance,
         solvers: Per stance the (symbolic, code-generatable) Algorithm 2 whose ``solver``
             and ``evaluate`` the chain calls.
         name: Function name; None for ``algorithm2_chain_<first>_<n>``.
-        subsets: Per stance the solver of :func:`sole_subset_problem` and its k: each step
-            first solves with only the k sole rows of least slack at its start (QPs of 6 +
-            19 + k instead of 6 + 43 rows), the full NLP only when that point fails the full
-            KKT certificate. None: the full NLP.
+        subsets: Per stance the solver of :func:`row_subset_problem` (or
+            :func:`sole_subset_problem`) and its k: each step first solves with only the k
+            rows of least slack at its start (QPs of k instead of 43 rows; or the 19 rows
+            before the sole rows and the k sole rows), the full NLP only when that point
+            fails the full KKT certificate. None: the full NLP.
         retry: Whether a step whose solve is not certified restarts from its iterate
             (``Algorithm2.solve``'s restart; with ``subsets`` through the subset-first solve
             from there) and a step whose solution does not keep its sole
@@ -327,11 +330,14 @@ class ChainedAlgorithm2(Mapping[Stance, Algorithm2]):
 
 
 def chained_algorithm2(biped: Biped, lengths: tuple[int, ...] = CHAIN_LENGTHS,
-                       subset_rows: int | None = SUBSET_ROWS) -> ChainedAlgorithm2:
+                       subset_rows: int | None = LEAST_SLACK_ROWS,
+                       sole_rows_only: bool = False) -> ChainedAlgorithm2:
     """The generated Algorithm 2 twins and chains of a robot, from one cached library
     (``phasewalk.codegen.cached_library``: compiled once per source, ~1–2 min);
-    ``subset_rows``: k of the chains' first solves (:func:`chain_function`), None for the
-    full NLP only.
+    ``subset_rows``: k of the chains' first solves (:func:`chain_function`): the k rows of
+    least slack among all (:func:`row_subset_problem`), or with ``sole_rows_only`` the rows
+    before the sole rows and the k sole rows of least slack (``sole_subset_problem``, the
+    session-6 first solve, k = :data:`SUBSET_ROWS`); None for the full NLP only.
 
     Raises:
         CodegenError: If there is no C compiler or generating or compiling fails (callers
@@ -341,9 +347,10 @@ def chained_algorithm2(biped: Biped, lengths: tuple[int, ...] = CHAIN_LENGTHS,
 
     opts = algorithm2_sqp_options()
     sym = {s: algorithm2(biped, s, "sqpmethod", opts) for s in Stance}
+    subset_problem = sole_subset_problem if sole_rows_only else row_subset_problem
     subsets = None if subset_rows is None else {
         s: (ca.nlpsol(f"algorithm2_subset_{s.value}", "sqpmethod",
-                      sole_subset_problem(a.problem, subset_rows), opts), subset_rows)
+                      subset_problem(a.problem, subset_rows), opts), subset_rows)
         for s, a in sym.items()}
     chains = [chain_function(biped, s, n, sym, subsets=subsets) for s in Stance
               for n in lengths]

@@ -23,8 +23,8 @@ from phasewalk.trajectory.algorithm2_solver import (
     Algorithm2,
 )
 
-__all__ = ["MAX_PATCHES", "RETRIED", "SOLVED", "SUBSET_ROWS", "retry_function",
-           "sole_selection", "subset_first_function"]
+__all__ = ["LEAST_SLACK_ROWS", "MAX_PATCHES", "RETRIED", "SOLVED", "SUBSET_ROWS",
+           "retry_function", "row_subset_problem", "sole_selection", "subset_first_function"]
 
 MAX_PATCHES = 24
 """Ground patches the generated heights take (padded); a ground with more is not chained."""
@@ -34,6 +34,16 @@ and the next; :func:`chain_function`'s ``subsets``). Measured on the re-plan ben
 solves (symbolic sqpmethod): k = 2–6 all give points the full NLP's certificate accepts on 29
 (the 30th fails with all rows too), 0.88–0.97 against 1.40 ms per solve, the same points to
 2.3e-10."""
+
+LEAST_SLACK_ROWS = 6
+"""Rows k of a chained step's first solve from its old solution among all 43 of its NLP (the
+default of :func:`~phasewalk.trajectory.chain.chained_algorithm2`, :func:`row_subset_problem`;
+session 8). Measured on the re-plan bench's 16 pushes (32 solves of the re-planned step and
+the next, symbolic sqpmethod): 2–5 rows are active at the solutions (the lift-off swing
+velocity's z, one reach row, the landing slope, one to three sole rows), always among the 5
+of least slack at the old solution; with k = 6 the same 31 solves are certified as with the
+19 + 3 rows of :data:`SUBSET_ROWS` (the 32nd fails with both and restarts), in the same
+iterations, the same points to 3.9e-13, on QPs of 6 instead of 22 rows."""
 
 SOLVED: Layout = (("x", N_X), ("lam_x", N_X), ("lam_g", N_G))
 """The output of :func:`subset_first_function`: a step's x and multipliers λ_x, λ_g."""
@@ -45,10 +55,32 @@ _N_SOLE = 6  # has_sole, lift x, lift ẋ, landing x, T, has_window
 _FAR = 1e9  # [m] stands for ±inf in the generated patches
 
 
-def sole_selection(k: int) -> ca.Function:
-    """``sole_selection``: the k × 24 selection matrix (:func:`sole_subset_problem`) of the
-    k sole rows with the smallest slack (the first of equal ones), from the slacks (24)."""
-    slack = ca.SX.sym("slack", len(SOLE_PHASES))
+def row_subset_problem(problem: dict[str, ca.SX], k: int) -> dict[str, ca.SX]:
+    """The NLP with only k of its constraint rows, chosen by a parameter: g = S g, S a k × 43
+    selection matrix (one 1 per row) appended to p (column-major), the rows' bounds the
+    selected rows' own (:func:`subset_first_function`). As
+    :func:`~phasewalk.trajectory.algorithm2_nlp.sole_subset_problem` (which keeps every row
+    before the sole rows) over all rows: a point it solves is the full NLP's solution when
+    it passes the full NLP's KKT certificate with the dropped rows' multipliers zero.
+
+    Args:
+        problem: The Algorithm 2 problem dict (:attr:`Algorithm2.problem`).
+        k: Number of rows kept.
+
+    Returns:
+        The problem dict {x, p, f, g}.
+    """
+    g = problem["g"]
+    select = ca.SX.sym("rows", k, g.numel())
+    return {"x": problem["x"], "p": ca.vertcat(problem["p"], ca.vec(select)),
+            "f": problem["f"], "g": select @ g}
+
+
+def sole_selection(k: int, n: int = len(SOLE_PHASES)) -> ca.Function:
+    """``sole_selection``: the k × n selection matrix (:func:`sole_subset_problem`,
+    :func:`row_subset_problem`) of the k rows with the smallest slack (the first of equal
+    ones), from the slacks (n; by default the 24 sole rows')."""
+    slack = ca.SX.sym("slack", n)
     rows, masked = [], slack
     for _ in range(k):
         least = ca.mmin(masked)
@@ -67,7 +99,10 @@ def subset_first_function(subset: tuple[ca.Function, int], a2: Algorithm2,
                           cert: ca.Function) -> ca.Function:
     """``subset_first_<stance>``: x, λ_x, λ_g (one vector) of one step from inputs x0, p,
     lbx, ubx, lbg, ubg and ``at_old``. When x0 is the step's old solution (``at_old`` = 1),
-    the NLP with the k sole rows of least slack at x0 (``subset`` = (its solver, k)),
+    the NLP with the k sole rows of least slack at x0 (``subset`` = (its solver, k): a solver
+    of :func:`~phasewalk.trajectory.algorithm2_nlp.sole_subset_problem`, or of
+    :func:`row_subset_problem`: the k rows of least slack among all, the slack of a row
+    min(g − lbg, ubg − g)),
     accepted when it passes the full NLP's KKT certificate (the tolerances of
     ``Algorithm2.solve``); else, or when that point fails, the full NLP's solve from x0 (the
     step-by-step path's solve). Each branch is a called Function (``Function.if_else``), so
@@ -76,19 +111,27 @@ def subset_first_function(subset: tuple[ca.Function, int], a2: Algorithm2,
     solver, k = subset
     problem = a2.problem
     nx, ng = problem["x"].numel(), problem["g"].numel()
-    head = ng - len(SOLE_PHASES)
-    x0, p = ca.MX.sym("x0", nx), ca.MX.sym("p", problem["p"].numel())
+    n_p = problem["p"].numel()
+    width = (solver.numel_in("p") - n_p) // k  # the rows it chooses from: the sole rows, or all
+    if width not in (len(SOLE_PHASES), ng) or solver.numel_in("p") != n_p + k * width:
+        raise ValueError(f"subset solver {solver.name()}: p of {solver.numel_in('p')} entries "
+                         f"selects k = {k} of neither the sole rows nor all rows")
+    head = ng - width
+    x0, p = ca.MX.sym("x0", nx), ca.MX.sym("p", n_p)
     lbx, ubx = ca.MX.sym("lbx", nx), ca.MX.sym("ubx", nx)
     lbg, ubg = ca.MX.sym("lbg", ng), ca.MX.sym("ubg", ng)
     args = [x0, p, lbx, ubx, lbg, ubg]
     full = a2.solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
     full_fn = ca.Function(f"full_{a2.stance.value}", args,
                           [ca.vertcat(full["x"], full["lam_x"], full["lam_g"])])
-    rows = ca.Function("sole_rows", [problem["x"], problem["p"]], [problem["g"][head:]])
-    select = sole_selection(k)(rows(x0, p) - lbg[head:])
+    rows = ca.Function("chosen_rows", [problem["x"], problem["p"]], [problem["g"][head:]])
+    g0 = rows(x0, p)
+    select = sole_selection(k, width)(ca.fmin(g0 - lbg[head:], ubg[head:] - g0))
+    lo, hi = (ca.if_else(select, ca.repmat(b[head:].T, k, 1), fill)  # the selected rows'
+              for b, fill in ((lbg, -ca.inf), (ubg, ca.inf)))           # bounds, per row
     sub = solver(x0=x0, p=ca.vertcat(p, ca.vec(select)), lbx=lbx, ubx=ubx,
-                 lbg=ca.vertcat(lbg[:head], ca.DM.zeros(k)),
-                 ubg=ca.vertcat(ubg[:head], ca.DM.inf(k)))
+                 lbg=ca.vertcat(lbg[:head], *(ca.mmax(lo[i, :]) for i in range(k))),
+                 ubg=ca.vertcat(ubg[:head], *(ca.mmin(hi[i, :]) for i in range(k))))
     lam_g = ca.vertcat(sub["lam_g"][:head], select.T @ sub["lam_g"][head:])
     ok = _ok(cert, sub["x"], p, sub["lam_x"], lam_g, (lbx, ubx, lbg, ubg))
     y = ca.MX.sym("y", 2 * nx + ng)
