@@ -1,8 +1,10 @@
 """How a chained step solves (:mod:`phasewalk.trajectory.chain`): the subset-first solve
 and the step-by-step path's retries, as generatable Functions.
 
-From its old solution a step first solves the NLP with only the sole rows of least slack there
-(:func:`~phasewalk.trajectory.algorithm2_nlp.sole_subset_problem`, :func:`subset_first_function`),
+From its old solution a step first solves the NLP with only the rows of least slack there
+(:func:`row_subset_problem`: ``LEAST_SLACK_ROWS`` among all its rows; or, as in session 6,
+every row before the sole rows and the sole rows of least slack,
+:func:`~phasewalk.trajectory.algorithm2_nlp.sole_subset_problem`; :func:`subset_first_function`),
 kept when the full NLP's KKT certificate accepts it; then, as ``Algorithm2.solve`` and the
 sole heights' fixed point do, an uncertified solve restarts from its iterate (through the
 same subset-first solve, from that iterate) and a solution
@@ -29,8 +31,9 @@ __all__ = ["LEAST_SLACK_ROWS", "MAX_PATCHES", "RETRIED", "SOLVED", "SUBSET_ROWS"
 MAX_PATCHES = 24
 """Ground patches the generated heights take (padded); a ground with more is not chained."""
 SUBSET_ROWS = 3
-"""Sole rows k of a chained step's first solve from the old solution (the re-planned step
-and the next; :func:`chain_function`'s ``subsets``). Measured on the re-plan bench's 30 such
+"""Sole rows k of a chained step's first solve from the old solution with
+``chained_algorithm2(..., sole_rows_only=True)`` (the session-6 first solve: the rows before
+the sole rows and k sole rows; the re-planned step and the next). Measured on the re-plan bench's 30 such
 solves (symbolic sqpmethod): k = 2–6 all give points the full NLP's certificate accepts on 29
 (the 30th fails with all rows too), 0.88–0.97 against 1.40 ms per solve, the same points to
 2.3e-10."""
