@@ -19,7 +19,7 @@ from phasewalk.model.biped import load_biped
 from phasewalk.model.ik import leg_geometry
 from phasewalk.problem import Stance, load_problem
 from phasewalk.sim.adoption import AdoptionRule
-from phasewalk.sim.contact_demand import contact_shortfall, lands_within_reach
+from phasewalk.sim.contact_demand import contact_ratio, contact_shortfall, lands_within_reach
 from phasewalk.sim.prospects import Prospect, _wrench_function
 
 PROBLEM = Path(__file__).resolve().parents[1] / "problems" / "push_recovery.toml"
@@ -64,6 +64,68 @@ def test_a_pull_the_ground_cannot_give_is_a_vertical_velocity_error():
                            np.full_like(ts, 0.7))
     assert dv == pytest.approx(200.0 * tau / mass, rel=1e-9)
     assert drift == pytest.approx(0.5 * 200.0 / mass * tau**2, rel=1e-9)
+
+
+def test_a_clipped_sagittal_centre_of_pressure_costs_what_the_pendulum_loses():
+    """The sagittal twin of the lateral case: references demanding a centre of pressure 0.15 m
+    ahead of the ankle (the moment about y, M_y = −x f_z) on a sole that reaches 0.09 m
+    forward: the shortfall is what the sagittal inverted pendulum about the clipped centre of
+    pressure loses against the demanded one over 40 ms (scipy), the lateral reach unused."""
+    mass, h, sole, demand, tau = 30.0, 0.7, (0.09, 0.055), 0.15, 0.04
+    omega = np.sqrt(G / h)
+    ts = np.linspace(0.0, tau, 201)
+    fz = np.full_like(ts, mass * G)
+    ankle = np.vstack([np.zeros_like(ts), -demand * fz, np.zeros_like(ts)])
+    force = np.vstack([np.zeros_like(ts), np.zeros_like(ts), fz])
+    dv, drift = contact_shortfall(ts, ankle, force, sole, 0.8, mass, np.full_like(ts, h))
+    want = _lipm(0.0, 0.0, omega, -demand, tau) - _lipm(0.0, 0.0, omega, -sole[0], tau)
+    assert dv == pytest.approx(want[1], rel=0.01)
+    assert drift == pytest.approx(want[0], rel=0.01)
+
+
+def test_a_force_beyond_the_friction_cone_is_a_horizontal_velocity_error():
+    """References demanding a horizontal force of 0.9 m g at f_z = m g for 30 ms on μ = 0.8:
+    the cone gives 0.8 m g, and the CoM's horizontal velocity falls behind by
+    (0.9 − 0.8) g τ (Newton), whichever horizontal direction the force points in; within the
+    cone nothing is short."""
+    mass, tau, mu = 30.0, 0.03, 0.8
+    ts = np.linspace(0.0, tau, 31)
+    fz = np.full_like(ts, mass * G)
+    for angle in (0.0, 0.7, 2.5):
+        f_xy = 0.9 * mass * G
+        force = np.vstack([np.full_like(ts, f_xy * np.cos(angle)),
+                           np.full_like(ts, f_xy * np.sin(angle)), fz])
+        dv, drift = contact_shortfall(ts, np.zeros((3, len(ts))), force, (0.09, 0.055), mu,
+                                      mass, np.full_like(ts, 0.7))
+        assert dv == pytest.approx(0.1 * G * tau, rel=1e-9)
+        assert drift == pytest.approx(0.5 * 0.1 * G * tau**2, rel=1e-9)
+    inside = np.vstack([np.full_like(ts, 0.7 * mass * G), np.zeros_like(ts), fz])
+    assert contact_shortfall(ts, np.zeros((3, len(ts))), inside, (0.09, 0.055), mu, mass,
+                             np.full_like(ts, 0.7)) == (0.0, 0.0)
+
+
+def test_the_contact_ratio_is_the_centre_of_pressure_of_point_forces_over_the_sole():
+    """Two vertical point forces on the sole and a horizontal one at the ankle, summed into the
+    ankle wrench (M = Σ r × f): the ratio is the largest of |CoP_x| / reach_x, |CoP_y| /
+    reach_y (the CoP the force-weighted mean of the points) and ‖f_xy‖ / (μ f_z); a foot that
+    pulls anywhere is inf; no samples ask nothing."""
+    sole, mu = (0.09, 0.055), 0.8
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        pts = np.c_[rng.uniform(-0.12, 0.12, 2), rng.uniform(-0.07, 0.07, 2), np.zeros(2)]
+        fz = rng.uniform(50.0, 300.0, 2)
+        forces = np.c_[np.zeros(2), np.zeros(2), fz]
+        f_xy = rng.uniform(-150.0, 150.0, 2)
+        moment = np.sum(np.cross(pts, forces), axis=0)
+        total = forces.sum(axis=0) + np.r_[f_xy, 0.0]
+        cop = (pts * fz[:, None]).sum(axis=0) / fz.sum()
+        want = max(abs(cop[0]) / sole[0], abs(cop[1]) / sole[1],
+                   np.hypot(*f_xy) / (mu * fz.sum()))
+        got = contact_ratio(moment[:, None], total[:, None], sole, mu)
+        assert got == pytest.approx(want, rel=1e-12)
+    pull = np.array([[0.0, 0.0], [0.0, 0.0], [300.0, -1.0]])
+    assert contact_ratio(np.zeros((3, 2)), pull, sole, mu) == float("inf")
+    assert contact_ratio(np.zeros((3, 0)), np.zeros((3, 0)), sole, mu) == 0.0
 
 
 def test_a_landing_with_drift_beyond_the_legs_length_is_out_of_reach():
