@@ -616,3 +616,86 @@ def test_row_subset_first_solve_is_the_full_solve(setup):
             np.testing.assert_array_equal(lam_g, select.T @ np.asarray(alone["lam_g"]).ravel())
             checked += 1
     assert checked == 6
+
+
+@needs_cc
+def test_rejected_subset_point_solves_again_from_itself(setup, monkeypatch):
+    """The bench's push whose step 4 fails its first 6-row point (+0.25 m/s at 30 % of step 3,
+    the bench's generated re-plan solver: a dropped sole row violated there): the
+    subset-first solve then solves the subset NLP once more from that point, with the rows
+    of least slack there (here picked in numpy), and that point is certified and is the
+    step-by-step path's (``Algorithm2.solve``: the full NLP from the old solution, which
+    stalls, and its restart) to 1e-12 (measured 2e-16), without the full NLP from x0 in
+    between (symbolic sqpmethod, on the chain's own inputs of the step)."""
+    import casadi as ca
+
+    from phasewalk.bench.replan import _generated
+    from phasewalk.codegen import algorithm2_sqp_options
+    from phasewalk.kkt import certify, nlp_certificate
+    from phasewalk.packing import unpack
+    from phasewalk.trajectory import Algorithm2, algorithm2
+    from phasewalk.trajectory.algorithm2_nlp import EVALUATION, parameter_entries
+
+    problem, biped, nominal = setup
+    opts = algorithm2_sqp_options()
+    k = chain_module.LEAST_SLACK_ROWS
+    r = problem.replanning
+    replan = ReplanSolver(r.horizon, r.strategy, problem.planner.gravity,
+                          _generated(problem, biped).replan)
+    s3 = next(s for s in nominal.plan.steps if s.index == 3)
+    t = s3.t_start + 0.3 * s3.duration
+    p, dp, _ = nominal.step_reference(3, t)
+    start = np.r_[p[0:3] + nominal.com_offset, dp[0:3] + [0.25, 0.0, 0.0]]
+    res = replan.solve(nominal.plan, problem.planner, r, t, start, step=3, swing_foot=p[6:9])
+    chained = chain_module.chained_algorithm2(biped)
+    seen, buffered = [], chain_run._call
+
+    def recorded(fn, x):
+        out = buffered(fn, x)
+        seen.append((x.copy(), out))
+        return out
+
+    monkeypatch.setattr(chain_run, "_call", recorded)
+    regenerate(nominal, res.plan, biped, from_step=3, solver=chained, steps=2)
+    (inputs, outputs), = seen
+    # step 4's x0 and p as the chain forms them: step 3's lift-off velocity, the heights of
+    # the old touchdown velocity
+    step = unpack(chain_module.STEP_INPUTS, inputs, chain_module._N_STEP)
+    tail = unpack(chain_module.TAIL_INPUTS, inputs, 2 * chain_module._N_STEP)
+    ev3 = unpack(EVALUATION, unpack(chain_module.STEP_OUTPUTS, outputs)["evaluation"])
+    lift_v = ev3["post_velocity"][6:9]
+    prm, sole, x0 = step["p"].copy(), step["sole"].copy(), step["x0"].copy()
+    prm[parameter_entries("lift_off_velocity")], sole[2] = lift_v, lift_v[0]
+    prm[parameter_entries("sole_heights")] = np.asarray(chain_module.sole_heights_function()(
+        step["v0"][0], sole, tail["patches"].reshape((-1, 3), order="F"), tail["consts"])
+    ).ravel()
+    stance = res.plan.steps[1].stance
+    a2 = algorithm2(biped, stance, "sqpmethod", opts)
+    sub = ca.nlpsol("rows", "sqpmethod", chain_module.row_subset_problem(a2.problem, k), opts)
+    cert = nlp_certificate(a2.problem, "kkt")
+    g = ca.Function("g", [a2.problem["x"], a2.problem["p"]], [a2.problem["g"]])
+    b = Algorithm2.bounds(problem.trajectory)
+    args = {"p": prm, **b}
+
+    def subset_from(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        g0 = np.asarray(g(x, prm)).ravel()
+        rows = np.argsort(np.minimum(g0 - b["lbg"], b["ubg"] - g0), kind="stable")[:k]
+        select = np.zeros((k, len(g0)))
+        select[np.arange(k), rows] = 1.0
+        out = sub(x0=x, p=np.r_[prm, select.ravel(order="F")], lbx=b["lbx"], ubx=b["ubx"],
+                  lbg=b["lbg"][rows], ubg=b["ubg"][rows])
+        return (np.asarray(out["x"]).ravel(), np.asarray(out["lam_x"]).ravel(),
+                select.T @ np.asarray(out["lam_g"]).ravel())
+
+    x1, lx1, lg1 = subset_from(x0)
+    assert not certify(cert, {"x": x1, "lam_x": lx1, "lam_g": lg1}, args, dual_tol=1e-8,
+                       complementarity_tol=1e-6)[0]  # the first point is rejected
+    x2, lx2, lg2 = subset_from(x1)
+    y = np.asarray(chain_module.subset_first_function((sub, k), a2, cert)(
+        x0, prm, b["lbx"], b["ubx"], b["lbg"], b["ubg"], 1)).ravel()
+    np.testing.assert_array_equal(y, np.r_[x2, lx2, lg2])
+    assert certify(cert, {"x": y[:6], "lam_x": y[6:12], "lam_g": y[12:]}, args,
+                   dual_tol=1e-8, complementarity_tol=1e-6)[0]
+    step_by_step, _ = a2.solve(prm, problem.trajectory, x0, step=4)
+    np.testing.assert_allclose(y[:3], step_by_step.touchdown_velocity, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(y[3:6], step_by_step.heights, rtol=0, atol=1e-12)

@@ -107,8 +107,13 @@ def subset_first_function(subset: tuple[ca.Function, int], a2: Algorithm2,
     :func:`row_subset_problem`: the k rows of least slack among all, the slack of a row
     min(g − lbg, ubg − g)),
     accepted when it passes the full NLP's KKT certificate (the tolerances of
-    ``Algorithm2.solve``); else, or when that point fails, the full NLP's solve from x0 (the
-    step-by-step path's solve). Each branch is a called Function (``Function.if_else``), so
+    ``Algorithm2.solve``); when it fails, the same subset solve once more from that point
+    (with the rows of least slack there: a dropped row it violates comes first), accepted
+    likewise; else, and when x0 is not the old solution, the full NLP's solve from x0 (the
+    step-by-step path's solve). (Measured on the bench's one push whose step 4 fails its
+    first 6-row point, +0.25 m/s at 30 % of step 3: the second subset solve is certified in
+    9 iterations at the point the full solve's stall and restart reached, to 2e-16, without
+    the full NLP's 3 stalled iterations on 43-row QPs.) Each branch is a called Function (``Function.if_else``), so
     only the one taken is evaluated. (From a naive start the rows of least slack are seldom
     those active at the solution: measured, the whole horizon took 12.6 instead of 9.1 ms.)"""
     solver, k = subset
@@ -136,13 +141,20 @@ def subset_first_function(subset: tuple[ca.Function, int], a2: Algorithm2,
                  lbg=ca.vertcat(lbg[:head], *(ca.mmax(lo[i, :]) for i in range(k))),
                  ubg=ca.vertcat(ubg[:head], *(ca.mmin(hi[i, :]) for i in range(k))))
     lam_g = ca.vertcat(sub["lam_g"][:head], select.T @ sub["lam_g"][head:])
-    ok = _ok(cert, sub["x"], p, sub["lam_x"], lam_g, (lbx, ubx, lbg, ubg))
+    once = ca.Function(f"subset_once_{a2.stance.value}", args, [
+        ca.vertcat(sub["x"], sub["lam_x"], lam_g),
+        _ok(cert, sub["x"], p, sub["lam_x"], lam_g, (lbx, ubx, lbg, ubg))])
     y = ca.MX.sym("y", 2 * nx + ng)
     keep = ca.Function("keep", [y, *args], [y])
     full_y = ca.Function("full_y", [y, *args], [full_fn(*args)])
     pick = ca.Function.if_else(f"subset_or_full_{a2.stance.value}", keep, full_y)
-    first = ca.Function(f"subset_{a2.stance.value}", args, [pick(
-        ok, ca.vertcat(sub["x"], sub["lam_x"], lam_g), *args)])
+    # a rejected point (a dropped row violated there): once more from it, with the rows of
+    # least slack there (the violated ones first), before the full NLP from x0
+    y2, ok2 = once(y[:nx], p, lbx, ubx, lbg, ubg)
+    again = ca.Function("subset_again", [y, *args], [pick(ok2, y2, *args)])
+    y1, ok1 = once(*args)
+    first = ca.Function(f"subset_{a2.stance.value}", args, [ca.Function.if_else(
+        f"subset_or_again_{a2.stance.value}", keep, again)(ok1, y1, *args)])
     at_old = ca.MX.sym("at_old")
     start = ca.Function.if_else(f"subset_at_old_{a2.stance.value}", first, full_fn)
     return ca.Function(f"subset_first_{a2.stance.value}", [*args, at_old],
