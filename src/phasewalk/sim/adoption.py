@@ -104,14 +104,9 @@ class AdoptionRule:
                 and new.cop_margin < self.cop_veto * min(keep.cop_margin, -COP_SCALE)):
             return (f"on the sole, its centre of pressure is predicted {-1e3 * new.cop_margin:.0f}"
                     f" mm outside the sole (the plan in effect: {-1e3 * keep.cop_margin:.0f} mm)")
-        extra = new_refs.contact_shortfall - keep_refs.contact_shortfall
-        if self.contact_veto and extra > new_refs.sole_capture:
-            return (f"in step k the sole cannot give what its references ask (up to "
-                    f"{new_refs.contact_ratio:.3g} times its centre-of-pressure and friction "
-                    f"limits; inf: the foot would pull on the ground): a CoM velocity error of "
-                    f"{new_refs.contact_shortfall:.3f} m/s (the plan in effect's "
-                    f"{keep_refs.contact_shortfall:.3f}), more than the "
-                    f"{new_refs.sole_capture:.3f} m/s the sole can stop")
+        contact = self.contact_reason(new_refs, keep_refs)
+        if contact is not None:
+            return contact
         if new_refs.torque_ratio > max(self.torque_veto, keep_refs.torque_ratio):
             return (f"its references demand {new_refs.torque_ratio:.1f} times a joint's torque "
                     f"limit (the plan in effect's {keep_refs.torque_ratio:.2f})")
@@ -123,6 +118,25 @@ class AdoptionRule:
                     f"joint {new.joint_margin:.3f} rad from its limit (no clean prospect to "
                     "switch to)")
         return None
+
+    def contact_reason(self, new_refs: Prospect, keep_refs: Prospect) -> str | None:
+        """The contact veto of :meth:`veto` alone (None: it does not fire). Its numbers are
+        all of step k (``Prospect.contact_shortfall``, ``contact_ratio``, ``sole_capture``),
+        so a prediction over step k alone decides it as one over the whole window does.
+
+        Args:
+            new_refs: The candidate's references alone (``rollout=False, error=False``).
+            keep_refs: The plan in effect's references alone.
+        """
+        extra = new_refs.contact_shortfall - keep_refs.contact_shortfall
+        if not (self.contact_veto and extra > new_refs.sole_capture):
+            return None
+        return (f"in step k the sole cannot give what its references ask (up to "
+                f"{new_refs.contact_ratio:.3g} times its centre-of-pressure and friction "
+                f"limits; inf: the foot would pull on the ground): a CoM velocity error of "
+                f"{new_refs.contact_shortfall:.3f} m/s (the plan in effect's "
+                f"{keep_refs.contact_shortfall:.3f}), more than the "
+                f"{new_refs.sole_capture:.3f} m/s the sole can stop")
 
     def adopt(self, new: Prospect, keep: Prospect) -> bool:
         """Whether the best candidate ``new`` is adopted over the plan in effect ``keep``."""

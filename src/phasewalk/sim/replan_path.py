@@ -65,7 +65,7 @@ from phasewalk.sim.prospects import PredictionFunctions, Prospect, generated_sam
 from phasewalk.sim.reference import Retarget, StepReference, TickState
 from phasewalk.sim.replan_record import Pending, ReplanRecord, Solvers
 from phasewalk.sim.result import Event, EventKind
-from phasewalk.trajectory import NominalTrajectory, algorithm2, complete, regenerate
+from phasewalk.trajectory import NominalTrajectory, algorithm2, complete, extend, regenerate
 from phasewalk.trajectory.algorithm2_solver import Algorithm2
 from phasewalk.trajectory.chain import ChainedAlgorithm2
 
@@ -106,6 +106,9 @@ class ReplanPath:
         last_data: Its numbers (event data).
         prediction: What the adoption check's predictions evaluate their samples with (set by
             :meth:`build`; None: the symbolic Functions).
+        staged: Decide the contact veto of a candidate not planned on the sole on step k
+            before solving its later steps (:meth:`_staged`); False: every candidate checked
+            is solved over all the steps of the check first (the same decisions, slower).
     """
 
     problem: Problem
@@ -118,6 +121,7 @@ class ReplanPath:
     last_choice: str = ""
     last_data: dict[str, float] = field(default_factory=dict)
     prediction: PredictionFunctions | None = None
+    staged: bool = True
 
     def build(self, replacements: Solvers) -> None:
         """Build every solver a re-plan uses (before the loop starts).
@@ -357,6 +361,45 @@ class ReplanPath:
                            solver=self.algorithm2, steps=n_first)
         return cand, first, StepReference(first, cand.plan)
 
+    def _staged(self, cand: Candidate, nominal: NominalTrajectory, n_first: int, adopt: float,
+                args: tuple, keep_refs: Prospect
+                ) -> tuple[tuple[Candidate, NominalTrajectory, StepReference] | None, str | None]:
+        """A candidate's references over the first ``n_first`` steps (:meth:`_references`),
+        or, for a candidate not planned on the sole, the contact veto's reason when its
+        references alone over step k already fire it (``AdoptionRule.contact_reason``: its
+        numbers are all of step k), its later steps then not solved.
+
+        The veto :meth:`_adopt` would find is the same: the vetoes before the contact veto
+        apply to candidates on the sole only, and Algorithm 2 of step k is the same solve
+        either way (:func:`~phasewalk.trajectory.extend` carries a partial regeneration on
+        with the solves one regeneration makes). One difference: a candidate whose later
+        steps Algorithm 2 cannot solve is a vetoed candidate here, a failed one there.
+
+        Args:
+            cand: The candidate.
+            nominal: The nominal outputs in effect.
+            n_first: Steps regenerated for the check.
+            adopt: When the re-plan takes effect [s].
+            args: The predictions' (step, t, q, v, horizon, com_offset).
+            keep_refs: The plan in effect's references alone (the veto's comparison).
+
+        Raises:
+            PhasewalkError: If Algorithm 2 fails on a step it solves.
+        """
+        if cand.on_sole or not (self.staged and self.rule.contact_veto):
+            return self._references(cand, nominal, args[0], n_first, adopt), None
+        cand = dataclasses.replace(cand, plan=_from_adoption(cand.plan, adopt))
+        step_k = regenerate(nominal, cand.plan, self.biped, from_step=args[0],
+                            solver=self.algorithm2, steps=1)
+        ref = StepReference(step_k, cand.plan)
+        over_k = predict(self.biped, self.problem.control, cand.plan, ref, *args[:4], 0,
+                         args[5], rollout=False, error=False, functions=self.prediction)
+        why = self.rule.contact_reason(over_k, keep_refs)
+        if why is not None:
+            return None, why
+        first = extend(step_k, nominal, self.biped, solver=self.algorithm2, steps=n_first)
+        return (cand, first, StepReference(first, cand.plan)), None
+
     def _adopt(self, state: TickState, plan: Plan, nominal: NominalTrajectory,
                ranked: list[tuple[float, int, Candidate]], horizon: int, n_first: int,
                adopt: float, errors: list[str]
@@ -397,11 +440,15 @@ class ReplanPath:
                     reasons.append(f"not checked: {', '.join(c.name for c in stage[n:])}")
                     break
                 try:
-                    found = self._references(cand, nominal, state.step, n_first, adopt)
+                    found, why = self._staged(cand, nominal, n_first, adopt, args, keep_d)
                 except PhasewalkError as e:
                     errors.append(f"{cand.name}: {e}")
                     continue
                 tried += 1
+                if why is not None:  # the contact veto, decided on step k (_staged)
+                    reasons.append(f"{cand.name}: {why}")
+                    continue
+                assert found is not None
                 ref = found[2]
                 new = predict(self.biped, ctl, found[0].plan, ref, *args, functions=fns)
                 new_d = predict(self.biped, ctl, found[0].plan, ref, *args, rollout=False,

@@ -34,7 +34,7 @@ from phasewalk.trajectory.nominal import (
     initial_swing_foot,
     step_outputs,
 )
-from phasewalk.trajectory.regeneration import complete, regenerate
+from phasewalk.trajectory.regeneration import complete, extend, regenerate
 from phasewalk.trajectory.solver_options import default_options
 
 __all__ = [
@@ -55,6 +55,7 @@ __all__ = [
     "bezier",
     "bezier_derivatives",
     "complete",
+    "extend",
     "default_options",
     "generate",
     "hip_offset",

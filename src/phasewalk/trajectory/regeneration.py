@@ -23,7 +23,7 @@ from phasewalk.trajectory.chain import ChainedAlgorithm2
 from phasewalk.trajectory.chain_run import run_chained
 from phasewalk.trajectory.nominal import NominalTrajectory, StepRecord, _ground, _run
 
-__all__ = ["GUESSED_VELOCITIES", "complete", "regenerate"]
+__all__ = ["GUESSED_VELOCITIES", "complete", "extend", "regenerate"]
 
 GUESSED_VELOCITIES = 2
 """Steps of a regeneration (the re-planned step k and k+1) whose Algorithm 2 starts at the old
@@ -93,6 +93,43 @@ def regenerate(nominal: NominalTrajectory, new_plan: Plan, biped: Biped, *,
                             guess_velocities=GUESSED_VELOCITIES,
                             guess_multipliers=_multipliers(nominal))
     return NominalTrajectory(new_plan, tuple(records), settings, offset, ground)
+
+
+def extend(partial: NominalTrajectory, nominal: NominalTrajectory, biped: Biped, *,
+           touchdown: Touchdown = Touchdown.OPTIMAL, solver: SolverChoice = "ipopt",
+           steps: int | None = None) -> NominalTrajectory:
+    """A partial :func:`regenerate` of ``nominal`` carried on to its new plan's first
+    ``steps`` steps (None: all): the same solves, from the same starts, as one
+    :func:`regenerate` with ``steps`` would make (the re-planned step k and k+1 at the old
+    solutions, the later ones from the naive touchdown velocity with their old heights), so
+    that a caller can regenerate step k, look at it, and add k+1, k+2, … only if it needs
+    them. ``partial`` is returned as is when it already has those steps.
+
+    Args:
+        partial: The result of ``regenerate(nominal, plan, ..., steps=n)`` (n ≥ 1).
+        nominal: The trajectory it was regenerated from (its solutions start the solves).
+        biped: The robot.
+        touchdown: As :func:`regenerate`.
+        solver: As :func:`regenerate`.
+        steps: How many of the new plan's steps the result has; None: all.
+
+    Raises:
+        UnreachableError, TrajectoryError: As :func:`generate`.
+    """
+    plan, last = partial.plan, partial.steps[-1]
+    i = next(j for j, s in enumerate(plan.steps) if s.index == last.index) + 1
+    end = len(plan.steps) if steps is None else min(steps, len(plan.steps))
+    if i >= end:
+        return partial
+    ground = nominal.ground if len(nominal.ground) else _ground(nominal.plan)
+    rest = _steps(solver, plan, biped, partial.settings, partial.com_offset, i,
+                  np.array(plan.steps[i - 1].foot), last.post_swing_velocity.copy(),
+                  np.zeros(3), last.post_trunk_rate.copy(), touchdown, stop=end,
+                  guesses=_guesses(nominal), ground=ground,
+                  guess_velocities=max(GUESSED_VELOCITIES - i, 0),
+                  guess_multipliers=_multipliers(nominal))
+    return NominalTrajectory(plan, partial.steps + tuple(rest), partial.settings,
+                             partial.com_offset, partial.ground)
 
 
 def _steps(solver: SolverChoice, *args: Any, **named: Any) -> list[StepRecord]:

@@ -1,0 +1,143 @@
+"""The adoption check's cheaper order (sim/replan_path.py ``ReplanPath._staged``): a partial
+regeneration carried on (trajectory.extend) against one regeneration, the contact veto's numbers
+of step k alone against the whole window's, and the staged check's decisions against the eager
+check's on pushes of step 3 (the re-plan bench's event set)."""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+
+import numpy as np
+import pytest
+
+from phasewalk.model import load_biped
+from phasewalk.planner import plan
+from phasewalk.problem import Problem, load_problem
+from phasewalk.sim.adoption import DEFAULT_RULE, AdoptionRule
+from phasewalk.sim.prospects import predict
+from phasewalk.sim.reference import StepReference, TickState
+from phasewalk.sim.walk import Replanner
+from phasewalk.trajectory import complete, extend, generate, regenerate
+
+
+@pytest.fixture(scope="module")
+def case(problems_dir):
+    """The push problem, its robot and nominal trajectory."""
+    problem: Problem = load_problem(problems_dir / "push_recovery.toml")
+    biped = load_biped(problem.urdf_path())
+    return problem, biped, generate(plan(problem), biped, problem.trajectory)
+
+
+def _pushed(case, jump: tuple[float, float], phase: float, staged: bool = True,
+            rule: AdoptionRule = DEFAULT_RULE) -> Replanner:
+    """A default supervisor fed the re-plan bench's ticks of step 3 (Pinocchio-IK states of the
+    reference, the last one with the CoM velocity jump) at ``phase`` of the step."""
+    problem, biped, nominal = case
+    s3 = next(s for s in nominal.plan.steps if s.index == 3)
+    sup = Replanner(problem, biped, nominal.plan, nominal, rule=rule)
+    sup._path.staged = staged
+    dt = problem.simulation.control_period
+    t_push = s3.t_start + phase * s3.duration
+    for i in range(4):
+        t = t_push + (i - 3) * dt
+        rp, rdp, _ = nominal.step_reference(3, t)
+        q, v = biped.solve_inverse_kinematics(s3.stance, rp, rdp, np.asarray(s3.foot))
+        v = v.copy()
+        if i == 3:
+            v[0:2] += jump
+        sup(TickState(t, q, v, 3, s3.stance))
+    return sup
+
+
+def _checked(case, jump, phase, monkeypatch):
+    """The candidates the staged check takes at a bench push (each from its adoption
+    instant), and the measured state (t, q, v) of the push tick."""
+    from phasewalk.sim.replan_path import ReplanPath, _from_adoption
+
+    seen = []
+    inner = ReplanPath._staged
+
+    def spy(self, cand, nominal, n_first, adopt, args, keep_refs):
+        seen.append((_from_adoption(cand.plan, adopt), cand, args[1:4]))
+        return inner(self, cand, nominal, n_first, adopt, args, keep_refs)
+
+    monkeypatch.setattr(ReplanPath, "_staged", spy)
+    _pushed(case, jump, phase)
+    monkeypatch.undo()
+    return seen
+
+
+def test_an_extended_partial_regeneration_is_the_full_one(case, monkeypatch) -> None:
+    """Step 3 regenerated alone and extended to four steps gives the records of one
+    regeneration of four steps (the same solves: touchdown velocities, swing and trunk
+    curves to 1e-10), and completes to the same whole horizon."""
+    problem, biped, nominal = case
+    new = _checked(case, (0.0, 0.25), 0.3, monkeypatch)[0][0]
+    one = regenerate(nominal, new, biped, from_step=3, steps=4)
+    part = regenerate(nominal, new, biped, from_step=3, steps=1)
+    assert [r.index for r in part.steps][-1] == 3
+    ext = extend(part, nominal, biped, steps=4)
+    assert [r.index for r in ext.steps] == [r.index for r in one.steps]
+    assert extend(ext, nominal, biped, steps=4) is ext
+    for a, b in zip(ext.steps, one.steps, strict=True):
+        np.testing.assert_allclose(a.touchdown_velocity, b.touchdown_velocity, atol=1e-10)
+        np.testing.assert_allclose(a.swing_control, b.swing_control, atol=1e-10)
+        np.testing.assert_allclose(a.trunk_control, b.trunk_control, atol=1e-10)
+    full_a = complete(ext, biped, previous=nominal)
+    full_b = complete(one, biped, previous=nominal)
+    for a, b in zip(full_a.steps, full_b.steps, strict=True):
+        np.testing.assert_allclose(a.touchdown_velocity, b.touchdown_velocity, atol=1e-10)
+
+
+def test_the_contact_numbers_are_those_of_step_k(case, monkeypatch) -> None:
+    """A candidate's references alone predicted over step k only and over steps k .. k + 3:
+    the contact veto's numbers (shortfall, demand ratio, what the sole can stop, the landing
+    drift) are the same to 1e-12, and the margins over step k are no smaller than over the
+    window (a minimum over fewer samples)."""
+    problem, biped, nominal = case
+    new, cand, (t, q, v) = next(c for c in _checked(case, (0.0, 0.25), 0.9, monkeypatch)
+                                if not c[1].on_sole)
+    first = regenerate(nominal, new, biped, from_step=3, steps=4)
+    ref = StepReference(first, new)
+    args = (3, t, q, v)
+    kw = dict(com_offset=nominal.com_offset, rollout=False, error=False)
+    k_only = predict(biped, problem.control, new, ref, *args, 0, **kw)
+    window = predict(biped, problem.control, new, ref, *args, 3, **kw)
+    assert window.contact_shortfall > 0.2  # the push that the contact veto declines
+    for name in ("contact_shortfall", "contact_ratio", "sole_capture", "landing_drift"):
+        assert getattr(k_only, name) == pytest.approx(getattr(window, name), abs=1e-12)
+    for name in ("joint_margin", "cop_margin", "friction_margin", "torque_margin"):
+        assert getattr(k_only, name) >= getattr(window, name)
+    assert k_only.torque_ratio <= window.torque_ratio
+
+
+@pytest.mark.parametrize("jump, phase, cop_veto", [((0.0, 0.25), 0.9, 10.0),
+                                                   ((0.0, -0.2), 0.9, 10.0),
+                                                   ((0.0, 0.25), 0.9, 0.0),
+                                                   ((0.0, 0.25), 0.3, 10.0)])
+def test_the_staged_check_makes_the_eager_decision(case, jump, phase, cop_veto) -> None:
+    """On bench pushes (three declined by the contact veto, one of them with a candidate on
+    the sole vetoed for its centre of pressure, one with every candidate on the sole whose
+    centre of pressure leaves it vetoed for that, ``cop_veto = 0``, before the contact veto;
+    one adopted) the staged check leaves the same events (declines with every reason and
+    number) and hands over the same plan as the check that solves every candidate over all
+    its steps first."""
+    rule = dataclasses.replace(DEFAULT_RULE, cop_veto=cop_veto)
+    staged = _pushed(case, jump, phase, True, rule)
+    eager = _pushed(case, jump, phase, False, rule)
+    assert [e.text for e in staged.events] == [e.text for e in eager.events]
+    a, b = staged._pending, eager._pending
+    if phase == 0.9:
+        assert a is None and b is None
+        assert staged.events and "declined" in staged.events[-1].text
+        assert "sole cannot give" in staged.events[-1].text
+        if cop_veto == 0.0:  # the candidate on the sole: its centre of pressure
+            first = staged.events[-1].text.split("; ")[0]
+            assert "on the sole (u =" in first and "centre of pressure is predicted" in first
+    else:
+        assert a is not None and b is not None
+        assert a.record.plan == b.record.plan
+        wall = r"wall time [0-9.]+ ms to steps [0-9-]+, [0-9.]+ ms for the rest"
+        assert re.sub(wall, "", a.first.text) == re.sub(wall, "", b.first.text)
+        assert "chosen:" in a.first.text
