@@ -53,13 +53,14 @@ def _pushed(case, jump: tuple[float, float], phase: float, staged: bool = True,
 def _checked(case, jump, phase, monkeypatch):
     """The candidates the staged check takes at a bench push (each from its adoption
     instant), and the measured state (t, q, v) of the push tick."""
-    from phasewalk.sim.replan_path import ReplanPath, _from_adoption
+    from phasewalk.sim.candidate_check import from_adoption
+    from phasewalk.sim.replan_path import ReplanPath
 
     seen = []
     inner = ReplanPath._staged
 
     def spy(self, cand, nominal, n_first, adopt, args, keep_refs):
-        seen.append((_from_adoption(cand.plan, adopt), cand, args[1:4]))
+        seen.append((from_adoption(cand.plan, adopt), cand, args[1:4]))
         return inner(self, cand, nominal, n_first, adopt, args, keep_refs)
 
     monkeypatch.setattr(ReplanPath, "_staged", spy)

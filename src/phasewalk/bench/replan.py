@@ -187,6 +187,39 @@ def _adoption_samples(problem: Problem, biped: Biped, nominal: NominalTrajectory
     return out
 
 
+def _adoption_rows(problem: Problem, biped: Biped, nominal: NominalTrajectory, gen: Solvers,
+                   g: dict[str, list[float]]) -> list[Row]:
+    """The default supervisor's candidates and adoption check (:func:`_adoption_samples`)
+    with Algorithm 2 through the generated chains (``trajectory.chain``; step by step without
+    them), beside the single re-plan ``g`` and the same supervisor with the generated
+    Algorithm 2 step by step, measured in the same run."""
+    from phasewalk.bench.replan_chained import _chained
+
+    chained = _chained(biped)
+    ad = _adoption_samples(problem, biped, nominal, gen)
+    ch = ad if chained is None else _adoption_samples(
+        problem, biped, nominal, Solvers(gen.replan, chained, gen.qp_data))
+    checked = np.asarray(ch["checked"], float)
+    how = "step by step" if chained is None else "through the generated chains"
+    what = (f"{len(ch['wall'])} re-plan events, {np.mean(checked):.1f} candidates "
+            f"checked on average, Algorithm 2 {how}; single re-plan = NLP + plan + "
+            f"Algorithm 2 x {FIRST_STEPS}")
+    rows = [Row(f"detection -> adopted references with candidates and adoption check "
+                f"(default supervisor, generated; {what}), wall", Timing.of(ch["wall"]),
+                "single re-plan, generated, wall", Timing.of(g["first"]),
+                "<= 10 ms (replanning.latency)", 10e-3),
+            Row("detection -> adopted references with candidates and adoption check, "
+                "generated, thread CPU", Timing.of(ch["cpu"]),
+                "single re-plan, generated, thread CPU", Timing.of(g["first_cpu"]),
+                "<= 10 ms (replanning.latency)", 10e-3)]
+    if chained is not None:
+        rows.append(Row("detection -> adopted references with candidates and adoption check, "
+                        "generated chains, thread CPU", Timing.of(ch["cpu"]),
+                        "the same supervisor, Algorithm 2 step by step, thread CPU",
+                        Timing.of(ad["cpu"])))
+    return rows
+
+
 class _TimedPolicy:
     """The controller, timed per tick in wall and thread CPU time: the call the loop makes
     (``tick_at``, references evaluated in the same native call, or the policy call) plus
@@ -347,19 +380,7 @@ def suite(quick: bool) -> list[Row]:
                      f"default path: NLP + plan + Algorithm 2 x {r.horizon + 3} + 4 "
                      "predictions), generated, thread CPU", Timing.of(ga["first_cpu"]),
                      "without the check (2 steps)", Timing.of(g["first_cpu"]))]
-        ad = _adoption_samples(problem, biped, nominal, gen)
-        checked = np.asarray(ad["checked"], float)
-        what = (f"{len(ad['wall'])} re-plan events, {np.mean(checked):.1f} candidates "
-                f"checked on average; single re-plan = NLP + plan + Algorithm 2 x "
-                f"{FIRST_STEPS}")
-        rows += [Row(f"detection -> adopted references with candidates and adoption check "
-                     f"(default supervisor, generated; {what}), wall", Timing.of(ad["wall"]),
-                     "single re-plan, generated, wall", Timing.of(g["first"]),
-                     "<= 10 ms (replanning.latency)", 10e-3),
-                 Row("detection -> adopted references with candidates and adoption check, "
-                     "generated, thread CPU", Timing.of(ad["cpu"]),
-                     "single re-plan, generated, thread CPU", Timing.of(g["first_cpu"]),
-                     "<= 10 ms (replanning.latency)", 10e-3)]
+        rows += _adoption_rows(problem, biped, nominal, gen, g)
         rows += _loop_rows(problem, biped, gen)
         rows += chained_rows(biped, gen, samples, g, ga, r.horizon)
     ip_first = f"detection -> references of the re-planned step and the next, IPOPT ({n} pushes)"

@@ -233,7 +233,9 @@ def point_foot_candidates(solvers: Mapping[tuple[ReplanStrategy, int], ReplanSol
     """
     for (strategy, h), solver in solvers.items():
         name = f"{strategy.value} (H = {h})"
-        settings = dataclasses.replace(replanning, strategy=strategy, horizon=h)
+        # the settings as given when they are the solver's (a replace re-validates them)
+        settings = (replanning if (replanning.strategy, replanning.horizon) == (strategy, h)
+                    else dataclasses.replace(replanning, strategy=strategy, horizon=h))
         try:
             result = solver.solve(plan, planner, settings, t, start, step=step,
                                   swing_foot=np.asarray(swing_foot))

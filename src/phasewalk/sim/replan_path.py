@@ -9,8 +9,9 @@ landing, :data:`FIRST_STEPS`), then Algorithm 2 for the rest of the horizon. Not
 inside a tick: the NLPs and the Algorithm 2 solvers exist before the loop starts, and one dry
 re-plan (:meth:`ReplanPath.warm_up`) has run each of them once. Under the fixed latency the
 re-plan's first step starts at the instant it takes effect, on its own CoM flow
-(:func:`_from_adoption`). The result is a :class:`~phasewalk.sim.replan_record.Pending` re-plan
-that the supervisor hands over once its latency has passed.
+(:func:`~phasewalk.sim.candidate_check.from_adoption`). The result is a
+:class:`~phasewalk.sim.replan_record.Pending` re-plan that the supervisor hands over once its
+latency has passed.
 
 Adoption (``replanning.adoption``). With ``"predicted"`` (the default) a computed re-plan is
 adopted only when it is predicted to do better on the full-order robot than the plan in effect
@@ -23,7 +24,8 @@ through the disturbed state with lateral capture. All are built (an NLP or Algor
 those whose pre-impact poses are out of reach are dropped, the rest ranked by the reduced
 model (:func:`~phasewalk.sim.candidates.capture_residual`: how far the measured CoM's PIPM flow
 about their feet ends from the plan's orbit) and checked best first, at most
-:data:`FULL_CHECKS` of them (Algorithm 2 and two predictions each); the first that passes is
+:data:`FULL_CHECKS` of them (Algorithm 2 and two predictions each; those not on the sole
+first over step k only, :mod:`phasewalk.sim.candidate_check`); the first that passes is
 adopted (``strategy = "auto"``: the strategies' own re-plans are all checked first, the best
 adopted if it passes). ``"always"`` adopts every
 re-plan (the paper's supervisor). The re-plan starts from the nominal CoM plus the detected
@@ -60,12 +62,13 @@ from phasewalk.planner.replan import ReplanSolver
 from phasewalk.problem import Adoption, LatencyModel, Problem, ReplanStrategy, Stance
 from phasewalk.sim import candidates as candidate_set
 from phasewalk.sim.adoption import AdoptionRule
+from phasewalk.sim.candidate_check import FULL_CHECKS, CandidateCheck, from_adoption
 from phasewalk.sim.candidates import Candidate, candidates, capture_residual, unreachable_landings
 from phasewalk.sim.prospects import PredictionFunctions, Prospect, generated_samples, predict
 from phasewalk.sim.reference import Retarget, StepReference, TickState
 from phasewalk.sim.replan_record import Pending, ReplanRecord, Solvers
 from phasewalk.sim.result import Event, EventKind
-from phasewalk.trajectory import NominalTrajectory, algorithm2, complete, extend, regenerate
+from phasewalk.trajectory import NominalTrajectory, algorithm2, complete, regenerate
 from phasewalk.trajectory.algorithm2_solver import Algorithm2
 from phasewalk.trajectory.chain import ChainedAlgorithm2
 
@@ -75,19 +78,13 @@ _LOG = logging.getLogger(__name__)
 AUTO_CANDIDATES = ((ReplanStrategy.KEYFRAME, 1), (ReplanStrategy.COM_SURFACE, 1),
                    (ReplanStrategy.COM_SURFACE, 2))
 """(strategy, H) the supervisor chooses among under ``replanning.strategy = "auto"``."""
-FULL_CHECKS = 3
-"""Candidates (the reduced model's best first) taken through Algorithm 2 and the full-order
-check at a re-plan, besides ``strategy = "auto"``'s own NLPs (each costs Algorithm 2 over
-H + 3 steps, more when its swing fails, and two predictions). 3 since the candidates on the
-sole: with 2 they took the lateral contrast's second check, and its adopted point-foot
-candidate was not checked (the walk fell)."""
 FIRST_STEPS = 2
 """Steps regenerated before a re-plan's first references are ready: the re-planned one and
 the next."""
 
 
 @dataclass(slots=True)
-class ReplanPath:
+class ReplanPath(CandidateCheck):
     """The supervisor's re-planning path: its solvers, the candidates' check, the choice.
 
     Args:
@@ -107,8 +104,9 @@ class ReplanPath:
         prediction: What the adoption check's predictions evaluate their samples with (set by
             :meth:`build`; None: the symbolic Functions).
         staged: Decide the contact veto of a candidate not planned on the sole on step k
-            before solving its later steps (:meth:`_staged`); False: every candidate checked
-            is solved over all the steps of the check first (the same decisions, slower).
+            before solving its later steps (:mod:`phasewalk.sim.candidate_check`); False:
+            every candidate checked is solved over all the steps of the check first (the same
+            decisions, slower).
     """
 
     problem: Problem
@@ -170,7 +168,7 @@ class ReplanPath:
             try:
                 result = solver.solve(plan, self.problem.planner, settings, t, start,
                                       step=rec.index, swing_foot=p[6:9])
-                result = dataclasses.replace(result, plan=_from_adoption(result.plan, adopt))
+                result = dataclasses.replace(result, plan=from_adoption(result.plan, adopt))
                 first = regenerate(nominal, result.plan, self.biped, from_step=rec.index,
                                    solver=a2, steps=n_first)
                 ref = StepReference(first, result.plan)
@@ -300,25 +298,6 @@ class ReplanPath:
                         Automaton.from_plan(result.plan, self.problem.robustness),
                         state.t + latency, ready_full)
 
-
-    def _chosen(self, found: tuple[Candidate, NominalTrajectory, StepReference], new: Prospect,
-                keep: Prospect, reasons: list[str], rest: list[str], tried: int,
-                total: int, refs: tuple[Prospect, Prospect]
-                ) -> tuple[Candidate, NominalTrajectory, StepReference]:
-        """Record the adopted candidate's choice text and numbers (``refs``: its and the plan
-        in effect's references alone); return it."""
-        self.last_prospects = (keep, new)
-        self.last_choice = (f"{found[0].name}, {new.text()} (the plan in effect: {keep.text()})"
-                            + (f"; not {'; '.join(reasons)}" if reasons else "")
-                            + (f"; not checked: {', '.join(rest)}" if rest else ""))
-        self.last_data = {**_prospect_data(new, keep), "checked": float(tried),
-                          "candidates": float(total),
-                          "contact_new": refs[0].contact_ratio,
-                          "contact_keep": refs[1].contact_ratio,
-                          "shortfall_new": refs[0].contact_shortfall,
-                          "shortfall_keep": refs[1].contact_shortfall}
-        return found
-
     def _cop_reach(self) -> tuple[float, float] | None:
         """The centre-of-pressure reach the sole-pivot candidates plan with (sagittal, lateral)
         [m]: the enforced sole's half sizes less ``control.cop_margin``, times
@@ -350,168 +329,3 @@ class ReplanPath:
             return capture_residual(cand.plan, plan, step, t, com, horizon)
         except PhasewalkError:
             return float("inf")
-
-    def _references(self, cand: Candidate, nominal: NominalTrajectory, step: int,
-                    n_first: int, adopt: float
-                    ) -> tuple[Candidate, NominalTrajectory, StepReference]:
-        """A candidate starting at its adoption instant, with its references over the first
-        ``n_first`` steps (Algorithm 2)."""
-        cand = dataclasses.replace(cand, plan=_from_adoption(cand.plan, adopt))
-        first = regenerate(nominal, cand.plan, self.biped, from_step=step,
-                           solver=self.algorithm2, steps=n_first)
-        return cand, first, StepReference(first, cand.plan)
-
-    def _staged(self, cand: Candidate, nominal: NominalTrajectory, n_first: int, adopt: float,
-                args: tuple, keep_refs: Prospect
-                ) -> tuple[tuple[Candidate, NominalTrajectory, StepReference] | None, str | None]:
-        """A candidate's references over the first ``n_first`` steps (:meth:`_references`),
-        or, for a candidate not planned on the sole, the contact veto's reason when its
-        references alone over step k already fire it (``AdoptionRule.contact_reason``: its
-        numbers are all of step k), its later steps then not solved.
-
-        The veto :meth:`_adopt` would find is the same: the vetoes before the contact veto
-        apply to candidates on the sole only, and Algorithm 2 of step k is the same solve
-        either way (:func:`~phasewalk.trajectory.extend` carries a partial regeneration on
-        with the solves one regeneration makes). One difference: a candidate whose later
-        steps Algorithm 2 cannot solve is a vetoed candidate here, a failed one there.
-
-        Args:
-            cand: The candidate.
-            nominal: The nominal outputs in effect.
-            n_first: Steps regenerated for the check.
-            adopt: When the re-plan takes effect [s].
-            args: The predictions' (step, t, q, v, horizon, com_offset).
-            keep_refs: The plan in effect's references alone (the veto's comparison).
-
-        Raises:
-            PhasewalkError: If Algorithm 2 fails on a step it solves.
-        """
-        if cand.on_sole or not (self.staged and self.rule.contact_veto):
-            return self._references(cand, nominal, args[0], n_first, adopt), None
-        cand = dataclasses.replace(cand, plan=_from_adoption(cand.plan, adopt))
-        step_k = regenerate(nominal, cand.plan, self.biped, from_step=args[0],
-                            solver=self.algorithm2, steps=1)
-        ref = StepReference(step_k, cand.plan)
-        over_k = predict(self.biped, self.problem.control, cand.plan, ref, *args[:4], 0,
-                         args[5], rollout=False, error=False, functions=self.prediction)
-        why = self.rule.contact_reason(over_k, keep_refs)
-        if why is not None:
-            return None, why
-        first = extend(step_k, nominal, self.biped, solver=self.algorithm2, steps=n_first)
-        return (cand, first, StepReference(first, cand.plan)), None
-
-    def _adopt(self, state: TickState, plan: Plan, nominal: NominalTrajectory,
-               ranked: list[tuple[float, int, Candidate]], horizon: int, n_first: int,
-               adopt: float, errors: list[str]
-               ) -> tuple[tuple[Candidate, NominalTrajectory, StepReference] | None, int]:
-        """The re-plan to adopt with its first references, or None, and how many candidates
-        were checked (``replanning.adoption = "predicted"``, and ``strategy = "auto"``).
-
-        The plan in effect's prospects from the measured state (:mod:`phasewalk.sim.
-        prospects`) over the steps the re-plans change and the next two (where they rejoin
-        the plan, and where a disturbance the feet did not catch shows); then the candidates
-        in the order of the reduced model's ranking (``ranked``: residual, build order,
-        candidate), each with its references (Algorithm 2) and prospects: the first that
-        :attr:`rule` neither vetoes nor finds no better than the plan in effect
-        (:mod:`phasewalk.sim.adoption`) is adopted, and the others are not checked (the
-        check's cost is Algorithm 2 and two predictions per candidate); at most
-        :data:`FULL_CHECKS` candidates are checked. With ``strategy =
-        "auto"`` the strategies' own re-plans are checked first, all of them, and the best
-        that passes is adopted if it beats the plan in effect (the strategy chosen by the
-        predicted margin, Section 4.2); the lateral-capture candidates follow as above. A
-        declined re-plan is an event with both predictions; an adopted one's numbers go into
-        its event."""
-        args = (state.step, state.t, state.q, state.v, horizon + 2, nominal.com_offset)
-        ctl, old_ref = self.problem.control, StepReference(nominal, plan)
-        fns = self.prediction
-        keep = predict(self.biped, ctl, plan, old_ref, *args, functions=fns)
-        keep_d = predict(self.biped, ctl, plan, old_ref, *args, rollout=False, error=False,
-                         functions=fns)
-        best: tuple[Candidate, Prospect] | None = None
-        reasons, rule, tried, new = [], self.rule, 0, keep
-        stages = ([[c for _, _, c in ranked if c.horizon and "capture" not in c.name],
-                   [c for _, _, c in ranked if not c.horizon or "capture" in c.name]]
-                  if self.problem.replanning.strategy is ReplanStrategy.AUTO
-                  else [[], [c for _, _, c in ranked]])
-        for exhaustive, stage in zip((True, False), stages, strict=True):
-            stage_best: tuple[Candidate, Prospect, tuple, Prospect] | None = None
-            for n, cand in enumerate(stage):
-                if not exhaustive and n >= FULL_CHECKS:
-                    reasons.append(f"not checked: {', '.join(c.name for c in stage[n:])}")
-                    break
-                try:
-                    found, why = self._staged(cand, nominal, n_first, adopt, args, keep_d)
-                except PhasewalkError as e:
-                    errors.append(f"{cand.name}: {e}")
-                    continue
-                tried += 1
-                if why is not None:  # the contact veto, decided on step k (_staged)
-                    reasons.append(f"{cand.name}: {why}")
-                    continue
-                assert found is not None
-                ref = found[2]
-                new = predict(self.biped, ctl, found[0].plan, ref, *args, functions=fns)
-                new_d = predict(self.biped, ctl, found[0].plan, ref, *args, rollout=False,
-                                error=False, functions=fns)
-                why = rule.veto(new, new_d, keep, keep_d, on_sole=cand.on_sole,
-                                sagittal=cand.sagittal)
-                if why is not None:
-                    reasons.append(f"{cand.name}: {why}")
-                    continue
-                if best is None or new.better_than(best[1]):
-                    best = (cand, new)
-                if exhaustive:
-                    if stage_best is None or new.better_than(stage_best[1]):
-                        if stage_best is not None:
-                            reasons.append(f"{stage_best[0].name}: predicted "
-                                           f"{stage_best[1].text()}")
-                        stage_best = (cand, new, found, new_d)
-                    else:
-                        reasons.append(f"{cand.name}: predicted {new.text()}")
-                    continue
-                if rule.adopt(new, keep):
-                    rest = [c.name for c in stage[n + 1:]]
-                    return self._chosen(found, new, keep, reasons, rest, tried,
-                                        len(ranked), (new_d, keep_d)), tried
-                reasons.append(f"{cand.name}: predicted {new.text()}")
-            if stage_best is not None:
-                if rule.adopt(stage_best[1], keep):
-                    rest = [c.name for c in stages[1]]
-                    return self._chosen(stage_best[2], stage_best[1], keep, reasons, rest,
-                                        tried, len(ranked), (stage_best[3], keep_d)), tried
-                reasons.append(f"{stage_best[0].name}: predicted {stage_best[1].text()}")
-        if not tried:
-            return None, 0
-        new = best[1] if best is not None else new
-        self.last_prospects = (keep, new)
-        if best is not None:
-            reasons.insert(0, f"best {best[0].name}: predicted {new.text()} against "
-                              f"{keep.text()} for the plan in effect")
-        self.events.append(Event(state.t, EventKind.REPLAN_FAILED,
-                                 f"re-plan of step {state.step} declined: {'; '.join(reasons)}",
-                                 state.step, {"declined": 1.0, **_prospect_data(new, keep),
-                                              "checked": float(tried),
-                                              "candidates": float(len(ranked))}))
-        return None, tried
-
-
-def _from_adoption(plan: Plan, t: float) -> Plan:
-    """``plan`` with its first step starting at t [s] (the instant its references take
-    effect), on its own CoM flow: the CoM plan is unchanged, and the trajectory regenerated
-    from it starts the swing and trunk curves from the references in effect at t, so p has no
-    jump when they take over. A t outside the first step's window leaves the plan as it is."""
-    first = plan.steps[0]
-    if not first.t_start < t < first.t_end:
-        return plan
-    p, v, _ = plan.com_at(t)
-    steps = (dataclasses.replace(first, t_start=t, start_state=tuple(float(x) for x in
-                                                                     np.r_[p, v])),
-             *plan.steps[1:])
-    return dataclasses.replace(plan, steps=steps)
-
-
-def _prospect_data(new: Prospect, keep: Prospect) -> dict[str, float]:
-    """The numbers of an adoption decision (event data)."""
-    return {"score_new": new.score, "score_keep": keep.score, "reach_new": new.reach,
-            "reach_keep": keep.reach, "joint_new": new.joint_margin,
-            "joint_keep": keep.joint_margin}
