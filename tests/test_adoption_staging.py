@@ -69,26 +69,46 @@ def _checked(case, jump, phase, monkeypatch):
     return seen
 
 
-def test_an_extended_partial_regeneration_is_the_full_one(case, monkeypatch) -> None:
+@pytest.mark.parametrize("guessed", [2, 4])
+def test_an_extended_partial_regeneration_is_the_full_one(case, monkeypatch, guessed) -> None:
     """Step 3 regenerated alone and extended to four steps gives the records of one
     regeneration of four steps (the same solves: touchdown velocities, swing and trunk
-    curves to 1e-10), and completes to the same whole horizon."""
+    curves bit for bit), and completes to the same whole horizon; with the re-plan's starts
+    (k, k+1 at the old solutions) and the check's (all four)."""
     problem, biped, nominal = case
     new = _checked(case, (0.0, 0.25), 0.3, monkeypatch)[0][0]
-    one = regenerate(nominal, new, biped, from_step=3, steps=4)
-    part = regenerate(nominal, new, biped, from_step=3, steps=1)
+    one = regenerate(nominal, new, biped, from_step=3, steps=4, guessed=guessed)
+    part = regenerate(nominal, new, biped, from_step=3, steps=1, guessed=guessed)
     assert [r.index for r in part.steps][-1] == 3
-    ext = extend(part, nominal, biped, steps=4)
+    ext = extend(part, nominal, biped, steps=4, guessed=guessed)
     assert [r.index for r in ext.steps] == [r.index for r in one.steps]
-    assert extend(ext, nominal, biped, steps=4) is ext
-    for a, b in zip(ext.steps, one.steps, strict=True):
-        np.testing.assert_allclose(a.touchdown_velocity, b.touchdown_velocity, atol=1e-10)
-        np.testing.assert_allclose(a.swing_control, b.swing_control, atol=1e-10)
-        np.testing.assert_allclose(a.trunk_control, b.trunk_control, atol=1e-10)
+    assert extend(ext, nominal, biped, steps=4, guessed=guessed) is ext
+    for a, b in zip(ext.steps, one.steps, strict=True):  # the same solves: bit for bit
+        np.testing.assert_array_equal(a.touchdown_velocity, b.touchdown_velocity)
+        np.testing.assert_array_equal(a.swing_control, b.swing_control)
+        np.testing.assert_array_equal(a.trunk_control, b.trunk_control)
     full_a = complete(ext, biped, previous=nominal)
     full_b = complete(one, biped, previous=nominal)
     for a, b in zip(full_a.steps, full_b.steps, strict=True):
         np.testing.assert_allclose(a.touchdown_velocity, b.touchdown_velocity, atol=1e-10)
+
+
+def test_the_checks_old_starts_reach_the_replans_optimum(case, monkeypatch) -> None:
+    """A checked candidate's four steps regenerated with every step started at the old
+    solution (``CHECK_GUESSED``) and with the re-plan's starts (k, k+1 there, the later ones
+    from the naive touchdown velocity) reach the same solutions: touchdown velocities 1e-7
+    m/s, swing curves 1e-7 m (IPOPT's tolerance); a different start, not the same solve."""
+    from phasewalk.sim.candidate_check import CHECK_GUESSED
+    from phasewalk.trajectory.regeneration import GUESSED_VELOCITIES
+
+    problem, biped, nominal = case
+    assert CHECK_GUESSED > GUESSED_VELOCITIES
+    for new, *_ in _checked(case, (0.0, 0.25), 0.3, monkeypatch)[:2]:
+        old = regenerate(nominal, new, biped, from_step=3, steps=4)
+        check = regenerate(nominal, new, biped, from_step=3, steps=4, guessed=CHECK_GUESSED)
+        for a, b in zip(check.steps, old.steps, strict=True):
+            np.testing.assert_allclose(a.touchdown_velocity, b.touchdown_velocity, atol=1e-7)
+            np.testing.assert_allclose(a.swing_control, b.swing_control, atol=1e-7)
 
 
 def test_the_contact_numbers_are_those_of_step_k(case, monkeypatch) -> None:

@@ -37,7 +37,7 @@ from phasewalk.trajectory import NominalTrajectory, extend, regenerate
 from phasewalk.trajectory.algorithm2_solver import Algorithm2
 from phasewalk.trajectory.chain import ChainedAlgorithm2
 
-__all__ = ["FULL_CHECKS", "CandidateCheck", "from_adoption"]
+__all__ = ["CHECK_GUESSED", "FULL_CHECKS", "CandidateCheck", "from_adoption"]
 
 FULL_CHECKS = 3
 """Candidates (the reduced model's best first) taken through Algorithm 2 and the full-order
@@ -45,7 +45,15 @@ check at a re-plan, besides ``strategy = "auto"``'s own NLPs (each costs Algorit
 H + 3 steps, more when its swing fails, and two predictions). 3 since the candidates on the
 sole: with 2 they took the lateral contrast's second check, and its adopted point-foot
 candidate was not checked (the walk fell)."""
-
+CHECK_GUESSED = 4
+"""Steps of a candidate's regeneration for the check (k .. k + H + 2) whose Algorithm 2 starts
+at the old trajectory's solution of the same step (a re-plan's own regeneration starts only
+k and k+1 there, ``trajectory.regeneration.GUESSED_VELOCITIES``, measured on the NLP's
+re-plans). Measured on the re-plan bench's 16 events with the generated chains: step k+2 of
+the lateral-capture candidates took 3–60 ms from the naive touchdown velocity and one solve
+of about 1.5 ms from the old solution; median 35 -> 23 ms, p99 66 -> 50 ms of thread CPU per
+event, the same decisions and events, and the adopted references within 3.5e-10 m/s of
+touchdown velocity (the same optimum)."""
 
 Checked = tuple[Candidate, NominalTrajectory, StepReference]
 """A checked candidate (from its adoption instant), its references over the check's steps and
@@ -89,7 +97,7 @@ class CandidateCheck:
         ``n_first`` steps (Algorithm 2)."""
         cand = dataclasses.replace(cand, plan=from_adoption(cand.plan, adopt))
         first = regenerate(nominal, cand.plan, self.biped, from_step=step,
-                           solver=self.algorithm2, steps=n_first)
+                           solver=self.algorithm2, steps=n_first, guessed=CHECK_GUESSED)
         return cand, first, StepReference(first, cand.plan)
 
     def _staged(self, cand: Candidate, nominal: NominalTrajectory, n_first: int, adopt: float,
@@ -121,14 +129,15 @@ class CandidateCheck:
             return self._references(cand, nominal, args[0], n_first, adopt), None
         cand = dataclasses.replace(cand, plan=from_adoption(cand.plan, adopt))
         step_k = regenerate(nominal, cand.plan, self.biped, from_step=args[0],
-                            solver=self.algorithm2, steps=1)
+                            solver=self.algorithm2, steps=1, guessed=CHECK_GUESSED)
         ref = StepReference(step_k, cand.plan)
         over_k = predict(self.biped, self.problem.control, cand.plan, ref, *args[:4], 0,
                          args[5], rollout=False, error=False, functions=self.prediction)
         why = self.rule.contact_reason(over_k, keep_refs)
         if why is not None:
             return None, why
-        first = extend(step_k, nominal, self.biped, solver=self.algorithm2, steps=n_first)
+        first = extend(step_k, nominal, self.biped, solver=self.algorithm2, steps=n_first,
+                       guessed=CHECK_GUESSED)
         return (cand, first, StepReference(first, cand.plan)), None
 
     def _adopt(self, state: TickState, plan: Plan, nominal: NominalTrajectory,

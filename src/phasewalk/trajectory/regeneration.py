@@ -37,7 +37,8 @@ from on most pushes)."""
 def regenerate(nominal: NominalTrajectory, new_plan: Plan, biped: Biped, *,
                from_step: int | None = None, settings: Trajectory | None = None,
                touchdown: Touchdown = Touchdown.OPTIMAL, solver: SolverChoice = "ipopt",
-               steps: int | None = None) -> NominalTrajectory:
+               steps: int | None = None, guessed: int = GUESSED_VELOCITIES
+               ) -> NominalTrajectory:
     """Re-plan: keep the records before ``from_step``, regenerate the new plan's steps.
 
     The new plan's first step starts at its t_start (ζ_{k−1}, or a re-planning time inside
@@ -64,6 +65,9 @@ def regenerate(nominal: NominalTrajectory, new_plan: Plan, biped: Biped, *,
         steps: Regenerate only the new plan's first ``steps`` steps (e.g. 2: the re-planned
             step and the next, what the robot needs before its second landing); the rest
             follows with :func:`complete`. None: all.
+        guessed: How many of the new plan's first steps start Algorithm 2 at their old
+            solution (:data:`GUESSED_VELOCITIES`, the re-plan's measured choice); the later
+            ones start from the naive touchdown velocity with their old heights.
 
     Raises:
         PhasewalkError: If ``from_step`` is not the new plan's first step, the nominal has no
@@ -90,18 +94,19 @@ def regenerate(nominal: NominalTrajectory, new_plan: Plan, biped: Biped, *,
     records = kept + _steps(solver, new_plan, biped, settings, offset, 0, p[6:9], dp[6:9],
                             p[3:6], dp[3:6], touchdown, first_lift=lift_off, stop=steps,
                             guesses=_guesses(nominal), ground=ground,
-                            guess_velocities=GUESSED_VELOCITIES,
+                            guess_velocities=guessed,
                             guess_multipliers=_multipliers(nominal))
     return NominalTrajectory(new_plan, tuple(records), settings, offset, ground)
 
 
 def extend(partial: NominalTrajectory, nominal: NominalTrajectory, biped: Biped, *,
            touchdown: Touchdown = Touchdown.OPTIMAL, solver: SolverChoice = "ipopt",
-           steps: int | None = None) -> NominalTrajectory:
+           steps: int | None = None, guessed: int = GUESSED_VELOCITIES) -> NominalTrajectory:
     """A partial :func:`regenerate` of ``nominal`` carried on to its new plan's first
     ``steps`` steps (None: all): the same solves, from the same starts, as one
-    :func:`regenerate` with ``steps`` would make (the re-planned step k and k+1 at the old
-    solutions, the later ones from the naive touchdown velocity with their old heights), so
+    :func:`regenerate` with ``steps`` and ``guessed`` would make (the first ``guessed`` steps
+    at their old solutions, the later ones from the naive touchdown velocity with their old
+    heights), so
     that a caller can regenerate step k, look at it, and add k+1, k+2, … only if it needs
     them. ``partial`` is returned as is when it already has those steps.
 
@@ -112,6 +117,7 @@ def extend(partial: NominalTrajectory, nominal: NominalTrajectory, biped: Biped,
         touchdown: As :func:`regenerate`.
         solver: As :func:`regenerate`.
         steps: How many of the new plan's steps the result has; None: all.
+        guessed: As :func:`regenerate` (the partial regeneration's).
 
     Raises:
         UnreachableError, TrajectoryError: As :func:`generate`.
@@ -126,7 +132,7 @@ def extend(partial: NominalTrajectory, nominal: NominalTrajectory, biped: Biped,
                   np.array(plan.steps[i - 1].foot), last.post_swing_velocity.copy(),
                   np.zeros(3), last.post_trunk_rate.copy(), touchdown, stop=end,
                   guesses=_guesses(nominal), ground=ground,
-                  guess_velocities=max(GUESSED_VELOCITIES - i, 0),
+                  guess_velocities=max(guessed - i, 0),
                   guess_multipliers=_multipliers(nominal))
     return NominalTrajectory(plan, partial.steps + tuple(rest), partial.settings,
                              partial.com_offset, partial.ground)
