@@ -153,6 +153,38 @@ def test_generated_prediction_samples_match_the_symbolic_ones():
     assert Stance.RIGHT in twins
 
 
+def test_buffered_prediction_samples_are_the_plain_calls():
+    """PredictionFunctions.evaluate (the generated map through a buffer made for the call)
+    gives the plain call's 36×n samples bit for bit, NaN where a perturbed pose is out of
+    reach, for 14 and 6 samples of both stances, and may be called again (the generated
+    code's work memory is free after each call)."""
+    from phasewalk.codegen import c_compiler
+    from phasewalk.problem import Stance
+    from phasewalk.sim.prospects import PredictionFunctions, generated_samples
+
+    if c_compiler() is None:
+        pytest.skip("no C compiler")
+    problem = load_problem(PROBLEM)
+    biped = load_biped(problem.urdf_path())
+    fns = PredictionFunctions(biped, generated_samples(biped))
+    nominal = generate(plan(problem), biped, problem.trajectory)
+    rng = np.random.default_rng(3)
+    for s in nominal.plan.steps[2:4]:
+        for n in (14, 6):
+            ts = np.linspace(s.t_start, s.t_end - 1e-3, n)
+            pr = np.array([nominal.step_reference(s.index, float(t)) for t in ts])
+            p, dp, ddp = (pr[:, i, :].T for i in range(3))
+            p = p + rng.normal(0.0, 0.01, p.shape)
+            p[0:3, -1] += [0.0, 0.0, 0.5]  # a hip out of the legs' reach
+            ankle = np.asarray(s.foot, float)
+            plain = np.asarray(fns(s.stance, n)(p, dp, ddp, ankle))
+            for _ in range(2):
+                got = fns.evaluate(s.stance, p, dp, ddp, ankle)
+                np.testing.assert_array_equal(got, plain)
+            assert np.isnan(got[:, -1]).any() and np.isfinite(got[:, 0]).all()
+    assert {s.stance for s in nominal.plan.steps[2:4]} == set(Stance)
+
+
 def test_predict_carries_the_point_flow_as_the_rollout_computes_it(nominal, monkeypatch):
     """predict's step-to-step point-foot roll-out (no sole law) gives the prospect that
     _rollout (checked against scipy above) gives when called for every step."""

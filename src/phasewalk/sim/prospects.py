@@ -25,29 +25,36 @@ of the robot over the steps the re-plan changes (k .. k+H):
   for reach again (the hip moved that far along each leg).
 
 :attr:`Prospect.score` folds them into one number (each margin over its scale; the smallest):
-the plan whose references ask the least of the robot's limits where it matters most. All
-samples of a plan are one call of one prebuilt Function per stance (kept on the robot), so a
-prediction costs a few calls.
+the plan whose references ask the least of the robot's limits where it matters most. The
+samples of each step are one call of one prebuilt Function per stance and number of samples
+(:mod:`phasewalk.sim.prediction_functions`: symbolic, kept on the robot, or generated), so a
+prediction costs a few calls (0.6–0.7 ms with the generated ones, measured).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
-from typing import cast
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
 from phasewalk.control import gain_vector
 from phasewalk.model import Biped
-from phasewalk.model.layout import ACTUATED
 from phasewalk.planner.keyframes import Plan, StepPlan
 from phasewalk.problem import Control, Stance
 from phasewalk.sim.contact_demand import contact_ratio, contact_shortfall, lands_within_reach
+from phasewalk.sim.prediction_functions import (
+    PredictionFunctions,
+    _wrench_function,
+    generated_samples,
+    prediction_sample,
+)
 
 __all__ = ["COP_SCALE", "FRICTION_SCALE", "JOINT_SCALE", "TORQUE_SCALE", "PredictionFunctions",
            "Prospect", "generated_samples", "predict", "prediction_sample"]
+# PredictionFunctions, generated_samples and prediction_sample live in
+# phasewalk.sim.prediction_functions (imported above) and are re-exported here.
 
 JOINT_SCALE = 0.1
 """Joint-limit margin that counts as one unit of score [rad]."""
@@ -132,75 +139,6 @@ class Prospect:
                 f"torque {self.torque_margin:.3g} N·m; contact {self.contact_ratio:.3g}, "
                 f"shortfall {self.contact_shortfall:.3f} m/s, landing drift "
                 f"{1e3 * self.landing_drift:.1f} mm)")
-
-
-def prediction_sample(biped: Biped, stance: Stance) -> ca.Function:
-    """(p, ṗ, p̈ (9), stance ankle (3)) → q (12), v (12), τ (6), τ_ankle (3), f (3) of one
-    sample: analytic IK, output accelerations, inverse dynamics (symbolic; built once per
-    robot, on it)."""
-    def build() -> ca.Function:
-        p, dp, ddp = (ca.SX.sym(x, 9) for x in ("p", "dp", "ddp"))
-        st = ca.SX.sym("stance_ankle", 3)
-        q, v = biped.inverse_kinematics(stance)(p, dp, st)
-        _, jr, jdr = biped.output_map(stance)(q, v)
-        jp, jdp, jw = biped.stance_constraint(stance)(q, v)
-        vdot = ca.solve(ca.vertcat(jr, jp), ca.vertcat(ddp - jdr, -jdp))
-        rhs = biped.mass_matrix()(q) @ vdot + biped.nonlinear_effects()(q, v)
-        sel = np.zeros((12, 6))
-        sel[ACTUATED, :] = np.eye(6)
-        u = ca.solve(ca.horzcat(ca.DM(sel), jw.T, jp.T), rhs)
-        return ca.Function(f"prospect_{stance.value}", [p, dp, ddp, st], [ca.vertcat(q, v, u)])
-
-    return cast(ca.Function, biped.cached(f"prospect_{stance.value}", build))
-
-
-def generated_samples(biped: Biped) -> dict[Stance, ca.Function]:
-    """:func:`prediction_sample`'s generated twins per stance, compiled once into the user's
-    cache (``phasewalk.codegen.cached_library``; measured: 0.18 ms for 32 samples against
-    1.3 ms for the symbolic Function).
-
-    Raises:
-        CodegenError: If generating or compiling fails.
-    """
-    from phasewalk.codegen import cached_library
-
-    ones = {st: prediction_sample(biped, st) for st in Stance}
-    lib = cached_library(list(ones.values()), "phasewalk_prospects")
-    return {st: lib.load(f.name()) for st, f in ones.items()}
-
-
-@dataclass(slots=True)
-class PredictionFunctions:
-    """What a prediction evaluates its samples with: the per-sample Function per stance (the
-    symbolic :func:`prediction_sample`, or generated twins) and its maps over n samples,
-    built on first use and kept here (the symbolic ones on the robot).
-
-    Args:
-        biped: The robot.
-        samples: The per-sample Functions by stance (None: the symbolic ones).
-    """
-
-    biped: Biped
-    samples: Mapping[Stance, ca.Function] | None = None
-    _maps: dict[tuple[Stance, int], ca.Function] = field(default_factory=dict, repr=False)
-
-    def __call__(self, stance: Stance, n: int) -> ca.Function:
-        """The map of the stance's sample Function over n samples (the stance ankle shared)."""
-        if self.samples is None:  # the symbolic maps, kept on the robot
-            return _wrench_function(self.biped, stance, n)
-        key = (stance, n)
-        if key not in self._maps:
-            one = self.samples[stance]
-            self._maps[key] = one.map(f"{one.name()}_{n}", "serial", n, [3], [])
-        return self._maps[key]
-
-
-def _wrench_function(biped: Biped, stance: Stance, n: int) -> ca.Function:
-    """:func:`prediction_sample` mapped over n samples, built once per robot (on it)."""
-    return cast(ca.Function, biped.cached(
-        f"prospect_{stance.value}_{n}",
-        lambda: prediction_sample(biped, stance).map(f"prospect_{stance.value}_{n}", "serial",
-                                                     n, [3], [])))
 
 
 def _error(control: Control, y0: np.ndarray, dy0: np.ndarray, tau: np.ndarray
@@ -370,9 +308,11 @@ def predict(biped: Biped, control: Control, plan: Plan, reference: Reference, st
         elif rollout:
             hp, hdp, hddp = _rollout(plan, step, t, com, ts, s.index, cop_reach)
             p[0:3], dp[0:3], ddp[0:3] = hp - delta[:, None], hdp, hddp
-        fn = (_wrench_function(biped, s.stance, n) if functions is None
-              else functions(s.stance, n))
-        out = np.asarray(fn(p, dp, ddp, np.asarray(s.foot)))
+        if functions is None:
+            out = np.asarray(_wrench_function(biped, s.stance, n)(p, dp, ddp,
+                                                                  np.asarray(s.foot)))
+        else:
+            out = functions.evaluate(s.stance, p, dp, ddp, np.asarray(s.foot, float))
         if trace is not None:
             trace.append((s.index, ts.copy(), out.copy()))
         bad = ~np.all(np.isfinite(out), axis=0)
