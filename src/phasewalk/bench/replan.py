@@ -14,8 +14,9 @@ Rows, each measured beside its baseline in the same run:
 * detection -> adopted references with the candidates and the adoption check (the default
   supervisor, ``replanning.adoption = "predicted"``: candidates built, ranked by the reduced
   model, checked best first until one passes), over lateral and sagittal pushes of step 3 fed
-  to a :class:`~phasewalk.sim.walk.Replanner` tick by tick, beside the single re-plan above
-  (measured in the same run);
+  to a :class:`~phasewalk.sim.walk.Replanner` tick by tick, Algorithm 2 through the generated
+  chains (:mod:`phasewalk.trajectory.chain`), beside the single re-plan above and the same
+  supervisor with Algorithm 2 step by step (measured in the same run);
 * the same detection → references through the generated chains (one generated call for the
   re-planned step and the next, :mod:`phasewalk.trajectory.chain`) and IPOPT over compiled
   callbacks (:mod:`phasewalk.codegen_ipopt`, with the re-plan options, and chained), beside the
