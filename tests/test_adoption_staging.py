@@ -1,7 +1,8 @@
-"""The adoption check's cheaper order (sim/replan_path.py ``ReplanPath._staged``): a partial
-regeneration carried on (trajectory.extend) against one regeneration, the contact veto's numbers
-of step k alone against the whole window's, and the staged check's decisions against the eager
-check's on pushes of step 3 (the re-plan bench's event set)."""
+"""The adoption check's cheaper order (sim/candidate_check.py ``CandidateCheck._staged``): a
+partial regeneration carried on (trajectory.extend) against one regeneration, the check's old
+starts against the re-plan's, the contact veto's numbers of step k alone against the whole
+window's, and the staged check's decisions against the eager check's on pushes of step 3 (the
+re-plan bench's event set)."""
 
 from __future__ import annotations
 
