@@ -31,13 +31,16 @@ def case(problems_dir):
 
 
 def _pushed(case, jump: tuple[float, float], phase: float, staged: bool = True,
-            rule: AdoptionRule = DEFAULT_RULE) -> Replanner:
+            rule: AdoptionRule = DEFAULT_RULE, built=None) -> Replanner:
     """A default supervisor fed the re-plan bench's ticks of step 3 (Pinocchio-IK states of the
-    reference, the last one with the CoM velocity jump) at ``phase`` of the step."""
+    reference, the last one with the CoM velocity jump) at ``phase`` of the step; ``built``
+    is called once it is built, before the ticks."""
     problem, biped, nominal = case
     s3 = next(s for s in nominal.plan.steps if s.index == 3)
     sup = Replanner(problem, biped, nominal.plan, nominal, rule=rule)
     sup._path.staged = staged
+    if built is not None:
+        built()
     dt = problem.simulation.control_period
     t_push = s3.t_start + phase * s3.duration
     for i in range(4):
@@ -163,3 +166,44 @@ def test_the_staged_check_makes_the_eager_decision(case, jump, phase, cop_veto) 
         wall = r"wall time [0-9.]+ ms to steps [0-9-]+, [0-9.]+ ms for the rest"
         assert re.sub(wall, "", a.first.text) == re.sub(wall, "", b.first.text)
         assert "chosen:" in a.first.text
+
+
+def test_an_event_builds_no_prediction_function(case, monkeypatch) -> None:
+    """The supervisor builds every prediction map before the loop (``PredictionFunctions.
+    prepare``): with the generated sample twins (maps kept on the supervisor's
+    PredictionFunctions), a declined push whose check re-checks a pre-impact pose for reach
+    (one sample) adds no map during its event."""
+    import phasewalk.sim.prospects as pros
+    from phasewalk.codegen import c_compiler
+    from phasewalk.sim.prospects import generated_samples
+    from phasewalk.sim.replan_record import Solvers
+
+    if c_compiler() is None:
+        pytest.skip("no C compiler")
+    problem, biped, nominal = case
+    calls = []
+    inner = pros.lands_within_reach
+
+    def counted(*args: object) -> bool:
+        calls.append(1)
+        return inner(*args)
+
+    monkeypatch.setattr(pros, "lands_within_reach", counted)
+    sup = Replanner(problem, biped, nominal.plan, nominal,
+                    solvers=Solvers(prospects=generated_samples(biped)))
+    maps = sup._path.prediction._maps
+    before = set(maps)
+    s3 = next(s for s in nominal.plan.steps if s.index == 3)
+    t_push = s3.t_start + 0.9 * s3.duration
+    calls.clear()
+    for i in range(4):
+        t = t_push + (i - 3) * problem.simulation.control_period
+        rp, rdp, _ = nominal.step_reference(3, t)
+        q, v = biped.solve_inverse_kinematics(s3.stance, rp, rdp, np.asarray(s3.foot))
+        v = v.copy()
+        if i == 3:
+            v[1] += 0.25
+        sup(TickState(t, q, v, 3, s3.stance))
+    assert sup.events and "declined" in sup.events[-1].text
+    assert calls  # the one-sample map was used in the event
+    assert set(maps) == before

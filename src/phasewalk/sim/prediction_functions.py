@@ -58,7 +58,8 @@ def generated_samples(biped: Biped) -> dict[Stance, ca.Function]:
 class PredictionFunctions:
     """What a prediction evaluates its samples with: the per-sample Function per stance (the
     symbolic :func:`prediction_sample`, or generated twins) and its maps over n samples,
-    built on first use and kept here (the symbolic ones on the robot).
+    built by :meth:`prepare` (or on first use) and kept here (the symbolic ones on the
+    robot).
 
     Args:
         biped: The robot.
@@ -78,6 +79,13 @@ class PredictionFunctions:
             one = self.samples[stance]
             self._maps[key] = one.map(f"{one.name()}_{n}", "serial", n, [3], [])
         return self._maps[key]
+
+    def prepare(self, counts: tuple[int, ...]) -> None:
+        """Build the maps over each of ``counts`` samples for both stances now (before the
+        loop: an event then builds no Function)."""
+        for stance in Stance:
+            for n in counts:
+                self(stance, n)
 
     def evaluate(self, stance: Stance, p: np.ndarray, dp: np.ndarray, ddp: np.ndarray,
                  ankle: np.ndarray) -> np.ndarray:

@@ -51,8 +51,9 @@ from phasewalk.sim.prediction_functions import (
     prediction_sample,
 )
 
-__all__ = ["COP_SCALE", "FRICTION_SCALE", "JOINT_SCALE", "TORQUE_SCALE", "PredictionFunctions",
-           "Prospect", "generated_samples", "predict", "prediction_sample"]
+__all__ = ["COP_SCALE", "FRICTION_SCALE", "JOINT_SCALE", "SAMPLE_COUNTS", "TORQUE_SCALE",
+           "PredictionFunctions", "Prospect", "generated_samples", "predict",
+           "prediction_sample"]
 # PredictionFunctions, generated_samples and prediction_sample live in
 # phasewalk.sim.prediction_functions (imported above) and are re-exported here.
 
@@ -70,6 +71,10 @@ COP_GAIN = 4.0
 """Gain of the roll-out's centre-of-pressure law on the divergent-component error [-]."""
 _FIRST = 14  # samples over the current step (dense early: the error decays in ~0.15 s)
 _LATER = 6  # samples per later step
+SAMPLE_COUNTS = (_FIRST, _LATER, 1)
+"""The numbers of samples a prediction evaluates in one call (step k, a later step, one
+pre-impact pose checked for reach again): the maps :meth:`PredictionFunctions.prepare` builds
+before the loop."""
 
 
 @dataclass(frozen=True, slots=True)

@@ -64,7 +64,13 @@ from phasewalk.sim import candidates as candidate_set
 from phasewalk.sim.adoption import AdoptionRule
 from phasewalk.sim.candidate_check import FULL_CHECKS, CandidateCheck, from_adoption
 from phasewalk.sim.candidates import Candidate, candidates, capture_residual, unreachable_landings
-from phasewalk.sim.prospects import PredictionFunctions, Prospect, generated_samples, predict
+from phasewalk.sim.prospects import (
+    SAMPLE_COUNTS,
+    PredictionFunctions,
+    Prospect,
+    generated_samples,
+    predict,
+)
 from phasewalk.sim.reference import Retarget, StepReference, TickState
 from phasewalk.sim.replan_record import Pending, ReplanRecord, Solvers
 from phasewalk.sim.result import Event, EventKind
@@ -144,6 +150,7 @@ class ReplanPath(CandidateCheck):
                                            what="the adoption check's generated predictions",
                                            fallback="symbolic predictions", log=_LOG)
         self.prediction = PredictionFunctions(self.biped, samples)
+        self.prediction.prepare(SAMPLE_COUNTS)
 
     def warm_up(self, plan: Plan, nominal: NominalTrajectory) -> None:
         """One dry re-plan of the undisturbed nominal in the middle of its second step, on
