@@ -14,7 +14,10 @@ regeneration) and its prospects predicted over the whole window. The vetoes befo
 veto apply to candidates on the sole only, so the veto found, its reason and its numbers are
 those of the check that solves every candidate over all its steps first
 (``CandidateCheck.staged = False``); only a candidate whose later steps Algorithm 2 cannot solve
-is a vetoed candidate here where it would be a failed one there.
+is a vetoed candidate here where it would be a failed one there. Every step of the check's
+regeneration starts at the old trajectory's solution (:data:`CHECK_GUESSED`). Measured on the
+re-plan bench's 16 events (README, *Order and cost*): 56.9 -> ~20 ms median, 134.6 -> ~45 ms
+p99 of thread CPU per event with the generated solvers and chains, the same decisions.
 """
 
 from __future__ import annotations
@@ -53,7 +56,9 @@ re-plans). Measured on the re-plan bench's 16 events with the generated chains: 
 the lateral-capture candidates took 3–60 ms from the naive touchdown velocity and one solve
 of about 1.5 ms from the old solution; median 35 -> 23 ms, p99 66 -> 50 ms of thread CPU per
 event, the same decisions and events, and the adopted references within 3.5e-10 m/s of
-touchdown velocity (the same optimum)."""
+touchdown velocity (the same optimum); on the seed-0 random pushes (IPOPT) the same outcomes
+and events but one number of a declined candidate (its centre of pressure over a vertical
+force near zero, 7115 against 6983 mm outside the sole)."""
 
 Checked = tuple[Candidate, NominalTrajectory, StepReference]
 """A checked candidate (from its adoption instant), its references over the check's steps and
