@@ -375,15 +375,16 @@ def _landing_samples(plan: Plan, step: int, steps: int, delta: np.ndarray,
     relative to its own stance ankle (the legs' kinematics do not change under a translation
     of the whole robot)."""
     out = []
-    for i, s in enumerate(plan.steps):
+    zero = np.zeros(3)
+    tail = np.array([0.0, 0.0, 0.0, 0.0, 0.0, -touchdown_speed])
+    for i, s in enumerate(plan.steps):  # np.concatenate, not np.r_ (~10 µs of parsing each)
         if not step <= s.index < step + steps:
             continue
         landing = plan.steps[i + 1].foot if i + 1 < len(plan.steps) else plan.next_foot
-        ankle = np.asarray(s.foot, float)
-        sw = np.asarray(s.switch_state, float)
-        p = np.r_[sw[:3] - delta - ankle, np.zeros(3), np.asarray(landing, float) - ankle]
-        dp = np.r_[sw[3:6], np.zeros(3), 0.0, 0.0, -touchdown_speed]
-        out.append((s.index, s.stance, p, dp))
+        ankle = np.array(s.foot, float)
+        sw = np.array(s.switch_state, float)
+        p = np.concatenate((sw[:3] - delta - ankle, zero, np.array(landing, float) - ankle))
+        out.append((s.index, s.stance, p, np.concatenate((sw[3:6], tail))))
     return out
 
 
