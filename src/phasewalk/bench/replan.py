@@ -164,7 +164,7 @@ def _adoption_samples(problem: Problem, biped: Biped, nominal: NominalTrajectory
     dt = problem.simulation.control_period
     jumps = [(0.0, m) for m in (0.15, 0.2, 0.25, 0.3)] + [(0.0, -m) for m in (0.2, 0.3)] + \
         [(m, 0.0) for m in (0.2, 0.3)]
-    out: dict[str, list[float]] = {"wall": [], "cpu": [], "checked": []}
+    out: dict[str, list[float]] = {"wall": [], "cpu": [], "checked": [], "first": []}
     for jx, jy in jumps:
         for phase in (0.3, 0.5, 0.7, 0.9):
             sup = Replanner(problem, biped, nominal.plan, nominal, solvers=solvers)
@@ -182,6 +182,10 @@ def _adoption_samples(problem: Problem, biped: Biped, nominal: NominalTrajectory
             if sup.compute_time > 0.0:
                 out["wall"].append(sup.compute_time)
                 out["cpu"].append(cpu)
+                # the first references' part (a decline: all of it), without the rest
+                pend = sup._pending
+                out["first"].append(sup.compute_time if pend is None
+                                    else pend.record.wall_first)
                 data = [e.data for e in sup.events if e.data and "checked" in e.data]
                 out["checked"].append(data[-1]["checked"] if data else  # 0: none built
                                       sup.last_data.get("checked", 0.0))
@@ -218,6 +222,9 @@ def _adoption_rows(problem: Problem, biped: Biped, nominal: NominalTrajectory, g
                         "generated chains, thread CPU", Timing.of(ch["cpu"]),
                         "the same supervisor, Algorithm 2 step by step, thread CPU",
                         Timing.of(ad["cpu"])))
+    rows.append(Row("detection -> adopted first references (steps k .. k + H + 2, the rest of "
+                    "the horizon after them; a decline: the whole decision), same events, wall",
+                    Timing.of(ch["first"]), "the whole horizon, wall", Timing.of(ch["wall"])))
     return rows
 
 
