@@ -13,20 +13,24 @@ pose is checked for reach again.
 
 from __future__ import annotations
 
-import casadi as ca
+from collections.abc import Callable
+from typing import Any
+
 import numpy as np
 
 __all__ = ["contact_ratio", "contact_shortfall", "lands_within_reach"]
 
 
-def lands_within_reach(fn: ca.Function, p: np.ndarray, dp: np.ndarray, ddp: np.ndarray,
-                       ankle: np.ndarray, drift: float) -> bool:
+def lands_within_reach(fn: Callable[..., Any], p: np.ndarray, dp: np.ndarray,
+                       ddp: np.ndarray, ankle: np.ndarray, drift: float) -> bool:
     """Whether a pre-impact pose is still within the legs' reach with the hip moved ``drift``
     along each leg (away from the landing ankle, then away from the stance ankle: the worst
     direction for that leg's reach).
 
     Args:
-        fn: A prediction sample map over one sample (``prospects.prediction_sample``'s).
+        fn: A prediction sample map over one sample (``prospects.prediction_sample``'s), or
+            a callable of the same arguments and result (e.g. its buffered evaluation,
+            ``PredictionFunctions.evaluate``).
         p: The outputs of the pose (9: hip, trunk, landing ankle) [m, rad].
         dp: Their rates (9).
         ddp: Their accelerations (9).

@@ -282,9 +282,10 @@ def predict(biped: Biped, control: Control, plan: Plan, reference: Reference, st
     contact, short, drift = 0.0, 0.0, 0.0
     capture = cur.omega * sole[1]
 
-    def fn1(stance: Stance) -> ca.Function:
-        return (_wrench_function(biped, stance, 1) if functions is None
-                else functions(stance, 1))
+    def fn1(stance: Stance) -> Callable[..., np.ndarray]:
+        if functions is None:
+            return _wrench_function(biped, stance, 1)
+        return lambda *a: functions.evaluate(stance, *a)  # the one-sample map, buffered
     # without the sole's law the roll-out is the plain flow: carried from step to step here
     # (what _rollout computes from t for every step again)
     point_flow = not np.any(np.asarray(cop_reach, float))
