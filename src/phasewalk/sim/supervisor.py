@@ -47,7 +47,14 @@ with the numbers). Every re-plan (:class:`ReplanRecord`) keeps its detection tim
 latency used and both wall times. A failed re-plan keeps the previous plan and is recorded as
 an event.
 
-With ``replanning.adoption = "predicted"`` the supervisor re-plans
+With ``replanning.adoption = "predicted"`` a detected jump whose state R still admits is
+re-planned for as well when the plan in effect, predicted from the measured state
+(:func:`~phasewalk.sim.prospects.predict`, once per jump), takes a hip or knee joint past its
+limit before its CoM leaves the legs' reach (:func:`doomed`): R is the reduced model's, and
+admits lateral pushes the robot does not survive (README, *R against the measured push map*);
+waiting for the state to leave R re-plans 250–400 ms later or not before the next step. When
+nothing is adopted then, the jump is kept for the re-plan when the state leaves R. The
+supervisor re-plans
 again, from the measured CoM state, once in each of the :data:`FOLLOW_UP_STEPS` steps after a
 disturbed one when the state is outside R (no new jump needed; its events say "follow-up").
 """
@@ -69,8 +76,8 @@ from phasewalk.problem import Adoption, Problem, ReplanStart, ReplanStrategy, Re
 from phasewalk.sim import adoption
 from phasewalk.sim.adoption import AdoptionRule
 from phasewalk.sim.monitor import TickMonitor, TickView, monitor_function
-from phasewalk.sim.prospects import Prospect
-from phasewalk.sim.reference import Retarget, TickState
+from phasewalk.sim.prospects import Prospect, predict
+from phasewalk.sim.reference import Retarget, StepReference, TickState
 from phasewalk.sim.replan_path import AUTO_CANDIDATES, FIRST_STEPS, FULL_CHECKS, ReplanPath
 from phasewalk.sim.replan_record import Pending, ReplanRecord, Solvers
 from phasewalk.sim.result import Event, EventKind
@@ -79,7 +86,7 @@ from phasewalk.trajectory import NominalTrajectory
 _OUTSIDE = Region.OUTSIDE.value
 
 __all__ = ["AUTO_CANDIDATES", "FIRST_STEPS", "FOLLOW_UP_DELAY", "FOLLOW_UP_STEPS", "FULL_CHECKS",
-           "ReplanRecord", "Replanner", "Solvers"]
+           "ReplanRecord", "Replanner", "Solvers", "doomed"]
 
 FOLLOW_UP_STEPS = 3
 """Steps after a disturbed one in which the judged supervisor re-plans again, once per step,
@@ -89,6 +96,14 @@ next steps and ends the walk 0.5–1.8 s later."""
 FOLLOW_UP_DELAY = 0.05
 """Least time after a landing before a follow-up re-plan [s] (the measured state right after
 an impact carries its transient)."""
+
+
+def doomed(keep: Prospect) -> bool:
+    """Whether the plan in effect's prospect from the measured state is a fall foretold: its
+    predicted CoM leaves the legs' reach within the window, with a hip or knee joint past its
+    limit before that (``joint_margin`` < 0)."""
+    return bool(np.isfinite(keep.reach) and keep.joint_margin < 0.0)
+
 
 @dataclass(slots=True)
 class Replanner:
@@ -131,6 +146,7 @@ class Replanner:
     _disturbed: int = -1
     _followed: set[int] = field(default_factory=set)
     _entered: tuple[int, float] = (-1, 0.0)
+    _judged: bool = False
 
     def __post_init__(self) -> None:
         self.automaton = Automaton.from_plan(self.plan, self.problem.robustness)
@@ -178,20 +194,28 @@ class Replanner:
         self.regions.append(view.region)
         if self._pending is not None:
             return self._deliver(state)
-        trigger = (view.region == _OUTSIDE
-                   or self.problem.replanning.trigger is ReplanTrigger.DETECTION)
+        by_r = (view.region == _OUTSIDE
+                or self.problem.replanning.trigger is ReplanTrigger.DETECTION)
         if self._jump is not None:
             self._disturbed = max(self._disturbed, state.step)
         if self._entered[0] != state.step:
             self._entered = (state.step, state.t)
-        if not (self.enabled and trigger and not view.finished
-                and (self._jump is not None or self._follow_up(state, view.region))):
+        if not self.enabled or view.finished:
+            return None
+        go = ((by_r or self._doomed_jump(state)) if self._jump is not None
+              else self._follow_up(state, view.region))
+        if not go:
             return None
         assert self._monitor is not None
         c = self._monitor.classification(view)
         tc = time.perf_counter()
-        follow, n_events = self._jump is None, len(self.events)
+        judged = self.compute_time  # the plan in effect's prediction, if it was judged
+        follow, n_events, jump = self._jump is None, len(self.events), self._jump
         self._pending = self._replan(state, c, t0)
+        if self._pending is None and not follow and not by_r:
+            # re-planned for on the prediction, nothing adopted: the jump stays, for the
+            # re-plan when the state leaves R (seed-1 random push 18 is saved there)
+            self._jump, self._judged = jump, True
         if follow:  # its events say so (FOLLOW_UP_STEPS)
             self.events[n_events:] = [dataclasses.replace(
                 e, text=f"follow-up {e.text}", data={**e.data, "follow_up": 1.0})
@@ -202,8 +226,29 @@ class Replanner:
                     ret, text=f"follow-up {ret.text}",
                     data={**(ret.data or {}), "follow_up": 1.0})
                     for ret in (pend.first, pend.full))
-        self.compute_time = time.perf_counter() - tc
+        self.compute_time = time.perf_counter() - tc + judged
         return self._deliver(state) if self._pending is not None else None
+
+    def _doomed_jump(self, state: TickState) -> bool:
+        """Whether a detected jump inside R is re-planned for all the same (module docstring):
+        judged adoption, once per jump, the plan in effect predicted :func:`doomed`."""
+        if (self._jump is None or self._judged or not self.enabled
+                or self.problem.replanning.adoption is not Adoption.PREDICTED):
+            return False
+        self._judged = True
+        return self._judge(state)
+
+    def _judge(self, state: TickState) -> bool:
+        """The plan in effect predicted from the measured state (timed into
+        ``compute_time``), :func:`doomed`."""
+        tc = time.perf_counter()
+        h_max = max((h for _, h in self._solvers), default=self.problem.replanning.horizon)
+        keep = predict(self.biped, self.problem.control, self.plan,
+                       StepReference(self.nominal, self.plan), state.step, state.t, state.q,
+                       state.v, h_max + 2, self.nominal.com_offset,
+                       functions=self._path.prediction)
+        self.compute_time += time.perf_counter() - tc
+        return doomed(keep)
 
     def _follow_up(self, state: TickState, region: int) -> bool:
         """Whether to re-plan again without a new jump (:data:`FOLLOW_UP_STEPS`): judged
@@ -228,7 +273,7 @@ class Replanner:
             start = self.nominal.com_state(state.q, state.v)
         else:
             start = np.r_[p_ref[0:3] + self.nominal.com_offset, dp_ref[0:3] + self._jump]
-        follow_up, self._jump = self._jump is None, None
+        follow_up, self._jump, self._judged = self._jump is None, None, False
         return self._path.replan(state, c, t0, self.plan, self.nominal, start, p_ref[6:9],
                                  follow_up=follow_up)
 
@@ -301,13 +346,14 @@ class Replanner:
         mon = self._observer()
         if state.step != self._prev_step:
             self._prev_v, self._prev_dv, self._prev_step = None, None, state.step
-            self._jump, self._resting = None, False
+            self._jump, self._resting, self._judged = None, False, False
         mon.forget(self._prev_v is None, self._prev_dv is None)
         view = mon(state.t, state.q, state.v, not self._resting)
         if not self._resting:
             self._prev_v, self._prev_dv = mon.previous
             if view.jumped:
                 jump = np.array(view.jump)
+                self._judged = False  # a new jump: judged again
                 self._jump = jump if self._jump is None else self._jump + jump
         return view
 
