@@ -8,7 +8,9 @@ walk fell at the right hip roll (off: the same, the cell's limit without re-plan
 0.27 m/s). The plan in effect, predicted from the measured state at the detection, takes a
 joint 0.12 rad past its limit before its CoM leaves the legs' reach: with the supervisor
 judging that (``supervisor.doomed``) the re-plan comes at the detection, the footholds kept
-with lateral capture on the sole are adopted, and the walk reaches the map's horizon.
+with lateral capture on the sole are adopted, and the walk reaches the map's horizon. When the
+judged re-plan adopts nothing, the jump is kept for the re-plan at the R exit (seed-1 random
+push 18, which that later re-plan saves).
 """
 
 from __future__ import annotations
@@ -76,3 +78,23 @@ def test_waiting_for_R_the_walk_falls(cell, monkeypatch) -> None:
     walk = _walk(cell, True)
     assert not walk.result.outcome.completed
     assert all(r.step >= 4 for r in walk.replans)
+
+
+# seed-1 random push 18 of sims/random_pushes.py: (−0.057, +0.280) m/s at t = 1.5342 s, 80 % of
+# step 3. The plan in effect is predicted doomed at the detection, inside R; nothing is adopted
+# there (every candidate vetoed); the re-plan when the state leaves R later in step 3 saves the
+# walk (main's supervisor did the same). Without keeping the jump for it the walk fell.
+PUSH_18 = Push((-0.056919279597852486, 0.28036782959614964, 0.0), at_time=1.5341613824815308)
+
+
+def test_a_declined_judged_replan_leaves_the_r_exit_replan(problems_dir) -> None:
+    pushed = load_problem(problems_dir / "push_recovery.toml").replace(push=PUSH_18)
+    off = run_walk(pushed, replan_on=False).result
+    assert not off.outcome.completed and "hip_roll" in off.outcome.reason
+    walk = run_walk(pushed, replan_on=True)
+    assert walk.result.outcome.completed, walk.result.outcome.reason
+    declined = walk.result.events_of(EventKind.REPLAN_FAILED)
+    adopted = walk.result.events_of(EventKind.REPLAN)
+    # the judged re-plan at the detection declined, then one adopted later in step 3
+    assert declined and declined[0].step == 3 and "declined" in declined[0].text
+    assert adopted and adopted[0].step == 3 and adopted[0].time > declined[0].time
