@@ -22,7 +22,8 @@ plan in effect. The candidates, in order:
   (:func:`~phasewalk.planner.sole.sole_pivot`), and, for a mostly sagittal disturbance, along
   its length toward the toe or the heel (:func:`~phasewalk.planner.sole.sagittal_pivot`),
   with the heel's own candidates of :mod:`phasewalk.sim.sagittal_candidates` (step k+1's
-  apex velocity scaled, step k flowed to the switch; the lateral pendulum re-timed).
+  apex velocity scaled, step k flowed to the switch on :data:`FLOWED_HEEL_FRACTIONS` of the
+  heel shift; the lateral pendulum re-timed).
 
 A candidate that cannot be built is an entry of ``errors`` (the supervisor's event text).
 
@@ -52,9 +53,9 @@ from phasewalk.problem import Planner, Replanning, ReplanStrategy
 from phasewalk.sim.sagittal_candidates import apex_candidates, flowed_candidates
 from phasewalk.trajectory.output_functions import unreachable_samples
 
-__all__ = ["COP_FRACTION", "LANDING_BATCH", "MIN_SWING_LEFT", "RISER_MARGIN",
-           "SAGITTAL_COP_FRACTION", "SAGITTAL_DOMINANCE", "SWITCH_FRACTIONS", "WIDTH_CAPS",
-           "Candidate", "candidates", "capture_residual", "point_foot_candidates",
+__all__ = ["COP_FRACTION", "FLOWED_HEEL_FRACTIONS", "LANDING_BATCH", "MIN_SWING_LEFT",
+           "RISER_MARGIN", "SAGITTAL_COP_FRACTION", "SAGITTAL_DOMINANCE", "SWITCH_FRACTIONS",
+           "WIDTH_CAPS", "Candidate", "candidates", "capture_residual", "point_foot_candidates",
            "unreachable_landing", "unreachable_landings"]
 
 WIDTH_CAPS = (0.5, 0.4, 0.3)
@@ -82,6 +83,15 @@ SAGITTAL_COP_FRACTION = (0.7, 0.9)
 """Fractions (toe, heel) of the enforced sole's half length (less ``control.cop_margin``) the
 sagittal sole-pivot candidates (:func:`~phasewalk.planner.sole.sagittal_pivot`, besides the
 lateral ones of :data:`COP_FRACTION`) plan their centre of pressure with; (0, 0): none."""
+FLOWED_HEEL_FRACTIONS = (1.0, 0.7, 0.5)
+"""Fractions of step k's heel pivot shift (:func:`~phasewalk.planner.sole.sagittal_pivot`'s,
+at most the heel reach) the flowed candidates (:func:`~phasewalk.sim.sagittal_candidates.
+flowed_candidates`) are built with [-]: the whole shift stops the CoM least and lengthens
+step k most; a smaller one keeps the stance leg farther from its joint limits and the score
+off the sole's edge (the push map's −x cell at 69 % of step 3: at 0.48 m/s the flowed step
+on the whole 81 mm heel is vetoed with a joint 0.035 rad from its limit, on 57 mm it is
+adopted and the walk completes; README, *Pushes R admits, re-planned for on the
+prediction*)."""
 SAGITTAL_DOMINANCE = 2.0
 """The sagittal sole candidates are built when the disturbance's sagittal divergent error is
 at least this many times its lateral one [-]."""
@@ -162,11 +172,13 @@ def _sagittal(plan: Plan, planner: Planner, replanning: Replanning, t: float,
             yield Candidate(name, new, 0.0, replanning.strategy, 0, on_sole=True)
     heel_moved = sagittal_pivot(plan, step, t, start, 0.0, sagittal_reach[1])
     if heel_moved is not None:  # a backward push: step k flowed to the switch
-        for name, new in flowed_candidates(plan, heel_moved[1], planner, replanning, t, start,
-                                           step, swing_foot, errors, WIDTH_CAPS, lateral,
-                                           sagittal_reach[1], MIN_SWING_LEFT):
-            yield Candidate(name, new, 0.0, ReplanStrategy.SWITCHING_INSTANT, 0,
-                            on_sole=True)
+        u_heel = heel_moved[1][0]
+        for frac in FLOWED_HEEL_FRACTIONS:
+            for name, new in flowed_candidates(plan, (frac * u_heel, 0.0), planner, replanning,
+                                               t, start, step, swing_foot, errors, WIDTH_CAPS,
+                                               lateral, sagittal_reach[1], MIN_SWING_LEFT):
+                yield Candidate(name, new, 0.0, ReplanStrategy.SWITCHING_INSTANT, 0,
+                                on_sole=True)
 
 
 def _sagittal_push(plan: Plan, step: int, t: float, start: Sequence[float]) -> bool:
