@@ -14,8 +14,9 @@ Rows, each measured beside its baseline in the same run:
 * detection -> adopted references with the candidates and the adoption check (the default
   supervisor, ``replanning.adoption = "predicted"``: candidates built, ranked by the reduced
   model, checked best first until one passes), over lateral and sagittal pushes of step 3 fed
-  to a :class:`~phasewalk.sim.walk.Replanner` tick by tick, beside the single re-plan above
-  (measured in the same run);
+  to a :class:`~phasewalk.sim.walk.Replanner` tick by tick, Algorithm 2 through the generated
+  chains (:mod:`phasewalk.trajectory.chain`), beside the single re-plan above and the same
+  supervisor with Algorithm 2 step by step (measured in the same run);
 * the same detection → references through the generated chains (one generated call for the
   re-planned step and the next, :mod:`phasewalk.trajectory.chain`) and IPOPT over compiled
   callbacks (:mod:`phasewalk.codegen_ipopt`, with the re-plan options, and chained), beside the
@@ -168,7 +169,7 @@ def _adoption_samples(problem: Problem, biped: Biped, nominal: NominalTrajectory
     dt = problem.simulation.control_period
     jumps = [(0.0, m) for m in (0.15, 0.2, 0.25, 0.3)] + [(0.0, -m) for m in (0.2, 0.3)] + \
         [(m, 0.0) for m in (0.2, 0.3)]
-    out: dict[str, list[float]] = {"wall": [], "cpu": [], "checked": []}
+    out: dict[str, list[float]] = {"wall": [], "cpu": [], "checked": [], "first": []}
     for jx, jy in jumps:
         for phase in (0.3, 0.5, 0.7, 0.9):
             sup = Replanner(problem, biped, nominal.plan, nominal, solvers=solvers)
@@ -186,10 +187,50 @@ def _adoption_samples(problem: Problem, biped: Biped, nominal: NominalTrajectory
             if sup.compute_time > 0.0:
                 out["wall"].append(sup.compute_time)
                 out["cpu"].append(cpu)
+                # the first references' part (a decline: all of it), without the rest
+                pend = sup._pending
+                out["first"].append(sup.compute_time if pend is None
+                                    else pend.record.wall_first)
                 data = [e.data for e in sup.events if e.data and "checked" in e.data]
                 out["checked"].append(data[-1]["checked"] if data else  # 0: none built
                                       sup.last_data.get("checked", 0.0))
     return out
+
+
+def _adoption_rows(problem: Problem, biped: Biped, nominal: NominalTrajectory, gen: Solvers,
+                   g: dict[str, list[float]]) -> list[Row]:
+    """The default supervisor's candidates and adoption check (:func:`_adoption_samples`)
+    with Algorithm 2 through the generated chains (``trajectory.chain``; step by step without
+    them), beside the single re-plan ``g`` and the same supervisor with the generated
+    Algorithm 2 step by step, measured in the same run."""
+    from phasewalk.bench.replan_chained import _chained
+
+    chained = _chained(biped)
+    ad = _adoption_samples(problem, biped, nominal, gen)
+    ch = ad if chained is None else _adoption_samples(
+        problem, biped, nominal, Solvers(gen.replan, chained, gen.qp_data))
+    checked = np.asarray(ch["checked"], float)
+    how = "step by step" if chained is None else "through the generated chains"
+    what = (f"{len(ch['wall'])} re-plan events, {np.mean(checked):.1f} candidates "
+            f"checked on average, Algorithm 2 {how}; single re-plan = NLP + plan + "
+            f"Algorithm 2 x {FIRST_STEPS}")
+    rows = [Row(f"detection -> adopted references with candidates and adoption check "
+                f"(default supervisor, generated; {what}), wall", Timing.of(ch["wall"]),
+                "single re-plan, generated, wall", Timing.of(g["first"]),
+                "<= 10 ms (replanning.latency)", 10e-3),
+            Row("detection -> adopted references with candidates and adoption check, "
+                "generated, thread CPU", Timing.of(ch["cpu"]),
+                "single re-plan, generated, thread CPU", Timing.of(g["first_cpu"]),
+                "<= 10 ms (replanning.latency)", 10e-3)]
+    if chained is not None:
+        rows.append(Row("detection -> adopted references with candidates and adoption check, "
+                        "generated chains, thread CPU", Timing.of(ch["cpu"]),
+                        "the same supervisor, Algorithm 2 step by step, thread CPU",
+                        Timing.of(ad["cpu"])))
+    rows.append(Row("detection -> adopted first references (steps k .. k + H + 2, the rest of "
+                    "the horizon after them; a decline: the whole decision), same events, wall",
+                    Timing.of(ch["first"]), "the whole horizon, wall", Timing.of(ch["wall"])))
+    return rows
 
 
 class _TimedPolicy:
@@ -391,19 +432,7 @@ def suite(quick: bool) -> list[Row]:
                      f"default path: NLP + plan + Algorithm 2 x {r.horizon + 3} + 4 "
                      "predictions), generated, thread CPU", Timing.of(ga["first_cpu"]),
                      "without the check (2 steps)", Timing.of(g["first_cpu"]))]
-        ad = _adoption_samples(problem, biped, nominal, gen)
-        checked = np.asarray(ad["checked"], float)
-        what = (f"{len(ad['wall'])} re-plan events, {np.mean(checked):.1f} candidates "
-                f"checked on average; single re-plan = NLP + plan + Algorithm 2 x "
-                f"{FIRST_STEPS}")
-        rows += [Row(f"detection -> adopted references with candidates and adoption check "
-                     f"(default supervisor, generated; {what}), wall", Timing.of(ad["wall"]),
-                     "single re-plan, generated, wall", Timing.of(g["first"]),
-                     "<= 10 ms (replanning.latency)", 10e-3),
-                 Row("detection -> adopted references with candidates and adoption check, "
-                     "generated, thread CPU", Timing.of(ad["cpu"]),
-                     "single re-plan, generated, thread CPU", Timing.of(g["first_cpu"]),
-                     "<= 10 ms (replanning.latency)", 10e-3)]
+        rows += _adoption_rows(problem, biped, nominal, gen, g)
         rows += _loop_rows(problem, biped, gen)
         rows += chained_rows(biped, gen, samples, g, ga, r.horizon)
     ip_first = f"detection -> references of the re-planned step and the next, IPOPT ({n} pushes)"
