@@ -6,7 +6,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from phasewalk.buffered import BufferedFunction
+from phasewalk.buffered import BufferedFunction, call_named_once
 
 
 def _function() -> ca.Function:
@@ -55,3 +55,17 @@ def test_shaped_outputs_have_the_plain_call_names_and_shapes() -> None:
     for name, value in got.items():
         assert value.shape == want[name].shape
         np.testing.assert_array_equal(value, np.asarray(want[name]))
+
+
+def test_a_one_call_buffer_by_name_equals_the_plain_call() -> None:
+    """call_named_once: named and defaulted inputs give the plain call's outputs by name
+    (bit for bit); a wrong-sized input raises ValueError naming it."""
+    f, rng = _function(), np.random.default_rng(1)
+    a, b = rng.normal(size=(2, 3)), rng.normal(size=3)
+    got = call_named_once(f, {"a": a, "b": b})
+    for name, want in f(a=a, b=b).items():
+        assert np.array_equal(got[name], np.asarray(want).ravel(order="F"))
+    default = call_named_once(f, {"a": a})  # b at its default 2
+    assert np.array_equal(default["y"], np.asarray(f(a, np.full(3, 2.0))[0]).ravel())
+    with pytest.raises(ValueError, match="input b has 2 entries, needs 3"):
+        call_named_once(f, {"a": a, "b": b[:2]})

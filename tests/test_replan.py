@@ -224,3 +224,25 @@ def test_kept_bounds_follow_the_settings(case) -> None:
         assert max(res.keyframes.apex_velocity[1:3]) <= r.apex_velocity_max + 1e-8
         costs.append(cost)
     assert costs[0] > free.cost + 1e-6 and costs[1] == free.cost  # the bound binds
+
+
+def test_a_replacement_solver_called_through_a_buffer_is_the_plain_call(case) -> None:
+    """The sqpmethod solver given as a replacement Function (called through a one-call buffer
+    with arrays, certified by the KKT certificate) gives bit for bit the cost, keyframes and
+    plan of the same solver called with DM (``solver="sqpmethod"``, its own statistics)."""
+    problem, nominal, t, state = case
+    settings = _settings(ReplanStrategy.KEYFRAME)
+    g = problem.planner.gravity
+    plain = ReplanSolver(1, ReplanStrategy.KEYFRAME, g, "sqpmethod")
+    buffered = ReplanSolver(1, ReplanStrategy.KEYFRAME, g, plain.built.solver)
+    assert buffered.replacement and not plain.replacement
+    for dv in (0.0, 0.05, -0.05):
+        pushed = state + [0, 0, 0, dv, 0, 0]
+        a = plain.solve(nominal, problem.planner, settings, t, pushed, warm_start=False)
+        b = buffered.solve(nominal, problem.planner, settings, t, pushed, warm_start=False)
+        assert b.status.startswith("KKT_certified")
+        assert (a.cost, a.keyframes, a.plan.steps, a.plan.y_line) == \
+            (b.cost, b.keyframes, b.plan.steps, b.plan.y_line)
+    shifted = dataclasses.replace(nominal, y_line=nominal.y_line + 0.01)  # not initial_y
+    res = buffered.solve(shifted, problem.planner, settings, t, state, warm_start=False)
+    assert res.plan.y_line == shifted.y_line  # a re-plan keeps the plan's walking line

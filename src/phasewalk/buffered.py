@@ -12,7 +12,7 @@ shared between threads).
 Not for generated code (``casadi.external``): its C keeps one work memory per function
 (``CASADI_MAX_NUM_THREADS`` = 1), which a buffer holds for its lifetime, so every other call
 of the same function — another buffer's, or a plain call — would get none and crash; for it,
-:func:`call_once` evaluates through a buffer made for one call.
+:func:`call_once` and :func:`call_named_once` evaluate through a buffer made for one call.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-__all__ = ["BufferedFunction", "call_once"]
+__all__ = ["BufferedFunction", "call_named_once", "call_once"]
 
 
 class BufferedFunction:
@@ -127,3 +127,44 @@ def call_once(fn: Any, x: np.ndarray) -> np.ndarray:
         raise RuntimeError(f"Error in Function::call for '{fn.name()}': evaluation failed "
                            f"(return {ret})")
     return res
+
+
+def call_named_once(fn: ca.Function, named: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """``fn``'s outputs by name (flat arrays) for its inputs by name (flat arrays; an input
+    not named keeps ``fn``'s default), through a buffer made for this call alone (as
+    :func:`call_once`: generated code's one work memory is held only during the evaluation),
+    without converting the arguments to and from DM (the re-plan NLP's generated solver: eight
+    inputs and six outputs). The same values as the plain call.
+
+    Raises:
+        ValueError: An input or output of ``fn`` is not dense, or an array has the wrong size.
+        RuntimeError: The evaluation failed (as the plain call).
+    """
+    args = []
+    for i, name in enumerate(fn.name_in()):
+        if not fn.sparsity_in(i).is_dense():
+            raise ValueError(f"{fn.name()}: input {name} is not dense")
+        given = named.get(name)
+        a = np.full(fn.nnz_in(i), float(fn.default_in(i))) if given is None else \
+            np.array(given, dtype=float).ravel(order="F")
+        if a.size != fn.nnz_in(i):
+            raise ValueError(f"{fn.name()}: input {name} has {a.size} entries, needs "
+                             f"{fn.nnz_in(i)}")
+        args.append(a)
+    res = []
+    for i, name in enumerate(fn.name_out()):
+        if not fn.sparsity_out(i).is_dense():
+            raise ValueError(f"{fn.name()}: output {name} is not dense")
+        res.append(np.empty(fn.nnz_out(i)))
+    buf, evaluate = fn.buffer()
+    for i, a in enumerate(args):
+        buf.set_arg(i, memoryview(a))
+    for i, a in enumerate(res):
+        buf.set_res(i, memoryview(a))
+    evaluate()
+    ret = buf.ret()
+    del buf, evaluate  # release the work memory now
+    if ret != 0:
+        raise RuntimeError(f"Error in Function::call for '{fn.name()}': evaluation failed "
+                           f"(return {ret})")
+    return dict(zip(fn.name_out(), res, strict=True))

@@ -258,7 +258,7 @@ def plan_keyframes(planner: Planner, keyframes: Keyframes) -> Plan:
 
 def plan_from_state(planner: Planner, keyframes: Keyframes, state: Sequence[float], t: float,
                     *, first_index: int, first_stance: Stance, first_foot_y: float,
-                    call: BufferedFunction | None = None) -> Plan:
+                    call: BufferedFunction | None = None, y_line: float | None = None) -> Plan:
     r"""Algorithm 1 from an arbitrary CoM state at time t within a step (re-planning).
 
     The first keyframe is the current step (its foot is down at (foot_x[0], first_foot_y,
@@ -275,7 +275,10 @@ def plan_from_state(planner: Planner, keyframes: Keyframes, state: Sequence[floa
         first_stance: Stance of the current step.
         first_foot_y: Lateral position of the current stance foot [m].
         call: :func:`algorithm1` for these keyframes through a caller's buffer (a re-planning
-            solver's; ~0.3 ms less per call than the plain call), or None.
+            solver's), or None.
+        y_line: The plan's ``y_line`` [m] (a re-plan keeps the plan's in effect); None for
+            ``planner.initial_y``, the walking line the lateral feet are checked against in
+            either case.
 
     Raises:
         PlanningError: As :func:`plan`, or if the state does not move forward over the
@@ -288,7 +291,7 @@ def plan_from_state(planner: Planner, keyframes: Keyframes, state: Sequence[floa
         raise PlanningError(f"step {first_index}: sagittal CoM velocity {s[3]:.4g} m/s must be > 0")
     return _solve(planner, keyframes, x0=s[0], y0=s[1], xd0=s[3], yd0=s[4], t0=float(t),
                   first_index=first_index, first_stance=first_stance, first_foot_y=first_foot_y,
-                  call=call)
+                  call=call, y_line=y_line)
 
 
 def _side(stance: Stance) -> float:
@@ -297,8 +300,10 @@ def _side(stance: Stance) -> float:
 
 def _solve(pl: Planner, kf: Keyframes, *, x0: float, y0: float, xd0: float | None,
            yd0: float | None, t0: float, first_index: int, first_stance: Stance,
-           first_foot_y: float | None, call: BufferedFunction | None = None) -> Plan:
-    """Evaluate :func:`algorithm1` and check its outputs (errors name the step)."""
+           first_foot_y: float | None, call: BufferedFunction | None = None,
+           y_line: float | None = None) -> Plan:
+    """Evaluate :func:`algorithm1` and check its outputs (errors name the step); the Plan's
+    ``y_line`` is ``y_line`` (None: the walking line ``planner.initial_y``)."""
     m, g = len(kf.foot_x), pl.gravity
     n = m - 1
     stances = [first_stance]
@@ -323,8 +328,9 @@ def _solve(pl: Planner, kf: Keyframes, *, x0: float, y0: float, xd0: float | Non
     else:
         out = algorithm1(m)(**{k: ca.DM(v) for k, v in inputs.items()})
         o = {k: np.array(val) for k, val in out.items()}
-    feet = [tuple(float(c) for c in o["feet"][:, k]) for k in range(m)]
-    surf = [tuple(float(c) for c in o["surfaces_out"][:, k]) for k in range(m)]
+    # tolist: the same Python floats as float() of each entry, without a loop over them
+    feet = [tuple(c) for c in o["feet"].T.tolist()]
+    surf = [tuple(c) for c in o["surfaces_out"].T.tolist()]
     z_initial = o["z_apex_initial"].ravel()
     for k in range(m):  # the surfaces the construction starts from must be above the feet
         if not z_initial[k] > 0:
@@ -367,18 +373,17 @@ def _solve(pl: Planner, kf: Keyframes, *, x0: float, y0: float, xd0: float | Non
             raise PlanningError(f"step {first_index + k}: lateral foot y = {feet[k][1]:.4g} m "
                                 f"is on the wrong side of the walking line y = {line:.4g} m "
                                 f"for a {stances[k].value} stance")
-    w, v, t_end = o["omega"].ravel(), o["apex_velocity_out"].ravel(), o["t_end"].ravel()
-    starts, switches = o["start_state"], o["switch_state"]
+    w, v = o["omega"].ravel().tolist(), o["apex_velocity_out"].ravel().tolist()
+    t_end = o["t_end"].ravel().tolist()
+    starts, switches = o["start_state"].T.tolist(), o["switch_state"].T.tolist()
     records, t_k = [], t0
     for k in range(n):
-        records.append(StepPlan(first_index + k, stances[k], feet[k], surf[k], float(w[k]),
-                                float(v[k]), t_k, float(t_end[k]),
-                                tuple(float(c) for c in starts[:, k]),
-                                tuple(float(c) for c in switches[:, k])))
-        t_k = float(t_end[k])
-    return Plan(tuple(records), feet[-1], stances[-1], surf[-1], float(w[-1]), float(v[-1]),
-                dataclasses.replace(kf, apex_velocity=tuple(float(c) for c in v)), line, g,
-                pl.mass)
+        records.append(StepPlan(first_index + k, stances[k], feet[k], surf[k], w[k], v[k], t_k,
+                                t_end[k], tuple(starts[k]), tuple(switches[k])))
+        t_k = t_end[k]
+    return Plan(tuple(records), feet[-1], stances[-1], surf[-1], w[-1], v[-1],
+                dataclasses.replace(kf, apex_velocity=tuple(v)),
+                line if y_line is None else y_line, g, pl.mass)
 
 
 def _com_function(plan: Plan) -> ca.Function:

@@ -13,13 +13,13 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 from scipy.optimize import brentq
 
-from phasewalk.buffered import BufferedFunction
+from phasewalk.buffered import BufferedFunction, call_named_once
 from phasewalk.exceptions import PlanningError, ProblemError, ReplanError
 from phasewalk.kkt import certify
 from phasewalk.planner.keyframes import Keyframes, Plan
@@ -76,16 +76,19 @@ class ReplanResult:
 
 
 def _solve(nlp: ca.Function, args: dict[str, object], certificate: BufferedFunction | None,
-           cert_args: dict[str, object] | None = None
-           ) -> tuple[dict[str, ca.DM], bool, str, dict[str, object]]:
+           cert_args: dict[str, object] | None = None, buffered: bool = False
+           ) -> tuple[dict[str, ca.DM | np.ndarray], bool, str, dict[str, object]]:
     """One NLP solve: (solution, success, status, statistics); evaluation errors become a
     failure. ``certificate``: a replacement solver's KKT certificate (None: the solver's own
-    status), evaluated on ``cert_args`` (the same values as ``args``; default ``args``)."""
+    status), evaluated on ``cert_args`` (the same values as ``args``; default ``args``).
+    ``buffered``: evaluate through a buffer made for the call (``args`` flat arrays; the
+    solution's entries flat arrays; :func:`~phasewalk.buffered.call_named_once`)."""
     try:
-        sol = nlp(**args)
+        sol = call_named_once(nlp, args) if buffered else nlp(**args)  # type: ignore[arg-type]
     except RuntimeError as e:  # e.g. a generated twin whose evaluation fails
         return {}, False, f"exception: {' '.join(str(e).split())[:200]}", {}
-    stats = nlp.stats()
+    # a buffered call sets up no statistics (and a generated twin carries none)
+    stats: dict[str, object] = {} if buffered else nlp.stats()
     if certificate is not None and "success" not in stats:
         success, status = certify(certificate, sol, args if cert_args is None else cert_args,
                                   dual_tol=1e-7)
@@ -130,7 +133,8 @@ class ReplanSolver:
                                    "sqpmethod" if self.replacement else str(solver))
         self.nlp: ca.Function = solver if self.replacement else self.built.solver
         self.solver_name = solver.name() if self.replacement else str(solver)
-        self._warm: tuple[ca.DM, ca.DM, ca.DM] | None = None  # the last x, lam_x, lam_g
+        # the last x, lam_x, lam_g (DM from IPOPT, flat arrays from a replacement solver)
+        self._warm: tuple[ca.DM | np.ndarray, ...] | None = None
         # Each variable's kind and keyframe (x_foot_1 -> ("x_foot", 1)), and the bounds of the
         # last solve (by the Replanning bounds they come from and the reach row's state), as
         # DM for the solver and as arrays for the certificate: the same values every re-plan
@@ -199,9 +203,13 @@ class ReplanSolver:
         p, surfaces, omegas = _parameters(nominal, r, weights or ReplanWeights(), j, t, s,
                                           swing_foot, h)
         bounds, cert_bounds = self._bounds_of(r, swing_foot is not None)
-        p_dm = ca.DM(p)
-        args: dict[str, object] = {"x0": ca.DM(self._guess(nominal, j, surfaces, omegas)),
-                                   "p": p_dm, **bounds}
+        # A replacement (generated) solver is called through a one-call buffer with arrays
+        # (its solution arrays too); IPOPT as usual, with DM (its statistics).
+        buffered = self.replacement
+        x0 = np.array(self._guess(nominal, j, surfaces, omegas), float)
+        args: dict[str, object] = {"x0": x0 if buffered else ca.DM(x0),
+                                   "p": p if buffered else ca.DM(p),
+                                   **(cert_bounds if buffered else bounds)}
         cold = dict(args)
         cert_args = {"p": p, **cert_bounds}
         warm = warm_start and self._warm is not None
@@ -209,11 +217,13 @@ class ReplanSolver:
             args["x0"], args["lam_x0"], args["lam_g0"] = self._warm
         cur = nominal.steps[j]
         start = time.perf_counter()
-        sol, success, status, stats = _solve(self.nlp, args, self._certificate, cert_args)
+        sol, success, status, stats = _solve(self.nlp, args, self._certificate, cert_args,
+                                             buffered)
         if not success and warm:
             # The stored start belongs to another state (or run): try once from the keyframes.
             self._warm = None
-            sol, success, status, stats = _solve(self.nlp, cold, self._certificate, cert_args)
+            sol, success, status, stats = _solve(self.nlp, cold, self._certificate, cert_args,
+                                                 buffered)
         elapsed = time.perf_counter() - start
         if not success:
             self._warm = None
@@ -226,7 +236,7 @@ class ReplanSolver:
             self._algorithm1[m] = BufferedFunction(algorithm1(m))
         new_plan, new_kf = _new_plan(nominal, planner, self._outputs(sol["x"], p), j, h,
                                      s, t, surfaces, self.solver_name, self._algorithm1[m])
-        cost = float(sol["f"])
+        cost = float(np.asarray(sol["f"]).ravel()[0])
         _log.info("re-plan %s H=%d from step %d: cost %.4g, %s in %.2f ms", self.strategy.value,
                   h, cur.index, cost, status, 1e3 * elapsed)
         return ReplanResult(new_plan, new_kf, self.strategy, h, cost, status,
@@ -325,10 +335,10 @@ def _new_plan(nominal: Plan, planner: Planner, out: list[np.ndarray], j: int, h:
     try:
         new_plan = _plan_from_state(planner, new_kf, s, t, first_index=cur.index,
                                     first_stance=cur.stance, first_foot_y=cur.foot[1],
-                                    call=call)
+                                    call=call, y_line=nominal.y_line)
     except PlanningError as e:
         raise ReplanError(solver_name, "plan_rejected", str(e)) from None
-    return replace(new_plan, y_line=nominal.y_line), new_kf
+    return new_plan, new_kf
 
 
 def solve_replan(nominal: Plan, planner: Planner, replanning: Replanning, t: float,
