@@ -266,30 +266,40 @@ class _TimedPolicy:
 
 class _ReplayedTick(_TimedPolicy):
     """The controller as the loop calls it, untimed, and after each tick the walk's first tick
-    call again (the same inputs and support scale every time: a fixed computation), timed in
-    wall and thread CPU time with whether the OS switched the thread out involuntarily during
-    it (``preempted``, ``getrusage(RUSAGE_THREAD)``): what the machine adds to a fixed
-    computation in the same loop. The replay changes nothing the walk sees (every tick sets
-    its own inputs and support scale; the outputs are copies)."""
+    call of the same kind again (``tick_at``, or the policy call on the simulator's fallback
+    path: a QP without ``solve_at``, a step without parameters; the same inputs and support
+    scale every time: a fixed computation), timed in wall and thread CPU time with whether the
+    OS switched the thread out involuntarily during it (``preempted``,
+    ``getrusage(RUSAGE_THREAD)``; one entry per tick, as ``cpu`` and ``wall``): what the
+    machine adds to a fixed computation in the same loop. The replay changes nothing the walk
+    sees (every tick sets its own inputs and support scale; the outputs are copies)."""
 
     def __init__(self, inner: Controller) -> None:
         super().__init__(inner)
-        self._first: tuple[object, ...] | None = None
+        self._first: dict[str, tuple[object, ...]] = {}  # by kind: "tick_at", "call"
         self.preempted: list[bool] = []
 
     def load_transfer(self, stance: Stance, since: float) -> None:
         self.inner.load_transfer(stance, since)
 
+    def __call__(self, *args: np.ndarray) -> QPSolution:
+        out = self.inner(*args)
+        self._replay("call", self.inner, args)
+        return out
+
     def tick_at(self, *args: object) -> object:
         out = self.inner.tick_at(*args)
-        if self._first is None:
-            self._first = tuple(a.copy() if isinstance(a, np.ndarray) else a for a in args)
-        stance = self._first[0]
-        self.inner.load_transfer(stance, np.inf)  # type: ignore[arg-type]  # the first tick's
-        before = resource.getrusage(resource.RUSAGE_THREAD).ru_nivcsw
-        self._timed(self.inner.tick_at, *self._first)
-        self.preempted.append(resource.getrusage(resource.RUSAGE_THREAD).ru_nivcsw != before)
+        self._replay("tick_at", self.inner.tick_at, args)
         return out
+
+    def _replay(self, kind: str, call: Callable[..., object], args: tuple[object, ...]) -> None:
+        """Call ``call`` again, timed, on the first arguments of its ``kind``."""
+        first = self._first.setdefault(
+            kind, tuple(a.copy() if isinstance(a, np.ndarray) else a for a in args))
+        self.inner.load_transfer(first[0], np.inf)  # type: ignore[arg-type]  # the first tick's
+        before = resource.getrusage(resource.RUSAGE_THREAD).ru_nivcsw
+        self._timed(call, *first)
+        self.preempted.append(resource.getrusage(resource.RUSAGE_THREAD).ru_nivcsw != before)
 
 
 def _loop_walk(problem: Problem, biped: Biped, solvers: Solvers, qp_data: object,
