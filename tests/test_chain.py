@@ -8,10 +8,11 @@ import pytest
 from phasewalk.bundled import bundled_problem
 from phasewalk.codegen import c_compiler
 from phasewalk.model import load_biped
+from phasewalk.packing import layout_size
 from phasewalk.planner import ReplanSolver, plan
 from phasewalk.problem import Stance, load_problem
 from phasewalk.trajectory import chain as chain_module
-from phasewalk.trajectory import chain_run, complete, generate, regenerate
+from phasewalk.trajectory import chain_run, chain_solve, complete, generate, regenerate
 from phasewalk.trajectory.sole import SoleGround
 
 needs_cc = pytest.mark.skipif(c_compiler() is None, reason="no C compiler found (gcc/cc/$CC)")
@@ -383,7 +384,7 @@ def test_retry_restarts_through_the_subset_solve(setup):
     # the subset solve from the stalled point is itself certified, so the retry keeps it
     k, head = chain_module.SUBSET_ROWS, len(b["lbg"]) - len(SOLE_PHASES)
     rows = ca.Function("rows", [a2.problem["x"], a2.problem["p"]], [a2.problem["g"][head:]])
-    select = np.asarray(chain_module.sole_selection(k)(
+    select = np.asarray(chain_module.least_slack_selection(k)(
         rows(y[:6], rec.parameters) - b["lbg"][head:]))
     alone = sub(x0=y[:6], p=np.r_[rec.parameters, select.ravel(order="F")], lbx=b["lbx"],
                 ubx=b["ubx"], lbg=np.r_[b["lbg"][:head], np.zeros(k)],
@@ -400,11 +401,11 @@ def test_retry_restarts_through_the_subset_solve(setup):
     assert ok, status
 
 
-def test_sole_selection_picks_the_least_slack_rows():
+def test_least_slack_selection_picks_the_least_slack_rows():
     """The selection matrix's rows are the k smallest slacks in order, the first of equal
     ones (numpy's stable argsort), one 1 per row."""
     k = chain_module.SUBSET_ROWS
-    fn = chain_module.sole_selection(k)
+    fn = chain_module.least_slack_selection(k)
     rng = np.random.default_rng(5)
     for trial in range(20):
         slack = rng.uniform(-0.01, 0.2, 24)
@@ -542,7 +543,8 @@ def test_chain_inputs_are_written_in_place_as_the_named_entries(setup, monkeypat
             guess = np.r_[old.touchdown_velocity, old.swing_control[2, 2:5]]
             xs = s.start_state
             theta = np.r_[s.t_start, s.t_end, s.t_start + tp, xs[0], xs[1], xs[3], xs[4],
-                          s.omega, s.foot, s.surface, nominal.com_offset, np.zeros(39)]
+                          s.omega, s.foot, s.surface, nominal.com_offset,
+                          np.zeros(layout_size(chain_module.CURVES))]
             # the chunk's trunk start and rates for both (the chain reads the first step's)
             parts += [pj, guess, guess[:3], sole, theta, p[3:6], dp[3:6], [tp], [1.0]]
         want = np.concatenate([*map(np.ravel, parts), tail])
@@ -591,7 +593,7 @@ def test_row_subset_first_solve_is_the_full_solve(setup):
             if rec.stance not in solvers:
                 a2 = algorithm2(biped, rec.stance, "sqpmethod", opts)
                 sub = ca.nlpsol("rows", "sqpmethod",
-                                chain_module.row_subset_problem(a2.problem, k), opts)
+                                chain_solve.row_subset_problem(a2.problem, k), opts)
                 cert = nlp_certificate(a2.problem, "kkt")
                 g = ca.Function("g", [a2.problem["x"], a2.problem["p"]], [a2.problem["g"]])
                 solvers[rec.stance] = (a2, sub, cert, g, chain_module.subset_first_function(
@@ -671,7 +673,7 @@ def test_rejected_subset_point_solves_again_from_itself(setup, monkeypatch):
     ).ravel()
     stance = res.plan.steps[1].stance
     a2 = algorithm2(biped, stance, "sqpmethod", opts)
-    sub = ca.nlpsol("rows", "sqpmethod", chain_module.row_subset_problem(a2.problem, k), opts)
+    sub = ca.nlpsol("rows", "sqpmethod", chain_solve.row_subset_problem(a2.problem, k), opts)
     cert = nlp_certificate(a2.problem, "kkt")
     g = ca.Function("g", [a2.problem["x"], a2.problem["p"]], [a2.problem["g"]])
     b = Algorithm2.bounds(problem.trajectory)
@@ -699,3 +701,50 @@ def test_rejected_subset_point_solves_again_from_itself(setup, monkeypatch):
     step_by_step, _ = a2.solve(prm, problem.trajectory, x0, step=4)
     np.testing.assert_allclose(y[:3], step_by_step.touchdown_velocity, rtol=0, atol=1e-12)
     np.testing.assert_allclose(y[3:6], step_by_step.heights, rtol=0, atol=1e-12)
+
+
+def test_first_solve_choices_are_explicit():
+    """first_solve_problem: each FirstSolve its own subset problem and default k (all rows:
+    the LEAST_SLACK_ROWS of least slack; the session-6 sole rows: SUBSET_ROWS), the full NLP
+    none; a k out of range, or one with the full NLP, raises ProblemError naming it."""
+    from phasewalk.exceptions import ProblemError
+    from phasewalk.trajectory.algorithm2_nlp import N_G, sole_subset_problem
+
+    FirstSolve = chain_module.FirstSolve
+    assert chain_solve.first_solve_problem(FirstSolve.ALL_ROWS) == (
+        chain_solve.row_subset_problem, chain_module.LEAST_SLACK_ROWS)
+    assert chain_solve.first_solve_problem(FirstSolve.SOLE_ROWS) == (
+        sole_subset_problem, chain_module.SUBSET_ROWS)
+    assert chain_solve.first_solve_problem(FirstSolve.SOLE_ROWS, 5) == (sole_subset_problem, 5)
+    assert chain_solve.first_solve_problem(FirstSolve.FULL) is None
+    for first, rows in ((FirstSolve.FULL, 3), (FirstSolve.SOLE_ROWS, 25),
+                        (FirstSolve.ALL_ROWS, N_G + 1), (FirstSolve.ALL_ROWS, 0)):
+        with pytest.raises(ProblemError) as e:
+            chain_solve.first_solve_problem(first, rows)
+        assert e.value.field == "chained_algorithm2 rows" and e.value.value == rows
+
+
+def test_a_subset_solver_of_another_size_is_a_problem_error(setup):
+    """subset_first_function refuses a subset solver whose p does not hold k selection rows
+    of the sole rows or of all rows (ProblemError naming "subset solver p", its size and
+    both allowed ones) and builds from one that does."""
+    import casadi as ca
+
+    from phasewalk.codegen import algorithm2_sqp_options
+    from phasewalk.exceptions import ProblemError
+    from phasewalk.kkt import nlp_certificate
+    from phasewalk.trajectory import algorithm2
+    from phasewalk.trajectory.algorithm2_nlp import N_G, N_PARAMETERS, SOLE_PHASES
+
+    _, biped, _ = setup
+    opts = algorithm2_sqp_options()
+    a2 = algorithm2(biped, Stance.LEFT, "sqpmethod", opts)
+    cert = nlp_certificate(a2.problem, "kkt")
+    sub = ca.nlpsol("subset", "sqpmethod", chain_solve.row_subset_problem(a2.problem, 2), opts)
+    with pytest.raises(ProblemError) as e:
+        chain_solve.subset_first_function((sub, 3), a2, cert)
+    assert e.value.field == "subset solver p" and e.value.value == N_PARAMETERS + 2 * N_G
+    assert str(N_PARAMETERS + 3 * len(SOLE_PHASES)) in e.value.allowed
+    assert str(N_PARAMETERS + 3 * N_G) in e.value.allowed
+    fn = chain_solve.subset_first_function((sub, 2), a2, cert)
+    assert fn.name() == "subset_first_left"

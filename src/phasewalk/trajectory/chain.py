@@ -46,7 +46,6 @@ from phasewalk.trajectory.algorithm2_nlp import (
     SOLE_PHASES,
     SOLE_REACH_MARGIN,
     parameter_entries,
-    sole_subset_problem,
 )
 from phasewalk.trajectory.algorithm2_solver import Algorithm2, algorithm2
 from phasewalk.trajectory.chain_solve import (
@@ -57,9 +56,10 @@ from phasewalk.trajectory.chain_solve import (
     RETRIED,
     SOLVED,
     SUBSET_ROWS,
+    FirstSolve,
+    first_solve_problem,
+    least_slack_selection,
     retry_function,
-    row_subset_problem,
-    sole_selection,
     subset_first_function,
 )
 from phasewalk.trajectory.curves import CLEARANCE_WINDOW
@@ -73,10 +73,10 @@ from phasewalk.trajectory.output_functions import (
 )
 from phasewalk.trajectory.sole import _RAMP, _ankle_x_matrix, ground_patches
 
-__all__ = ["CHAIN_LENGTHS", "LEAST_SLACK_ROWS", "MAX_PATCHES", "STEP_INPUTS", "STEP_OUTPUTS",
-           "SUBSET_ROWS", "TAIL_INPUTS", "ChainedAlgorithm2",
-           "chain_function", "chained_algorithm2", "reach_function", "retry_function",
-           "sole_heights_function", "sole_selection", "subset_first_function"]
+__all__ = ["CHAIN_LENGTHS", "CURVES", "LEAST_SLACK_ROWS", "MAX_PATCHES", "STEP_INPUTS", "STEP_OUTPUTS",
+           "SUBSET_ROWS", "TAIL_INPUTS", "ChainedAlgorithm2", "FirstSolve",
+           "chain_function", "chained_algorithm2", "least_slack_selection", "reach_function",
+           "retry_function", "sole_heights_function", "subset_first_function"]
 
 CHAIN_LENGTHS = (1, 2, 3)
 """Numbers of consecutive steps one generated call solves (per starting stance); a longer
@@ -84,7 +84,11 @@ run of steps is split into calls of the longest that fits."""
 _N_P = N_PARAMETERS
 _N_EVAL = layout_size(EVALUATION)
 _N_REF = layout_size(STEP_REFERENCE)
-_N_CURVES = 21 + 18  # the swing's and the trunk's control points
+CURVES: Layout = STEP_REFERENCE[[n for n, _ in STEP_REFERENCE].index("swing_control"):]
+"""The curves' entries of θ_k, its last (``STEP_REFERENCE`` from ``swing_control``): the
+swing's and the trunk's Bézier control points (3 × 7 and 3 × 6, column-major) [m, rad], the
+chain's ``curves`` output per step."""
+_N_CURVES = layout_size(CURVES)
 
 STEP_INPUTS: Layout = (
     ("p", _N_P), ("x0", N_X), ("v0", 3), ("sole", _N_SOLE), ("theta", _N_REF),
@@ -106,7 +110,7 @@ STEP_OUTPUTS: Layout = (
 )
 """A chain's outputs per step: x, p, the evaluation (``EVALUATION``), the KKT residuals
 (primal, dual, complementarity), 1 when the step keeps its sole heights, the swing's and the
-trunk's control points (21 + 18, column-major) [m, rad], 1 when its swing is certainly within
+trunk's control points (:data:`CURVES`) [m, rad], 1 when its swing is certainly within
 reach."""
 _N_OUT = layout_size(STEP_OUTPUTS)
 _N_STEP = layout_size(STEP_INPUTS)
@@ -191,10 +195,10 @@ def chain_function(biped: Biped, first: Stance, n: int, solvers: Mapping[Stance,
         solvers: Per stance the (symbolic, code-generatable) Algorithm 2 whose ``solver``
             and ``evaluate`` the chain calls.
         name: Function name; None for ``algorithm2_chain_<first>_<n>``.
-        subsets: Per stance the solver of :func:`row_subset_problem` (or
-            :func:`sole_subset_problem`) and its k: each step first solves with only the k
-            rows of least slack at its start (QPs of k instead of 43 rows; or the 19 rows
-            before the sole rows and the k sole rows), the full NLP only when that point
+        subsets: Per stance the solver of ``row_subset_problem`` (or
+            ``sole_subset_problem``; :class:`FirstSolve`) and its k: each step first solves
+            with only the k rows of least slack at its start (QPs of k instead of 43 rows;
+            or the 19 rows before the sole rows and the k sole rows), the full NLP only when that point
             fails the full KKT certificate. None: the full NLP.
         retry: Whether a step whose solve is not certified restarts from its iterate
             (``Algorithm2.solve``'s restart; with ``subsets`` through the subset-first solve
@@ -330,16 +334,21 @@ class ChainedAlgorithm2(Mapping[Stance, Algorithm2]):
 
 
 def chained_algorithm2(biped: Biped, lengths: tuple[int, ...] = CHAIN_LENGTHS,
-                       subset_rows: int | None = LEAST_SLACK_ROWS,
-                       sole_rows_only: bool = False) -> ChainedAlgorithm2:
+                       first: FirstSolve = FirstSolve.ALL_ROWS,
+                       rows: int | None = None) -> ChainedAlgorithm2:
     """The generated Algorithm 2 twins and chains of a robot, from one cached library
-    (``phasewalk.codegen.cached_library``: compiled once per source, ~1–2 min);
-    ``subset_rows``: k of the chains' first solves (:func:`chain_function`): the k rows of
-    least slack among all (:func:`row_subset_problem`), or with ``sole_rows_only`` the rows
-    before the sole rows and the k sole rows of least slack (``sole_subset_problem``, the
-    session-6 first solve, k = :data:`SUBSET_ROWS`); None for the full NLP only.
+    (``phasewalk.codegen.cached_library``: compiled once per source, ~1–2 min).
+
+    Args:
+        biped: The robot.
+        lengths: The chains' step counts.
+        first: The chains' first solve from a step's old solution (:class:`FirstSolve`:
+            the rows of least slack among all, the default; the session-6 sole rows; or the
+            full NLP only).
+        rows: Its k (None: the choice's default, :func:`first_solve_problem`).
 
     Raises:
+        ProblemError: ``rows`` not allowed for ``first`` (:func:`first_solve_problem`).
         CodegenError: If there is no C compiler or generating or compiling fails (callers
             fall back with ``phasewalk.codegen.compiled_or_fallback``).
     """
@@ -347,10 +356,10 @@ def chained_algorithm2(biped: Biped, lengths: tuple[int, ...] = CHAIN_LENGTHS,
 
     opts = algorithm2_sqp_options()
     sym = {s: algorithm2(biped, s, "sqpmethod", opts) for s in Stance}
-    subset_problem = sole_subset_problem if sole_rows_only else row_subset_problem
-    subsets = None if subset_rows is None else {
+    chosen = first_solve_problem(first, rows)
+    subsets = None if chosen is None else {
         s: (ca.nlpsol(f"algorithm2_subset_{s.value}", "sqpmethod",
-                      subset_problem(a.problem, subset_rows), opts), subset_rows)
+                      chosen[0](a.problem, chosen[1]), opts), chosen[1])
         for s, a in sym.items()}
     chains = [chain_function(biped, s, n, sym, subsets=subsets) for s in Stance
               for n in lengths]

@@ -31,6 +31,7 @@ from phasewalk.trajectory.algorithm2_solver import (
 from phasewalk.trajectory.chain import (
     _N_OUT,
     _N_STEP,
+    CURVES,
     STEP_INPUTS,
     STEP_OUTPUTS,
     ChainedAlgorithm2,
@@ -52,7 +53,7 @@ __all__ = ["run_chained"]
 
 _STEP = Packer(STEP_INPUTS, "chain inputs")
 _THETA = Packer(STEP_REFERENCE, "chain inputs theta")
-_NO_CURVES = {"swing_control": np.zeros(21), "trunk_control": np.zeros(18)}  # unread
+_NO_CURVES = {name: np.zeros(n) for name, n in CURVES}  # unread
 
 
 def _pack_step(plan: Plan, i: int, biped: Biped, settings: Trajectory, offset: np.ndarray,
@@ -189,11 +190,12 @@ def _record(plan: Plan, j: int, biped: Biped, settings: Trajectory, offset: np.n
         return None
     status = status if status is not None else cert_status
     s = plan.steps[j]
-    curves = out["curves"]
+    curves = unpack(CURVES, out["curves"])
     rec = StepRecord(s.index, s.stance, s.t_start, s.t_end,
                      s.t_start + settings.upright_fraction * (s.t_end - s.t_start),
-                     np.array(s.foot), landing, curves[:21].reshape((3, 7), order="F"),
-                     curves[21:].reshape((3, 6), order="F"), x[:3].copy(), target,
+                     np.array(s.foot), landing,
+                     curves["swing_control"].reshape((3, -1), order="F"),
+                     curves["trunk_control"].reshape((3, -1), order="F"), x[:3].copy(), target,
                      e["post_velocity"].copy(), float(e["residual"][0]), e["impulse"].copy(),
                      e["q"].copy(), e["v_minus"].copy(), e["v_plus"].copy(), touchdown, status,
                      offset, p.copy(), s, multipliers)

@@ -2,8 +2,8 @@
 and the step-by-step path's retries, as generatable Functions.
 
 From its old solution a step first solves the NLP with only the rows of least slack there
-(:func:`row_subset_problem`: ``LEAST_SLACK_ROWS`` among all its rows; or, as in session 6,
-every row before the sole rows and the sole rows of least slack,
+(:class:`FirstSolve`: :func:`row_subset_problem`, ``LEAST_SLACK_ROWS`` among all its rows;
+or, as in session 6, every row before the sole rows and the sole rows of least slack,
 :func:`~phasewalk.trajectory.algorithm2_nlp.sole_subset_problem`; :func:`subset_first_function`),
 kept when the full NLP's KKT certificate accepts it; then, as ``Algorithm2.solve`` and the
 sole heights' fixed point do, an uncertified solve restarts from its iterate (through the
@@ -14,10 +14,20 @@ alternative is a ``Function.if_else`` branch, evaluated only when taken.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from enum import Enum
+
 import casadi as ca
 
+from phasewalk.exceptions import ProblemError
 from phasewalk.packing import Layout
-from phasewalk.trajectory.algorithm2_nlp import N_G, N_PARAMETERS, N_X, SOLE_PHASES
+from phasewalk.trajectory.algorithm2_nlp import (
+    N_G,
+    N_PARAMETERS,
+    N_X,
+    SOLE_PHASES,
+    sole_subset_problem,
+)
 from phasewalk.trajectory.algorithm2_solver import (
     COMPLEMENTARITY_TOL,
     PRIMAL_TOL,
@@ -25,18 +35,19 @@ from phasewalk.trajectory.algorithm2_solver import (
     Algorithm2,
 )
 
-__all__ = ["LEAST_SLACK_ROWS", "MAX_PATCHES", "RETRIED", "SOLVED", "SUBSET_ROWS",
-           "retry_function", "row_subset_problem", "sole_selection", "subset_first_function"]
+__all__ = ["LEAST_SLACK_ROWS", "MAX_PATCHES", "RETRIED", "SOLVED", "SUBSET_ROWS", "FirstSolve",
+           "first_solve_problem", "least_slack_selection", "retry_function",
+           "row_subset_problem", "subset_first_function"]
 
 MAX_PATCHES = 24
 """Ground patches the generated heights take (padded); a ground with more is not chained."""
 SUBSET_ROWS = 3
 """Sole rows k of a chained step's first solve from the old solution with
-``chained_algorithm2(..., sole_rows_only=True)`` (the session-6 first solve: the rows before
-the sole rows and k sole rows; the re-planned step and the next). Measured on the re-plan bench's 30 such
-solves (symbolic sqpmethod): k = 2–6 all give points the full NLP's certificate accepts on 29
-(the 30th fails with all rows too), 0.88–0.97 against 1.40 ms per solve, the same points to
-2.3e-10."""
+``chained_algorithm2(..., FirstSolve.SOLE_ROWS)`` (the session-6 first solve: the rows
+before the sole rows and k sole rows; the re-planned step and the next). Measured on the
+re-plan bench's 30 such solves (symbolic sqpmethod): k = 2–6 all give points the full NLP's
+certificate accepts on 29 (the 30th fails with all rows too), 0.88–0.97 against 1.40 ms per
+solve, the same points to 2.3e-10."""
 
 LEAST_SLACK_ROWS = 6
 """Rows k of a chained step's first solve from its old solution among all 43 of its NLP (the
@@ -53,6 +64,52 @@ SOLVED: Layout = (("x", N_X), ("lam_x", N_X), ("lam_g", N_G))
 RETRIED: Layout = (*SOLVED, ("p", N_PARAMETERS), ("h", len(SOLE_PHASES)))
 """The output of :func:`retry_function`: :data:`SOLVED`, then the step's p and sole heights
 [m]."""
+
+
+
+class FirstSolve(Enum):
+    """Which NLP a chained step solves first from its old solution
+    (:func:`~phasewalk.trajectory.chain.chained_algorithm2`, :func:`first_solve_problem`).
+
+    Attributes:
+        ALL_ROWS: The k rows of least slack among all 43 (:func:`row_subset_problem`;
+            k = :data:`LEAST_SLACK_ROWS` by default; session 8, the chains' default).
+        SOLE_ROWS: Every row before the sole rows and the k sole rows of least slack
+            (``sole_subset_problem``; k = :data:`SUBSET_ROWS` by default; session 6).
+        FULL: The full NLP only (no subset solve).
+    """
+
+    ALL_ROWS = "all_rows"
+    SOLE_ROWS = "sole_rows"
+    FULL = "full"
+
+
+def first_solve_problem(first: FirstSolve, rows: int | None = None
+                        ) -> tuple[Callable[[dict[str, ca.SX], int], dict[str, ca.SX]], int] | None:
+    """The subset problem builder and its k of ``first`` (None for :attr:`FirstSolve.FULL`).
+
+    Args:
+        first: The first solve.
+        rows: k (None: :data:`LEAST_SLACK_ROWS` for ALL_ROWS, :data:`SUBSET_ROWS` for
+            SOLE_ROWS).
+
+    Raises:
+        ProblemError: ``rows`` given with FULL, or not within 1 .. the rows chosen from (43
+            or the 24 sole rows).
+    """
+    if first is FirstSolve.FULL:
+        if rows is not None:
+            raise ProblemError("chained_algorithm2 rows", rows,
+                               "must be None with FirstSolve.FULL (no subset solve)")
+        return None
+    build, k, n = (row_subset_problem, LEAST_SLACK_ROWS, N_G) if first is FirstSolve.ALL_ROWS \
+        else (sole_subset_problem, SUBSET_ROWS, len(SOLE_PHASES))
+    k = k if rows is None else rows
+    if not 1 <= k <= n:
+        raise ProblemError("chained_algorithm2 rows", k,
+                           f"must be 1 .. {n} (the rows {first.value} chooses from)")
+    return build, k
+
 
 _N_SOLE = 6  # has_sole, lift x, lift ẋ, landing x, T, has_window
 _FAR = 1e9  # [m] stands for ±inf in the generated patches
@@ -79,10 +136,11 @@ def row_subset_problem(problem: dict[str, ca.SX], k: int) -> dict[str, ca.SX]:
             "f": problem["f"], "g": select @ g}
 
 
-def sole_selection(k: int, n: int = len(SOLE_PHASES)) -> ca.Function:
-    """``sole_selection``: the k × n selection matrix (:func:`sole_subset_problem`,
+def least_slack_selection(k: int, n: int = len(SOLE_PHASES)) -> ca.Function:
+    """``least_slack_selection``: the k × n selection matrix (:func:`sole_subset_problem`,
     :func:`row_subset_problem`) of the k rows with the smallest slack (the first of equal
-    ones), from the slacks (n; by default the 24 sole rows')."""
+    ones), from the slacks of the n rows chosen from (by default the 24 sole rows'; all 43
+    for :func:`row_subset_problem`)."""
     slack = ca.SX.sym("slack", n)
     rows, masked = [], slack
     for _ in range(k):
@@ -95,17 +153,25 @@ def sole_selection(k: int, n: int = len(SOLE_PHASES)) -> ca.Function:
         pick = ca.vertcat(*first)
         rows.append(pick.T)
         masked = masked + pick * _FAR
-    return ca.Function("sole_selection", [slack], [ca.vertcat(*rows)], ["slack"], ["select"])
+    return ca.Function("least_slack_selection", [slack], [ca.vertcat(*rows)], ["slack"],
+                       ["select"])
 
 
 def subset_first_function(subset: tuple[ca.Function, int], a2: Algorithm2,
                           cert: ca.Function) -> ca.Function:
     """``subset_first_<stance>``: x, λ_x, λ_g (one vector) of one step from inputs x0, p,
     lbx, ubx, lbg, ubg and ``at_old``. When x0 is the step's old solution (``at_old`` = 1),
-    the NLP with the k sole rows of least slack at x0 (``subset`` = (its solver, k): a solver
-    of :func:`~phasewalk.trajectory.algorithm2_nlp.sole_subset_problem`, or of
-    :func:`row_subset_problem`: the k rows of least slack among all, the slack of a row
-    min(g − lbg, ubg − g)),
+    the NLP with k rows of least slack at x0 (``subset`` = (its solver, k)): a solver of
+    :func:`row_subset_problem`, the k of least slack among all 43 rows (the default,
+    :attr:`FirstSolve.ALL_ROWS`), or of
+    :func:`~phasewalk.trajectory.algorithm2_nlp.sole_subset_problem`, every row before the
+    sole rows and the k sole rows of least slack (:attr:`FirstSolve.SOLE_ROWS`); the slack of
+    a row is min(g − lbg, ubg − g) in the row's own unit (m/s for the swing velocities, the
+    normalized leg reach, m for the heights and the sole's CoP rows), not normalized: the
+    slacks only choose which rows are tried, and the point is accepted only by the full NLP's
+    certificate (a row wrongly dropped costs a second subset solve or the full one, never a
+    different answer), and on the bench's 16 pushes the rows active at the solutions were
+    always among the 5 of least slack (:data:`LEAST_SLACK_ROWS`). The point is
     accepted when it passes the full NLP's KKT certificate (the tolerances of
     ``Algorithm2.solve``); when it fails, the same subset solve once more from that point
     (with the rows of least slack there: a dropped row it violates comes first), accepted
@@ -113,17 +179,21 @@ def subset_first_function(subset: tuple[ca.Function, int], a2: Algorithm2,
     step-by-step path's solve). (Measured on the bench's one push whose step 4 fails its
     first 6-row point, +0.25 m/s at 30 % of step 3: the second subset solve is certified in
     9 iterations at the point the full solve's stall and restart reached, to 2e-16, without
-    the full NLP's 3 stalled iterations on 43-row QPs.) Each branch is a called Function (``Function.if_else``), so
-    only the one taken is evaluated. (From a naive start the rows of least slack are seldom
-    those active at the solution: measured, the whole horizon took 12.6 instead of 9.1 ms.)"""
+    the full NLP's 3 stalled iterations on 43-row QPs.) Each branch is a called Function
+    (``Function.if_else``), so only the one taken is evaluated. (From a naive start the rows
+    of least slack are seldom those active at the solution: measured, the whole horizon took
+    12.6 instead of 9.1 ms.)"""
     solver, k = subset
     problem = a2.problem
     nx, ng = problem["x"].numel(), problem["g"].numel()
     n_p = problem["p"].numel()
     width = (solver.numel_in("p") - n_p) // k  # the rows it chooses from: the sole rows, or all
     if width not in (len(SOLE_PHASES), ng) or solver.numel_in("p") != n_p + k * width:
-        raise ValueError(f"subset solver {solver.name()}: p of {solver.numel_in('p')} entries "
-                         f"selects k = {k} of neither the sole rows nor all rows")
+        raise ProblemError("subset solver p", solver.numel_in("p"),
+                           f"must be n_p + k·{len(SOLE_PHASES)} = "
+                           f"{n_p + k * len(SOLE_PHASES)} (k = {k} of the sole rows) or "
+                           f"n_p + k·{ng} = {n_p + k * ng} (of all rows), n_p = {n_p}: "
+                           f"{solver.name()}")
     head = ng - width
     x0, p = ca.MX.sym("x0", nx), ca.MX.sym("p", n_p)
     lbx, ubx = ca.MX.sym("lbx", nx), ca.MX.sym("ubx", nx)
@@ -134,7 +204,7 @@ def subset_first_function(subset: tuple[ca.Function, int], a2: Algorithm2,
                           [ca.vertcat(full["x"], full["lam_x"], full["lam_g"])])
     rows = ca.Function("chosen_rows", [problem["x"], problem["p"]], [problem["g"][head:]])
     g0 = rows(x0, p)
-    select = sole_selection(k, width)(ca.fmin(g0 - lbg[head:], ubg[head:] - g0))
+    select = least_slack_selection(k, width)(ca.fmin(g0 - lbg[head:], ubg[head:] - g0))
     lo, hi = (ca.if_else(select, ca.repmat(b[head:].T, k, 1), fill)  # the selected rows'
               for b, fill in ((lbg, -ca.inf), (ubg, ca.inf)))           # bounds, per row
     sub = solver(x0=x0, p=ca.vertcat(p, ca.vec(select)), lbx=lbx, ubx=ubx,
