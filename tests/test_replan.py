@@ -228,21 +228,24 @@ def test_kept_bounds_follow_the_settings(case) -> None:
 
 def test_a_replacement_solver_called_through_a_buffer_is_the_plain_call(case) -> None:
     """The sqpmethod solver given as a replacement Function (called through a one-call buffer
-    with arrays, certified by the KKT certificate) gives bit for bit the cost, keyframes and
-    plan of the same solver called with DM (``solver="sqpmethod"``, its own statistics)."""
+    with arrays, certified by the KKT certificate; and with DM, ``buffered=False``) gives bit
+    for bit the cost, keyframes and plan of the same solver called with DM
+    (``solver="sqpmethod"``, its own statistics)."""
     problem, nominal, t, state = case
     settings = _settings(ReplanStrategy.KEYFRAME)
     g = problem.planner.gravity
     plain = ReplanSolver(1, ReplanStrategy.KEYFRAME, g, "sqpmethod")
     buffered = ReplanSolver(1, ReplanStrategy.KEYFRAME, g, plain.built.solver)
-    assert buffered.replacement and not plain.replacement
+    with_dm = ReplanSolver(1, ReplanStrategy.KEYFRAME, g, plain.built.solver, buffered=False)
+    assert buffered.buffered and not with_dm.buffered and not plain.buffered
     for dv in (0.0, 0.05, -0.05):
         pushed = state + [0, 0, 0, dv, 0, 0]
         a = plain.solve(nominal, problem.planner, settings, t, pushed, warm_start=False)
-        b = buffered.solve(nominal, problem.planner, settings, t, pushed, warm_start=False)
-        assert b.status.startswith("KKT_certified")
-        assert (a.cost, a.keyframes, a.plan.steps, a.plan.y_line) == \
-            (b.cost, b.keyframes, b.plan.steps, b.plan.y_line)
+        for rs in (buffered, with_dm):
+            b = rs.solve(nominal, problem.planner, settings, t, pushed, warm_start=False)
+            assert b.status.startswith("KKT_certified") or not rs.buffered  # no statistics
+            assert (a.cost, a.keyframes, a.plan.steps, a.plan.y_line) == \
+                (b.cost, b.keyframes, b.plan.steps, b.plan.y_line)
     shifted = dataclasses.replace(nominal, y_line=nominal.y_line + 0.01)  # not initial_y
     res = buffered.solve(shifted, problem.planner, settings, t, state, warm_start=False)
     assert res.plan.y_line == shifted.y_line  # a re-plan keeps the plan's walking line

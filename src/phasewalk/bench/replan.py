@@ -21,6 +21,8 @@ Rows, each measured beside its baseline in the same run:
   re-planned step and the next, :mod:`phasewalk.trajectory.chain`) and IPOPT over compiled
   callbacks (:mod:`phasewalk.codegen_ipopt`, with the re-plan options, and chained), beside the
   step-by-step paths of the same run (:mod:`phasewalk.bench.replan_chained`);
+* the re-plan NLP and its plan alone, the generated solver through a one-call buffer beside
+  the same solver with DM arguments, same pushes (:mod:`phasewalk.bench.replan_call`);
 * the control tick in the loop: the controller's and the supervisor's time per tick over the
   Section 7.3 walk with its re-plan, the default controller (the one-call generated tick where
   a C compiler exists) beside generated 24-variable QP data + ProxSuite, the cyclic garbage
@@ -370,6 +372,7 @@ def suite(quick: bool) -> list[Row]:
     Args:
         quick: Fewer repeats (for CI smoke runs).
     """
+    from phasewalk.bench.replan_call import nlp_call_rows
     from phasewalk.bench.replan_chained import chained_rows, ipopt_rows
 
     problem = load_problem(bundled_problem(_PROBLEM))
@@ -442,6 +445,7 @@ def suite(quick: bool) -> list[Row]:
                      f"default path: NLP + plan + Algorithm 2 x {r.horizon + 3} + 4 "
                      "predictions), generated, thread CPU", Timing.of(ga["first_cpu"]),
                      "without the check (2 steps)", Timing.of(g["first_cpu"]))]
+        rows += nlp_call_rows(problem, nominal, gen, _events(problem, nominal), rounds)
         rows += _adoption_rows(problem, biped, nominal, gen, g)
         rows += _loop_rows(problem, biped, gen)
         rows += chained_rows(biped, gen, samples, g, ga, r.horizon)

@@ -110,16 +110,19 @@ class ReplanSolver:
         solver: ``"ipopt"`` (default) or ``"sqpmethod"``; or a solver Function with the
             signature of ``replan_solver(H, strategy, g, "sqpmethod").solver`` (e.g. its
             generated twin), whose output is accepted by the NLP's KKT certificate.
+        buffered: Call a solver Function through a one-call buffer with arrays (default;
+            :func:`~phasewalk.buffered.call_named_once`) or, False, with DM arguments as a
+            named solver (the same values; the bench's baseline).
 
     Raises:
         ProblemError: Strategy NONE.
     """
 
     __slots__ = ("_algorithm1", "_bounds", "_certificate", "_kinds", "_outputs", "_warm", "built",
-                 "horizon", "nlp", "replacement", "solver_name", "strategy")
+                 "buffered", "horizon", "nlp", "replacement", "solver_name", "strategy")
 
     def __init__(self, horizon: int, strategy: ReplanStrategy, gravity: float,
-                 solver: str | ca.Function = "ipopt") -> None:
+                 solver: str | ca.Function = "ipopt", *, buffered: bool = True) -> None:
         if strategy is ReplanStrategy.NONE:
             raise ProblemError("replanning.strategy", strategy.value,
                                "is 'none': re-planning is off")
@@ -129,6 +132,7 @@ class ReplanSolver:
                                "com_surface, switching_instant, combined")
         self.horizon, self.strategy = horizon, strategy
         self.replacement = isinstance(solver, ca.Function)
+        self.buffered = buffered and self.replacement
         self.built = replan_solver(horizon, strategy, gravity,
                                    "sqpmethod" if self.replacement else str(solver))
         self.nlp: ca.Function = solver if self.replacement else self.built.solver
@@ -205,7 +209,7 @@ class ReplanSolver:
         bounds, cert_bounds = self._bounds_of(r, swing_foot is not None)
         # A replacement (generated) solver is called through a one-call buffer with arrays
         # (its solution arrays too); IPOPT as usual, with DM (its statistics).
-        buffered = self.replacement
+        buffered = self.buffered
         x0 = np.array(self._guess(nominal, j, surfaces, omegas), float)
         args: dict[str, object] = {"x0": x0 if buffered else ca.DM(x0),
                                    "p": p if buffered else ca.DM(p),
