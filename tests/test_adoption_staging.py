@@ -207,3 +207,35 @@ def test_an_event_builds_no_prediction_function(case, monkeypatch) -> None:
     assert sup.events and "declined" in sup.events[-1].text
     assert calls  # the one-sample map was used in the event
     assert set(maps) == before
+
+
+def test_the_check_takes_the_supervisors_prediction_of_the_plan_in_effect(case, monkeypatch
+                                                                          ) -> None:
+    """A push R admits but the plan in effect is predicted to fail on (+0.15 m/s lateral at 30 %
+    of step 3, ``supervisor.doomed``): the supervisor predicts the plan in effect once, the
+    check takes that prospect instead of predicting it again (one prediction of it in the
+    check: its references alone), and the re-plan adopted and its text are those of the check
+    that predicts it itself."""
+    import phasewalk.sim.candidate_check as cc
+    from phasewalk.sim.replan_path import ReplanPath
+
+    problem, biped, nominal = case
+    calls = []
+    inner = cc.predict
+
+    def counted(biped_, control, plan_, *args, **named):
+        if plan_ is nominal.plan:
+            calls.append(named.get("rollout", True))
+        return inner(biped_, control, plan_, *args, **named)
+
+    monkeypatch.setattr(cc, "predict", counted)
+    reused = _pushed(case, (0.0, 0.15), 0.3)
+    assert calls == [False]  # the references alone; the roll-out is the supervisor's
+    monkeypatch.setattr(ReplanPath, "judged", property(lambda _: None, lambda *_: None))
+    calls.clear()
+    own = _pushed(case, (0.0, 0.15), 0.3)
+    assert calls == [True, False]
+    a, b = reused._pending, own._pending
+    assert a is not None and b is not None and a.record.plan == b.record.plan
+    wall = r"wall time [0-9.]+ ms to steps [0-9-]+, [0-9.]+ ms for the rest"
+    assert re.sub(wall, "", a.first.text) == re.sub(wall, "", b.first.text)

@@ -161,8 +161,9 @@ def _adoption_samples(problem: Problem, biped: Biped, nominal: NominalTrajectory
     candidates, ranking, Algorithm 2 and predictions of the candidates checked, the chosen
     one's first references) and the number checked (``checked``) per re-plan event, over
     pushes of step 3 (±y 0.15–0.3 m/s and +x 0.2–0.3 m/s at 30–90 % of the step), each fed
-    as Pinocchio-IK states of the reference, the last with the jump. Events that end inside
-    R (no re-plan) are not samples."""
+    as Pinocchio-IK states of the reference, the last with the jump. Events without a re-plan
+    (inside R, and the plan in effect not predicted to fail: ``supervisor.doomed``; nothing
+    adopted, no event) are not samples."""
     from phasewalk.sim.reference import TickState
 
     s3 = next(s for s in nominal.plan.steps if s.index == 3)
@@ -184,7 +185,7 @@ def _adoption_samples(problem: Problem, biped: Biped, nominal: NominalTrajectory
                 c0 = time.thread_time()
                 sup(TickState(t, q, v, 3, s3.stance))
                 cpu = time.thread_time() - c0
-            if sup.compute_time > 0.0:
+            if sup.compute_time > 0.0 and (sup._pending is not None or sup.events):
                 out["wall"].append(sup.compute_time)
                 out["cpu"].append(cpu)
                 # the first references' part (a decline: all of it), without the rest

@@ -81,6 +81,9 @@ class CandidateCheck:
             check's steps first (the same decisions, slower).
         last_prospects, last_choice, last_data: The last check's prospects, choice text and
             numbers.
+        judged: (t, the plan in effect's prospect) already predicted at the tick of time t
+            with the check's arguments (the supervisor's ``doomed`` judgement), which the
+            check then takes instead of predicting it again; None: none.
     """
 
     __slots__ = ()
@@ -94,6 +97,7 @@ class CandidateCheck:
     last_prospects: tuple[Prospect, Prospect] | None
     last_choice: str
     last_data: dict[str, float]
+    judged: tuple[float, Prospect] | None
 
     def _references(self, cand: Candidate, nominal: NominalTrajectory, step: int,
                     n_first: int, adopt: float
@@ -169,7 +173,9 @@ class CandidateCheck:
         args = (state.step, state.t, state.q, state.v, horizon + 2, nominal.com_offset)
         ctl, old_ref = self.problem.control, StepReference(nominal, plan)
         fns = self.prediction
-        keep = predict(self.biped, ctl, plan, old_ref, *args, functions=fns)
+        judged, self.judged = self.judged, None
+        keep = (judged[1] if judged is not None and judged[0] == state.t else
+                predict(self.biped, ctl, plan, old_ref, *args, functions=fns))
         keep_d = predict(self.biped, ctl, plan, old_ref, *args, rollout=False, error=False,
                          functions=fns)
         best: tuple[Candidate, Prospect] | None = None

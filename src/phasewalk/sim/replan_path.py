@@ -113,6 +113,8 @@ class ReplanPath(CandidateCheck):
             before solving its later steps (:mod:`phasewalk.sim.candidate_check`); False:
             every candidate checked is solved over all the steps of the check first (the same
             decisions, slower).
+        judged: The plan in effect's prospect the supervisor predicted at this tick, (t,
+            prospect), reused by the check (:mod:`phasewalk.sim.candidate_check`).
     """
 
     problem: Problem
@@ -126,6 +128,7 @@ class ReplanPath(CandidateCheck):
     last_data: dict[str, float] = field(default_factory=dict)
     prediction: PredictionFunctions | None = None
     staged: bool = True
+    judged: tuple[float, Prospect] | None = None
 
     def build(self, replacements: Solvers) -> None:
         """Build every solver a re-plan uses (before the loop starts).

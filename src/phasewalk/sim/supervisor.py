@@ -248,6 +248,7 @@ class Replanner:
                        state.v, h_max + 2, self.nominal.com_offset,
                        functions=self._path.prediction)
         self.compute_time += time.perf_counter() - tc
+        self._path.judged = (state.t, keep)  # the check's own prediction of it (the same call)
         return doomed(keep)
 
     def _follow_up(self, state: TickState, region: int) -> bool:
