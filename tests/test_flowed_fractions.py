@@ -55,7 +55,8 @@ def test_flowed_on_part_of_the_heel_the_walk_reaches_the_horizon(cell) -> None:
     assert walk.result.outcome.completed, walk.result.outcome.reason
     first = walk.replans[0]
     s3 = next(s for s in first.plan.steps if s.index == 3)
-    heel = candidates.SAGITTAL_COP_FRACTION[1] * (0.5 * walk.biped.foot.length - walk.problem.control.cop_margin[0])
+    half = 0.5 * walk.biped.foot.length - walk.problem.control.cop_margin[0]
+    heel = candidates.SAGITTAL_COP_FRACTION[1] * half
     # toward the heel, a part of the whole shift (81 mm here), inside the enforced sole
     assert -heel < s3.cop[0] < -0.3 * heel
     assert "flowed to the switch" in walk.result.events_of(EventKind.REPLAN)[0].text
