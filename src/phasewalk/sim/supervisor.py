@@ -49,7 +49,8 @@ an event.
 
 With ``replanning.adoption = "predicted"`` a detected jump whose state R still admits is
 re-planned for as well when the plan in effect, predicted from the measured state
-(:func:`~phasewalk.sim.prospects.predict`, once per jump), takes a hip or knee joint past its
+(:func:`~phasewalk.sim.prospects.predict`, once per jump; its time is the re-plan's
+computation when it triggers one, the tick's otherwise), takes a hip or knee joint past its
 limit before its CoM leaves the legs' reach (:func:`doomed`): R is the reduced model's, and
 admits lateral pushes the robot does not survive (README, *R against the measured push map*);
 waiting for the state to leave R re-plans 250–400 ms later or not before the next step. When
@@ -147,6 +148,7 @@ class Replanner:
     _followed: set[int] = field(default_factory=set)
     _entered: tuple[int, float] = (-1, 0.0)
     _judged: bool = False
+    _judge_time: float = 0.0
 
     def __post_init__(self) -> None:
         self.automaton = Automaton.from_plan(self.plan, self.problem.robustness)
@@ -183,7 +185,7 @@ class Replanner:
         over a computed re-plan once its latency has passed. The wall time of the call, less
         a re-plan's own computation, is appended to ``tick_times``."""
         t0 = time.perf_counter()
-        self.compute_time = 0.0
+        self.compute_time, self._judge_time = 0.0, 0.0
         reply = self._tick(state, t0)
         self.tick_times.append(max(time.perf_counter() - t0 - self.compute_time, 0.0))
         return reply
@@ -209,7 +211,9 @@ class Replanner:
         assert self._monitor is not None
         c = self._monitor.classification(view)
         tc = time.perf_counter()
-        judged = self.compute_time  # the plan in effect's prediction, if it was judged
+        # the plan in effect's prediction that triggered it, if any, is the re-plan's
+        # computation too (without a re-plan it stays the tick's: ``tick_times``)
+        judged = self._judge_time
         follow, n_events, jump = self._jump is None, len(self.events), self._jump
         self._pending = self._replan(state, c, t0)
         if self._pending is None and not follow and not by_r:
@@ -240,14 +244,14 @@ class Replanner:
 
     def _judge(self, state: TickState) -> bool:
         """The plan in effect predicted from the measured state (timed into
-        ``compute_time``), :func:`doomed`."""
+        ``_judge_time``), :func:`doomed`."""
         tc = time.perf_counter()
         h_max = max((h for _, h in self._solvers), default=self.problem.replanning.horizon)
         keep = predict(self.biped, self.problem.control, self.plan,
                        StepReference(self.nominal, self.plan), state.step, state.t, state.q,
                        state.v, h_max + 2, self.nominal.com_offset,
                        functions=self._path.prediction)
-        self.compute_time += time.perf_counter() - tc
+        self._judge_time = time.perf_counter() - tc
         return doomed(keep)
 
     def _follow_up(self, state: TickState, region: int) -> bool:
