@@ -14,8 +14,9 @@ Rows, each measured beside its baseline in the same run:
 * detection -> adopted references with the candidates and the adoption check (the default
   supervisor, ``replanning.adoption = "predicted"``: candidates built, ranked by the reduced
   model, checked best first until one passes), over lateral and sagittal pushes of step 3 fed
-  to a :class:`~phasewalk.sim.walk.Replanner` tick by tick, beside the single re-plan above
-  (measured in the same run);
+  to a :class:`~phasewalk.sim.walk.Replanner` tick by tick, Algorithm 2 through the generated
+  chains (:mod:`phasewalk.trajectory.chain`), beside the single re-plan above and the same
+  supervisor with Algorithm 2 step by step (measured in the same run);
 * the same detection → references through the generated chains (one generated call for the
   re-planned step and the next, :mod:`phasewalk.trajectory.chain`) and IPOPT over compiled
   callbacks (:mod:`phasewalk.codegen_ipopt`, with the re-plan options, and chained), beside the
@@ -24,7 +25,11 @@ Rows, each measured beside its baseline in the same run:
   Section 7.3 walk with its re-plan, the default controller (the one-call generated tick where
   a C compiler exists) beside generated 24-variable QP data + ProxSuite, the cyclic garbage
   collector paused as in ``run_walk``, as wall time and as the thread's CPU time (the
-  machine's other processes preempt a wall-clock tick; CPU time does not count that).
+  machine's other processes preempt a wall-clock tick; CPU time does not count that), and
+  beside them the machine's share: the walk's first tick call replayed after every tick of a
+  third run of the walk (a fixed computation in the same loop), with how many of its slow
+  samples the OS switched the thread out during (on this virtual machine an involuntary switch,
+  an interrupt or the hypervisor can put 100–200 µs into a sample's thread CPU time too).
 
 The generated solvers are compiled once into the user's cache (``bench.codegen.cached_library``).
 """
@@ -32,6 +37,7 @@ The generated solvers are compiled once into the user's cache (``bench.codegen.c
 from __future__ import annotations
 
 import dataclasses
+import resource
 import time
 from collections.abc import Callable, Mapping
 
@@ -163,7 +169,7 @@ def _adoption_samples(problem: Problem, biped: Biped, nominal: NominalTrajectory
     dt = problem.simulation.control_period
     jumps = [(0.0, m) for m in (0.15, 0.2, 0.25, 0.3)] + [(0.0, -m) for m in (0.2, 0.3)] + \
         [(m, 0.0) for m in (0.2, 0.3)]
-    out: dict[str, list[float]] = {"wall": [], "cpu": [], "checked": []}
+    out: dict[str, list[float]] = {"wall": [], "cpu": [], "checked": [], "first": []}
     for jx, jy in jumps:
         for phase in (0.3, 0.5, 0.7, 0.9):
             sup = Replanner(problem, biped, nominal.plan, nominal, solvers=solvers)
@@ -181,10 +187,50 @@ def _adoption_samples(problem: Problem, biped: Biped, nominal: NominalTrajectory
             if sup.compute_time > 0.0:
                 out["wall"].append(sup.compute_time)
                 out["cpu"].append(cpu)
+                # the first references' part (a decline: all of it), without the rest
+                pend = sup._pending
+                out["first"].append(sup.compute_time if pend is None
+                                    else pend.record.wall_first)
                 data = [e.data for e in sup.events if e.data and "checked" in e.data]
                 out["checked"].append(data[-1]["checked"] if data else  # 0: none built
                                       sup.last_data.get("checked", 0.0))
     return out
+
+
+def _adoption_rows(problem: Problem, biped: Biped, nominal: NominalTrajectory, gen: Solvers,
+                   g: dict[str, list[float]]) -> list[Row]:
+    """The default supervisor's candidates and adoption check (:func:`_adoption_samples`)
+    with Algorithm 2 through the generated chains (``trajectory.chain``; step by step without
+    them), beside the single re-plan ``g`` and the same supervisor with the generated
+    Algorithm 2 step by step, measured in the same run."""
+    from phasewalk.bench.replan_chained import _chained
+
+    chained = _chained(biped)
+    ad = _adoption_samples(problem, biped, nominal, gen)
+    ch = ad if chained is None else _adoption_samples(
+        problem, biped, nominal, Solvers(gen.replan, chained, gen.qp_data))
+    checked = np.asarray(ch["checked"], float)
+    how = "step by step" if chained is None else "through the generated chains"
+    what = (f"{len(ch['wall'])} re-plan events, {np.mean(checked):.1f} candidates "
+            f"checked on average, Algorithm 2 {how}; single re-plan = NLP + plan + "
+            f"Algorithm 2 x {FIRST_STEPS}")
+    rows = [Row(f"detection -> adopted references with candidates and adoption check "
+                f"(default supervisor, generated; {what}), wall", Timing.of(ch["wall"]),
+                "single re-plan, generated, wall", Timing.of(g["first"]),
+                "<= 10 ms (replanning.latency)", 10e-3),
+            Row("detection -> adopted references with candidates and adoption check, "
+                "generated, thread CPU", Timing.of(ch["cpu"]),
+                "single re-plan, generated, thread CPU", Timing.of(g["first_cpu"]),
+                "<= 10 ms (replanning.latency)", 10e-3)]
+    if chained is not None:
+        rows.append(Row("detection -> adopted references with candidates and adoption check, "
+                        "generated chains, thread CPU", Timing.of(ch["cpu"]),
+                        "the same supervisor, Algorithm 2 step by step, thread CPU",
+                        Timing.of(ad["cpu"])))
+    rows.append(Row("detection -> adopted first references (steps k .. k + H + 2, the rest of "
+                    "the horizon after them; a decline: the whole decision), same events, wall",
+                    Timing.of(ch["first"]), "the whole horizon, wall", Timing.of(ch["wall"])))
+    return rows
 
 
 class _TimedPolicy:
@@ -218,14 +264,45 @@ class _TimedPolicy:
         return self._timed(self.inner.tick_at, *args)
 
 
-def _loop_walk(problem: Problem, biped: Biped, solvers: Solvers, qp_data: object
-               ) -> tuple[SimResult, Replanner, _TimedPolicy, list[float]]:
+class _ReplayedTick(_TimedPolicy):
+    """The controller as the loop calls it, untimed, and after each tick the walk's first tick
+    call again (the same inputs and support scale every time: a fixed computation), timed in
+    wall and thread CPU time with whether the OS switched the thread out involuntarily during
+    it (``preempted``, ``getrusage(RUSAGE_THREAD)``): what the machine adds to a fixed
+    computation in the same loop. The replay changes nothing the walk sees (every tick sets
+    its own inputs and support scale; the outputs are copies)."""
+
+    def __init__(self, inner: Controller) -> None:
+        super().__init__(inner)
+        self._first: tuple[object, ...] | None = None
+        self.preempted: list[bool] = []
+
+    def load_transfer(self, stance: Stance, since: float) -> None:
+        self.inner.load_transfer(stance, since)
+
+    def tick_at(self, *args: object) -> object:
+        out = self.inner.tick_at(*args)
+        if self._first is None:
+            self._first = tuple(a.copy() if isinstance(a, np.ndarray) else a for a in args)
+        stance = self._first[0]
+        self.inner.load_transfer(stance, np.inf)  # type: ignore[arg-type]  # the first tick's
+        before = resource.getrusage(resource.RUSAGE_THREAD).ru_nivcsw
+        self._timed(self.inner.tick_at, *self._first)
+        self.preempted.append(resource.getrusage(resource.RUSAGE_THREAD).ru_nivcsw != before)
+        return out
+
+
+def _loop_walk(problem: Problem, biped: Biped, solvers: Solvers, qp_data: object,
+               replay: bool = False) -> tuple[SimResult, Replanner, _TimedPolicy, list[float]]:
     """The Section 7.3 walk (one re-plan) with ``solvers`` and the controller of
-    ``prepared_controller(..., qp_data)``, each tick's controller and supervisor timed."""
+    ``prepared_controller(..., qp_data)``, each tick's controller and supervisor timed
+    (``replay``: instead of the ticks, the first tick's call replayed after each,
+    :class:`_ReplayedTick`)."""
     p = plan(problem)
     nominal = generate(p, biped, problem.trajectory, solver=solvers.algorithm2)
     sup = Replanner(problem, biped, p, nominal, solvers=solvers)
-    policy = _TimedPolicy(prepared_controller(biped, problem, nominal, qp_data))  # type: ignore[arg-type]
+    controller = prepared_controller(biped, problem, nominal, qp_data)  # type: ignore[arg-type]
+    policy = (_ReplayedTick if replay else _TimedPolicy)(controller)
     cpu_sup: list[float] = []
 
     def supervisor(state: object) -> object:
@@ -248,6 +325,9 @@ def _loop_rows(problem: Problem, biped: Biped, solvers: Solvers) -> list[Row]:
     ProxSuite (``solvers.qp_data``), in the same run."""
     res, sup, policy, cpu_sup = _loop_walk(problem, biped, solvers, None)
     _, _, before, _ = _loop_walk(problem, biped, solvers, solvers.qp_data)
+    _, _, replayed, _ = _loop_walk(problem, biped, solvers, None, replay=True)
+    slow = np.asarray(replayed.cpu) > 100e-6
+    switched = int(np.sum(slow & np.asarray(replayed.preempted)))  # type: ignore[attr-defined]
     kind = ("one generated call: references, condensed QP data, Goldfarb-Idnani"
             if hasattr(policy.inner.qp(Stance.LEFT), "solve_at")
             else "symbolic condensed QP + ProxSuite (no C compiler)")
@@ -266,6 +346,11 @@ def _loop_rows(problem: Problem, biped: Biped, solvers: Solvers) -> list[Row]:
             old_cpu, **target),
         Row("supervisor per tick in the loop (classification, detection, hand-over), wall",
             Timing.of(sup.tick_times), "same, thread CPU time", Timing.of(cpu_sup), **target),
+        Row("the machine's share: a fixed computation in the same loop (the walk's first tick "
+            "call replayed after every tick, same inputs), thread CPU; "
+            f"{int(np.sum(slow))} replays over 100 us, {switched} of them switched out by the "
+            "OS (involuntary context switch)", Timing.of(replayed.cpu),
+            "control tick in the loop, thread CPU", cpu),
     ]
 
 
@@ -347,19 +432,7 @@ def suite(quick: bool) -> list[Row]:
                      f"default path: NLP + plan + Algorithm 2 x {r.horizon + 3} + 4 "
                      "predictions), generated, thread CPU", Timing.of(ga["first_cpu"]),
                      "without the check (2 steps)", Timing.of(g["first_cpu"]))]
-        ad = _adoption_samples(problem, biped, nominal, gen)
-        checked = np.asarray(ad["checked"], float)
-        what = (f"{len(ad['wall'])} re-plan events, {np.mean(checked):.1f} candidates "
-                f"checked on average; single re-plan = NLP + plan + Algorithm 2 x "
-                f"{FIRST_STEPS}")
-        rows += [Row(f"detection -> adopted references with candidates and adoption check "
-                     f"(default supervisor, generated; {what}), wall", Timing.of(ad["wall"]),
-                     "single re-plan, generated, wall", Timing.of(g["first"]),
-                     "<= 10 ms (replanning.latency)", 10e-3),
-                 Row("detection -> adopted references with candidates and adoption check, "
-                     "generated, thread CPU", Timing.of(ad["cpu"]),
-                     "single re-plan, generated, thread CPU", Timing.of(g["first_cpu"]),
-                     "<= 10 ms (replanning.latency)", 10e-3)]
+        rows += _adoption_rows(problem, biped, nominal, gen, g)
         rows += _loop_rows(problem, biped, gen)
         rows += chained_rows(biped, gen, samples, g, ga, r.horizon)
     ip_first = f"detection -> references of the re-planned step and the next, IPOPT ({n} pushes)"

@@ -1,8 +1,10 @@
 """How a chained step solves (:mod:`phasewalk.trajectory.chain`): the subset-first solve
 and the step-by-step path's retries, as generatable Functions.
 
-From its old solution a step first solves the NLP with only the sole rows of least slack there
-(:func:`~phasewalk.trajectory.algorithm2_nlp.sole_subset_problem`, :func:`subset_first_function`),
+From its old solution a step first solves the NLP with only the rows of least slack there
+(:func:`row_subset_problem`: ``LEAST_SLACK_ROWS`` among all its rows; or, as in session 6,
+every row before the sole rows and the sole rows of least slack,
+:func:`~phasewalk.trajectory.algorithm2_nlp.sole_subset_problem`; :func:`subset_first_function`),
 kept when the full NLP's KKT certificate accepts it; then, as ``Algorithm2.solve`` and the
 sole heights' fixed point do, an uncertified solve restarts from its iterate (through the
 same subset-first solve, from that iterate) and a solution
@@ -23,17 +25,28 @@ from phasewalk.trajectory.algorithm2_solver import (
     Algorithm2,
 )
 
-__all__ = ["MAX_PATCHES", "RETRIED", "SOLVED", "SUBSET_ROWS", "retry_function",
-           "sole_selection", "subset_first_function"]
+__all__ = ["LEAST_SLACK_ROWS", "MAX_PATCHES", "RETRIED", "SOLVED", "SUBSET_ROWS",
+           "retry_function", "row_subset_problem", "sole_selection", "subset_first_function"]
 
 MAX_PATCHES = 24
 """Ground patches the generated heights take (padded); a ground with more is not chained."""
 SUBSET_ROWS = 3
-"""Sole rows k of a chained step's first solve from the old solution (the re-planned step
-and the next; :func:`chain_function`'s ``subsets``). Measured on the re-plan bench's 30 such
+"""Sole rows k of a chained step's first solve from the old solution with
+``chained_algorithm2(..., sole_rows_only=True)`` (the session-6 first solve: the rows before
+the sole rows and k sole rows; the re-planned step and the next). Measured on the re-plan bench's 30 such
 solves (symbolic sqpmethod): k = 2–6 all give points the full NLP's certificate accepts on 29
 (the 30th fails with all rows too), 0.88–0.97 against 1.40 ms per solve, the same points to
 2.3e-10."""
+
+LEAST_SLACK_ROWS = 6
+"""Rows k of a chained step's first solve from its old solution among all 43 of its NLP (the
+default of :func:`~phasewalk.trajectory.chain.chained_algorithm2`, :func:`row_subset_problem`;
+session 8). Measured on the re-plan bench's 16 pushes (32 solves of the re-planned step and
+the next, symbolic sqpmethod): 2–5 rows are active at the solutions (the lift-off swing
+velocity's z, one reach row, the landing slope, one to three sole rows), always among the 5
+of least slack at the old solution; with k = 6 the same 31 solves are certified as with the
+19 + 3 rows of :data:`SUBSET_ROWS` (the 32nd fails with both and restarts), in the same
+iterations, the same points to 3.9e-13, on QPs of 6 instead of 22 rows."""
 
 SOLVED: Layout = (("x", N_X), ("lam_x", N_X), ("lam_g", N_G))
 """The output of :func:`subset_first_function`: a step's x and multipliers λ_x, λ_g."""
@@ -45,10 +58,32 @@ _N_SOLE = 6  # has_sole, lift x, lift ẋ, landing x, T, has_window
 _FAR = 1e9  # [m] stands for ±inf in the generated patches
 
 
-def sole_selection(k: int) -> ca.Function:
-    """``sole_selection``: the k × 24 selection matrix (:func:`sole_subset_problem`) of the
-    k sole rows with the smallest slack (the first of equal ones), from the slacks (24)."""
-    slack = ca.SX.sym("slack", len(SOLE_PHASES))
+def row_subset_problem(problem: dict[str, ca.SX], k: int) -> dict[str, ca.SX]:
+    """The NLP with only k of its constraint rows, chosen by a parameter: g = S g, S a k × 43
+    selection matrix (one 1 per row) appended to p (column-major), the rows' bounds the
+    selected rows' own (:func:`subset_first_function`). As
+    :func:`~phasewalk.trajectory.algorithm2_nlp.sole_subset_problem` (which keeps every row
+    before the sole rows) over all rows: a point it solves is the full NLP's solution when
+    it passes the full NLP's KKT certificate with the dropped rows' multipliers zero.
+
+    Args:
+        problem: The Algorithm 2 problem dict (:attr:`Algorithm2.problem`).
+        k: Number of rows kept.
+
+    Returns:
+        The problem dict {x, p, f, g}.
+    """
+    g = problem["g"]
+    select = ca.SX.sym("rows", k, g.numel())
+    return {"x": problem["x"], "p": ca.vertcat(problem["p"], ca.vec(select)),
+            "f": problem["f"], "g": select @ g}
+
+
+def sole_selection(k: int, n: int = len(SOLE_PHASES)) -> ca.Function:
+    """``sole_selection``: the k × n selection matrix (:func:`sole_subset_problem`,
+    :func:`row_subset_problem`) of the k rows with the smallest slack (the first of equal
+    ones), from the slacks (n; by default the 24 sole rows')."""
+    slack = ca.SX.sym("slack", n)
     rows, masked = [], slack
     for _ in range(k):
         least = ca.mmin(masked)
@@ -67,36 +102,59 @@ def subset_first_function(subset: tuple[ca.Function, int], a2: Algorithm2,
                           cert: ca.Function) -> ca.Function:
     """``subset_first_<stance>``: x, λ_x, λ_g (one vector) of one step from inputs x0, p,
     lbx, ubx, lbg, ubg and ``at_old``. When x0 is the step's old solution (``at_old`` = 1),
-    the NLP with the k sole rows of least slack at x0 (``subset`` = (its solver, k)),
+    the NLP with the k sole rows of least slack at x0 (``subset`` = (its solver, k): a solver
+    of :func:`~phasewalk.trajectory.algorithm2_nlp.sole_subset_problem`, or of
+    :func:`row_subset_problem`: the k rows of least slack among all, the slack of a row
+    min(g − lbg, ubg − g)),
     accepted when it passes the full NLP's KKT certificate (the tolerances of
-    ``Algorithm2.solve``); else, or when that point fails, the full NLP's solve from x0 (the
-    step-by-step path's solve). Each branch is a called Function (``Function.if_else``), so
+    ``Algorithm2.solve``); when it fails, the same subset solve once more from that point
+    (with the rows of least slack there: a dropped row it violates comes first), accepted
+    likewise; else, and when x0 is not the old solution, the full NLP's solve from x0 (the
+    step-by-step path's solve). (Measured on the bench's one push whose step 4 fails its
+    first 6-row point, +0.25 m/s at 30 % of step 3: the second subset solve is certified in
+    9 iterations at the point the full solve's stall and restart reached, to 2e-16, without
+    the full NLP's 3 stalled iterations on 43-row QPs.) Each branch is a called Function (``Function.if_else``), so
     only the one taken is evaluated. (From a naive start the rows of least slack are seldom
     those active at the solution: measured, the whole horizon took 12.6 instead of 9.1 ms.)"""
     solver, k = subset
     problem = a2.problem
     nx, ng = problem["x"].numel(), problem["g"].numel()
-    head = ng - len(SOLE_PHASES)
-    x0, p = ca.MX.sym("x0", nx), ca.MX.sym("p", problem["p"].numel())
+    n_p = problem["p"].numel()
+    width = (solver.numel_in("p") - n_p) // k  # the rows it chooses from: the sole rows, or all
+    if width not in (len(SOLE_PHASES), ng) or solver.numel_in("p") != n_p + k * width:
+        raise ValueError(f"subset solver {solver.name()}: p of {solver.numel_in('p')} entries "
+                         f"selects k = {k} of neither the sole rows nor all rows")
+    head = ng - width
+    x0, p = ca.MX.sym("x0", nx), ca.MX.sym("p", n_p)
     lbx, ubx = ca.MX.sym("lbx", nx), ca.MX.sym("ubx", nx)
     lbg, ubg = ca.MX.sym("lbg", ng), ca.MX.sym("ubg", ng)
     args = [x0, p, lbx, ubx, lbg, ubg]
     full = a2.solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
     full_fn = ca.Function(f"full_{a2.stance.value}", args,
                           [ca.vertcat(full["x"], full["lam_x"], full["lam_g"])])
-    rows = ca.Function("sole_rows", [problem["x"], problem["p"]], [problem["g"][head:]])
-    select = sole_selection(k)(rows(x0, p) - lbg[head:])
+    rows = ca.Function("chosen_rows", [problem["x"], problem["p"]], [problem["g"][head:]])
+    g0 = rows(x0, p)
+    select = sole_selection(k, width)(ca.fmin(g0 - lbg[head:], ubg[head:] - g0))
+    lo, hi = (ca.if_else(select, ca.repmat(b[head:].T, k, 1), fill)  # the selected rows'
+              for b, fill in ((lbg, -ca.inf), (ubg, ca.inf)))           # bounds, per row
     sub = solver(x0=x0, p=ca.vertcat(p, ca.vec(select)), lbx=lbx, ubx=ubx,
-                 lbg=ca.vertcat(lbg[:head], ca.DM.zeros(k)),
-                 ubg=ca.vertcat(ubg[:head], ca.DM.inf(k)))
+                 lbg=ca.vertcat(lbg[:head], *(ca.mmax(lo[i, :]) for i in range(k))),
+                 ubg=ca.vertcat(ubg[:head], *(ca.mmin(hi[i, :]) for i in range(k))))
     lam_g = ca.vertcat(sub["lam_g"][:head], select.T @ sub["lam_g"][head:])
-    ok = _ok(cert, sub["x"], p, sub["lam_x"], lam_g, (lbx, ubx, lbg, ubg))
+    once = ca.Function(f"subset_once_{a2.stance.value}", args, [
+        ca.vertcat(sub["x"], sub["lam_x"], lam_g),
+        _ok(cert, sub["x"], p, sub["lam_x"], lam_g, (lbx, ubx, lbg, ubg))])
     y = ca.MX.sym("y", 2 * nx + ng)
     keep = ca.Function("keep", [y, *args], [y])
     full_y = ca.Function("full_y", [y, *args], [full_fn(*args)])
     pick = ca.Function.if_else(f"subset_or_full_{a2.stance.value}", keep, full_y)
-    first = ca.Function(f"subset_{a2.stance.value}", args, [pick(
-        ok, ca.vertcat(sub["x"], sub["lam_x"], lam_g), *args)])
+    # a rejected point (a dropped row violated there): once more from it, with the rows of
+    # least slack there (the violated ones first), before the full NLP from x0
+    y2, ok2 = once(y[:nx], p, lbx, ubx, lbg, ubg)
+    again = ca.Function("subset_again", [y, *args], [pick(ok2, y2, *args)])
+    y1, ok1 = once(*args)
+    first = ca.Function(f"subset_{a2.stance.value}", args, [ca.Function.if_else(
+        f"subset_or_again_{a2.stance.value}", keep, again)(ok1, y1, *args)])
     at_old = ca.MX.sym("at_old")
     start = ca.Function.if_else(f"subset_at_old_{a2.stance.value}", first, full_fn)
     return ca.Function(f"subset_first_{a2.stance.value}", [*args, at_old],
