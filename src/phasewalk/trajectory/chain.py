@@ -73,8 +73,8 @@ from phasewalk.trajectory.output_functions import (
 )
 from phasewalk.trajectory.sole import _RAMP, _ankle_x_matrix, ground_patches
 
-__all__ = ["CHAIN_LENGTHS", "CURVES", "LEAST_SLACK_ROWS", "MAX_PATCHES", "STEP_INPUTS", "STEP_OUTPUTS",
-           "SUBSET_ROWS", "TAIL_INPUTS", "ChainedAlgorithm2", "FirstSolve",
+__all__ = ["CHAIN_LENGTHS", "CURVES", "LEAST_SLACK_ROWS", "MAX_PATCHES", "STEP_INPUTS",
+           "STEP_OUTPUTS", "SUBSET_ROWS", "TAIL_INPUTS", "ChainedAlgorithm2", "FirstSolve",
            "chain_function", "chained_algorithm2", "least_slack_selection", "reach_function",
            "retry_function", "sole_heights_function", "subset_first_function"]
 
@@ -198,8 +198,8 @@ def chain_function(biped: Biped, first: Stance, n: int, solvers: Mapping[Stance,
         subsets: Per stance the solver of ``row_subset_problem`` (or
             ``sole_subset_problem``; :class:`FirstSolve`) and its k: each step first solves
             with only the k rows of least slack at its start (QPs of k instead of 43 rows;
-            or the 19 rows before the sole rows and the k sole rows), the full NLP only when that point
-            fails the full KKT certificate. None: the full NLP.
+            or the 19 rows before the sole rows and the k sole rows), the full NLP only
+            when that point fails the full KKT certificate. None: the full NLP.
         retry: Whether a step whose solve is not certified restarts from its iterate
             (``Algorithm2.solve``'s restart; with ``subsets`` through the subset-first solve
             from there) and a step whose solution does not keep its sole
