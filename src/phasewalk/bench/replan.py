@@ -16,7 +16,10 @@ Rows, each measured beside its baseline in the same run:
   model, checked best first until one passes), over lateral and sagittal pushes of step 3 fed
   to a :class:`~phasewalk.sim.walk.Replanner` tick by tick, Algorithm 2 through the generated
   chains (:mod:`phasewalk.trajectory.chain`), beside the single re-plan above and the same
-  supervisor with Algorithm 2 step by step (measured in the same run);
+  supervisor with Algorithm 2 step by step (measured in the same run); and on the same pushes
+  the judged jumps' one prediction of the plan in effect (those R still admits:
+  ``Replanner.judges``, on the re-planning path, not in the supervisor's per-tick time) beside
+  the single re-plan;
 * the same detection → references through the generated chains (one generated call for the
   re-planned step and the next, :mod:`phasewalk.trajectory.chain`) and IPOPT over compiled
   callbacks (:mod:`phasewalk.codegen_ipopt`, with the re-plan options, and chained), beside the
@@ -161,15 +164,19 @@ def _adoption_samples(problem: Problem, biped: Biped, nominal: NominalTrajectory
     candidates, ranking, Algorithm 2 and predictions of the candidates checked, the chosen
     one's first references) and the number checked (``checked``) per re-plan event, over
     pushes of step 3 (±y 0.15–0.3 m/s and +x 0.2–0.3 m/s at 30–90 % of the step), each fed
-    as Pinocchio-IK states of the reference, the last with the jump. Events that end inside
-    R (no re-plan) are not samples."""
+    as Pinocchio-IK states of the reference, the last with the jump. Events without a re-plan
+    (inside R and not doomed) are not samples of those; every judged jump (inside R, the plan
+    in effect predicted, ``Replanner.judges``) is a sample of ``judge`` and ``judge_cpu``
+    (wall and thread CPU time of its prediction; ``doomed``: 1 where it triggered the
+    re-plan)."""
     from phasewalk.sim.reference import TickState
 
     s3 = next(s for s in nominal.plan.steps if s.index == 3)
     dt = problem.simulation.control_period
     jumps = [(0.0, m) for m in (0.15, 0.2, 0.25, 0.3)] + [(0.0, -m) for m in (0.2, 0.3)] + \
         [(m, 0.0) for m in (0.2, 0.3)]
-    out: dict[str, list[float]] = {"wall": [], "cpu": [], "checked": [], "first": []}
+    out: dict[str, list[float]] = {"wall": [], "cpu": [], "checked": [], "first": [],
+                                   "judge": [], "judge_cpu": [], "doomed": []}
     for jx, jy in jumps:
         for phase in (0.3, 0.5, 0.7, 0.9):
             sup = Replanner(problem, biped, nominal.plan, nominal, solvers=solvers)
@@ -184,6 +191,9 @@ def _adoption_samples(problem: Problem, biped: Biped, nominal: NominalTrajectory
                 c0 = time.thread_time()
                 sup(TickState(t, q, v, 3, s3.stance))
                 cpu = time.thread_time() - c0
+            out["judge"] += [j.wall for j in sup.judges]
+            out["judge_cpu"] += [j.cpu for j in sup.judges]
+            out["doomed"] += [float(j.doomed) for j in sup.judges]
             if sup.compute_time > 0.0:
                 out["wall"].append(sup.compute_time)
                 out["cpu"].append(cpu)
@@ -230,6 +240,16 @@ def _adoption_rows(problem: Problem, biped: Biped, nominal: NominalTrajectory, g
     rows.append(Row("detection -> adopted first references (steps k .. k + H + 2, the rest of "
                     "the horizon after them; a decline: the whole decision), same events, wall",
                     Timing.of(ch["first"]), "the whole horizon, wall", Timing.of(ch["wall"])))
+    if ch["judge"]:  # the re-planning path's, before any re-plan: not the control tick's
+        judged = (f"{len(ch['judge'])} pushes inside R, {int(sum(ch['doomed']))} of them "
+                  "doomed and re-planned for")
+        rows += [Row(f"judged jump: the plan in effect predicted from the measured state "
+                     f"(one prediction, {judged}; re-planning path, not in the supervisor's "
+                     "per-tick time), wall", Timing.of(ch["judge"]),
+                     "single re-plan, generated, wall", Timing.of(g["first"])),
+                 Row("judged jump, the same predictions, thread CPU",
+                     Timing.of(ch["judge_cpu"]), "single re-plan, generated, thread CPU",
+                     Timing.of(g["first_cpu"]))]
     return rows
 
 
@@ -306,10 +326,12 @@ def _loop_walk(problem: Problem, biped: Biped, solvers: Solvers, qp_data: object
     cpu_sup: list[float] = []
 
     def supervisor(state: object) -> object:
-        c0 = time.thread_time()
+        c0, judged = time.thread_time(), len(sup.judges)
         out = sup(state)  # type: ignore[arg-type]
         if sup.compute_time == 0.0:  # a tick that computed a re-plan is the re-plan's time
-            cpu_sup.append(time.thread_time() - c0)
+            # a judged jump's prediction is the re-planning path's too (as in tick_times)
+            judge = sum(j.cpu for j in sup.judges[judged:])
+            cpu_sup.append(max(time.thread_time() - c0 - judge, 0.0))
         return out
 
     with collector_paused():  # as run_walk

@@ -1,7 +1,8 @@
 """What a run-time re-plan is built with and leaves behind.
 
-The loop's solvers, the record of one re-planning event, and a computed re-plan pending its
-latency (:mod:`phasewalk.sim.supervisor`, :mod:`phasewalk.sim.replan_path`).
+The loop's solvers, the record of one re-planning event and of one judged jump, and a
+computed re-plan pending its latency (:mod:`phasewalk.sim.supervisor`,
+:mod:`phasewalk.sim.replan_path`).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from phasewalk.problem import Stance
 from phasewalk.sim.reference import Retarget
 from phasewalk.trajectory import NominalTrajectory
 
-__all__ = ["Pending", "ReplanRecord", "Solvers"]
+__all__ = ["JudgeRecord", "Pending", "ReplanRecord", "Solvers"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -70,6 +71,29 @@ class ReplanRecord:
     plan: Plan
     applied: bool = True
     rest_time: float = float("nan")
+
+
+@dataclass(frozen=True, slots=True)
+class JudgeRecord:
+    """One judged jump: the plan in effect predicted from the measured state at a detection
+    whose state R still admits (``replanning.adoption = "predicted"``,
+    ``sim.supervisor.doomed``). Its time is on the re-planning path (detection → references),
+    not the control tick's: it is not in the supervisor's ``tick_times``; when it triggers a
+    re-plan it is part of that re-plan's ``wall_first`` too.
+
+    Attributes:
+        time: The detection tick's time [s].
+        step: Step index k at that time.
+        wall: Wall time of the prediction [s].
+        cpu: Thread CPU time of the prediction [s].
+        doomed: Whether the plan in effect was predicted doomed (a re-plan followed).
+    """
+
+    time: float
+    step: int
+    wall: float
+    cpu: float
+    doomed: bool
 
 
 @dataclass(slots=True)

@@ -67,6 +67,9 @@ class Summary:
         latency: The fixed latency [s] (``replanning.latency``).
         replan_events: Per re-plan: (detection time [s], step, latency used [s], wall time
             to the first references [s], wall time of the rest [s], applied).
+        judge_events: Per judged jump (the plan in effect predicted at a detection inside R,
+            on the re-planning path, not in the supervisor's per-tick times): (detection time
+            [s], step, wall time [s], thread CPU time [s], doomed).
         tick_p99: 99th percentile of the controller time per tick [s].
         supervisor_p50: Median supervisor time per tick (re-plan computation excluded) [s].
         supervisor_p99: Its 99th percentile [s].
@@ -112,6 +115,7 @@ class Summary:
     latency_model: str = "fixed"
     latency: float = 0.0
     replan_events: tuple[tuple[float, int, float, float, float, bool], ...] = ()
+    judge_events: tuple[tuple[float, int, float, float, bool], ...] = ()
     tick_p99: float = float("nan")
     supervisor_p50: float = float("nan")
     supervisor_p99: float = float("nan")
@@ -162,6 +166,10 @@ class Summary:
             lines.append(f"  detected {t:.4f} s in step {k}: latency {1e3 * used:.2f} ms, wall "
                          f"{1e3 * w1:.2f} ms to the first references + {1e3 * w2:.2f} ms for "
                          f"the rest{'' if applied else ' (dropped: the step ended first)'}")
+        for t, k, wall, cpu, doomed in self.judge_events:
+            lines.append(f"  judged {t:.4f} s in step {k} (inside R): the plan in effect "
+                         f"predicted in {1e3 * wall:.2f} ms wall, {1e3 * cpu:.2f} ms CPU, "
+                         f"{'doomed: re-planned' if doomed else 'not doomed'}")
         lines.append(f"controller tick: median {1e6 * self.tick_median:.1f} µs, p99 "
                      f"{1e6 * self.tick_p99:.1f} µs, max {1e6 * self.tick_max:.1f} µs; "
                      f"supervisor: median {1e6 * self.supervisor_p50:.1f} µs, p99 "
@@ -238,6 +246,8 @@ def summarize(walk: Walk, stability: bool = True) -> Summary:
         latency_model=walk.latency_model.value, latency=walk.latency,
         replan_events=tuple((float(x.time), x.step, x.latency, x.wall_first, x.wall_rest,
                              x.applied) for x in walk.replans),
+        judge_events=tuple((float(j.time), j.step, j.wall, j.cpu, j.doomed)
+                           for j in walk.judges),
         tick_p99=pct(np.asarray(r.solve_time), 99.0), supervisor_p50=pct(sup, 50.0),
         supervisor_p99=pct(sup, 99.0), supervisor_max=float(sup.max()) if len(sup) else np.nan,
         replans_declined=declined, engine=r.engine, **_sole_report(walk),

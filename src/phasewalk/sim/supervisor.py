@@ -49,12 +49,15 @@ an event.
 
 With ``replanning.adoption = "predicted"`` a detected jump whose state R still admits is
 re-planned for as well when the plan in effect, predicted from the measured state
-(:func:`~phasewalk.sim.prospects.predict`, once per jump; its time is the re-plan's
-computation when it triggers one, the tick's otherwise), takes a hip or knee joint past its
+(:func:`~phasewalk.sim.prospects.predict`, once per jump), takes a hip or knee joint past its
 limit before its CoM leaves the legs' reach (:func:`doomed`): R is the reduced model's, and
 admits lateral pushes the robot does not survive (README, *R against the measured push map*);
 waiting for the state to leave R re-plans 250–400 ms later or not before the next step. When
 nothing is adopted then, the jump is kept for the re-plan when the state leaves R. The
+prediction is on the re-planning path (detection → references), not the control tick's: each
+is recorded in ``judges`` (:class:`~phasewalk.sim.replan_record.JudgeRecord`, its wall and
+thread CPU time) and left out of ``tick_times``; when it triggers a re-plan its time is part of
+that re-plan's computation (``compute_time``, the record's ``wall_first``). The
 supervisor re-plans
 again, from the measured CoM state, once in each of the :data:`FOLLOW_UP_STEPS` steps after a
 disturbed one when the state is outside R (no new jump needed; its events say "follow-up").
@@ -80,14 +83,14 @@ from phasewalk.sim.monitor import TickMonitor, TickView, monitor_function
 from phasewalk.sim.prospects import Prospect, predict
 from phasewalk.sim.reference import Retarget, StepReference, TickState
 from phasewalk.sim.replan_path import AUTO_CANDIDATES, FIRST_STEPS, FULL_CHECKS, ReplanPath
-from phasewalk.sim.replan_record import Pending, ReplanRecord, Solvers
+from phasewalk.sim.replan_record import JudgeRecord, Pending, ReplanRecord, Solvers
 from phasewalk.sim.result import Event, EventKind
 from phasewalk.trajectory import NominalTrajectory
 
 _OUTSIDE = Region.OUTSIDE.value
 
 __all__ = ["AUTO_CANDIDATES", "FIRST_STEPS", "FOLLOW_UP_DELAY", "FOLLOW_UP_STEPS", "FULL_CHECKS",
-           "ReplanRecord", "Replanner", "Solvers", "doomed"]
+           "JudgeRecord", "ReplanRecord", "Replanner", "Solvers", "doomed"]
 
 FOLLOW_UP_STEPS = 3
 """Steps after a disturbed one in which the judged supervisor re-plans again, once per step,
@@ -118,6 +121,13 @@ class Replanner:
         enabled: Whether to re-plan (classification is recorded either way).
         solvers: The re-planning NLP's and Algorithm 2's solvers (default IPOPT).
         rule: When a re-plan is adopted over the plan in effect (:mod:`phasewalk.sim.adoption`).
+
+    Attributes:
+        tick_times: Wall time of each tick call less the re-planning path's computation in
+            it (a re-plan, ``compute_time``, and a judged jump's prediction) [s].
+        compute_time: The last tick's re-plan computation [s] (0 without one; with the
+            judged prediction that triggered it).
+        judges: The judged jumps' predictions, in order (module docstring).
     """
 
     problem: Problem
@@ -133,6 +143,7 @@ class Replanner:
     replans: list[ReplanRecord] = field(default_factory=list)
     tick_times: list[float] = field(default_factory=list)
     compute_time: float = 0.0
+    judges: list[JudgeRecord] = field(default_factory=list)
     rule: AdoptionRule = field(default_factory=lambda: adoption.DEFAULT_RULE)
     _path: ReplanPath = field(init=False)
     _pending: Pending | None = None
@@ -183,11 +194,15 @@ class Replanner:
     def __call__(self, state: TickState) -> Retarget | None:
         """Classify the measured CoM state; re-plan after a disturbance that left R; hand
         over a computed re-plan once its latency has passed. The wall time of the call, less
-        a re-plan's own computation, is appended to ``tick_times``."""
+        the re-planning path's computation (a re-plan's, a judged jump's prediction), is
+        appended to ``tick_times``."""
         t0 = time.perf_counter()
         self.compute_time, self._judge_time = 0.0, 0.0
         reply = self._tick(state, t0)
-        self.tick_times.append(max(time.perf_counter() - t0 - self.compute_time, 0.0))
+        # a re-plan's compute_time holds the prediction that triggered it; without a re-plan
+        # the prediction is still the re-planning path's, not the tick's
+        path = self.compute_time if self.compute_time > 0.0 else self._judge_time
+        self.tick_times.append(max(time.perf_counter() - t0 - path, 0.0))
         return reply
 
     def _tick(self, state: TickState, t0: float) -> Retarget | None:
@@ -211,9 +226,7 @@ class Replanner:
         assert self._monitor is not None
         c = self._monitor.classification(view)
         tc = time.perf_counter()
-        # the plan in effect's prediction that triggered it, if any, is the re-plan's
-        # computation too (without a re-plan it stays the tick's: ``tick_times``)
-        judged = self._judge_time
+        judged = self._judge_time  # the prediction that triggered it, if any
         follow, n_events, jump = self._jump is None, len(self.events), self._jump
         self._pending = self._replan(state, c, t0)
         if self._pending is None and not follow and not by_r:
@@ -235,24 +248,27 @@ class Replanner:
 
     def _doomed_jump(self, state: TickState) -> bool:
         """Whether a detected jump inside R is re-planned for all the same (module docstring):
-        judged adoption, once per jump, the plan in effect predicted :func:`doomed`."""
-        if (self._jump is None or self._judged or not self.enabled
-                or self.problem.replanning.adoption is not Adoption.PREDICTED):
+        judged adoption, once per jump, the plan in effect predicted :func:`doomed`. Called
+        with a jump detected and re-planning on."""
+        if self._judged or self.problem.replanning.adoption is not Adoption.PREDICTED:
             return False
         self._judged = True
         return self._judge(state)
 
     def _judge(self, state: TickState) -> bool:
-        """The plan in effect predicted from the measured state (timed into
-        ``_judge_time``), :func:`doomed`."""
-        tc = time.perf_counter()
+        """The plan in effect predicted from the measured state, :func:`doomed`; timed into
+        ``_judge_time`` and recorded in ``judges``."""
+        tc, cc = time.perf_counter(), time.thread_time()
         h_max = max((h for _, h in self._solvers), default=self.problem.replanning.horizon)
         keep = predict(self.biped, self.problem.control, self.plan,
                        StepReference(self.nominal, self.plan), state.step, state.t, state.q,
                        state.v, h_max + 2, self.nominal.com_offset,
                        functions=self._path.prediction)
         self._judge_time = time.perf_counter() - tc
-        return doomed(keep)
+        verdict = doomed(keep)
+        self.judges.append(JudgeRecord(state.t, state.step, self._judge_time,
+                                       time.thread_time() - cc, verdict))
+        return verdict
 
     def _follow_up(self, state: TickState, region: int) -> bool:
         """Whether to re-plan again without a new jump (:data:`FOLLOW_UP_STEPS`): judged

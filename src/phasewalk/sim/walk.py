@@ -26,12 +26,12 @@ from phasewalk.problem import LatencyModel, Problem, ReplanStrategy, Stance
 from phasewalk.sim.reference import Retarget, StepReference, TickState
 from phasewalk.sim.result import EventKind, SimResult
 from phasewalk.sim.simulator import make_engine, simulate
-from phasewalk.sim.supervisor import FIRST_STEPS, ReplanRecord, Replanner, Solvers
+from phasewalk.sim.supervisor import FIRST_STEPS, JudgeRecord, ReplanRecord, Replanner, Solvers
 from phasewalk.trajectory import NominalTrajectory, generate
 from phasewalk.trajectory.reach import terrain_plan
 
-__all__ = ["FIRST_STEPS", "ReplanRecord", "Replanner", "Solvers", "Walk", "collector_paused",
-           "prepared_controller", "run_walk"]
+__all__ = ["FIRST_STEPS", "JudgeRecord", "ReplanRecord", "Replanner", "Solvers", "Walk",
+           "collector_paused", "prepared_controller", "run_walk"]
 
 _LOG = logging.getLogger(__name__)
 
@@ -52,7 +52,10 @@ class Walk:
         latency_model: The latency model used (``problem.replanning.latency_model``).
         latency: Its fixed latency [s] (``problem.replanning.latency``; ignored when measured).
         supervisor_time: Wall time of the supervisor per tick (classification, detection,
-            hand-over; a re-plan's own computation is its ``wall_first``/``wall_rest``) [s].
+            hand-over; a re-plan's own computation is its ``wall_first``/``wall_rest``, a
+            judged jump's prediction its ``judges`` record's ``wall``) [s].
+        judges: The supervisor's judged jumps (the plan in effect predicted at a detection
+            inside R, ``replanning.adoption = "predicted"``), in order.
     """
 
     problem: Problem
@@ -65,6 +68,7 @@ class Walk:
     latency_model: LatencyModel = LatencyModel.FIXED
     latency: float = 0.0
     supervisor_time: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    judges: tuple[JudgeRecord, ...] = ()
 
 
 def run_walk(problem: Problem, *, replan_on: bool | None = None, biped: Biped | None = None,
@@ -116,7 +120,7 @@ def run_walk(problem: Problem, *, replan_on: bool | None = None, biped: Biped | 
     result = dataclasses.replace(result, bundle=bundle, events=events)
     r = problem.replanning
     return Walk(problem, biped, nominal_plan, nominal, result, tuple(sup.replans), on,
-                r.latency_model, r.latency, np.asarray(sup.tick_times))
+                r.latency_model, r.latency, np.asarray(sup.tick_times), tuple(sup.judges))
 
 
 def prepared_controller(biped: Biped, problem: Problem, nominal: NominalTrajectory,
