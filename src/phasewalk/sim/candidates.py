@@ -90,8 +90,8 @@ flowed_candidates`) are built with [-]: the whole shift stops the CoM least and 
 step k most; a smaller one keeps the stance leg farther from its joint limits and the score
 off the sole's edge (the push map's −x cell at 69 % of step 3: at 0.48 m/s the flowed step
 on the whole 81 mm heel is vetoed with a joint 0.035 rad from its limit, on 57 mm it is
-adopted and the walk completes; README, *Pushes R admits, re-planned for on the
-prediction*)."""
+adopted and the walk completes, ``tests/test_flowed_fractions.py``; the cell's walks at
+0.47–0.65 m/s: README, *Pushes R admits, re-planned for on the prediction*)."""
 SAGITTAL_DOMINANCE = 2.0
 """The sagittal sole candidates are built when the disturbance's sagittal divergent error is
 at least this many times its lateral one [-]."""
