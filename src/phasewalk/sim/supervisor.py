@@ -264,10 +264,9 @@ class Replanner:
                        StepReference(self.nominal, self.plan), state.step, state.t, state.q,
                        state.v, h_max + 2, self.nominal.com_offset,
                        functions=self._path.prediction)
-        self._judge_time = time.perf_counter() - tc
+        self._judge_time, cpu = time.perf_counter() - tc, time.thread_time() - cc
         verdict = doomed(keep)
-        self.judges.append(JudgeRecord(state.t, state.step, self._judge_time,
-                                       time.thread_time() - cc, verdict))
+        self.judges.append(JudgeRecord(state.t, state.step, self._judge_time, cpu, verdict))
         return verdict
 
     def _follow_up(self, state: TickState, region: int) -> bool:
