@@ -58,7 +58,8 @@ def test_on_the_whole_heel_shift_alone_the_flowed_step_is_vetoed(cell, monkeypat
 def test_flowed_on_part_of_the_heel_the_walk_reaches_the_horizon(cell, monkeypatch) -> None:
     """The default fractions: the flowed step on 0.7 of the whole heel shift is adopted (its
     planned centre of pressure 0.7 of the shift sagittal_pivot gives at the re-plan, the heel
-    reach of the sole, 81 mm, here), and the walk reaches the horizon."""
+    reach of the sole, 81 mm, here), and the walk reaches the horizon. The state left R at the
+    detection: the plan in effect is not judged (``Walk.judges`` empty)."""
     shifts: dict[float, float] = {}  # re-plan time [s] -> the whole heel shift [m]
     real = candidates.sagittal_pivot
 
@@ -81,3 +82,4 @@ def test_flowed_on_part_of_the_heel_the_walk_reaches_the_horizon(cell, monkeypat
     # a differently ordered product)
     assert s3.cop[0] == pytest.approx(0.7 * whole, abs=1e-12)
     assert "flowed to the switch" in walk.result.events_of(EventKind.REPLAN)[0].text
+    assert walk.judges == ()  # the state left R at the detection: re-planned, not judged
