@@ -266,7 +266,8 @@ class Replanner:
                        functions=self._path.prediction)
         self._judge_time, cpu = time.perf_counter() - tc, time.thread_time() - cc
         verdict = doomed(keep)
-        self.judges.append(JudgeRecord(state.t, state.step, self._judge_time, cpu, verdict))
+        self.judges.append(JudgeRecord(float(state.t), state.step, self._judge_time, cpu,
+                                       verdict))
         return verdict
 
     def _follow_up(self, state: TickState, region: int) -> bool:
