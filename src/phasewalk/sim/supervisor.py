@@ -265,6 +265,7 @@ class Replanner:
                        state.v, h_max + 2, self.nominal.com_offset,
                        functions=self._path.prediction)
         self._judge_time, cpu = time.perf_counter() - tc, time.thread_time() - cc
+        self._path.judged = (state.t, keep)  # the check's own prediction of it (the same call)
         verdict = doomed(keep)
         self.judges.append(JudgeRecord(float(state.t), state.step, self._judge_time, cpu,
                                        verdict))
