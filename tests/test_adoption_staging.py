@@ -145,13 +145,20 @@ def test_the_staged_check_makes_the_eager_decision(case, jump, phase, cop_veto) 
     """On bench pushes (three declined by the contact veto, one of them with a candidate on
     the sole vetoed for its centre of pressure, one with every candidate on the sole whose
     centre of pressure leaves it vetoed for that, ``cop_veto = 0``, before the contact veto;
-    one adopted) the staged check leaves the same events (declines with every reason and
-    number) and hands over the same plan as the check that solves every candidate over all
-    its steps first."""
+    one adopted) the staged check leaves the same events (declines with every reason and the
+    numbers in it; the data block the same but for the ``_new`` numbers of a decline whose
+    candidates were all vetoed, which are the last candidate predicted over the whole window,
+    an earlier one when staged) and hands over the same plan as the check that solves every
+    candidate over all its steps first."""
     rule = dataclasses.replace(DEFAULT_RULE, cop_veto=cop_veto)
     staged = _pushed(case, jump, phase, True, rule)
     eager = _pushed(case, jump, phase, False, rule)
     assert [e.text for e in staged.events] == [e.text for e in eager.events]
+    for e, f in zip(staged.events, eager.events, strict=True):
+        mine = {k: v for k, v in e.data.items() if not k.endswith("_new")}
+        assert mine == {k: v for k, v in f.data.items() if not k.endswith("_new")}
+        if "best " in e.text:  # a candidate passed the vetoes: its numbers are the same
+            assert e.data == f.data
     a, b = staged._pending, eager._pending
     if phase == 0.9:
         assert a is None and b is None
