@@ -1,4 +1,4 @@
-"""The re-plan bench's replayed tick (bench/replan.py ``_ReplayedTick``): every tick the loop
+"""The re-plan bench's replayed tick (bench/replan_loop.py ``_ReplayedTick``): every tick the loop
 makes, by either path, is untimed and followed by one timed replay of the first call of its
 kind, so the timings and the preemption flags stay one per tick."""
 
@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from phasewalk.bench.replan import _ReplayedTick
+from phasewalk.bench.replan_loop import _ReplayedTick
 from phasewalk.problem import Stance
 
 

@@ -13,7 +13,7 @@ from scipy.integrate import solve_ivp
 from phasewalk.exceptions import PhasewalkError
 from phasewalk.planner import plan
 from phasewalk.problem import load_problem
-from phasewalk.sim.candidates import capture_residual
+from phasewalk.sim.candidate_ranking import capture_residual
 
 PROBLEM = Path(__file__).resolve().parents[1] / "problems" / "push_recovery.toml"
 
@@ -72,7 +72,7 @@ def test_batched_landing_check_agrees_with_one_pose_per_call(nominal):
     candidate the verdict of unreachable_landing (each pose at its place, one per call) over
     plans whose feet are moved far enough that some poses are out of reach."""
     from phasewalk.model.biped import load_biped
-    from phasewalk.sim.candidates import unreachable_landing, unreachable_landings
+    from phasewalk.sim.candidate_ranking import unreachable_landing, unreachable_landings
 
     problem = load_problem(PROBLEM)
     biped = load_biped(problem.urdf_path())

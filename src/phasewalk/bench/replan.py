@@ -42,31 +42,21 @@ The generated solvers are compiled once into the user's cache (``bench.codegen.c
 from __future__ import annotations
 
 import dataclasses
-import resource
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 
 import casadi as ca
 import numpy as np
 
 from phasewalk.bench.core import Row, Timing, time_call
 from phasewalk.bundled import bundled_problem
-from phasewalk.control import Controller, QPSolution
 from phasewalk.model import Biped, load_biped
 from phasewalk.planner import ReplanSolver, plan, pushed_state
 from phasewalk.planner.automaton import Automaton, classifier
 from phasewalk.problem import Problem, Stance, load_problem
-from phasewalk.sim import simulate
 from phasewalk.sim.prospects import predict
 from phasewalk.sim.reference import StepReference
-from phasewalk.sim.result import SimResult
-from phasewalk.sim.walk import (
-    FIRST_STEPS,
-    Replanner,
-    Solvers,
-    collector_paused,
-    prepared_controller,
-)
+from phasewalk.sim.walk import FIRST_STEPS, Solvers
 from phasewalk.trajectory import NominalTrajectory, algorithm2, complete, generate, regenerate
 from phasewalk.trajectory.algorithm2_solver import Algorithm2
 
@@ -160,242 +150,16 @@ def _replan_samples(problem: Problem, biped: Biped, nominal: NominalTrajectory,
     return out
 
 
-def _adoption_samples(problem: Problem, biped: Biped, nominal: NominalTrajectory,
-                      solvers: Solvers) -> dict[str, list[float]]:
-    """Wall and thread CPU times [s] of the default supervisor's re-plan (``wall``, ``cpu``:
-    candidates, ranking, Algorithm 2 and predictions of the candidates checked, the chosen
-    one's first references) and the number checked (``checked``) per re-plan event, over
-    pushes of step 3 (±y 0.15–0.3 m/s and +x 0.2–0.3 m/s at 30–90 % of the step), each fed
-    as Pinocchio-IK states of the reference, the last with the jump. Events without a re-plan
-    (inside R, and the plan in effect not predicted to fail: ``supervisor.doomed``; nothing
-    adopted, no event) are not samples of those; every judged jump (inside R, the plan in
-    effect predicted, ``Replanner.judges``) is a sample of ``judge`` and ``judge_cpu`` (wall
-    and thread CPU time of its prediction; ``doomed``: 1 where it triggered the re-plan)."""
-    from phasewalk.sim.reference import TickState
-
-    s3 = next(s for s in nominal.plan.steps if s.index == 3)
-    dt = problem.simulation.control_period
-    jumps = [(0.0, m) for m in (0.15, 0.2, 0.25, 0.3)] + [(0.0, -m) for m in (0.2, 0.3)] + \
-        [(m, 0.0) for m in (0.2, 0.3)]
-    out: dict[str, list[float]] = {"wall": [], "cpu": [], "checked": [], "first": [],
-                                   "judge": [], "judge_cpu": [], "doomed": []}
-    for jx, jy in jumps:
-        for phase in (0.3, 0.5, 0.7, 0.9):
-            sup = Replanner(problem, biped, nominal.plan, nominal, solvers=solvers)
-            t_push = s3.t_start + phase * s3.duration
-            for i in range(4):
-                t = t_push + (i - 3) * dt
-                rp, rdp, _ = nominal.step_reference(3, t)
-                q, v = biped.solve_inverse_kinematics(s3.stance, rp, rdp, np.asarray(s3.foot))
-                v = v.copy()
-                if i == 3:
-                    v[0:2] += (jx, jy)
-                c0 = time.thread_time()
-                sup(TickState(t, q, v, 3, s3.stance))
-                cpu = time.thread_time() - c0
-            out["judge"] += [j.wall for j in sup.judges]
-            out["judge_cpu"] += [j.cpu for j in sup.judges]
-            out["doomed"] += [float(j.doomed) for j in sup.judges]
-            if sup.compute_time > 0.0 and (sup._pending is not None or sup.events):
-                out["wall"].append(sup.compute_time)
-                out["cpu"].append(cpu)
-                # the first references' part (a decline: all of it), without the rest
-                pend = sup._pending
-                out["first"].append(sup.compute_time if pend is None
-                                    else pend.record.wall_first)
-                data = [e.data for e in sup.events if e.data and "checked" in e.data]
-                out["checked"].append(data[-1]["checked"] if data else  # 0: none built
-                                      sup.last_data.get("checked", 0.0))
-    return out
-
-
-def _adoption_rows(problem: Problem, biped: Biped, nominal: NominalTrajectory, gen: Solvers,
-                   g: dict[str, list[float]]) -> list[Row]:
-    """The default supervisor's candidates and adoption check (:func:`_adoption_samples`)
-    with Algorithm 2 through the generated chains (``trajectory.chain``; step by step without
-    them), beside the single re-plan ``g`` and the same supervisor with the generated
-    Algorithm 2 step by step, measured in the same run."""
-    from phasewalk.bench.replan_chained import _chained
-
-    chained = _chained(biped)
-    ad = _adoption_samples(problem, biped, nominal, gen)
-    ch = ad if chained is None else _adoption_samples(
-        problem, biped, nominal, Solvers(gen.replan, chained, gen.qp_data))
-    checked = np.asarray(ch["checked"], float)
-    how = "step by step" if chained is None else "through the generated chains"
-    what = (f"{len(ch['wall'])} re-plan events, {np.mean(checked):.1f} candidates "
-            f"checked on average, Algorithm 2 {how}; single re-plan = NLP + plan + "
-            f"Algorithm 2 x {FIRST_STEPS}")
-    rows = [Row(f"detection -> adopted references with candidates and adoption check "
-                f"(default supervisor, generated; {what}), wall", Timing.of(ch["wall"]),
-                "single re-plan, generated, wall", Timing.of(g["first"]),
-                "<= 10 ms (replanning.latency)", 10e-3),
-            Row("detection -> adopted references with candidates and adoption check, "
-                "generated, thread CPU", Timing.of(ch["cpu"]),
-                "single re-plan, generated, thread CPU", Timing.of(g["first_cpu"]),
-                "<= 10 ms (replanning.latency)", 10e-3)]
-    if chained is not None:
-        rows.append(Row("detection -> adopted references with candidates and adoption check, "
-                        "generated chains, thread CPU", Timing.of(ch["cpu"]),
-                        "the same supervisor, Algorithm 2 step by step, thread CPU",
-                        Timing.of(ad["cpu"])))
-    rows.append(Row("detection -> adopted first references (steps k .. k + H + 2, the rest of "
-                    "the horizon after them; a decline: the whole decision), same events, wall",
-                    Timing.of(ch["first"]), "the whole horizon, wall", Timing.of(ch["wall"])))
-    if ch["judge"]:  # the re-planning path's, before any re-plan: not the control tick's
-        judged = (f"{len(ch['judge'])} pushes inside R, {int(sum(ch['doomed']))} of them "
-                  "doomed and re-planned for")
-        rows += [Row(f"judged jump: the plan in effect predicted from the measured state "
-                     f"(one prediction, {judged}; re-planning path, not in the supervisor's "
-                     "per-tick time), wall", Timing.of(ch["judge"]),
-                     "single re-plan, generated, wall", Timing.of(g["first"])),
-                 Row("judged jump, the same predictions, thread CPU",
-                     Timing.of(ch["judge_cpu"]), "single re-plan, generated, thread CPU",
-                     Timing.of(g["first_cpu"]))]
-    return rows
-
-
-class _TimedPolicy:
-    """The controller, timed per tick in wall and thread CPU time: the call the loop makes
-    (``tick_at``, references evaluated in the same native call, or the policy call) plus
-    the load-transfer call before it, as the loop's own ``solve_time`` counts them."""
-
-    def __init__(self, inner: Controller) -> None:
-        self.inner, self.wall, self.cpu = inner, [], []
-        self.qp = inner.qp
-        self._lead = (0.0, 0.0)  # the load-transfer call's (wall, cpu) of this tick
-
-    def load_transfer(self, stance: Stance, since: float) -> None:
-        w0, c0 = time.perf_counter(), time.thread_time()
-        self.inner.load_transfer(stance, since)
-        self._lead = (time.perf_counter() - w0, time.thread_time() - c0)
-
-    def _timed(self, call: Callable[..., object], *args: object) -> object:
-        w0, c0 = time.perf_counter(), time.thread_time()
-        try:
-            return call(*args)
-        finally:
-            self.cpu.append(time.thread_time() - c0 + self._lead[1])
-            self.wall.append(time.perf_counter() - w0 + self._lead[0])
-            self._lead = (0.0, 0.0)
-
-    def __call__(self, *args: np.ndarray) -> QPSolution:
-        return self._timed(self.inner, *args)  # type: ignore[return-value]
-
-    def tick_at(self, *args: object) -> object:
-        return self._timed(self.inner.tick_at, *args)
-
-
-class _ReplayedTick(_TimedPolicy):
-    """The controller as the loop calls it, untimed, and after each tick the walk's first tick
-    call of the same kind again (``tick_at``, or the policy call on the simulator's fallback
-    path: a QP without ``solve_at``, a step without parameters; the same inputs and support
-    scale every time: a fixed computation), timed in wall and thread CPU time with whether the
-    OS switched the thread out involuntarily during it (``preempted``,
-    ``getrusage(RUSAGE_THREAD)``; one entry per tick, as ``cpu`` and ``wall``): what the
-    machine adds to a fixed computation in the same loop. The replay changes nothing the walk
-    sees (every tick sets its own inputs and support scale; the outputs are copies)."""
-
-    def __init__(self, inner: Controller) -> None:
-        super().__init__(inner)
-        self._first: dict[str, tuple[object, ...]] = {}  # by kind: "tick_at", "call"
-        self.preempted: list[bool] = []
-
-    def load_transfer(self, stance: Stance, since: float) -> None:
-        self.inner.load_transfer(stance, since)
-
-    def __call__(self, *args: np.ndarray) -> QPSolution:
-        out = self.inner(*args)
-        self._replay("call", self.inner, args)
-        return out
-
-    def tick_at(self, *args: object) -> object:
-        out = self.inner.tick_at(*args)
-        self._replay("tick_at", self.inner.tick_at, args)
-        return out
-
-    def _replay(self, kind: str, call: Callable[..., object], args: tuple[object, ...]) -> None:
-        """Call ``call`` again, timed, on the first arguments of its ``kind``."""
-        first = self._first.setdefault(
-            kind, tuple(a.copy() if isinstance(a, np.ndarray) else a for a in args))
-        self.inner.load_transfer(first[0], np.inf)  # type: ignore[arg-type]  # the first tick's
-        before = resource.getrusage(resource.RUSAGE_THREAD).ru_nivcsw
-        self._timed(call, *first)
-        self.preempted.append(resource.getrusage(resource.RUSAGE_THREAD).ru_nivcsw != before)
-
-
-def _loop_walk(problem: Problem, biped: Biped, solvers: Solvers, qp_data: object,
-               replay: bool = False) -> tuple[SimResult, Replanner, _TimedPolicy, list[float]]:
-    """The Section 7.3 walk (one re-plan) with ``solvers`` and the controller of
-    ``prepared_controller(..., qp_data)``, each tick's controller and supervisor timed
-    (``replay``: instead of the ticks, the first tick's call replayed after each,
-    :class:`_ReplayedTick`)."""
-    p = plan(problem)
-    nominal = generate(p, biped, problem.trajectory, solver=solvers.algorithm2)
-    sup = Replanner(problem, biped, p, nominal, solvers=solvers)
-    controller = prepared_controller(biped, problem, nominal, qp_data)  # type: ignore[arg-type]
-    policy = (_ReplayedTick if replay else _TimedPolicy)(controller)
-    cpu_sup: list[float] = []
-
-    def supervisor(state: object) -> object:
-        c0, judged = time.thread_time(), len(sup.judges)
-        out = sup(state)  # type: ignore[arg-type]
-        if sup.compute_time == 0.0:  # a tick that computed a re-plan is the re-plan's time
-            # a judged jump's prediction is the re-planning path's too (as in tick_times)
-            judge = sum(j.cpu for j in sup.judges[judged:])
-            cpu_sup.append(max(time.thread_time() - c0 - judge, 0.0))
-        return out
-
-    with collector_paused():  # as run_walk
-        res = simulate(problem, nominal, plan=p, biped=biped, supervisor=supervisor,
-                       controller=policy)
-    return res, sup, policy, cpu_sup
-
-
-def _loop_rows(problem: Problem, biped: Biped, solvers: Solvers) -> list[Row]:
-    """The control tick in the loop: the Section 7.3 walk (one re-plan) with ``solvers`` and
-    the default controller (``prepared_controller``: the one-call generated tick where a C
-    compiler exists), beside the same walk with the generated 24-variable QP data + warm
-    ProxSuite (``solvers.qp_data``), in the same run."""
-    res, sup, policy, cpu_sup = _loop_walk(problem, biped, solvers, None)
-    _, _, before, _ = _loop_walk(problem, biped, solvers, solvers.qp_data)
-    _, _, replayed, _ = _loop_walk(problem, biped, solvers, None, replay=True)
-    slow = np.asarray(replayed.cpu) > 100e-6
-    switched = int(np.sum(slow & np.asarray(replayed.preempted)))  # type: ignore[attr-defined]
-    kind = ("one generated call: references, condensed QP data, Goldfarb-Idnani"
-            if hasattr(policy.inner.qp(Stance.LEFT), "solve_at")
-            else "symbolic condensed QP + ProxSuite (no C compiler)")
-    what = f"{len(res.t)} ticks, {'completed' if res.outcome.completed else 'FAILED'}, " \
-           f"{len(sup.replans)} re-plan"
-    wall, cpu = Timing.of(policy.wall), Timing.of(policy.cpu)
-    old_cpu = Timing.of(before.cpu)
-    target = dict(target="p99 and max <= 200 us", target_s=200e-6, target_p99_s=200e-6,
-                  target_max_s=200e-6)
-    return [
-        Row(f"control tick in the loop, wall time (push walk: {what}; default controller: "
-            f"{kind})", wall, "same ticks, thread CPU time", cpu, **target),
-        Row("control tick in the loop, thread CPU time (same walk)", cpu,
-            "before: generated 24-variable QP data + warm ProxSuite, same walk, thread CPU "
-            f"(p99 {old_cpu.p99 * 1e6:.0f} us, max {(old_cpu.max or 0) * 1e6:.0f} us)",
-            old_cpu, **target),
-        Row("supervisor per tick in the loop (classification, detection, hand-over), wall",
-            Timing.of(sup.tick_times), "same, thread CPU time", Timing.of(cpu_sup), **target),
-        Row("the machine's share: a fixed computation in the same loop (the walk's first tick "
-            "call replayed after every tick, same inputs), thread CPU; "
-            f"{int(np.sum(slow))} replays over 100 us, {switched} of them switched out by the "
-            "OS (involuntary context switch)", Timing.of(replayed.cpu),
-            "control tick in the loop, thread CPU", cpu),
-    ]
-
-
 def suite(quick: bool) -> list[Row]:
     """Time the re-planning NLPs, detection → references and the loop's ticks.
 
     Args:
         quick: Fewer repeats (for CI smoke runs).
     """
+    from phasewalk.bench.replan_adoption import adoption_rows
     from phasewalk.bench.replan_call import nlp_call_rows
     from phasewalk.bench.replan_chained import chained_rows, ipopt_rows
+    from phasewalk.bench.replan_loop import loop_rows
 
     problem = load_problem(bundled_problem(_PROBLEM))
     biped = load_biped(problem.urdf_path())
@@ -468,8 +232,8 @@ def suite(quick: bool) -> list[Row]:
                      "predictions), generated, thread CPU", Timing.of(ga["first_cpu"]),
                      "without the check (2 steps)", Timing.of(g["first_cpu"]))]
         rows += nlp_call_rows(problem, nominal, gen, _events(problem, nominal), rounds)
-        rows += _adoption_rows(problem, biped, nominal, gen, g)
-        rows += _loop_rows(problem, biped, gen)
+        rows += adoption_rows(problem, biped, nominal, gen, g)
+        rows += loop_rows(problem, biped, gen)
         rows += chained_rows(biped, gen, samples, g, ga, r.horizon)
     ip_first = f"detection -> references of the re-planned step and the next, IPOPT ({n} pushes)"
     rows += [Row(ip_first + ", wall", Timing.of(ip["first"]), "", None, "<= 10 ms", 10e-3),

@@ -22,8 +22,8 @@ NLPs' re-plans, and, when judged, the same with their lateral feet re-placed fro
 lateral state (:mod:`phasewalk.planner.recapture`) and the plan in effect's footholds re-timed
 through the disturbed state with lateral capture. All are built (an NLP or Algorithm 1 each);
 those whose pre-impact poses are out of reach are dropped, the rest ranked by the reduced
-model (:func:`~phasewalk.sim.candidates.capture_residual`: how far the measured CoM's PIPM flow
-about their feet ends from the plan's orbit) and checked best first, at most
+model (:func:`~phasewalk.sim.candidate_ranking.capture_residual`: how far the measured CoM's
+PIPM flow about their feet ends from the plan's orbit) and checked best first, at most
 :data:`FULL_CHECKS` of them (Algorithm 2 and two predictions each; those not on the sole
 first over step k only, :mod:`phasewalk.sim.candidate_check`); the first that passes is
 adopted (``strategy = "auto"``: the strategies' own re-plans are all checked first, the best
@@ -63,7 +63,8 @@ from phasewalk.problem import Adoption, LatencyModel, Problem, ReplanStrategy, S
 from phasewalk.sim import candidates as candidate_set
 from phasewalk.sim.adoption import AdoptionRule
 from phasewalk.sim.candidate_check import FULL_CHECKS, CandidateCheck, from_adoption
-from phasewalk.sim.candidates import Candidate, candidates, capture_residual, unreachable_landings
+from phasewalk.sim.candidate_ranking import capture_residual, unreachable_landings
+from phasewalk.sim.candidates import Candidate, candidates
 from phasewalk.sim.prospects import (
     SAMPLE_COUNTS,
     PredictionFunctions,
@@ -333,7 +334,7 @@ class ReplanPath(CandidateCheck):
 
     def _residual(self, cand: Candidate, plan: Plan, step: int, t: float, com: np.ndarray,
                   horizon: int) -> float:
-        """The reduced model's ranking of a candidate (:func:`~phasewalk.sim.candidates.
+        """The reduced model's ranking of a candidate (:func:`~phasewalk.sim.candidate_ranking.
         capture_residual` against the plan in effect; inf if it cannot be evaluated) [m]."""
         try:
             return capture_residual(cand.plan, plan, step, t, com, horizon)
