@@ -22,7 +22,7 @@ import numpy as np
 
 from phasewalk.exceptions import ProblemError
 
-__all__ = ["Layout", "Packer", "entries", "layout_size", "pack", "unpack"]
+__all__ = ["Layout", "Packer", "entries", "layout_names", "layout_size", "pack", "unpack"]
 
 Layout: TypeAlias = tuple[tuple[str, int], ...]
 """Names and sizes of a flat vector's entries, in order."""
@@ -60,7 +60,7 @@ def unpack(layout: Layout, vector: _Vector, start: int = 0) -> dict[str, _Vector
     length = vector.numel() if isinstance(vector, ca.SX | ca.MX | ca.DM) \
         else int(np.shape(vector)[0]) if np.ndim(vector) else 1
     if start < 0 or length < start + size:
-        raise ProblemError(f"vector of layout ({_names(layout)}) length", length,
+        raise ProblemError(f"vector of layout ({layout_names(layout, 4)}) length", length,
                            f"must hold its {size} entries from entry {start} (at least "
                            f"{start + size})")
     named, i = {}, start
@@ -140,6 +140,17 @@ def pack(layout: Layout, values: Mapping[str, Any], what: str) -> np.ndarray:
 _MISSING = object()
 
 
-def _names(layout: Layout) -> str:
+def layout_names(layout: Layout, most: int | None = None) -> str:
+    """A layout's entry names, comma-separated, for messages.
+
+    Args:
+        layout: The layout.
+        most: Name at most this many, then "…"; None: all.
+
+    Returns:
+        The names, e.g. ``"x, y, …"``.
+    """
     names = [n for n, _ in layout]
-    return ", ".join(names[:4] + (["…"] if len(names) > 4 else []))
+    if most is None or len(names) <= most:
+        return ", ".join(names)
+    return ", ".join([*names[:most], "…"])

@@ -136,10 +136,7 @@ class CandidateCheck:
         """
         if cand.on_sole or not (self.staged and self.rule.contact_veto):
             return self._references(cand, nominal, args[0], n_first, adopt), None
-        cand = dataclasses.replace(cand, plan=from_adoption(cand.plan, adopt))
-        step_k = regenerate(nominal, cand.plan, self.biped, from_step=args[0],
-                            solver=self.algorithm2, steps=1, guessed=CHECK_GUESSED)
-        ref = StepReference(step_k, cand.plan)
+        cand, step_k, ref = self._references(cand, nominal, args[0], 1, adopt)
         over_k = predict(self.biped, self.problem.control, cand.plan, ref, *args[:4], 0,
                          args[5], rollout=False, error=False, functions=self.prediction)
         why = self.rule.contact_reason(over_k, keep_refs)

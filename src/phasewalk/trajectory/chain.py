@@ -36,7 +36,7 @@ from phasewalk.exceptions import ProblemError
 from phasewalk.kkt import nlp_certificate
 from phasewalk.model import Biped
 from phasewalk.model.ik import leg_geometry
-from phasewalk.packing import Layout, layout_size, unpack
+from phasewalk.packing import Layout, layout_names, layout_size, unpack
 from phasewalk.problem import Stance, Trajectory
 from phasewalk.trajectory.algorithm2_nlp import (
     EVALUATION,
@@ -299,7 +299,7 @@ class ChainedAlgorithm2(Mapping[Stance, Algorithm2]):
         """
         if tail.shape != (_N_TAIL,):
             raise ProblemError("chain tail inputs", f"shape {tail.shape}",
-                               f"must have {_N_TAIL} entries ({_names(TAIL_INPUTS)})")
+                               f"must have {_N_TAIL} entries ({layout_names(TAIL_INPUTS)})")
         buf = self._inputs.get(n)
         if buf is None:
             buf = self._inputs[n] = np.zeros(n * _N_STEP + _N_TAIL)
@@ -368,10 +368,6 @@ def chained_algorithm2(biped: Biped, lengths: tuple[int, ...] = CHAIN_LENGTHS,
     loaded = {(s, n): lib.load(f"algorithm2_chain_{s.value}_{n}") for s in Stance
               for n in lengths}
     return ChainedAlgorithm2(twins, loaded)
-
-
-def _names(layout: Layout) -> str:
-    return ", ".join(name for name, _ in layout)
 
 
 def _patches(ground: np.ndarray) -> np.ndarray | None:

@@ -122,18 +122,32 @@ def extend(partial: NominalTrajectory, nominal: NominalTrajectory, biped: Biped,
     Raises:
         UnreachableError, TrajectoryError: As :func:`generate`.
     """
-    plan, last = partial.plan, partial.steps[-1]
-    i = next(j for j, s in enumerate(plan.steps) if s.index == last.index) + 1
-    end = len(plan.steps) if steps is None else min(steps, len(plan.steps))
+    i = _next_step(partial)
+    end = len(partial.plan.steps) if steps is None else min(steps, len(partial.plan.steps))
     if i >= end:
         return partial
     ground = nominal.ground if len(nominal.ground) else _ground(nominal.plan)
+    return _carried_on(partial, i, biped, solver, touchdown, stop=end,
+                       guesses=_guesses(nominal), ground=ground,
+                       guess_velocities=max(guessed - i, 0),
+                       guess_multipliers=_multipliers(nominal))
+
+
+def _next_step(partial: NominalTrajectory) -> int:
+    """Position in ``partial``'s plan of the first step it has no record of."""
+    last = partial.steps[-1].index
+    return next(j for j, s in enumerate(partial.plan.steps) if s.index == last) + 1
+
+
+def _carried_on(partial: NominalTrajectory, i: int, biped: Biped, solver: SolverChoice,
+                touchdown: Touchdown, **named: Any) -> NominalTrajectory:
+    """``partial`` with Algorithm 2 run on from its plan's step at position ``i``, started from
+    its last record's post-impact velocities (what :func:`extend` and :func:`complete` share;
+    ``named``: ``nominal._run``'s keywords, e.g. ``stop``, ``guesses``)."""
+    plan, last = partial.plan, partial.steps[-1]
     rest = _steps(solver, plan, biped, partial.settings, partial.com_offset, i,
                   np.array(plan.steps[i - 1].foot), last.post_swing_velocity.copy(),
-                  np.zeros(3), last.post_trunk_rate.copy(), touchdown, stop=end,
-                  guesses=_guesses(nominal), ground=ground,
-                  guess_velocities=max(guessed - i, 0),
-                  guess_multipliers=_multipliers(nominal))
+                  np.zeros(3), last.post_trunk_rate.copy(), touchdown, **named)
     return NominalTrajectory(plan, partial.steps + tuple(rest), partial.settings,
                              partial.com_offset, partial.ground)
 
@@ -176,12 +190,7 @@ def complete(nominal: NominalTrajectory, biped: Biped, *, touchdown: Touchdown =
     """
     if nominal.complete:
         return nominal
-    plan, last = nominal.plan, nominal.steps[-1]
-    i = next(j for j, s in enumerate(plan.steps) if s.index == last.index) + 1
-    rest = _steps(solver, plan, biped, nominal.settings, nominal.com_offset, i,
-                  np.array(plan.steps[i - 1].foot), last.post_swing_velocity.copy(),
-                  np.zeros(3), last.post_trunk_rate.copy(), touchdown,
-                  guesses=None if previous is None else _guesses(previous),
-                  ground=nominal.ground if len(nominal.ground) else None, guess_velocities=0)
-    return NominalTrajectory(plan, nominal.steps + tuple(rest), nominal.settings,
-                             nominal.com_offset, nominal.ground)
+    return _carried_on(nominal, _next_step(nominal), biped, solver, touchdown,
+                       guesses=None if previous is None else _guesses(previous),
+                       ground=nominal.ground if len(nominal.ground) else None,
+                       guess_velocities=0)
