@@ -32,7 +32,7 @@ from phasewalk.model.biped import Biped
 from phasewalk.planner.keyframes import Plan
 from phasewalk.problem import Problem, ReplanStrategy, Stance
 from phasewalk.sim.adoption import AdoptionRule
-from phasewalk.sim.candidates import Candidate
+from phasewalk.sim.candidates import Candidate, CandidateKind
 from phasewalk.sim.prospects import PredictionFunctions, Prospect, predict
 from phasewalk.sim.reference import StepReference, TickState
 from phasewalk.sim.result import Event, EventKind
@@ -177,8 +177,9 @@ class CandidateCheck:
                          functions=fns)
         best: tuple[Candidate, Prospect] | None = None
         reasons, rule, tried, new = [], self.rule, 0, keep
-        stages = ([[c for _, _, c in ranked if c.horizon and "capture" not in c.name],
-                   [c for _, _, c in ranked if not c.horizon or "capture" in c.name]]
+        own = CandidateKind.NLP  # the strategies' own re-plans
+        stages = ([[c for _, _, c in ranked if c.kind is own],
+                   [c for _, _, c in ranked if c.kind is not own]]
                   if self.problem.replanning.strategy is ReplanStrategy.AUTO
                   else [[], [c for _, _, c in ranked]])
         for exhaustive, stage in zip((True, False), stages, strict=True):

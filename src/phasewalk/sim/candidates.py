@@ -36,6 +36,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
+from enum import Enum
 
 import numpy as np
 
@@ -49,7 +50,7 @@ from phasewalk.sim.sagittal_candidates import apex_candidates, flowed_candidates
 
 __all__ = ["COP_FRACTION", "FLOWED_HEEL_FRACTIONS", "MIN_SWING_LEFT", "RISER_MARGIN",
            "SAGITTAL_COP_FRACTION", "SAGITTAL_DOMINANCE", "SWITCH_FRACTIONS", "WIDTH_CAPS",
-           "Candidate", "candidates", "point_foot_candidates"]
+           "Candidate", "CandidateKind", "candidates", "point_foot_candidates"]
 
 WIDTH_CAPS = (0.5, 0.4, 0.3)
 """Largest step widths the lateral-capture candidates place with [m] (capped by
@@ -91,6 +92,27 @@ RISER_MARGIN = 0.02
 """How far the sole of a moved foot keeps from a terrain riser, beyond half its length [m]."""
 
 
+class CandidateKind(Enum):
+    """What a candidate re-designs (the module docstring's list; a candidate planned about a
+    pivot moved on the sole keeps the kind it was built as about the ankle)."""
+
+    NLP = "nlp"
+    """A configured NLP's re-plan, its lateral feet by Algorithm 1's synchronization (with
+    ``strategy = "auto"`` the strategies' own re-plans, checked first)."""
+    NLP_LATERAL_CAPTURE = "nlp + lateral capture"
+    """The same NLP from the sagittal part of the state, its lateral feet re-placed."""
+    RETIMED = "footholds kept, switches re-timed + lateral capture"
+    """The plan in effect's footholds and keyframes, its switching instants re-timed."""
+    QUICKER_STEP = "quicker step + lateral capture"
+    """Foot k+1 moved to land sooner (:data:`SWITCH_FRACTIONS`)."""
+    APEX_SCALED = "apex velocity scaled"
+    """Step k+1's apex velocity scaled (:func:`~phasewalk.sim.sagittal_candidates.
+    apex_candidates`)."""
+    FLOWED = "flowed to the switch"
+    """Step k flowed to the switch on the heel (:func:`~phasewalk.sim.sagittal_candidates.
+    flowed_candidates`)."""
+
+
 @dataclass(frozen=True, slots=True)
 class Candidate:
     """One candidate re-plan.
@@ -101,6 +123,7 @@ class Candidate:
         cost: The re-planning NLP's optimal cost (0 without the NLP) [-].
         strategy: The NLP's strategy (the problem's for the candidate without NLP).
         horizon: The NLP's H (0 without the NLP).
+        kind: What it re-designs.
         on_sole: Planned about step k's pivot moved on the sole (``StepPlan.cop``).
         sagittal: One of the sagittal sole candidates (toe or heel; the adoption rule's
             ``sagittal_score_ratio`` applies).
@@ -111,6 +134,7 @@ class Candidate:
     cost: float
     strategy: ReplanStrategy
     horizon: int
+    kind: CandidateKind
     on_sole: bool = False
     sagittal: bool = False
 
@@ -159,7 +183,8 @@ def _sagittal(plan: Plan, planner: Planner, replanning: Replanning, t: float,
     if moved is not None:
         for name, new in apex_candidates(plan, *moved, planner, replanning, t, start, step,
                                          swing_foot, errors, WIDTH_CAPS, lateral):
-            yield Candidate(name, new, 0.0, replanning.strategy, 0, on_sole=True)
+            yield Candidate(name, new, 0.0, replanning.strategy, 0, CandidateKind.APEX_SCALED,
+                            on_sole=True)
     heel_moved = sagittal_pivot(plan, step, t, start, 0.0, sagittal_reach[1])
     if heel_moved is not None:  # a backward push: step k flowed to the switch
         u_heel = heel_moved[1][0]
@@ -168,7 +193,7 @@ def _sagittal(plan: Plan, planner: Planner, replanning: Replanning, t: float,
                                                t, start, step, swing_foot, errors, WIDTH_CAPS,
                                                lateral, sagittal_reach[1], MIN_SWING_LEFT):
                 yield Candidate(name, new, 0.0, ReplanStrategy.SWITCHING_INSTANT, 0,
-                                on_sole=True)
+                                CandidateKind.FLOWED, on_sole=True)
 
 
 def _sagittal_push(plan: Plan, step: int, t: float, start: Sequence[float]) -> bool:
@@ -244,7 +269,7 @@ def point_foot_candidates(solvers: Mapping[tuple[ReplanStrategy, int], ReplanSol
         except PhasewalkError as e:
             errors.append(f"{name}: {e}" if judged else str(e))
         else:
-            yield Candidate(name, result.plan, result.cost, strategy, h)
+            yield Candidate(name, result.plan, result.cost, strategy, h, CandidateKind.NLP)
     if not judged:
         return
     for (strategy, h), solver in solvers.items():
@@ -257,7 +282,8 @@ def point_foot_candidates(solvers: Mapping[tuple[ReplanStrategy, int], ReplanSol
             errors.append(f"{name}: {e}")
         else:
             for cap, new in plans:
-                yield Candidate(f"{name} (widths ≤ {cap:.2f} m)", new, cost, strategy, h)
+                yield Candidate(f"{name} (widths ≤ {cap:.2f} m)", new, cost, strategy, h,
+                                CandidateKind.NLP_LATERAL_CAPTURE)
     name = "footholds kept, switches re-timed + lateral capture"
     try:
         plans, cost = capture_replan(plan, planner, replanning, t, start, step,
@@ -266,7 +292,8 @@ def point_foot_candidates(solvers: Mapping[tuple[ReplanStrategy, int], ReplanSol
         errors.append(f"{name}: {e}")
     else:
         for cap, new in plans:
-            yield Candidate(f"{name} (widths ≤ {cap:.2f} m)", new, cost, replanning.strategy, 0)
+            yield Candidate(f"{name} (widths ≤ {cap:.2f} m)", new, cost, replanning.strategy, 0,
+                            CandidateKind.RETIMED)
     cur = next((s for s in plan.steps if s.index == step), None)
     if cur is None:
         return
@@ -292,4 +319,4 @@ def point_foot_candidates(solvers: Mapping[tuple[ReplanStrategy, int], ReplanSol
                          f"foot {step + 1} landing in {1e3 * landing:.0f} ms (asked "
                          f"{1e3 * left:.0f} ms) + lateral capture")
                 yield Candidate(f"{named} (widths ≤ {cap:.2f} m)", new, cost,
-                                ReplanStrategy.SWITCHING_INSTANT, 0)
+                                ReplanStrategy.SWITCHING_INSTANT, 0, CandidateKind.QUICKER_STEP)
