@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping
+from typing import NamedTuple
 
 import numpy as np
 
@@ -40,7 +41,8 @@ from phasewalk.trajectory import NominalTrajectory, extend, regenerate
 from phasewalk.trajectory.algorithm2_solver import Algorithm2
 from phasewalk.trajectory.chain import ChainedAlgorithm2
 
-__all__ = ["CHECK_GUESSED", "FULL_CHECKS", "CandidateCheck", "from_adoption"]
+__all__ = ["CHECK_GUESSED", "FULL_CHECKS", "CandidateCheck", "PredictionStart",
+           "from_adoption"]
 
 FULL_CHECKS = 3
 """Candidates (the reduced model's best first) taken through Algorithm 2 and the full-order
@@ -63,6 +65,32 @@ force near zero, 7115 against 6983 mm outside the sole)."""
 Checked = tuple[Candidate, NominalTrajectory, StepReference]
 """A checked candidate (from its adoption instant), its references over the check's steps and
 their ``StepReference``."""
+
+
+class PredictionStart(NamedTuple):
+    """Where the check's predictions start (:func:`~phasewalk.sim.prospects.predict`'s
+    arguments after the plan and its references, in its order).
+
+    Attributes:
+        step: Current step index k.
+        t: Time of the measured state [s].
+        q: The measured configuration.
+        v: The measured velocity.
+        horizon: Steps after k predicted.
+        com_offset: δ of the hip references [m] (3).
+    """
+
+    step: int
+    t: float
+    q: np.ndarray
+    v: np.ndarray
+    horizon: int
+    com_offset: np.ndarray
+
+
+Staged = tuple[Candidate, Prospect, Checked, Prospect]
+"""The best candidate of an exhaustive stage so far: the candidate, its prospect, its checked
+references (:data:`Checked`) and its references' prospect alone."""
 
 
 class CandidateCheck:
@@ -110,7 +138,7 @@ class CandidateCheck:
         return cand, first, StepReference(first, cand.plan)
 
     def _staged(self, cand: Candidate, nominal: NominalTrajectory, n_first: int, adopt: float,
-                args: tuple, keep_refs: Prospect
+                args: PredictionStart, keep_refs: Prospect
                 ) -> tuple[Checked | None, str | None]:
         """A candidate's references over the first ``n_first`` steps (:meth:`_references`),
         or, for a candidate not planned on the sole, the contact veto's reason when its
@@ -128,17 +156,18 @@ class CandidateCheck:
             nominal: The nominal outputs in effect.
             n_first: Steps regenerated for the check.
             adopt: When the re-plan takes effect [s].
-            args: The predictions' (step, t, q, v, horizon, com_offset).
+            args: Where the predictions start.
             keep_refs: The plan in effect's references alone (the veto's comparison).
 
         Raises:
             PhasewalkError: If Algorithm 2 fails on a step it solves.
         """
         if cand.on_sole or not (self.staged and self.rule.contact_veto):
-            return self._references(cand, nominal, args[0], n_first, adopt), None
-        cand, step_k, ref = self._references(cand, nominal, args[0], 1, adopt)
-        over_k = predict(self.biped, self.problem.control, cand.plan, ref, *args[:4], 0,
-                         args[5], rollout=False, error=False, functions=self.prediction)
+            return self._references(cand, nominal, args.step, n_first, adopt), None
+        cand, step_k, ref = self._references(cand, nominal, args.step, 1, adopt)
+        over_k = predict(self.biped, self.problem.control, cand.plan, ref,
+                         *args._replace(horizon=0), rollout=False, error=False,
+                         functions=self.prediction)
         why = self.rule.contact_reason(over_k, keep_refs)
         if why is not None:
             return None, why
@@ -167,7 +196,8 @@ class CandidateCheck:
         predicted margin, Section 4.2); the lateral-capture candidates follow as above. A
         declined re-plan is an event with both predictions; an adopted one's numbers go into
         its event."""
-        args = (state.step, state.t, state.q, state.v, horizon + 2, nominal.com_offset)
+        args = PredictionStart(state.step, state.t, state.q, state.v, horizon + 2,
+                               nominal.com_offset)
         ctl, old_ref = self.problem.control, StepReference(nominal, plan)
         fns = self.prediction
         judged, self.judged = self.judged, None
@@ -183,7 +213,7 @@ class CandidateCheck:
                   if self.problem.replanning.strategy is ReplanStrategy.AUTO
                   else [[], [c for _, _, c in ranked]])
         for exhaustive, stage in zip((True, False), stages, strict=True):
-            stage_best: tuple[Candidate, Prospect, tuple, Prospect] | None = None
+            stage_best: Staged | None = None
             for n, cand in enumerate(stage):
                 if not exhaustive and n >= FULL_CHECKS:
                     reasons.append(f"not checked: {', '.join(c.name for c in stage[n:])}")

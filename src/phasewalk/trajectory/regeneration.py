@@ -119,6 +119,11 @@ def extend(partial: NominalTrajectory, nominal: NominalTrajectory, biped: Biped,
         steps: How many of the new plan's steps the result has; None: all.
         guessed: As :func:`regenerate` (the partial regeneration's).
 
+    Returns:
+        ``partial`` with Algorithm 2's records of the new plan's steps after its last one, up
+        to the first ``steps`` (the plan, settings, ``com_offset`` and ground of
+        ``partial``); ``partial`` itself when it already has them.
+
     Raises:
         UnreachableError, TrajectoryError: As :func:`generate`.
     """
