@@ -159,7 +159,7 @@ def test_the_staged_check_makes_the_eager_decision(case, jump, phase, cop_veto) 
         assert mine == {k: v for k, v in f.data.items() if not k.endswith("_new")}
         if "best " in e.text:  # a candidate passed the vetoes: its numbers are the same
             assert e.data == f.data
-    a, b = staged._pending, eager._pending
+    a, b = staged.pending, eager.pending
     if phase == 0.9:
         assert a is None and b is None
         assert staged.events and "declined" in staged.events[-1].text
@@ -242,7 +242,7 @@ def test_the_check_takes_the_supervisors_prediction_of_the_plan_in_effect(case, 
     calls.clear()
     own = _pushed(case, (0.0, 0.15), 0.3)
     assert calls == [True, False]
-    a, b = reused._pending, own._pending
+    a, b = reused.pending, own.pending
     assert a is not None and b is not None and a.record.plan == b.record.plan
     wall = r"wall time [0-9.]+ ms to steps [0-9-]+, [0-9.]+ ms for the rest"
     assert re.sub(wall, "", a.first.text) == re.sub(wall, "", b.first.text)

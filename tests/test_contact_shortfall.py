@@ -20,7 +20,8 @@ from phasewalk.model.ik import leg_geometry
 from phasewalk.problem import Stance, load_problem
 from phasewalk.sim.adoption import AdoptionRule
 from phasewalk.sim.contact_demand import contact_ratio, contact_shortfall, lands_within_reach
-from phasewalk.sim.prospects import Prospect, _wrench_function
+from phasewalk.sim.prediction_functions import wrench_function
+from phasewalk.sim.prospects import Prospect
 
 PROBLEM = Path(__file__).resolve().parents[1] / "problems" / "push_recovery.toml"
 G = 9.81
@@ -144,7 +145,7 @@ def test_a_landing_with_drift_beyond_the_legs_length_is_out_of_reach():
     stance_ankle = np.array([0.0, -swing[1], swing[2] + 0.25])  # a bent stance leg
     p = np.r_[hip, np.zeros(3), swing]
     zero = np.zeros(9)
-    fn = _wrench_function(biped, stance, 1)
+    fn = wrench_function(biped, stance, 1)
     assert np.all(np.isfinite(np.asarray(fn(p[:, None], zero[:, None], zero[:, None],
                                             stance_ankle))))
     assert lands_within_reach(fn, p, zero, zero, stance_ankle, 0.005)

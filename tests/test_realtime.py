@@ -130,7 +130,7 @@ def test_prospects_inverse_dynamics_match_the_torque_qp(case) -> None:
 
     from phasewalk.control import Controller
     from phasewalk.problem import ContactModel
-    from phasewalk.sim.prospects import _wrench_function
+    from phasewalk.sim.prediction_functions import wrench_function
 
     problem, biped, _, nom = case
     control = dataclasses.replace(problem.control, contact_model=ContactModel.ASSUMED)
@@ -140,7 +140,7 @@ def test_prospects_inverse_dynamics_match_the_torque_qp(case) -> None:
         p, dp, ddp = nom.step_reference(rec.index, t)
         q, v = biped.solve_inverse_kinematics(rec.stance, p, dp, rec.stance_ankle)
         sol = qp(rec.stance, q, v, p, dp, ddp)
-        out = np.asarray(_wrench_function(biped, rec.stance, 1)(p, dp, ddp, rec.stance_ankle))
+        out = np.asarray(wrench_function(biped, rec.stance, 1)(p, dp, ddp, rec.stance_ankle))
         np.testing.assert_allclose(out[0:12, 0], q, atol=1e-9)
         np.testing.assert_allclose(out[24:30, 0], sol.tau, atol=1e-4)
         np.testing.assert_allclose(out[30:33, 0], sol.tau_ankle, atol=1e-4)
@@ -224,8 +224,7 @@ def test_sole_ankle_x_is_the_swing_curve_at_the_sole_phases() -> None:
     the swing Bézier curve evaluated at each of ``SOLE_PHASES`` (1e-12 m)."""
     from phasewalk.trajectory.algorithm2_nlp import SOLE_PHASES
     from phasewalk.trajectory.bezier_polynomials import bezier
-    from phasewalk.trajectory.curves import swing_control_points
-    from phasewalk.trajectory.curves import CLEARANCE_WINDOW
+    from phasewalk.trajectory.curves import CLEARANCE_WINDOW, swing_control_points
     from phasewalk.trajectory.sole import SoleGround
 
     ground = np.array([[0.0, 0.0], [0.3, 0.1], [0.6, 0.05], [0.9, 0.14]])

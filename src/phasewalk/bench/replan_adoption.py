@@ -60,11 +60,11 @@ def _adoption_samples(problem: Problem, biped: Biped, nominal: NominalTrajectory
             out["judge"] += [j.wall for j in sup.judges]
             out["judge_cpu"] += [j.cpu for j in sup.judges]
             out["doomed"] += [float(j.doomed) for j in sup.judges]
-            if sup.compute_time > 0.0 and (sup._pending is not None or sup.events):
+            if sup.compute_time > 0.0 and (sup.pending is not None or sup.events):
                 out["wall"].append(sup.compute_time)
                 out["cpu"].append(cpu)
                 # the first references' part (a decline: all of it), without the rest
-                pend = sup._pending
+                pend = sup.pending
                 out["first"].append(sup.compute_time if pend is None
                                     else pend.record.wall_first)
                 data = [e.data for e in sup.events if e.data and "checked" in e.data]
@@ -79,9 +79,9 @@ def adoption_rows(problem: Problem, biped: Biped, nominal: NominalTrajectory, ge
     with Algorithm 2 through the generated chains (``trajectory.chain``; step by step without
     them), beside the single re-plan ``g`` and the same supervisor with the generated
     Algorithm 2 step by step, measured in the same run."""
-    from phasewalk.bench.replan_chained import _chained
+    from phasewalk.bench.replan_chained import generated_chains
 
-    chained = _chained(biped)
+    chained = generated_chains(biped)
     ad = _adoption_samples(problem, biped, nominal, gen)
     ch = ad if chained is None else _adoption_samples(
         problem, biped, nominal, Solvers(gen.replan, chained, gen.qp_data))

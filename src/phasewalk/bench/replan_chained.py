@@ -16,7 +16,7 @@ from phasewalk.trajectory.chain import ChainedAlgorithm2, chained_algorithm2
 from phasewalk.trajectory.chain_ipopt import ipopt_chained
 from phasewalk.trajectory.solver_options import replan_ipopt_options
 
-__all__ = ["chained_rows", "ipopt_rows"]
+__all__ = ["chained_rows", "generated_chains", "ipopt_rows"]
 
 _LOG = logging.getLogger(__name__)
 Samples = Callable[..., dict[str, list[float]]]
@@ -29,7 +29,7 @@ def _total(d: dict[str, list[float]], cpu: str = "") -> Timing:
     return Timing.of([a + b for a, b in zip(d["first" + cpu], d["rest" + cpu], strict=True)])
 
 
-def _chained(biped: Biped) -> ChainedAlgorithm2 | None:
+def generated_chains(biped: Biped) -> ChainedAlgorithm2 | None:
     """The generated Algorithm 2 chains (None, logged, without a C compiler)."""
     from phasewalk.codegen import compiled_or_fallback
 
@@ -52,7 +52,7 @@ def chained_rows(biped: Biped, gen: Solvers, samples: Samples, g: dict[str, list
                  ga: dict[str, list[float]], horizon: int) -> list[Row]:
     """The generated chains' rows beside the generated step-by-step samples ``g`` (and
     ``ga`` with the adoption check) of the same run."""
-    chained = _chained(biped)
+    chained = generated_chains(biped)
     if chained is None:
         return []
     both = "median <= 2 ms, p99 <= 5 ms"

@@ -16,7 +16,7 @@ from phasewalk.model import Biped
 from phasewalk.model.layout import ACTUATED
 from phasewalk.problem import Stance
 
-__all__ = ["PredictionFunctions", "generated_samples", "prediction_sample"]
+__all__ = ["PredictionFunctions", "generated_samples", "prediction_sample", "wrench_function"]
 
 
 def prediction_sample(biped: Biped, stance: Stance) -> ca.Function:
@@ -73,7 +73,7 @@ class PredictionFunctions:
     def __call__(self, stance: Stance, n: int) -> ca.Function:
         """The map of the stance's sample Function over n samples (the stance ankle shared)."""
         if self.samples is None:  # the symbolic maps, kept on the robot
-            return _wrench_function(self.biped, stance, n)
+            return wrench_function(self.biped, stance, n)
         key = (stance, n)
         if key not in self._maps:
             one = self.samples[stance]
@@ -106,7 +106,7 @@ class PredictionFunctions:
         return res.reshape(fn.size_out(0), order="F")
 
 
-def _wrench_function(biped: Biped, stance: Stance, n: int) -> ca.Function:
+def wrench_function(biped: Biped, stance: Stance, n: int) -> ca.Function:
     """:func:`prediction_sample` mapped over n samples, built once per robot (on it)."""
     return cast(ca.Function, biped.cached(
         f"prospect_{stance.value}_{n}",

@@ -46,9 +46,9 @@ from phasewalk.problem import Control, Stance
 from phasewalk.sim.contact_demand import contact_ratio, contact_shortfall, lands_within_reach
 from phasewalk.sim.prediction_functions import (
     PredictionFunctions,
-    _wrench_function,
     generated_samples,
     prediction_sample,
+    wrench_function,
 )
 
 __all__ = ["COP_SCALE", "FRICTION_SCALE", "JOINT_SCALE", "SAMPLE_COUNTS", "TORQUE_SCALE",
@@ -284,7 +284,7 @@ def predict(biped: Biped, control: Control, plan: Plan, reference: Reference, st
 
     def fn1(stance: Stance) -> Callable[..., np.ndarray]:
         if functions is None:
-            return _wrench_function(biped, stance, 1)
+            return wrench_function(biped, stance, 1)
         return lambda *a: functions.evaluate(stance, *a)  # the one-sample map, buffered
     # without the sole's law the roll-out is the plain flow: carried from step to step here
     # (what _rollout computes from t for every step again)
@@ -315,8 +315,8 @@ def predict(biped: Biped, control: Control, plan: Plan, reference: Reference, st
             hp, hdp, hddp = _rollout(plan, step, t, com, ts, s.index, cop_reach)
             p[0:3], dp[0:3], ddp[0:3] = hp - delta[:, None], hdp, hddp
         if functions is None:
-            out = np.asarray(_wrench_function(biped, s.stance, n)(p, dp, ddp,
-                                                                  np.asarray(s.foot)))
+            out = np.asarray(wrench_function(biped, s.stance, n)(p, dp, ddp,
+                                                                 np.asarray(s.foot)))
         else:
             out = functions.evaluate(s.stance, p, dp, ddp, np.asarray(s.foot, float))
         if trace is not None:

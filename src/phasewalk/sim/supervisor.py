@@ -187,6 +187,12 @@ class Replanner:
         return self._path.last_data
 
     @property
+    def pending(self) -> Pending | None:
+        """The adopted re-plan whose references are not yet handed over (its record, e.g.
+        ``wall_first``), or None."""
+        return self._pending
+
+    @property
     def _solvers(self) -> dict[tuple[ReplanStrategy, int], ReplanSolver]:
         """The re-planning NLPs per (strategy, H) (empty when re-planning is off)."""
         return self._path.solvers
