@@ -19,7 +19,7 @@ Rows, each measured beside its baseline in the same run:
   supervisor with Algorithm 2 step by step (measured in the same run); and on the same pushes
   the judged jumps' one prediction of the plan in effect (those R still admits:
   ``Replanner.judges``, on the re-planning path, not in the supervisor's per-tick time) beside
-  the single re-plan;
+  the single re-plan (:mod:`phasewalk.bench.replan_adoption`);
 * the same detection → references through the generated chains (one generated call for the
   re-planned step and the next, :mod:`phasewalk.trajectory.chain`) and IPOPT over compiled
   callbacks (:mod:`phasewalk.codegen_ipopt`, with the re-plan options, and chained), beside the
@@ -34,7 +34,8 @@ Rows, each measured beside its baseline in the same run:
   beside them the machine's share: the walk's first tick call replayed after every tick of a
   third run of the walk (a fixed computation in the same loop), with how many of its slow
   samples the OS switched the thread out during (on this virtual machine an involuntary switch,
-  an interrupt or the hypervisor can put 100–200 µs into a sample's thread CPU time too).
+  an interrupt or the hypervisor can put 100–200 µs into a sample's thread CPU time too)
+  (:mod:`phasewalk.bench.replan_loop`).
 
 The generated solvers are compiled once into the user's cache (``bench.codegen.cached_library``).
 """
