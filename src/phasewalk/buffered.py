@@ -117,15 +117,7 @@ def call_once(fn: Any, x: np.ndarray) -> np.ndarray:
         return np.asarray(fn(x)).ravel()
     arg = np.ascontiguousarray(x, dtype=float)
     res = np.empty(fn.nnz_out(0))
-    buf, evaluate = fn.buffer()
-    buf.set_arg(0, memoryview(arg))
-    buf.set_res(0, memoryview(res))
-    evaluate()
-    ret = buf.ret()
-    del buf, evaluate  # release the work memory now
-    if ret != 0:
-        raise RuntimeError(f"Error in Function::call for '{fn.name()}': evaluation failed "
-                           f"(return {ret})")
+    _evaluate_once(fn, [arg], [res])
     return res
 
 
@@ -156,6 +148,18 @@ def call_named_once(fn: ca.Function, named: dict[str, np.ndarray]) -> dict[str, 
         if not fn.sparsity_out(i).is_dense():
             raise ValueError(f"{fn.name()}: output {name} is not dense")
         res.append(np.empty(fn.nnz_out(i)))
+    _evaluate_once(fn, args, res)
+    return dict(zip(fn.name_out(), res, strict=True))
+
+
+def _evaluate_once(fn: ca.Function, args: list[np.ndarray], res: list[np.ndarray]) -> None:
+    """Evaluate ``fn`` once through a buffer made for this call, reading ``args`` and writing
+    ``res`` in place (contiguous float arrays of each input's and output's nonzeros); the
+    buffer and its work memory are released before returning.
+
+    Raises:
+        RuntimeError: The evaluation failed (as the plain call).
+    """
     buf, evaluate = fn.buffer()
     for i, a in enumerate(args):
         buf.set_arg(i, memoryview(a))
@@ -167,4 +171,3 @@ def call_named_once(fn: ca.Function, named: dict[str, np.ndarray]) -> dict[str, 
     if ret != 0:
         raise RuntimeError(f"Error in Function::call for '{fn.name()}': evaluation failed "
                            f"(return {ret})")
-    return dict(zip(fn.name_out(), res, strict=True))
