@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from phasewalk.buffered import BufferedFunction, call_named_once
+from phasewalk.exceptions import ProblemError
 
 
 def _function() -> ca.Function:
@@ -59,7 +60,8 @@ def test_shaped_outputs_have_the_plain_call_names_and_shapes() -> None:
 
 def test_a_one_call_buffer_by_name_equals_the_plain_call() -> None:
     """call_named_once: named and defaulted inputs give the plain call's outputs by name
-    (bit for bit); a wrong-sized input raises ValueError naming it."""
+    (bit for bit); a wrong-sized input raises ValueError naming it; a name that is no
+    input of the Function is a ProblemError naming it and the inputs."""
     f, rng = _function(), np.random.default_rng(1)
     a, b = rng.normal(size=(2, 3)), rng.normal(size=3)
     got = call_named_once(f, {"a": a, "b": b})
@@ -69,3 +71,5 @@ def test_a_one_call_buffer_by_name_equals_the_plain_call() -> None:
     assert np.array_equal(default["y"], np.asarray(f(a, np.full(3, 2.0))[0]).ravel())
     with pytest.raises(ValueError, match="input b has 2 entries, needs 3"):
         call_named_once(f, {"a": a, "b": b[:2]})
+    with pytest.raises(ProblemError, match="'lam_x0'.*must be among a, b"):
+        call_named_once(f, {"a": a, "lam_x0": b})  # a misspelt name is refused, not ignored

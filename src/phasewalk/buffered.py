@@ -22,6 +22,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from phasewalk.exceptions import ProblemError
+
 __all__ = ["BufferedFunction", "call_named_once", "call_once"]
 
 
@@ -129,9 +131,15 @@ def call_named_once(fn: ca.Function, named: dict[str, np.ndarray]) -> dict[str, 
     inputs and six outputs). The same values as the plain call.
 
     Raises:
+        ProblemError: A name in ``named`` is not an input of ``fn`` (the plain call refuses it
+            too; ignored, a misspelt warm start would silently start cold).
         ValueError: An input or output of ``fn`` is not dense, or an array has the wrong size.
         RuntimeError: The evaluation failed (as the plain call).
     """
+    unknown = sorted(set(named) - set(fn.name_in()))
+    if unknown:
+        raise ProblemError(f"{fn.name()} inputs", unknown,
+                           f"must be among {', '.join(fn.name_in())}")
     args = []
     for i, name in enumerate(fn.name_in()):
         if not fn.sparsity_in(i).is_dense():

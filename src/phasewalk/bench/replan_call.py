@@ -26,7 +26,8 @@ def nlp_call_rows(problem: Problem, nominal: NominalTrajectory, gen: Solvers,
     """Thread CPU time of one cold re-plan (``ReplanSolver.solve``: parameters, the generated
     NLP, its KKT certificate, Algorithm 1 and the plan) from each event's state (t, CoM state;
     the swing foot of the nominal reference), the buffered and the DM call alternating per
-    event after one untimed round of each. Infeasible events are not samples (for both)."""
+    event after one untimed round of each. An event a solver finds infeasible is not a sample
+    of that solver (both solvers refuse the same events: the same NLP, the same values)."""
     r, g = problem.replanning, problem.planner.gravity
     solvers = {"buffered": ReplanSolver(r.horizon, r.strategy, g, gen.replan),
                "dm": ReplanSolver(r.horizon, r.strategy, g, gen.replan, buffered=False)}

@@ -171,7 +171,7 @@ def subset_first_function(subset: tuple[ca.Function, int], a2: Algorithm2,
     slacks only choose which rows are tried, and the point is accepted only by the full NLP's
     certificate (a row wrongly dropped costs a second subset solve or the full one, never a
     different answer), and on the bench's 16 pushes the rows active at the solutions were
-    always among the 5 of least slack (:data:`LEAST_SLACK_ROWS`). The point is
+    always among the 5 of least slack (:data:`LEAST_SLACK_ROWS` = 6 keeps one spare). The point is
     accepted when it passes the full NLP's KKT certificate (the tolerances of
     ``Algorithm2.solve``); when it fails, the same subset solve once more from that point
     (with the rows of least slack there: a dropped row it violates comes first), accepted
