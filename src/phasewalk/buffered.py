@@ -24,7 +24,7 @@ import numpy as np
 
 from phasewalk.exceptions import ProblemError
 
-__all__ = ["BufferedFunction", "call_named_once", "call_once"]
+__all__ = ["BufferedFunction", "call_named_once", "call_once", "evaluate_once"]
 
 
 class BufferedFunction:
@@ -119,7 +119,7 @@ def call_once(fn: Any, x: np.ndarray) -> np.ndarray:
         return np.asarray(fn(x)).ravel()
     arg = np.ascontiguousarray(x, dtype=float)
     res = np.empty(fn.nnz_out(0))
-    _evaluate_once(fn, [arg], [res])
+    evaluate_once(fn, [arg], [res])
     return res
 
 
@@ -156,11 +156,11 @@ def call_named_once(fn: ca.Function, named: dict[str, np.ndarray]) -> dict[str, 
         if not fn.sparsity_out(i).is_dense():
             raise ValueError(f"{fn.name()}: output {name} is not dense")
         res.append(np.empty(fn.nnz_out(i)))
-    _evaluate_once(fn, args, res)
+    evaluate_once(fn, args, res)
     return dict(zip(fn.name_out(), res, strict=True))
 
 
-def _evaluate_once(fn: ca.Function, args: list[np.ndarray], res: list[np.ndarray]) -> None:
+def evaluate_once(fn: ca.Function, args: list[np.ndarray], res: list[np.ndarray]) -> None:
     """Evaluate ``fn`` once through a buffer made for this call, reading ``args`` and writing
     ``res`` in place (contiguous float arrays of each input's and output's nonzeros); the
     buffer and its work memory are released before returning.

@@ -12,6 +12,7 @@ from typing import cast
 import casadi as ca
 import numpy as np
 
+from phasewalk.buffered import evaluate_once
 from phasewalk.model import Biped
 from phasewalk.model.layout import ACTUATED
 from phasewalk.problem import Stance
@@ -91,18 +92,14 @@ class PredictionFunctions:
                  ankle: np.ndarray) -> np.ndarray:
         """The samples (36×n: q, v, τ, τ_ankle, f) of outputs p, ṗ, p̈ (9×n each) about the
         stance ankle (3), through the map over n (:meth:`__call__`): the same values as its
-        plain call, through a buffer made for this call (no conversion of the arguments to
+        plain call, through a buffer made for this call
+        (:func:`phasewalk.buffered.evaluate_once`; no conversion of the arguments to
         and from DM: 54 against 124 µs for 14 samples, measured; a buffer that outlived the
         call would hold the generated code's one work memory, ``phasewalk.buffered``)."""
         fn = self(stance, p.shape[1])
         args = [np.asarray(a, float).ravel(order="F") for a in (p, dp, ddp, ankle)]
         res = np.empty(fn.nnz_out(0))
-        buf, run = fn.buffer()
-        for i, a in enumerate(args):
-            buf.set_arg(i, memoryview(a))
-        buf.set_res(0, memoryview(res))
-        run()
-        del buf, run
+        evaluate_once(fn, args, [res])
         return res.reshape(fn.size_out(0), order="F")
 
 
